@@ -1,0 +1,92 @@
+"""The project's exception hierarchy: one root, leaf classes that carry their data.
+
+Every error raised on purpose by hqp-caging derives from :class:`HqpCagingError`,
+so a caller can catch the whole family with one ``except``. Leaf classes keep the
+offending field and value as attributes, and their message names them, so that a
+command-line front end can print one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+__all__ = [
+    "ConfigError",
+    "HqpCagingError",
+    "SolverError",
+    "StateError",
+    "UnknownBackendError",
+]
+
+
+class HqpCagingError(Exception):
+    """Root of every exception raised on purpose by hqp-caging."""
+
+
+class ConfigError(HqpCagingError, ValueError):
+    """A configuration value (gain, threshold, limit, scenario field) is invalid.
+
+    Attributes:
+        field: dotted name of the offending field, e.g. ``"barycenter.gain"``.
+        value: the rejected value.
+        reason: what is wrong with it.
+
+    """
+
+    def __init__(self, field: str, value: object, reason: str) -> None:
+        self.field = field
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{field}: {reason} (got {value!r})")
+
+
+class UnknownBackendError(ConfigError):
+    """A solver backend name is not registered or not installed.
+
+    Attributes:
+        name: the requested backend name.
+        available: the names that are registered and installed.
+
+    """
+
+    def __init__(self, name: str, available: Sequence[str], field: str = "backend") -> None:
+        self.name = name
+        self.available = tuple(available)
+        super().__init__(
+            field, name, f"unknown solver backend; available: {', '.join(self.available)}"
+        )
+
+
+class StateError(HqpCagingError, ValueError):
+    """A run-time input (position, velocity, sensor reading) is not usable.
+
+    Attributes:
+        field: name of the offending input, e.g. ``"p"``.
+        value: the rejected value.
+        reason: what is wrong with it.
+
+    """
+
+    def __init__(self, field: str, value: object, reason: str) -> None:
+        self.field = field
+        self.value = value
+        self.reason = reason
+        super().__init__(f"{field}: {reason} (got {value!r})")
+
+
+class SolverError(HqpCagingError, RuntimeError):
+    """A QP backend failed to return a usable solution.
+
+    Mergers catch this and move down their fallback chain; it reaches the caller
+    only when a backend is used directly.
+
+    Attributes:
+        backend: name of the backend that failed.
+        reason: human-readable cause (status, violated bound, exception text).
+
+    """
+
+    def __init__(self, backend: str, reason: str) -> None:
+        self.backend = backend
+        self.reason = reason
+        super().__init__(f"{backend}: {reason}")
