@@ -23,8 +23,11 @@ from hqp_caging.errors import StateError
 
 __all__ = [
     "PORT",
+    "SEPARATION_EPS",
     "STARBOARD",
     "Separation",
+    "Vec4",
+    "as_vec4",
     "compass_deg_to_yaw",
     "formation_angle",
     "separation",
@@ -41,6 +44,9 @@ STARBOARD = slice(2, 4)
 
 #: Below this separation [m] the direction port -> starboard is undefined.
 SEPARATION_EPS = 1e-9
+
+#: Stacked positions as plain floats (x_p, y_p, x_s, y_s) [m].
+Vec4 = tuple[float, float, float, float]
 
 
 def wrap_angle(angle: float) -> float:
@@ -92,6 +98,26 @@ def validate_positions(p: FloatArray, field: str = "p") -> FloatArray:
     if not np.all(np.isfinite(arr)):
         raise StateError(field, p, "coordinates must be finite")
     return arr
+
+
+def as_vec4(p: object, field: str = "p") -> Vec4:
+    """Validate stacked positions and return them as four floats.
+
+    Args:
+        p: a sequence or array of 4 coordinates [m].
+        field: name used in the error message.
+
+    Raises:
+        StateError: if ``p`` is not 4 finite numbers.
+
+    """
+    try:
+        x0, x1, x2, x3 = (float(c) for c in p)  # type: ignore[attr-defined]
+    except (TypeError, ValueError) as exc:
+        raise StateError(field, p, "expected 4 coordinates [x_p, y_p, x_s, y_s]") from exc
+    if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3)):
+        raise StateError(field, p, "coordinates must be finite")
+    return (x0, x1, x2, x3)
 
 
 class Separation:

@@ -19,7 +19,7 @@ import numpy as np
 
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError
-from hqp_caging.geometry import PORT, STARBOARD, validate_positions
+from hqp_caging.geometry import PORT, STARBOARD, as_vec4
 from hqp_caging.tasks.task import Task, TaskEvaluation
 
 __all__ = [
@@ -115,9 +115,9 @@ class MergeResult:
     def velocity(self, role: Role) -> FloatArray:
         """2-D velocity command [m/s] of the ``"port"`` or ``"starboard"`` vessel."""
         if role == "port":
-            return self.v[PORT].copy()
+            return np.array(self.v[PORT], dtype=np.float64)
         if role == "starboard":
-            return self.v[STARBOARD].copy()
+            return np.array(self.v[STARBOARD], dtype=np.float64)
         raise ConfigError("role", role, "must be 'port' or 'starboard'")
 
     @property
@@ -132,13 +132,13 @@ class Merger(Protocol):
     name: str
 
     def merge(
-        self, tasks: Sequence[Task], p: FloatArray, limits: VelocityLimits | None = None
+        self, tasks: Sequence[Task], p: object, limits: VelocityLimits | None = None
     ) -> MergeResult:
         """Merge ``tasks`` (highest priority first) at stacked positions ``p`` [m]."""
         ...
 
 
-def evaluate_tasks(tasks: Sequence[Task], p: FloatArray) -> list[TaskEvaluation]:
+def evaluate_tasks(tasks: Sequence[Task], p: object) -> list[TaskEvaluation]:
     """Evaluate a priority list at ``p`` [m] after validating ``p`` once.
 
     Raises:
@@ -146,11 +146,11 @@ def evaluate_tasks(tasks: Sequence[Task], p: FloatArray) -> list[TaskEvaluation]
         ConfigError: if two tasks share a name.
 
     """
-    q = validate_positions(p)
-    names = [t.name for t in tasks]
-    if len(set(names)) != len(names):
-        raise ConfigError("tasks", names, "task names must be unique")
-    return [t.evaluate(q) for t in tasks]
+    q = as_vec4(p)
+    names = {t.name for t in tasks}
+    if len(names) != len(tasks):
+        raise ConfigError("tasks", [t.name for t in tasks], "task names must be unique")
+    return [t.evaluate_at(q) for t in tasks]
 
 
 def zero_velocity() -> FloatArray:

@@ -15,9 +15,9 @@ r < 8 m, ...). With ``activation="directional"`` (default) a violated row is
 switched on only if the velocity composed without it would push the value
 further out (the set-based rule of Moe et al., 2016); this avoids holding the
 value at the threshold when the other tasks already bring it back, and makes
-NSB and HQP coincide whenever HQP's inequality is active. When switched on, a
-row asks ``J v = lambda (bound - sigma)``. ``activation="threshold"`` switches
-violated rows on unconditionally.
+NSB and HQP coincide when HQP's inequality is active and the rows are
+orthogonal. When switched on, a row asks ``J v = lambda (bound - sigma)``.
+``activation="threshold"`` switches violated rows on unconditionally.
 
 Saturation keeps priorities (Arrichiello et al., IJRR 2010): the projected
 contributions c_k = N_{1,k-1} v_k are added in priority order, each scaled by
@@ -34,21 +34,22 @@ from typing import Literal
 
 import numpy as np
 
-from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError
-from hqp_caging.linalg import RowBasis, damped_pinv_apply
+from hqp_caging.linalg import DAMPING_EPS, DAMPING_MAX, RowBasis, Vec, damped_pinv_apply
 from hqp_caging.merger import MergeResult, VelocityLimits, evaluate_tasks
-from hqp_caging.tasks.task import Task, TaskEvaluation, TaskKind
+from hqp_caging.tasks.task import Row, Task, TaskEvaluation, TaskKind
 
-__all__ = ["NSBMerger", "compose", "saturation_scale"]
+__all__ = ["Block", "Composer", "NSBMerger", "compose", "saturation_scale"]
 
 Activation = Literal["directional", "threshold"]
 
-#: One active block: (task name, Jacobian rows, velocity target).
-Block = tuple[str, FloatArray, FloatArray]
+LAM2 = DAMPING_MAX**2
+
+#: One active block: (task name, Jacobian rows, velocity target per row).
+Block = tuple[str, Sequence[Row], Sequence[float]]
 
 
-def saturation_scale(base: FloatArray, contribution: FloatArray, v_max: float) -> float:
+def saturation_scale(base: Sequence[float], contribution: Sequence[float], v_max: float) -> float:
     """Largest alpha in [0, 1] with |base_i + alpha c_i| <= v_max for both vessels.
 
     Args:
@@ -59,48 +60,102 @@ def saturation_scale(base: FloatArray, contribution: FloatArray, v_max: float) -
     """
     alpha = 1.0
     for i in (0, 2):
-        cx, cy = float(contribution[i]), float(contribution[i + 1])
+        cx, cy = contribution[i], contribution[i + 1]
         c2 = cx * cx + cy * cy
         if c2 <= 1e-30:
             continue
-        ux, uy = float(base[i]), float(base[i + 1])
+        ux, uy = base[i], base[i + 1]
         uc = ux * cx + uy * cy
         slack = v_max * v_max - (ux * ux + uy * uy)
-        disc = uc * uc + c2 * max(slack, 0.0)
-        root = (-uc + math.sqrt(disc)) / c2
+        root = (-uc + math.sqrt(uc * uc + c2 * max(slack, 0.0))) / c2
         alpha = min(alpha, max(root, 0.0))
     return alpha
 
 
-def compose(
-    blocks: Sequence[Block], v_max: float | None = None
-) -> tuple[FloatArray, bool, dict[str, FloatArray]]:
+class Composer:
+    """Incremental NSB composition: add blocks in priority order.
+
+    Holds the composed velocity and an orthonormal basis of the rows added
+    so far (the projector N_{1,k} of eq. 5); :meth:`copy` forks the state so
+    that a what-if composition (set-based activation) reuses the prefix.
+    """
+
+    __slots__ = ("basis", "saturated", "v", "v_max")
+
+    def __init__(self, v_max: float | None = None) -> None:
+        self.v: Vec = (0.0, 0.0, 0.0, 0.0)
+        self.basis = RowBasis()
+        self.saturated = False
+        self.v_max = v_max
+
+    def copy(self, v_max: float | None = None) -> Composer:
+        """Fork the state (optionally with another speed bound)."""
+        other = Composer(v_max)
+        other.v = self.v
+        other.basis = self.basis.copy()
+        other.saturated = self.saturated
+        return other
+
+    def add(self, rows: Sequence[Row], target: Sequence[float], last: bool = False) -> None:
+        """Add one block: v += alpha N_{1,k-1} J_k^+ target (eq. 2-3)."""
+        # Hot path (runs for every block of every merge): written out on floats.
+        if len(rows) == 1:
+            r0, r1, r2, r3 = rows[0]
+            s2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
+            if s2 > 0.0:
+                smin = math.sqrt(s2)
+                lam2 = 0.0 if smin >= DAMPING_EPS else (1.0 - (smin / DAMPING_EPS) ** 2) * LAM2
+                k = target[0] / (s2 + lam2)
+                c0, c1, c2, c3 = k * r0, k * r1, k * r2, k * r3
+            else:
+                c0 = c1 = c2 = c3 = 0.0
+        else:
+            c0, c1, c2, c3 = damped_pinv_apply(rows, target)
+        for q0, q1, q2, q3 in self.basis.rows:
+            d = q0 * c0 + q1 * c1 + q2 * c2 + q3 * c3
+            c0 -= d * q0
+            c1 -= d * q1
+            c2 -= d * q2
+            c3 -= d * q3
+        v0, v1, v2, v3 = self.v
+        if self.v_max is not None:
+            alpha = saturation_scale(self.v, (c0, c1, c2, c3), self.v_max)
+            if alpha < 1.0 - 1e-12:
+                self.saturated = True
+                c0, c1, c2, c3 = alpha * c0, alpha * c1, alpha * c2, alpha * c3
+        self.v = (v0 + c0, v1 + c1, v2 + c2, v3 + c3)
+        if not last:
+            self.basis.add(rows)
+
+
+def compose(blocks: Sequence[Block], v_max: float | None = None) -> tuple[Vec, bool]:
     """NSB composition (eq. 3) of active blocks, optionally saturated.
 
     Args:
-        blocks: (name, J, target) in priority order.
+        blocks: (name, rows, target) in priority order.
         v_max: speed bound [m/s] for priority-keeping saturation, or None.
 
     Returns:
-        The stacked velocity [m/s], whether saturation cut a contribution, and
-        each block's projected contribution (after scaling).
+        The stacked velocity [m/s] and whether saturation cut a contribution.
 
     """
-    basis = RowBasis(4)
-    v = np.zeros(4)
-    saturated = False
-    contributions: dict[str, FloatArray] = {}
-    for name, jac, target in blocks:
-        c = basis.project(damped_pinv_apply(jac, target))
-        if v_max is not None:
-            alpha = saturation_scale(v, c, v_max)
-            if alpha < 1.0 - 1e-12:
-                saturated = True
-                c = alpha * c
-        v = v + c
-        contributions[name] = c
-        basis.add(jac)
-    return v, saturated, contributions
+    comp = Composer(v_max)
+    last = len(blocks) - 1
+    for k, (_, rows, target) in enumerate(blocks):
+        comp.add(rows, target, k == last)
+    return comp.v, comp.saturated
+
+
+def _rate(rows: Sequence[Row], v: Vec) -> list[float]:
+    v0, v1, v2, v3 = v
+    return [r[0] * v0 + r[1] * v1 + r[2] * v2 + r[3] * v3 for r in rows]
+
+
+def _residual(rows: Sequence[Row], target: Sequence[float], v: Vec) -> float:
+    acc = 0.0
+    for a, t in zip(_rate(rows, v), target, strict=False):
+        acc += (a - t) * (a - t)
+    return math.sqrt(acc)
 
 
 class NSBMerger:
@@ -124,44 +179,76 @@ class NSBMerger:
         self.activation: Activation = activation
 
     def merge(
-        self, tasks: Sequence[Task], p: FloatArray, limits: VelocityLimits | None = None
+        self, tasks: Sequence[Task], p: object, limits: VelocityLimits | None = None
     ) -> MergeResult:
         """Merge ``tasks`` (highest priority first) at stacked positions ``p`` [m]."""
         return self.merge_evaluated(evaluate_tasks(tasks, p), limits)
 
     def active_blocks(self, evaluations: Sequence[TaskEvaluation]) -> list[Block]:
         """Decide which rows are on and return them as blocks in priority order."""
+        return self._decide(evaluations, None)[0]
+
+    def _decide(
+        self, evaluations: Sequence[TaskEvaluation], v_max: float | None
+    ) -> tuple[list[Block], Composer]:
+        """Active blocks and their (saturated) composition, in one pass.
+
+        The directional probe of a violated set-based task composes the tasks
+        above it and the equality tasks below it; when the task stays off and
+        no violated set-based task follows, that probe is the final answer.
+        """
         blocks: list[Block] = []
+        comp = Composer(v_max)
+        n = len(evaluations)
+        last_set = max(
+            (
+                k
+                for k, e in enumerate(evaluations)
+                if e.kind is not TaskKind.EQUALITY and any(e.violated)
+            ),
+            default=-1,
+        )
         for k, ev in enumerate(evaluations):
             if ev.kind is TaskKind.EQUALITY:
-                blocks.append((ev.name, ev.jacobian, ev.target))
+                blocks.append((ev.name, ev.rows, ev.target))
+                comp.add(ev.rows, ev.target, k == n - 1)
                 continue
-            rows = [i for i, bad in enumerate(ev.violated) if bad]
-            if rows and self.activation == "directional":
-                lower = [
-                    (e.name, e.jacobian, e.target)
-                    for e in evaluations[k + 1 :]
-                    if e.kind is TaskKind.EQUALITY
+            idx = [i for i, bad in enumerate(ev.violated) if bad]
+            if not idx:
+                continue
+            if self.activation == "directional":
+                probe = comp.copy(v_max)
+                lower = [e for e in evaluations[k + 1 :] if e.kind is TaskKind.EQUALITY]
+                for j, e in enumerate(lower):
+                    probe.add(e.rows, e.target, j == len(lower) - 1)
+                rates = _rate([ev.rows[i] for i in idx], probe.v)
+                upper = ev.kind is TaskKind.UPPER
+                idx = [
+                    i
+                    for i, rate in zip(idx, rates, strict=False)
+                    if (rate > ev.target[i] if upper else rate < ev.target[i])
                 ]
-                nominal, _, _ = compose(blocks + lower)
-                rate = ev.jacobian[rows] @ nominal
-                tgt = ev.target[rows]
-                outward = rate > tgt if ev.kind is TaskKind.UPPER else rate < tgt
-                rows = [i for i, out in zip(rows, outward, strict=True) if out]
-            if rows:
-                blocks.append((ev.name, ev.jacobian[rows], ev.target[rows]))
-        return blocks
+                if not idx:
+                    if k == last_set:  # nothing below can switch on: the probe is final
+                        blocks.extend((e.name, e.rows, e.target) for e in lower)
+                        return blocks, probe
+                    continue
+            rows = [ev.rows[i] for i in idx]
+            target = [ev.target[i] for i in idx]
+            blocks.append((ev.name, rows, target))
+            comp.add(rows, target, k == n - 1)
+        return blocks, comp
 
     def merge_evaluated(
         self, evaluations: Sequence[TaskEvaluation], limits: VelocityLimits | None = None
     ) -> MergeResult:
         """Merge already evaluated tasks (highest priority first)."""
         lim = limits if limits is not None else VelocityLimits()
-        blocks = self.active_blocks(evaluations)
-        v, saturated, _ = compose(blocks, lim.v_max if self.saturate else None)
-        residuals = {name: float(np.linalg.norm(jac @ v - target)) for name, jac, target in blocks}
+        blocks, comp = self._decide(evaluations, lim.v_max if self.saturate else None)
+        v, saturated = comp.v, comp.saturated
+        residuals = {name: _residual(rows, tgt, v) for name, rows, tgt in blocks}
         return MergeResult(
-            v=v,
+            v=np.array(v),
             merger=self.name,
             backend="nsb",
             active=tuple(name for name, _, _ in blocks),

@@ -38,19 +38,23 @@ __all__ = ["LexicographicSolver"]
 
 #: Slack added to a solved inequality level before it is fixed, so that the
 #: levels below stay feasible despite round-off [same units as the row].
-FIX_TOLERANCE = 1e-9
+FIX_TOLERANCE = 1e-11
 #: Fixed rows are relaxed by this much in each level QP so that a feasible
 #: set reduced to a point keeps an interior (degenerate vertices make
 #: active-set solvers report infeasibility); violations accumulate to at most
 #: (number of levels) x this [m/s].
-RELAX_TOLERANCE = 1e-9
+RELAX_TOLERANCE = 1e-11
+#: An inequality row left violated by more than this after its level is
+#: solved is an implicit equality of the optimal set and is eliminated; below
+#: it (solver noise) it stays an inequality, which is exact either way.
+IMPLICIT_EQUALITY_TOLERANCE = 1e-6
 #: A solver's answer may break a constraint by at most this much [m/s].
 FEASIBILITY_TOLERANCE = 1e-7
 
 _SELECT = (np.eye(4)[0:2], np.eye(4)[2:4])
 
 
-def _reduce_rows(G: FloatArray, h: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _reduce_rows(G: FloatArray, h: FloatArray, relax: float) -> tuple[FloatArray, FloatArray]:
     """Normalise fixed rows in the reduced space, drop null and duplicate rows.
 
     Rows of ``G z <= h`` are scaled to unit norm; rows that vanish in the
@@ -58,7 +62,7 @@ def _reduce_rows(G: FloatArray, h: FloatArray) -> tuple[FloatArray, FloatArray]:
     round-off, since z = 0 is feasible) and are dropped; parallel rows keep
     the tightest right-hand side. Right-hand sides are clamped at 0 (the base
     point v0 is the latest solution, so z = 0 is feasible up to round-off)
-    and relaxed by :data:`RELAX_TOLERANCE`.
+    and relaxed by ``relax``.
     This removes the degeneracy that makes active-set solvers report
     inconsistent constraints.
     """
@@ -67,13 +71,15 @@ def _reduce_rows(G: FloatArray, h: FloatArray) -> tuple[FloatArray, FloatArray]:
     norms = np.linalg.norm(G, axis=1)
     keep = norms > 1e-12
     Gn = G[keep] / norms[keep, None]
-    hn = np.maximum(h[keep] / norms[keep], 0.0) + RELAX_TOLERANCE
+    hn = np.maximum(h[keep] / norms[keep], 0.0) + relax
     if Gn.shape[0] > 1:
+        # Sort by right-hand side, then keep the first (tightest) of each group
+        # of rows that agree to 1e-10 (rounding may miss a pair: harmless).
         order = np.argsort(hn, kind="stable")
         Gn, hn = Gn[order], hn[order]
-        gram = Gn @ Gn.T
-        dup = np.triu(gram > 1.0 - 1e-12, k=1).any(axis=0)
-        Gn, hn = Gn[~dup], hn[~dup]
+        _, first = np.unique(np.round(Gn, 10), axis=0, return_index=True)
+        first.sort()
+        Gn, hn = Gn[first], hn[first]
     return Gn, hn
 
 
@@ -83,11 +89,25 @@ class LexicographicSolver:
     Args:
         level_solver: solves each level QP.
         name: registry name (defaults to the level solver's).
+        relax: relaxation of fixed rows per level QP [m/s] (:data:`RELAX_TOLERANCE`).
+        fix: slack added to a solved inequality level [m/s] (:data:`FIX_TOLERANCE`).
+
+    On thin feasible sets (a saturated speed bound plus rows that fix the
+    relative motion) a relaxation of eps lets v move by up to eps times the
+    set's aspect ratio (~1e4 seen), so the reference runs with 1e-12.
 
     """
 
-    def __init__(self, level_solver: LevelSolver, name: str | None = None) -> None:
+    def __init__(
+        self,
+        level_solver: LevelSolver,
+        name: str | None = None,
+        relax: float = RELAX_TOLERANCE,
+        fix: float = FIX_TOLERANCE,
+    ) -> None:
         self.level_solver = level_solver
+        self.relax = relax
+        self.fix = fix
         self.name = name or level_solver.name
         self.supports_cone = level_solver.supports_cone
 
@@ -142,7 +162,7 @@ class LexicographicSolver:
             A, b, is_eq = lev.one_sided()
             G_fix = np.vstack(g_rows)
             h_fix = np.concatenate(h_rows)
-            Gz, hz = _reduce_rows(G_fix @ Z, h_fix - G_fix @ v0)
+            Gz, hz = _reduce_rows(G_fix @ Z, h_fix - G_fix @ v0, self.relax)
             if is_eq:
                 M = A @ Z
                 rhs = b - A @ v0
@@ -161,9 +181,9 @@ class LexicographicSolver:
                 Z = Z @ null_space_basis(M)
                 v0 = v_cur
                 continue
-            if np.all(A @ v_cur <= b + FIX_TOLERANCE):
+            if np.all(A @ v_cur <= b + self.fix):
                 g_rows.append(A)
-                h_rows.append(b + FIX_TOLERANCE)
+                h_rows.append(b + self.fix)
                 continue
             m = A.shape[0]
             P = np.zeros((nz + m, nz + m))
@@ -182,18 +202,18 @@ class LexicographicSolver:
             slack = np.maximum(A @ v_cur - b, 0.0)
             # Rows left violated are implicit equalities of the optimal set
             # (the optimal slack is unique): eliminate them like equality rows.
-            tight = slack > FIX_TOLERANCE
+            tight = slack > IMPLICIT_EQUALITY_TOLERANCE
             if np.any(tight):
                 Z = Z @ null_space_basis(A[tight] @ Z)
             if not np.all(tight):
                 g_rows.append(A[~tight])
-                h_rows.append(b[~tight] + slack[~tight] + FIX_TOLERANCE)
+                h_rows.append(b[~tight] + slack[~tight] + self.fix)
 
         nz = Z.shape[1]
         if nz > 0:
             G_fix = np.vstack(g_rows)
             h_fix = np.concatenate(h_rows)
-            Gz, hz = _reduce_rows(G_fix @ Z, h_fix - G_fix @ v0)
+            Gz, hz = _reduce_rows(G_fix @ Z, h_fix - G_fix @ v0, self.relax)
             qp = LevelQP(np.eye(nz), Z.T @ v0, Gz, hz, cones(nz, 0))
             z = self._solve(qp, "min-norm")
             calls += 1

@@ -10,6 +10,7 @@ raises because a solver failed.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -27,9 +28,9 @@ from hqp_caging.merger import (
     zero_velocity,
 )
 from hqp_caging.nsb import NSBMerger
-from hqp_caging.tasks.task import Task, TaskEvaluation
+from hqp_caging.tasks.task import Task, TaskEvaluation, TaskKind
 
-__all__ = ["HQPMerger"]
+__all__ = ["HQPMerger", "task_status"]
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +73,7 @@ class HQPMerger:
         self._nsb = NSBMerger(saturate=True)
 
     def merge(
-        self, tasks: Sequence[Task], p: FloatArray, limits: VelocityLimits | None = None
+        self, tasks: Sequence[Task], p: object, limits: VelocityLimits | None = None
     ) -> MergeResult:
         """Merge ``tasks`` (highest priority first) at stacked positions ``p`` [m]."""
         return self.merge_evaluated(evaluate_tasks(tasks, p), limits)
@@ -92,32 +93,29 @@ class HQPMerger:
                 sol = solver.solve(problem)
             except SolverError as exc:
                 events.append(FallbackEvent(solver.name, exc.reason))
-                log.warning("HQP backend %s failed: %s", solver.name, exc.reason)
+                log.info("HQP backend %s failed: %s", solver.name, exc.reason)
                 continue
-            excess = problem.hard_violation(sol.v)
-            if excess > HARD_TOLERANCE:
+            excess, saturated = problem.hard_status(sol.v)
+            if not excess <= HARD_TOLERANCE:  # also catches NaN
                 reason = f"hard bound violated by {excess:.2e} m/s"
                 events.append(FallbackEvent(solver.name, reason))
-                log.warning("HQP backend %s rejected: %s", solver.name, reason)
+                log.info("HQP backend %s rejected: %s", solver.name, reason)
                 continue
+            active, residuals = task_status(evaluations, sol.v)
             return MergeResult(
                 v=sol.v,
                 merger=self.name,
                 backend=sol.backend,
-                active=tuple(
-                    lev.name
-                    for lev in problem.levels
-                    if lev.name in set(problem.active_inequalities(sol.v))
-                    or lev.kind.value == "equality"
-                ),
-                saturated=any(n.startswith("speed") for n in problem.active_inequalities(sol.v)),
+                active=active,
+                saturated=saturated,
                 fallbacks=tuple(events),
-                residuals=problem.residuals(sol.v),
+                residuals=residuals,
             )
         try:
             res = self._nsb.merge_evaluated(evaluations, lim)
             if np.all(np.isfinite(res.v)):
                 events.append(FallbackEvent("nsb", "used as fallback"))
+                log.warning("HQP merge fell back to NSB: %s", events)
                 return MergeResult(
                     v=res.v,
                     merger=self.name,
@@ -134,3 +132,34 @@ class HQPMerger:
         return MergeResult(
             v=zero_velocity(), merger=self.name, backend="zero", fallbacks=tuple(events)
         )
+
+
+def task_status(
+    evaluations: Sequence[TaskEvaluation], v: FloatArray, tol: float = 1e-7
+) -> tuple[tuple[str, ...], dict[str, float]]:
+    """Active tasks and per-task residuals at ``v``.
+
+    A task is active when it is an equality task or when one of its rows is
+    at or past its bound. Its residual is the norm of the unmet part of its
+    rows in velocity space: |J v - target| for an equality task, the excess
+    over the bound for a set-based task.
+    """
+    v0, v1, v2, v3 = v.tolist()
+    active: list[str] = []
+    residuals: dict[str, float] = {}
+    for ev in evaluations:
+        acc = 0.0
+        on = ev.kind is TaskKind.EQUALITY
+        upper = ev.kind is TaskKind.UPPER
+        for row, tgt in zip(ev.rows, ev.target, strict=False):
+            a = row[0] * v0 + row[1] * v1 + row[2] * v2 + row[3] * v3
+            if on and ev.kind is TaskKind.EQUALITY:
+                err = a - tgt
+            else:
+                err = max(a - tgt, 0.0) if upper else max(tgt - a, 0.0)
+                on = on or (a >= tgt - tol if upper else a <= tgt + tol)
+            acc += err * err
+        if on:
+            active.append(ev.name)
+        residuals[ev.name] = math.sqrt(acc)
+    return tuple(active), residuals

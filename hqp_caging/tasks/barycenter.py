@@ -2,24 +2,22 @@
 
 from __future__ import annotations
 
-import numpy as np
-
-from hqp_caging._types import FloatArray
-from hqp_caging.tasks.task import EqualityTask
+from hqp_caging.geometry import Vec4
+from hqp_caging.tasks.task import EqualityTask, Row
 
 __all__ = ["BarycenterTask"]
 
-_JACOBIAN = 0.5 * np.array([[1.0, 0.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]])
+_ROWS: tuple[Row, Row] = ((0.5, 0.0, 0.5, 0.0), (0.0, 0.5, 0.0, 0.5))
 
 
 class BarycenterTask(EqualityTask):
     """Mean position of the two vessels: sigma_b = (p_p + p_s) / 2 [m].
 
-    Jacobian J_b = 1/2 [I2 I2] (constant, full row rank, so J_b^+ = 2 J_b^T).
+    Jacobian J_b = 1/2 [I2 I2] (constant, full row rank, J_b^+ = 2 J_b^T).
 
     Args:
         desired: sigma_b,d, desired barycenter (x, y) [m].
-        gain: Lambda_b [1/s]; the paper uses 0.1 I2.
+        gain: Lambda_b [1/s], scalar or 2x2; the paper uses 0.1 I2.
         desired_rate: sigma_dot_b,d [m/s].
         name: task name.
 
@@ -27,17 +25,17 @@ class BarycenterTask(EqualityTask):
 
     def __init__(
         self,
-        desired: FloatArray | tuple[float, float],
-        gain: float | FloatArray = 0.1,
-        desired_rate: float | FloatArray = 0.0,
+        desired: object,
+        gain: object = 0.1,
+        desired_rate: object = 0.0,
         name: str = "barycenter",
     ) -> None:
-        super().__init__(name, 2, gain, np.asarray(desired, dtype=float), desired_rate)
+        super().__init__(name, 2, gain, desired, desired_rate)
 
-    def compute_value(self, p: FloatArray) -> FloatArray:
+    def value(self, q: Vec4) -> tuple[float, float]:
         """Barycenter (p_p + p_s) / 2 [m]."""
-        return 0.5 * (p[0:2] + p[2:4])
+        return (0.5 * (q[0] + q[2]), 0.5 * (q[1] + q[3]))
 
-    def compute_jacobian(self, p: FloatArray) -> FloatArray:
-        """Constant Jacobian 1/2 [I2 I2] (2 x 4)."""
-        return _JACOBIAN.copy()
+    def rows(self, q: Vec4) -> tuple[Row, Row]:
+        """Constant rows 1/2 [I2 I2]."""
+        return _ROWS

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import numpy as np
-
-from hqp_caging._types import FloatArray
-from hqp_caging.geometry import separation
-from hqp_caging.tasks.task import SetTask, TaskKind
+from hqp_caging.geometry import Vec4
+from hqp_caging.tasks.separation import check_fallback, separation_row, separation_value
+from hqp_caging.tasks.task import Row, SetTask, TaskKind
 
 __all__ = ["CollisionTask"]
 
@@ -17,14 +15,14 @@ class CollisionTask(SetTask):
     Same task function and Jacobian [-d^T/r, d^T/r] as the distance task
     (the paper: "formally equivalent"), active in the opposite region. Its null
     space holds every motion that keeps r constant. At r = 0 (vessels on top
-    of each other) the separation direction is undefined: ``fallback`` is used,
-    so the task still pushes the vessels apart instead of producing NaN; the
-    mission passes the desired port -> starboard direction.
+    of each other) the separation direction is undefined: ``fallback`` is
+    used, so the task still pushes the vessels apart instead of producing NaN;
+    the mission passes the desired port -> starboard direction.
 
     Args:
         bound: activation threshold [m]; the paper uses 8 m.
-        gain: lambda [1/s]; the paper gives no value, 1.0 like the distance task.
-        fallback: unit vector used as port -> starboard direction at r = 0.
+        gain: lambda [1/s]; the paper gives no value: 1.0, like the distance task.
+        fallback: direction used as port -> starboard at r = 0 (default east).
         name: task name.
 
     """
@@ -33,17 +31,16 @@ class CollisionTask(SetTask):
         self,
         bound: float = 8.0,
         gain: float = 1.0,
-        fallback: FloatArray | None = None,
+        fallback: object = None,
         name: str = "collision",
     ) -> None:
         super().__init__(name, 1, TaskKind.LOWER, bound, gain)
-        self.fallback = fallback
+        self.fallback = check_fallback(f"{name}.fallback", fallback)
 
-    def compute_value(self, p: FloatArray) -> FloatArray:
+    def value(self, q: Vec4) -> tuple[float]:
         """Separation r [m]."""
-        return np.array([separation(p).r])
+        return separation_value(q)
 
-    def compute_jacobian(self, p: FloatArray) -> FloatArray:
-        """[-d_hat, d_hat] (1 x 4), dimensionless."""
-        u = separation(p, self.fallback).direction
-        return np.array([[-u[0], -u[1], u[0], u[1]]])
+    def rows(self, q: Vec4) -> tuple[Row]:
+        """[-d_hat, d_hat], dimensionless."""
+        return separation_row(q, self.fallback)

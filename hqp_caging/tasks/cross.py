@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from hqp_caging._types import FloatArray
-from hqp_caging.tasks.task import SetTask, TaskKind
+from hqp_caging.errors import ConfigError
+from hqp_caging.geometry import Vec4
+from hqp_caging.tasks.task import Row, SetTask, TaskKind
 
 __all__ = ["CrossTask"]
 
@@ -49,14 +48,17 @@ class CrossTask(SetTask):
         name: str = "cross",
     ) -> None:
         super().__init__(name, 1, TaskKind.UPPER, bound, gain)
+        if not math.isfinite(axis):
+            raise ConfigError(f"{name}.axis", axis, "must be a finite angle [rad]")
         self.axis = float(axis)
-        e_y = np.array([-math.sin(self.axis), math.cos(self.axis)])
-        self._jacobian = np.array([[-e_y[0], -e_y[1], e_y[0], e_y[1]]])
+        ex, ey = -math.sin(self.axis), math.cos(self.axis)
+        self._row: Row = (-ex, -ey, ex, ey)
 
-    def compute_value(self, p: FloatArray) -> FloatArray:
+    def value(self, q: Vec4) -> tuple[float]:
         """sigma_x = e_y^T (p_s - p_p) [m]."""
-        return self._jacobian @ p
+        r = self._row
+        return (r[0] * q[0] + r[1] * q[1] + r[2] * q[2] + r[3] * q[3],)
 
-    def compute_jacobian(self, p: FloatArray) -> FloatArray:
-        """Constant Jacobian [-e_y^T, e_y^T] (1 x 4)."""
-        return self._jacobian.copy()
+    def rows(self, q: Vec4) -> tuple[Row]:
+        """Constant row [-e_y^T, e_y^T]."""
+        return (self._row,)

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import numpy as np
-
-from hqp_caging._types import FloatArray
-from hqp_caging.geometry import separation
-from hqp_caging.tasks.task import SetTask, TaskKind
+from hqp_caging.geometry import Vec4
+from hqp_caging.tasks.separation import check_fallback, separation_row, separation_value
+from hqp_caging.tasks.task import Row, SetTask, TaskKind
 
 __all__ = ["DistanceTask"]
 
@@ -21,8 +19,8 @@ class DistanceTask(SetTask):
     Args:
         bound: activation threshold [m]; the paper uses 14 m (rope 20 m).
         gain: lambda_d [1/s]; the paper uses 1.0.
-        fallback: unit vector used as port -> starboard direction when the
-            vessels coincide (default east).
+        fallback: direction used as port -> starboard when the vessels
+            coincide (default east).
         name: task name.
 
     """
@@ -31,17 +29,16 @@ class DistanceTask(SetTask):
         self,
         bound: float = 14.0,
         gain: float = 1.0,
-        fallback: FloatArray | None = None,
+        fallback: object = None,
         name: str = "distance",
     ) -> None:
         super().__init__(name, 1, TaskKind.UPPER, bound, gain)
-        self.fallback = fallback
+        self.fallback = check_fallback(f"{name}.fallback", fallback)
 
-    def compute_value(self, p: FloatArray) -> FloatArray:
+    def value(self, q: Vec4) -> tuple[float]:
         """Separation r [m]."""
-        return np.array([separation(p).r])
+        return separation_value(q)
 
-    def compute_jacobian(self, p: FloatArray) -> FloatArray:
-        """[-d_hat, d_hat] (1 x 4), dimensionless."""
-        u = separation(p, self.fallback).direction
-        return np.array([[-u[0], -u[1], u[0], u[1]]])
+    def rows(self, q: Vec4) -> tuple[Row]:
+        """[-d_hat, d_hat], dimensionless."""
+        return separation_row(q, self.fallback)

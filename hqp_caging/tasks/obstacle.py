@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
-from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError
-from hqp_caging.geometry import SEPARATION_EPS
-from hqp_caging.tasks.task import SetTask, TaskKind
+from hqp_caging.geometry import SEPARATION_EPS, Vec4
+from hqp_caging.tasks.task import Row, SetTask, TaskKind
 
 __all__ = ["ObstacleTask"]
 
@@ -17,8 +16,8 @@ class ObstacleTask(SetTask):
 
     sigma = [|p_p - c|, |p_s - c|] [m] (2 rows, one per vessel); Jacobian rows
     [u_p^T, 0] and [0, u_s^T] with u_i = (p_i - c)/|p_i - c| (2 x 4). A vessel
-    exactly at the centre uses u = (1, 0). Each row is violated when the vessel
-    is closer than ``radius + margin``; its velocity target is
+    exactly at the centre uses u = (1, 0). Each row is violated when its
+    vessel is closer than ``radius + margin``; its velocity target is
     ``lambda (radius + margin - |p_i - c|)`` [m/s].
 
     Args:
@@ -32,38 +31,39 @@ class ObstacleTask(SetTask):
 
     def __init__(
         self,
-        center: FloatArray | tuple[float, float],
+        center: object,
         radius: float,
         margin: float = 2.0,
         gain: float = 1.0,
         name: str = "obstacle",
     ) -> None:
-        c = np.asarray(center, dtype=float).reshape(-1)
-        if c.shape != (2,) or not np.all(np.isfinite(c)):
-            raise ConfigError(f"{name}.center", center, "must be two finite coordinates")
-        if not radius > 0.0:
-            raise ConfigError(f"{name}.radius", radius, "must be > 0")
-        if not margin >= 0.0:
-            raise ConfigError(f"{name}.margin", margin, "must be >= 0")
+        try:
+            cx, cy = (float(c) for c in center)  # type: ignore[attr-defined]
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"{name}.center", center, "must be two numbers [m]") from exc
+        if not (math.isfinite(cx) and math.isfinite(cy)):
+            raise ConfigError(f"{name}.center", center, "must be finite")
+        if not (math.isfinite(radius) and radius > 0.0):
+            raise ConfigError(f"{name}.radius", radius, "must be a finite number > 0 [m]")
+        if not (math.isfinite(margin) and margin >= 0.0):
+            raise ConfigError(f"{name}.margin", margin, "must be a finite number >= 0 [m]")
         super().__init__(name, 2, TaskKind.LOWER, radius + margin, gain)
-        self.center = c
+        self.center = (cx, cy)
         self.radius = float(radius)
         self.margin = float(margin)
 
-    def _offsets(self, p: FloatArray) -> tuple[FloatArray, FloatArray]:
-        rel = np.stack([p[0:2] - self.center, p[2:4] - self.center])
-        dist = np.hypot(rel[:, 0], rel[:, 1])
-        return rel, dist
-
-    def compute_value(self, p: FloatArray) -> FloatArray:
+    def value(self, q: Vec4) -> tuple[float, float]:
         """Distances of port and starboard from the centre [m]."""
-        return self._offsets(p)[1]
+        cx, cy = self.center
+        return (math.hypot(q[0] - cx, q[1] - cy), math.hypot(q[2] - cx, q[3] - cy))
 
-    def compute_jacobian(self, p: FloatArray) -> FloatArray:
+    def rows(self, q: Vec4) -> tuple[Row, Row]:
         """Block-diagonal unit rows (2 x 4)."""
-        rel, dist = self._offsets(p)
-        jac = np.zeros((2, 4))
-        for i in range(2):
-            u = rel[i] / dist[i] if dist[i] > SEPARATION_EPS else np.array([1.0, 0.0])
-            jac[i, 2 * i : 2 * i + 2] = u
-        return jac
+        cx, cy = self.center
+        out: list[Row] = []
+        for i in (0, 2):
+            dx, dy = q[i] - cx, q[i + 1] - cy
+            d = math.hypot(dx, dy)
+            ux, uy = (dx / d, dy / d) if d > SEPARATION_EPS else (1.0, 0.0)
+            out.append((ux, uy, 0.0, 0.0) if i == 0 else (0.0, 0.0, ux, uy))
+        return (out[0], out[1])

@@ -34,7 +34,10 @@ __all__ = [
 #: First backend of the HQP merger.
 DEFAULT_BACKEND = "daqp-hier"
 #: Fallback order, fastest first (measured by ``hqp-caging bench``).
-_CHAIN_ORDER = ("daqp-hier", "quadprog", "daqp", "piqp", "proxqp", "clarabel", "osqp")
+#: OSQP is accurate when it converges but fails on ~15 % of the benchmark
+#: states at the tolerances that keep hard bounds to 1e-7, and is the slowest;
+#: it is registered but left out of the chain.
+_CHAIN_ORDER = ("daqp-hier", "quadprog", "daqp", "casadi", "piqp", "clarabel", "proxqp")
 
 
 def default_chain() -> list[str]:

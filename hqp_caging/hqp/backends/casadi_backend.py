@@ -22,6 +22,17 @@ from hqp_caging.hqp.solver import HierarchySolver, LevelQP
 __all__ = ["CasadiLevelSolver"]
 
 
+_DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
+    "qrqp": {
+        "print_iter": False,
+        "print_header": False,
+        "print_info": False,
+        "error_on_fail": False,
+    },
+    "qpoases": {"printLevel": "none", "error_on_fail": False},
+}
+
+
 class CasadiLevelSolver:
     """Solve a level QP with ``casadi.conic``.
 
@@ -33,25 +44,29 @@ class CasadiLevelSolver:
 
     supports_cone = False
 
-    def __init__(self, plugin: str = "qpoases", options: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self, plugin: str = "qrqp", options: dict[str, Any] | None = None, cache: bool = True
+    ) -> None:
         import casadi
 
         self._ca = casadi
         self.name = f"casadi-{plugin}"
         self.plugin = plugin
-        self.options: dict[str, Any] = (
-            {"printLevel": "none", "error_on_fail": False, "terminationTolerance": 1e-12}
-            if options is None and plugin == "qpoases"
-            else dict(options or {})
+        self.options: dict[str, Any] = dict(
+            _DEFAULT_OPTIONS.get(plugin, {}) if options is None else options
         )
+        self.cache = cache
         self._cache: dict[tuple[int, int], Any] = {}
+
+    def _build(self, n: int, m: int) -> Any:
+        ca = self._ca
+        spec = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
+        return ca.conic(f"hqp_{n}_{m}", self.plugin, spec, self.options)
 
     def _solver(self, n: int, m: int) -> Any:
         key = (n, m)
         if key not in self._cache:
-            ca = self._ca
-            spec = {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(m, n)}
-            self._cache[key] = ca.conic(f"hqp_{n}_{m}", self.plugin, spec, self.options)
+            self._cache[key] = self._build(n, m)
         return self._cache[key]
 
     def solve(self, qp: LevelQP) -> FloatArray:
@@ -59,10 +74,13 @@ class CasadiLevelSolver:
         if qp.cones:
             raise SolverError(self.name, "second-order cones are not supported")
         n, m = qp.P.shape[0], qp.G.shape[0]
-        solver = self._solver(n, m)
-        args: dict[str, Any] = {"h": qp.P, "g": qp.q}
+        solver = self._solver(n, m) if self.cache else self._build(n, m)
+        # Explicit cold-start guesses: a cached qpOASES instance otherwise
+        # starts from the previous problem's working set and has been seen to
+        # report success on a wrong answer.
+        args: dict[str, Any] = {"h": qp.P, "g": qp.q, "x0": np.zeros(n), "lam_x0": np.zeros(n)}
         if m:
-            args.update(a=qp.G, lba=np.full(m, -np.inf), uba=qp.h)
+            args.update(a=qp.G, lba=np.full(m, -np.inf), uba=qp.h, lam_a0=np.zeros(m))
         out = solver(**args)
         stats = solver.stats()
         if not stats.get("success", False):
@@ -71,7 +89,7 @@ class CasadiLevelSolver:
 
 
 def _make() -> HierarchySolver:
-    return LexicographicSolver(CasadiLevelSolver("qpoases"), name="casadi")
+    return LexicographicSolver(CasadiLevelSolver("qrqp"), name="casadi")
 
 
 def _installed() -> bool:
@@ -79,7 +97,7 @@ def _installed() -> bool:
         return False
     import casadi
 
-    return bool(casadi.has_conic("qpoases"))
+    return bool(casadi.has_conic("qrqp"))
 
 
 register_backend(
@@ -87,6 +105,6 @@ register_backend(
         name="casadi",
         factory=_make,
         installed=_installed,
-        description="CasADi conic/qpOASES, one QP per level (cross-check)",
+        description="CasADi conic/qrqp (CasADi's active-set QP), one QP per level (cross-check)",
     )
 )

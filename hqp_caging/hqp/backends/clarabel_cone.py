@@ -68,8 +68,11 @@ class ClarabelConeLevelSolver:
             P, np.asarray(qp.q, dtype=float), self._sparse.csc_matrix(A), b, cones, self._settings
         )
         sol = solver.solve()
-        if str(sol.status) not in ("Solved", "SolverStatus.Solved"):
-            raise SolverError(self.name, f"status {sol.status}")
+        status = str(sol.status).rsplit(".", 1)[-1]
+        # "AlmostSolved" means the reduced tolerances (x 100) were met; the
+        # lexicographic driver then checks feasibility to 1e-7 itself.
+        if status not in ("Solved", "AlmostSolved"):
+            raise SolverError(self.name, f"status {status}")
         return np.asarray(sol.x, dtype=np.float64)
 
 
@@ -87,6 +90,7 @@ register_backend(
         factory=_make,
         installed=_installed,
         description="Clarabel native API, exact second-order speed cone, one QP per level",
+        accurate=False,  # ~1e-5 m/s from the IPOPT cone reference, ~10 % failures
         supports_cone=True,
     )
 )

@@ -4,33 +4,76 @@ DAQP (Arnström, Bemporad, Axehill, 2022) solves prioritised least-squares
 problems with its dual active-set method when given ``break_points``: level 0
 (hard constraints) is kept exactly, each later level is softened and its
 optimal slack frozen before the next level is treated, and with ``H = None``
-the remaining freedom goes to the least-norm solution, exactly the
+the remaining freedom goes to the least-norm solution: exactly the
 lexicographic problem of :mod:`hqp_caging.hqp.problem`.
 
-Pitfalls handled here (DESIGN.md): ``f`` must be ``None`` (not zeros) with
-``H = None``, otherwise the problem is read as an LP; rows of a level that
-repeat a row of a higher level have been seen to make DAQP skip lower levels,
-so the answer is always checked for feasibility and, in the tests and the
-benchmark, against the reference.
+Pitfalls handled here (DESIGN.md, and measured on the benchmark set):
+
+* ``f`` must be ``None`` (not zeros) with ``H = None``, otherwise the problem
+  is read as an LP;
+* ``rho_soft`` (the proximal weight of the soft levels) below 1e-7 makes DAQP
+  return wrong answers on saturated problems; 1e-5 keeps the solution within
+  about 1e-6 m/s of the reference;
+* when the rows that are active at the answer are linearly dependent across
+  levels (e.g. collision, cross and orientation all lie in the 2-D space of
+  relative motion), DAQP's hierarchical bookkeeping can stop before the last
+  level and return a velocity that is feasible but not lexicographically
+  optimal (up to 0.4 m/s off on the benchmark set). The solver therefore
+  checks the active rows at its answer and raises :class:`SolverError` when
+  they are dependent, so the merger falls back to a sequential backend.
 """
 
 from __future__ import annotations
 
+import functools
 import importlib.util
+import math
+from typing import Any
 
 import numpy as np
 
+from hqp_caging._types import FloatArray, IntArray
 from hqp_caging.errors import SolverError
 from hqp_caging.hqp.backends.registry import BackendSpec, register_backend
 from hqp_caging.hqp.problem import HierarchicalProblem
 from hqp_caging.hqp.solver import HierarchySolution
+from hqp_caging.linalg import RowBasis
 
 __all__ = ["DaqpHierarchicalSolver"]
 
 _SOFT = 8  # DAQP sense flag: soft constraint
 _HARD = 0
-_FEAS_TOL = 1e-7
-_BIG = 1e30  # DAQP's infinity for one-sided rows
+_ACTIVE_TOL = 1e-7
+
+
+@functools.lru_cache(maxsize=256)
+def _sense(n_hard: int, sizes: tuple[int, ...]) -> tuple[IntArray, IntArray]:
+    sense = np.full(n_hard + sum(sizes), _SOFT, dtype=np.int32)
+    sense[:n_hard] = _HARD
+    breaks = np.cumsum((n_hard, *sizes), dtype=np.int64).astype(np.int32)
+    return sense, breaks
+
+
+def dependent_active_rows(problem: HierarchicalProblem, v: FloatArray) -> bool:
+    """True when the task rows active at ``v`` are linearly dependent.
+
+    Active rows: every equality row, and every set-based row at or past its
+    bound. This is the configuration in which DAQP's hierarchical mode has
+    been seen to skip a level.
+    """
+    v0, v1, v2, v3 = v.tolist()
+    active = []
+    for row, lo, up in problem.bounds:
+        a = row[0] * v0 + row[1] * v1 + row[2] * v2 + row[3] * v3
+        if lo == up or a >= up - _ACTIVE_TOL or a <= lo + _ACTIVE_TOL:
+            active.append(row)
+    if len(active) > 4:
+        return True
+    if len(active) < 2:
+        return False
+    basis = RowBasis()
+    basis.add(active)
+    return basis.rank < len(active)
 
 
 class DaqpHierarchicalSolver:
@@ -38,51 +81,38 @@ class DaqpHierarchicalSolver:
 
     Args:
         primal_tol: DAQP primal feasibility tolerance.
-        rho_soft: DAQP's weight of the slack perturbation between levels.
+        rho_soft: DAQP's proximal weight of soft constraints (see module doc).
+        guard: raise SolverError when the active rows are dependent (see module doc).
 
     """
 
     name = "daqp-hier"
     supports_cone = False
 
-    def __init__(self, primal_tol: float = 1e-10, rho_soft: float = 1e-9) -> None:
+    def __init__(
+        self, primal_tol: float = 1e-8, rho_soft: float = 1e-5, guard: bool = True
+    ) -> None:
         import daqp
 
-        self._daqp = daqp
+        self._daqp: Any = daqp
         self.primal_tol = primal_tol
         self.rho_soft = rho_soft
+        self.guard = guard
 
     def solve(self, problem: HierarchicalProblem) -> HierarchySolution:
-        """Solve the stack; raises SolverError on a bad exit flag or an infeasible answer."""
+        """Solve the stack; raises SolverError on a bad exit flag or a suspect answer."""
         if problem.cone:
             raise SolverError(self.name, "the exact speed cone is not supported")
-        blocks = [problem.G]
-        upper = [problem.h]
-        lower = [np.full(problem.h.shape, -_BIG)]
-        sense = [np.full(problem.h.shape, _HARD, dtype=np.int32)]
-        breaks = [problem.G.shape[0]]
-        for lev in problem.levels:
-            blocks.append(lev.A)
-            up = np.where(np.isfinite(lev.upper), lev.upper, _BIG)
-            lo = np.where(np.isfinite(lev.lower), lev.lower, -_BIG)
-            upper.append(up)
-            lower.append(lo)
-            sense.append(np.full(lev.A.shape[0], _SOFT, dtype=np.int32))
-            breaks.append(breaks[-1] + lev.A.shape[0])
-        A = np.ascontiguousarray(np.vstack(blocks))
-        bu = np.ascontiguousarray(np.concatenate(upper))
-        bl = np.ascontiguousarray(np.concatenate(lower))
-        sn = np.ascontiguousarray(np.concatenate(sense))
-        bp = np.asarray(breaks, dtype=np.int32)
+        sense, breaks = _sense(problem.n_hard, tuple(e - s for _, _, s, e in problem.spans))
         try:
             x, _, exitflag, _ = self._daqp.solve(
                 None,
                 None,
-                A,
-                bu,
-                bl,
-                sn,
-                bp,
+                problem.M,
+                problem.ub.copy(),
+                problem.lb.copy(),
+                sense.copy(),
+                breaks.copy(),
                 primal_tol=self.primal_tol,
                 rho_soft=self.rho_soft,
             )
@@ -91,11 +121,13 @@ class DaqpHierarchicalSolver:
         if exitflag < 1:
             raise SolverError(self.name, f"exit flag {exitflag}")
         v = np.asarray(x, dtype=np.float64)
-        if v.shape != (4,) or not np.all(np.isfinite(v)):
+        if v.shape != (4,) or not all(map(math.isfinite, v.tolist())):
             raise SolverError(self.name, "non-finite solution")
-        worst = problem.hard_violation(v)
-        if worst > _FEAS_TOL:
-            raise SolverError(self.name, f"hard constraint violated by {worst:.2e}")
+        # Hard bounds are checked by the merger for every backend.
+        if self.guard and dependent_active_rows(problem, v):
+            raise SolverError(
+                self.name, "active rows dependent across levels (level may be skipped)"
+            )
         return HierarchySolution(v=v, backend=self.name, qp_calls=1)
 
 
@@ -108,6 +140,6 @@ register_backend(
         name="daqp-hier",
         factory=DaqpHierarchicalSolver,
         installed=_installed,
-        description="DAQP native hierarchical mode, the whole stack in one call",
+        description="DAQP native hierarchical mode, whole stack in one call, guarded",
     )
 )

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import qpsolvers
+from scipy import sparse
 
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import SolverError
@@ -27,7 +28,7 @@ __all__ = ["QPSOLVERS_SETTINGS", "QpsolversLevelSolver"]
 
 #: Per-solver keyword arguments passed to ``qpsolvers.solve_problem``.
 QPSOLVERS_SETTINGS: dict[str, dict[str, Any]] = {
-    "daqp": {"primal_tol": 1e-10, "dual_tol": 1e-12},
+    "daqp": {"primal_tol": 1e-9, "dual_tol": 1e-9},
     "quadprog": {},
     "osqp": {
         "eps_abs": 1e-7,
@@ -38,26 +39,30 @@ QPSOLVERS_SETTINGS: dict[str, dict[str, Any]] = {
         "max_iter": 100000,
     },
     "proxqp": {
-        "eps_abs": 1e-10,
+        "eps_abs": 1e-8,
         "eps_rel": 0.0,
         "check_duality_gap": True,
-        "eps_duality_gap_abs": 1e-10,
+        "eps_duality_gap_abs": 1e-8,
         "eps_duality_gap_rel": 0.0,
         "backend": "dense",
     },
     "piqp": {
-        "eps_abs": 1e-10,
-        "eps_rel": 1e-10,
-        "eps_duality_gap_abs": 1e-10,
-        "eps_duality_gap_rel": 1e-10,
+        "eps_abs": 1e-9,
+        "eps_rel": 1e-9,
+        "eps_duality_gap_abs": 1e-9,
+        "eps_duality_gap_rel": 1e-9,
     },
     "clarabel": {
-        "tol_gap_abs": 1e-10,
-        "tol_gap_rel": 1e-10,
-        "tol_feas": 1e-10,
+        "tol_gap_abs": 1e-9,
+        "tol_gap_rel": 1e-9,
+        "tol_feas": 1e-9,
         "tol_ktratio": 1e-8,
     },
 }
+
+
+#: Solvers that take sparse matrices (qpsolvers converts and warns otherwise).
+_SPARSE_SOLVERS = frozenset({"osqp", "clarabel", "scs", "qpalm", "highs", "kvxopt", "sip"})
 
 
 class QpsolversLevelSolver:
@@ -80,9 +85,11 @@ class QpsolversLevelSolver:
         """Return the minimiser; raises SolverError when the solver finds none."""
         if qp.cones:
             raise SolverError(self.name, "second-order cones are not supported")
-        problem = qpsolvers.Problem(
-            qp.P, qp.q, qp.G if qp.G.shape[0] else None, qp.h if qp.G.shape[0] else None
-        )
+        P, G = qp.P, qp.G if qp.G.shape[0] else None
+        if self.solver in _SPARSE_SOLVERS:
+            P = sparse.csc_matrix(P)
+            G = sparse.csc_matrix(G) if G is not None else None
+        problem = qpsolvers.Problem(P, qp.q, G, qp.h if G is not None else None)
         sol = qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
         if not sol.found or sol.x is None:
             raise SolverError(self.name, "no solution found")
