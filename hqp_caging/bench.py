@@ -327,8 +327,9 @@ def format_table(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def main(n_states: int, seed: int, json_path: Path | None, out: TextIO = sys.stdout) -> int:
+def main(n_states: int, seed: int, json_path: Path | None, out: TextIO | None = None) -> int:
     """Entry point of ``hqp-caging bench``; returns the exit status."""
+    out = sys.stdout if out is None else out
     out.write(f"hqp-caging bench: {n_states} formation states, seed {seed}\n")
     out.flush()
     t0 = time.perf_counter()

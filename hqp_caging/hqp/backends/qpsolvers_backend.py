@@ -11,6 +11,10 @@ with their defaults and flagged as not verified.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
 from functools import partial
 from typing import Any
 
@@ -35,6 +39,7 @@ QPSOLVERS_SETTINGS: dict[str, dict[str, Any]] = {
         "eps_rel": 1e-7,
         "polishing": True,
         "verbose": False,
+        "raise_error": False,
         "polish_refine_iter": 10,
         "max_iter": 100000,
     },
@@ -65,6 +70,25 @@ QPSOLVERS_SETTINGS: dict[str, dict[str, Any]] = {
 _SPARSE_SOLVERS = frozenset({"osqp", "clarabel", "scs", "qpalm", "highs", "kvxopt", "sip"})
 
 
+#: Solvers whose C library prints to stdout even with verbose off.
+_CHATTY_SOLVERS = frozenset({"osqp"})
+
+
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Silence C-level writes to file descriptor 1 for the duration of the block."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
 class QpsolversLevelSolver:
     """Solve a level QP through ``qpsolvers.solve_problem`` with one named solver.
 
@@ -90,7 +114,11 @@ class QpsolversLevelSolver:
             P = sparse.csc_matrix(P)
             G = sparse.csc_matrix(G) if G is not None else None
         problem = qpsolvers.Problem(P, qp.q, G, qp.h if G is not None else None)
-        sol = qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
+        if self.solver in _CHATTY_SOLVERS:
+            with quiet_stdout():
+                sol = qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
+        else:
+            sol = qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
         if not sol.found or sol.x is None:
             raise SolverError(self.name, "no solution found")
         return np.asarray(sol.x, dtype=np.float64)
