@@ -38,6 +38,7 @@ import math
 import statistics
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -180,6 +181,15 @@ def run_benchmark(
     progress: TextIO | None = None,
 ) -> dict[str, Any]:
     """Run the benchmark and return the JSON-ready report (see module docstring)."""
+    with warnings.catch_warnings():
+        # Third-party solvers warn on non-convergence; failures are counted instead.
+        warnings.simplefilter("ignore")
+        return _run(n_states, seed, backends, progress)
+
+
+def _run(
+    n_states: int, seed: int, backends: Sequence[str] | None, progress: TextIO | None
+) -> dict[str, Any]:
     states = make_states(n_states, seed)
     names = list(backends) if backends is not None else available_backends()
     for b in names:
@@ -203,6 +213,17 @@ def run_benchmark(
     nsb_hqp_dev = 0.0
     chain_dev = 0.0
     chain_fallbacks = 0
+    nsb_results: list[MergeResult] = []
+    chain_results: list[MergeResult] = []
+    # Timing loops first, each merger on its own (warm caches, as in a control loop).
+    for st, evs in zip(states, evals, strict=True):
+        res, dt = _best_of(partial(nsb.merge_evaluated, evs, st.limits))
+        nsb_results.append(res)
+        nsb_times.append(dt)
+    for st, evs in zip(states, evals, strict=True):
+        hq, dt = _best_of(partial(chain.merge_evaluated, evs, st.limits))
+        chain_results.append(hq)
+        chain_times.append(dt)
     for i, (st, evs) in enumerate(zip(states, evals, strict=True)):
         prob = build_problem(evs, st.limits)
         ref = solve_reference(prob)
@@ -213,10 +234,7 @@ def run_benchmark(
             if need_cone and i % cone_every == 0
             else None
         )
-        res, dt = _best_of(partial(nsb.merge_evaluated, evs, st.limits))
-        nsb_times.append(dt)
-        hq, dt = _best_of(partial(chain.merge_evaluated, evs, st.limits))
-        chain_times.append(dt)
+        res, hq = nsb_results[i], chain_results[i]
         chain_dev = max(chain_dev, float(np.max(np.abs(hq.v - ref))))
         chain_fallbacks += bool(hq.fallbacks)
         set_on = any(e.is_set_based and e.name in res.active for e in evs)

@@ -10,12 +10,10 @@ raises because a solver failed.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Sequence
 
 import numpy as np
 
-from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError, SolverError
 from hqp_caging.hqp.backends import DEFAULT_BACKEND, default_chain, get_backend, get_spec
 from hqp_caging.hqp.problem import DEFAULT_REGULARIZATION, build_problem
@@ -28,9 +26,9 @@ from hqp_caging.merger import (
     zero_velocity,
 )
 from hqp_caging.nsb import NSBMerger
-from hqp_caging.tasks.task import Task, TaskEvaluation, TaskKind
+from hqp_caging.tasks.task import Task, TaskEvaluation
 
-__all__ = ["HQPMerger", "task_status"]
+__all__ = ["HQPMerger"]
 
 log = logging.getLogger(__name__)
 
@@ -101,15 +99,15 @@ class HQPMerger:
                 events.append(FallbackEvent(solver.name, reason))
                 log.info("HQP backend %s rejected: %s", solver.name, reason)
                 continue
-            active, residuals = task_status(evaluations, sol.v)
+            status = problem.task_status(sol.v)
             return MergeResult(
                 v=sol.v,
                 merger=self.name,
                 backend=sol.backend,
-                active=active,
+                active=status.active,
                 saturated=saturated,
                 fallbacks=tuple(events),
-                residuals=residuals,
+                residuals=status.residuals,
             )
         try:
             res = self._nsb.merge_evaluated(evaluations, lim)
@@ -132,34 +130,3 @@ class HQPMerger:
         return MergeResult(
             v=zero_velocity(), merger=self.name, backend="zero", fallbacks=tuple(events)
         )
-
-
-def task_status(
-    evaluations: Sequence[TaskEvaluation], v: FloatArray, tol: float = 1e-7
-) -> tuple[tuple[str, ...], dict[str, float]]:
-    """Active tasks and per-task residuals at ``v``.
-
-    A task is active when it is an equality task or when one of its rows is
-    at or past its bound. Its residual is the norm of the unmet part of its
-    rows in velocity space: |J v - target| for an equality task, the excess
-    over the bound for a set-based task.
-    """
-    v0, v1, v2, v3 = v.tolist()
-    active: list[str] = []
-    residuals: dict[str, float] = {}
-    for ev in evaluations:
-        acc = 0.0
-        on = ev.kind is TaskKind.EQUALITY
-        upper = ev.kind is TaskKind.UPPER
-        for row, tgt in zip(ev.rows, ev.target, strict=False):
-            a = row[0] * v0 + row[1] * v1 + row[2] * v2 + row[3] * v3
-            if on and ev.kind is TaskKind.EQUALITY:
-                err = a - tgt
-            else:
-                err = max(a - tgt, 0.0) if upper else max(tgt - a, 0.0)
-                on = on or (a >= tgt - tol if upper else a <= tgt + tol)
-            acc += err * err
-        if on:
-            active.append(ev.name)
-        residuals[ev.name] = math.sqrt(acc)
-    return tuple(active), residuals

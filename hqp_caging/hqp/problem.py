@@ -33,6 +33,7 @@ __all__ = [
     "DEFAULT_REGULARIZATION",
     "HierarchicalProblem",
     "Level",
+    "TaskStatus",
     "build_problem",
     "speed_polygon",
 ]
@@ -84,6 +85,21 @@ class Level(NamedTuple):
         return -self.A, -self.lower, False
 
 
+class TaskStatus(NamedTuple):
+    """Rows and tasks active at a velocity, with per-task residuals.
+
+    Attributes:
+        rows: the active task rows, in priority order.
+        active: names of the tasks with an active row.
+        residuals: per task, the norm of its unmet part in velocity space.
+
+    """
+
+    rows: list[Row]
+    active: tuple[str, ...]
+    residuals: dict[str, float]
+
+
 class HierarchicalProblem:
     """A complete stack: hard constraints, then levels in priority order.
 
@@ -110,6 +126,7 @@ class HierarchicalProblem:
     __slots__ = (
         "M",
         "_levels",
+        "_status",
         "bounds",
         "cone",
         "hard_names",
@@ -148,6 +165,7 @@ class HierarchicalProblem:
         self.regularization = regularization
         self.bounds = bounds
         self._levels: tuple[Level, ...] | None = None
+        self._status: tuple[FloatArray, TaskStatus] | None = None
 
     @property
     def G(self) -> FloatArray:
@@ -202,6 +220,39 @@ class HierarchicalProblem:
             self.regularization,
             self.bounds,
         )
+
+    def task_status(self, v: FloatArray, tol: float = 1e-7) -> TaskStatus:
+        """Active rows, active tasks and per-task residuals at ``v`` (cached per ``v``).
+
+        A row is active when it is an equality row or at or past its bound; a
+        task is active when one of its rows is. A task's residual is the norm
+        of the unmet part of its rows in velocity space (|J v - target| for an
+        equality task, the excess over the bound for a set-based task).
+        """
+        cached = self._status
+        if cached is not None and cached[0] is v:
+            return cached[1]
+        v0, v1, v2, v3 = v.tolist()
+        rows: list[Row] = []
+        names: list[str] = []
+        residuals: dict[str, float] = {}
+        bounds = self.bounds
+        for name, _, start, stop in self.spans:
+            acc = 0.0
+            on = False
+            for row, lo, up in bounds[start:stop]:
+                a = row[0] * v0 + row[1] * v1 + row[2] * v2 + row[3] * v3
+                if lo == up or a >= up - tol or a <= lo + tol:
+                    rows.append(row)
+                    on = True
+                err = lo - a if a < lo else (a - up if a > up else 0.0)
+                acc += err * err
+            if on:
+                names.append(name)
+            residuals[name] = math.sqrt(acc)
+        status = TaskStatus(rows, tuple(names), residuals)
+        self._status = (v, status)
+        return status
 
     def speed_violation(self, v: FloatArray) -> float:
         """Largest excess of a vessel's speed over v_max [m/s] (0 if none)."""

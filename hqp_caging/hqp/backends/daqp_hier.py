@@ -61,12 +61,7 @@ def dependent_active_rows(problem: HierarchicalProblem, v: FloatArray) -> bool:
     bound. This is the configuration in which DAQP's hierarchical mode has
     been seen to skip a level.
     """
-    v0, v1, v2, v3 = v.tolist()
-    active = []
-    for row, lo, up in problem.bounds:
-        a = row[0] * v0 + row[1] * v1 + row[2] * v2 + row[3] * v3
-        if lo == up or a >= up - _ACTIVE_TOL or a <= lo + _ACTIVE_TOL:
-            active.append(row)
+    active = problem.task_status(v, _ACTIVE_TOL).rows
     if len(active) > 4:
         return True
     if len(active) < 2:
