@@ -1,0 +1,301 @@
+"""Scenario files: TOML schema, validation and the built-in Echo Park Lake scenario.
+
+A scenario places the two boats, the target and the goal, and sets the
+environment, the controller and the link. Positions are in the local frame
+(``x`` east, ``y`` north, metres from ``[origin]``) or geographic
+(``lat``, ``lon`` in degrees, as the paper passed GPS coordinates to the
+boats). Headings are compass headings: degrees clockwise from north.
+Velocities (``current``, ``wind``) are ``[east, north]`` in m/s.
+
+```toml
+[origin]      lat = 34.0728, lon = -118.2608     # optional; default Echo Park Lake
+[port]        x = -5.0, y = 0.0, heading_deg = 0.0
+[starboard]   x = 5.0,  y = 0.0, heading_deg = 0.0
+[target]      x = 10.0, y = 40.0                 # or lat = ..., lon = ...
+[goal]        x = 45.0, y = 60.0
+[environment] current = [0.05, 0.02]  wind = [1.5, -1.0]
+[controller]  kind = "hqp", solver = "daqp-hier"
+```
+
+Every table and key is validated: a missing key, a wrong type, NaN or inf,
+an unknown key, vessels on top of each other or an unknown solver raise
+:class:`~hqp_caging.errors.ConfigError` whose field is the dotted path
+(``port.x``), so the command line can print one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from hqp_caging.errors import ConfigError
+from hqp_caging.geo import ECHO_PARK_LAKE, GeoOrigin
+
+__all__ = [
+    "ControllerConfig",
+    "EnvironmentConfig",
+    "LinkConfig",
+    "MissionConfig",
+    "Point",
+    "Pose",
+    "Scenario",
+    "SensorConfig",
+    "SupervisorConfig",
+    "default_scenario",
+    "load_scenario",
+    "parse_scenario",
+]
+
+#: Vessels closer than this at the start are "on top of each other" [m].
+MIN_START_SEPARATION = 2.0
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Point(_Model):
+    """A position: local (x, y) [m] or geographic (lat, lon) [deg], not both."""
+
+    x: float | None = None
+    y: float | None = None
+    lat: float | None = Field(default=None, ge=-90.0, le=90.0)
+    lon: float | None = Field(default=None, ge=-180.0, le=180.0)
+
+    @model_validator(mode="after")
+    def _one_form(self) -> Point:
+        local = self.x is not None and self.y is not None
+        geo = self.lat is not None and self.lon is not None
+        if local == geo or (self.x is None) != (self.y is None):
+            raise ValueError("give either x and y [m] or lat and lon [deg]")
+        return self
+
+    def local(self, origin: GeoOrigin) -> tuple[float, float]:
+        """The point in the local frame [m]."""
+        if self.x is not None and self.y is not None:
+            return (self.x, self.y)
+        assert self.lat is not None and self.lon is not None
+        return origin.to_local(self.lat, self.lon)
+
+
+class Pose(Point):
+    """A vessel's start: position and compass heading [deg, clockwise from north]."""
+
+    heading_deg: float = 0.0
+
+
+class Target(Point):
+    """The floating object's initial position and, for the rope issue, its body.
+
+    Attributes:
+        radius_m: object radius [m].
+        active: the object reports its own (noisy) position.
+    """
+
+    radius_m: float = Field(default=0.5, gt=0.0)
+    active: bool = True
+
+
+class Goal(Point):
+    """The designated position and the delivery radius [m]."""
+
+    radius_m: float = Field(default=3.0, gt=0.0)
+
+
+class EnvironmentConfig(_Model):
+    """Water current and wind (ENU, m/s), both seeded."""
+
+    current: tuple[float, float] = (0.05, 0.02)
+    wind: tuple[float, float] = (1.5, -1.0)
+    current_variation: float = Field(default=0.02, ge=0.0)
+    wind_gust_std: float = Field(default=0.5, ge=0.0)
+
+
+class ControllerConfig(_Model):
+    """Task merger: ``kind`` nsb | hqp, HQP ``solver`` backend name, speed bound."""
+
+    kind: Literal["nsb", "hqp"] = "hqp"
+    solver: str = "daqp-hier"
+    v_max: float = Field(default=1.5, gt=0.0)
+    polygon_sides: int = Field(default=16, ge=3)
+    speed_model: Literal["polygon", "cone"] = "polygon"
+
+
+class GainConfig(_Model):
+    """Task gains [1/s] (paper section VI)."""
+
+    barycenter: float = Field(default=0.1, gt=0.0)
+    orientation: float = Field(default=1.0, gt=0.0)
+    distance: float = Field(default=1.0, gt=0.0)
+    collision: float = Field(default=1.0, gt=0.0)
+    cross: float = Field(default=0.2, gt=0.0)
+
+
+class SupervisorConfig(_Model):
+    """Thresholds of the finite-state machine [m, s] (paper sections III-A and VI)."""
+
+    approach_threshold_m: float = Field(default=3.0, gt=0.0)
+    overtake_past_m: float = Field(default=5.0, gt=0.0)
+    overtake_lead_m: float = Field(default=10.0, gt=0.0)
+    release_radius_m: float = Field(default=3.0, gt=0.0)
+    distance_bound_m: float = Field(default=14.0, gt=0.0)
+    collision_bound_m: float = Field(default=8.0, gt=0.0)
+    rope_length_m: float = Field(default=20.0, gt=0.0)
+    cross_margin_m: float = Field(default=1.0, ge=0.0)
+    release_hold_s: float = Field(default=5.0, ge=0.0)
+    peer_timeout_s: float = Field(default=5.0, gt=0.0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> SupervisorConfig:
+        if not self.collision_bound_m < self.distance_bound_m <= self.rope_length_m:
+            raise ValueError("need collision_bound_m < distance_bound_m <= rope_length_m")
+        return self
+
+
+class LinkConfig(_Model):
+    """Boat-to-boat radio link: message rate [Hz], latency and jitter [s], loss [0, 1)."""
+
+    rate_hz: float = Field(default=2.0, gt=0.0)
+    latency_s: float = Field(default=0.1, ge=0.0)
+    jitter_s: float = Field(default=0.05, ge=0.0)
+    loss: float = Field(default=0.0, ge=0.0, lt=1.0)
+    silence_after_s: float | None = Field(default=None, ge=0.0)
+    silent_vessel: Literal["port", "starboard"] = "starboard"
+
+
+class SensorConfig(_Model):
+    """Sensor noise and timing (rates follow the paper's Figure 7)."""
+
+    gps_noise_m: float = Field(default=0.5, ge=0.0)
+    gps_latency_s: float = Field(default=0.1, ge=0.0)
+    gps_dropout: float = Field(default=0.0, ge=0.0, lt=1.0)
+    compass_noise_deg: float = Field(default=2.0, ge=0.0)
+
+
+class MissionConfig(_Model):
+    """Run length [s], integrator step [s], layer rates [Hz]."""
+
+    duration_s: float = Field(default=400.0, gt=0.0)
+    dt: float = Field(default=0.01, gt=0.0, le=0.1)
+    merger_rate_hz: float = Field(default=1.0, gt=0.0)
+    control_rate_hz: float = Field(default=10.0, gt=0.0)
+    rope: bool = False
+
+
+class Scenario(_Model):
+    """A complete mission scenario (see the module docstring for the TOML form)."""
+
+    name: str = "scenario"
+    origin: tuple[float, float] = (ECHO_PARK_LAKE.lat, ECHO_PARK_LAKE.lon)
+    port: Pose
+    starboard: Pose
+    target: Target
+    goal: Goal
+    environment: EnvironmentConfig = EnvironmentConfig()
+    controller: ControllerConfig = ControllerConfig()
+    gains: GainConfig = GainConfig()
+    supervisor: SupervisorConfig = SupervisorConfig()
+    link: LinkConfig = LinkConfig()
+    sensors: SensorConfig = SensorConfig()
+    mission: MissionConfig = MissionConfig()
+
+    @property
+    def geo_origin(self) -> GeoOrigin:
+        """The origin of the local frame."""
+        return GeoOrigin(*self.origin)
+
+    def local(self, point: Point) -> tuple[float, float]:
+        """A point of this scenario in the local frame [m]."""
+        return point.local(self.geo_origin)
+
+
+def _field_of(err: ValidationError) -> tuple[str, str, object]:
+    first = err.errors()[0]
+    loc = ".".join(str(x) for x in first["loc"] if not str(x).startswith("function-"))
+    msg = str(first["msg"]).removeprefix("Value error, ")
+    return loc or "scenario", msg, first.get("input")
+
+
+def _check(scn: Scenario) -> Scenario:
+    from hqp_caging.hqp.backends import available_backends
+
+    if scn.controller.kind == "hqp" and scn.controller.solver not in available_backends():
+        raise ConfigError(
+            "controller.solver",
+            scn.controller.solver,
+            "unknown solver backend; available: " + ", ".join(available_backends()),
+        )
+    if scn.controller.speed_model == "cone" and scn.controller.solver != "clarabel-cone":
+        raise ConfigError("controller.speed_model", "cone", "needs solver = 'clarabel-cone'")
+    px, py = scn.local(scn.port)
+    sx, sy = scn.local(scn.starboard)
+    if math.hypot(sx - px, sy - py) < MIN_START_SEPARATION:
+        raise ConfigError(
+            "starboard",
+            {"x": sx, "y": sy},
+            f"vessels on top of each other (closer than {MIN_START_SEPARATION} m to port)",
+        )
+    return scn
+
+
+def parse_scenario(data: dict[str, Any], name: str = "scenario") -> Scenario:
+    """Validate a scenario given as nested dictionaries (the parsed TOML).
+
+    Raises:
+        ConfigError: naming the first invalid field.
+    """
+    raw = dict(data)
+    origin = raw.pop("origin", None)
+    if origin is not None:
+        if not isinstance(origin, dict) or set(origin) != {"lat", "lon"}:
+            raise ConfigError("origin", origin, "needs exactly lat and lon [deg]")
+        raw["origin"] = (origin["lat"], origin["lon"])
+    raw.setdefault("name", name)
+    try:
+        scn = Scenario.model_validate(raw)
+    except ValidationError as exc:
+        field, msg, value = _field_of(exc)
+        raise ConfigError(field, value, msg) from None
+    return _check(scn)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Raises:
+        ConfigError: unreadable file, invalid TOML or an invalid field.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError("scenario", str(p), f"cannot read file: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("scenario", str(p), f"invalid TOML: {exc}") from None
+    return parse_scenario(data, name=p.stem)
+
+
+def default_scenario() -> Scenario:
+    """The built-in Echo Park Lake scenario (paper section VI, Figures 8-11).
+
+    The boats start 10 m apart heading north; the target is 40 m ahead and
+    slightly east, so that the approach lasts about 40 s with the paper's
+    gains, and the goal lies 40 m further north-east, so the formation turns
+    before the transport. A light current (0.05 m/s) and wind (1.8 m/s) make
+    the boats drift, as in the paper's video.
+    """
+    return parse_scenario(
+        {
+            "port": {"x": -5.0, "y": 0.0, "heading_deg": 0.0},
+            "starboard": {"x": 5.0, "y": 0.0, "heading_deg": 0.0},
+            "target": {"x": 8.0, "y": 40.0},
+            "goal": {"x": 40.0, "y": 75.0},
+        },
+        name="echo-park-lake",
+    )

@@ -1,0 +1,380 @@
+"""Per-vessel supervisor: the finite-state machine of the caging mission (paper III-A, VI).
+
+Each vessel runs its own :class:`Supervisor` on its own belief (its estimate,
+the last message from its peer, the target's last known position). At every
+merger tick the supervisor decides the phase and hands the merger the task
+priority list, the desired values and the hard limits of that phase
+(:class:`Plan`). Phases, in mission order:
+
+* ``INIT``: wait until this vessel's estimator has data and the peer has
+  reported that it is ready too;
+* ``APPROACH``: barycenter to the target, formation angle along the
+  barycenter -> target direction, separation kept below the distance bound;
+* ``OVERTAKE``: move along the advancing direction fixed at the switch until
+  the barycenter is more than ``overtake_past_m`` past the target's initial
+  position (with an active target: until the target also reports it is caged);
+* ``TRANSPORT``: barycenter to the goal, no backward motion;
+* ``RELEASE``: stop for ``release_hold_s``, then ``DONE``.
+
+A vessel switches on its own thresholds *or* when its peer reports a later
+phase, so that both vessels switch together although they measure slightly
+different errors (the paper's synchronisation rule). Two safety phases
+interrupt the sequence and resume it:
+
+* ``EMERGENCY``: the boats have crossed (the starboard vessel is on the port
+  vessel's left, i.e. the rope would twist); the cross-avoidance task is
+  raised above the orientation task with a stronger gain and the barycenter
+  is held, until the formation is untwisted;
+* ``HOLD``: no message from the peer for ``peer_timeout_s``; this vessel
+  stops trying to follow the formation and holds its position (a saturated
+  proportional return to the point where it lost its peer), and says so.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from hqp_caging._types import FloatArray
+from hqp_caging.geometry import wrap_angle
+from hqp_caging.merger import VelocityLimits
+from hqp_caging.scenario import GainConfig, SupervisorConfig
+from hqp_caging.tasks import (
+    BarycenterTask,
+    CollisionTask,
+    CrossTask,
+    DistanceTask,
+    OrientationTask,
+    Task,
+)
+
+__all__ = ["Belief", "Phase", "Plan", "Supervisor", "VesselInfo", "cross_value"]
+
+Role = Literal["port", "starboard"]
+
+
+class Phase(enum.IntEnum):
+    """Supervisor states; the integer order is the mission order."""
+
+    INIT = 0
+    APPROACH = 1
+    OVERTAKE = 2
+    TRANSPORT = 3
+    RELEASE = 4
+    DONE = 5
+    EMERGENCY = 10
+    HOLD = 11
+
+
+_SEQUENCE = (Phase.INIT, Phase.APPROACH, Phase.OVERTAKE, Phase.TRANSPORT, Phase.RELEASE, Phase.DONE)
+
+
+@dataclass(frozen=True)
+class VesselInfo:
+    """What is known of one vessel.
+
+    Attributes:
+        position: (x, y) [m], local frame.
+        velocity: (vx, vy) [m/s] over ground.
+        heading: yaw [rad], ENU.
+        phase: its supervisor phase (for the peer, as last reported).
+        ready: its estimator has data (INIT done on its side).
+        age_s: age of the information [s] (0 for the own estimate).
+    """
+
+    position: tuple[float, float]
+    velocity: tuple[float, float]
+    heading: float
+    phase: Phase = Phase.INIT
+    ready: bool = True
+    age_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Belief:
+    """A vessel's view of the world at one merger tick.
+
+    Attributes:
+        t: time [s].
+        own: own estimate (``ready`` False while the estimator is stale).
+        peer: last message from the peer, or None if none has arrived yet.
+        peer_silent_s: time since the last peer message [s] (inf if never).
+        target: target position [m]: its initial position, or its latest report.
+        caged: the active target's report (None for a passive target).
+    """
+
+    t: float
+    own: VesselInfo
+    peer: VesselInfo | None
+    peer_silent_s: float
+    target: tuple[float, float]
+    caged: bool | None = None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the merger runs for this tick.
+
+    Attributes:
+        phase: current phase.
+        tasks: priority list, highest first (empty when ``override`` is set).
+        limits: hard limits for HQP (NSB uses the speed bound).
+        p: stacked positions [p_port, p_starboard] of this vessel's belief [m].
+        override: a direct own-velocity command [m/s] that bypasses the merger
+            (INIT, RELEASE, DONE: zero; HOLD: return to the hold point).
+        reason: why the phase changed at this tick (empty if it did not).
+        barycenter_goal: desired barycenter [m] (for logs and figures).
+        orientation_goal: desired formation angle [rad] (for logs and figures).
+    """
+
+    phase: Phase
+    tasks: tuple[Task, ...]
+    limits: VelocityLimits
+    p: FloatArray
+    override: tuple[float, float] | None = None
+    reason: str = ""
+    barycenter_goal: tuple[float, float] = (math.nan, math.nan)
+    orientation_goal: float = math.nan
+
+
+def cross_value(p: FloatArray, port_heading: float) -> float:
+    """Lateral coordinate of the starboard vessel in the port vessel's frame [m].
+
+    Negative when the starboard vessel is on the port's right (healthy), positive
+    when it is on the port's left (crossed, the rope twists). Same quantity as
+    the :class:`~hqp_caging.tasks.CrossTask` value.
+    """
+    ex, ey = -math.sin(port_heading), math.cos(port_heading)
+    return ex * (p[2] - p[0]) + ey * (p[3] - p[1])
+
+
+def _unit(a: float) -> tuple[float, float]:
+    return (math.cos(a), math.sin(a))
+
+
+@dataclass
+class Supervisor:
+    """The finite-state machine of one vessel.
+
+    Args:
+        role: ``"port"`` or ``"starboard"``.
+        goal: designated position [m].
+        config: thresholds.
+        gains: task gains.
+        v_max: speed bound [m/s].
+        polygon_sides: K of the speed polygon (HQP).
+        speed_model: ``"polygon"`` or ``"cone"``.
+        no_backward_phases: phases in which the no-backward-motion bound is on.
+    """
+
+    role: Role
+    goal: tuple[float, float]
+    config: SupervisorConfig = field(default_factory=SupervisorConfig)
+    gains: GainConfig = field(default_factory=GainConfig)
+    v_max: float = 1.5
+    polygon_sides: int = 16
+    speed_model: Literal["polygon", "cone"] = "polygon"
+    no_backward_phases: frozenset[Phase] = frozenset({Phase.TRANSPORT})
+    phase: Phase = Phase.INIT
+    resume: Phase = Phase.INIT
+    advance_dir: float = math.nan
+    target0: tuple[float, float] | None = None
+    hold_point: tuple[float, float] | None = None
+    release_t: float = math.nan
+    transitions: list[tuple[float, Phase, str]] = field(default_factory=list)
+
+    # ----------------------------------------------------------------- helpers
+    def _stack(self, b: Belief) -> FloatArray:
+        own = b.own.position
+        peer = b.peer.position if b.peer is not None else own
+        if b.peer is not None and b.peer.age_s > 0.0:  # extrapolate the peer's report
+            age = min(b.peer.age_s, 2.0)
+            peer = (peer[0] + b.peer.velocity[0] * age, peer[1] + b.peer.velocity[1] * age)
+        pp, ps = (own, peer) if self.role == "port" else (peer, own)
+        return np.array([pp[0], pp[1], ps[0], ps[1]])
+
+    def _port_heading(self, b: Belief) -> float:
+        if self.role == "port" or b.peer is None:
+            return b.own.heading
+        return b.peer.heading
+
+    def _switch(self, t: float, phase: Phase, reason: str) -> str:
+        self.phase = phase
+        self.transitions.append((t, phase, reason))
+        return reason
+
+    def _limits(self, phase: Phase, p: FloatArray) -> VelocityLimits:
+        axis = None
+        if phase in self.no_backward_phases:
+            d = p[2:4] - p[0:2]
+            axis = wrap_angle(math.atan2(float(d[1]), float(d[0])) + math.pi / 2.0)
+        return VelocityLimits(
+            v_max=self.v_max,
+            polygon_sides=self.polygon_sides,
+            speed_model=self.speed_model,
+            backward_axis=axis,
+        )
+
+    def _safety_tasks(self, p: FloatArray, port_heading: float) -> list[Task]:
+        c, g = self.config, self.gains
+        d = p[2:4] - p[0:2]
+        r = float(np.hypot(d[0], d[1]))
+        fallback = (float(d[0] / r), float(d[1] / r)) if r > 1e-6 else _unit(port_heading - math.pi / 2)
+        return [
+            CollisionTask(bound=c.collision_bound_m, gain=g.collision, fallback=fallback),
+            DistanceTask(bound=c.distance_bound_m, gain=g.distance, fallback=fallback),
+            CrossTask(axis=port_heading, bound=-c.cross_margin_m, gain=g.cross),
+        ]
+
+    # -------------------------------------------------------------------- step
+    def step(self, b: Belief) -> Plan:
+        """Advance the state machine on belief ``b`` and return this tick's plan."""
+        c = self.config
+        p = self._stack(b)
+        bary = (0.5 * (p[0] + p[2]), 0.5 * (p[1] + p[3]))
+        port_heading = self._port_heading(b)
+        reason = ""
+        if self.target0 is None:
+            self.target0 = b.target
+
+        # ---- peer lost: hold (interrupts everything but INIT/DONE) ----
+        if self.phase not in (Phase.INIT, Phase.DONE, Phase.HOLD):
+            if b.peer_silent_s > c.peer_timeout_s:
+                self.resume = self.phase
+                self.hold_point = b.own.position
+                reason = self._switch(
+                    b.t, Phase.HOLD, f"no message from peer for {b.peer_silent_s:.1f} s"
+                )
+        elif self.phase is Phase.HOLD and b.peer_silent_s <= c.peer_timeout_s:
+            reason = self._switch(b.t, self.resume, "peer heard again")
+
+        if self.phase is Phase.HOLD:
+            assert self.hold_point is not None
+            return self._hold_plan(b, p, reason)
+
+        # ---- synchronisation: follow a peer that reports a later phase ----
+        peer_phase = b.peer.phase if b.peer is not None else Phase.INIT
+        if (
+            self.phase in _SEQUENCE
+            and peer_phase in _SEQUENCE
+            and peer_phase > self.phase
+            and self.phase is not Phase.INIT
+        ):
+            reason = self._enter(b, p, peer_phase, f"peer switched to {peer_phase.name}")
+        elif self.phase is Phase.INIT:
+            peer_ready = b.peer is not None and (b.peer.ready or b.peer.phase > Phase.INIT)
+            if b.own.ready and peer_ready:
+                start = peer_phase if peer_phase in _SEQUENCE and peer_phase > Phase.INIT else (
+                    Phase.APPROACH
+                )
+                reason = self._enter(b, p, start, "both vessels initialised")
+
+        # ---- crossing: untwist, then resume ----
+        crossed = cross_value(p, port_heading) > 0.0 and self.phase in (
+            Phase.APPROACH,
+            Phase.OVERTAKE,
+            Phase.TRANSPORT,
+        )
+        if crossed and self.phase is not Phase.EMERGENCY:
+            self.resume = self.phase
+            self.hold_point = bary
+            reason = self._switch(b.t, Phase.EMERGENCY, "vessels crossed (rope twisted)")
+        elif self.phase is Phase.EMERGENCY and cross_value(p, port_heading) < -c.cross_margin_m:
+            reason = self._switch(b.t, self.resume, "formation untwisted")
+
+        # ---- own thresholds ----
+        if self.phase is Phase.APPROACH:
+            if math.dist(bary, b.target) < c.approach_threshold_m:
+                reason = self._enter(b, p, Phase.OVERTAKE, "barycenter within threshold of target")
+        elif self.phase is Phase.OVERTAKE:
+            assert self.target0 is not None
+            ux, uy = _unit(self.advance_dir)
+            past = (bary[0] - self.target0[0]) * ux + (bary[1] - self.target0[1]) * uy
+            if past > c.overtake_past_m and b.caged is not False:
+                reason = self._enter(b, p, Phase.TRANSPORT, f"barycenter {past:.1f} m past target")
+        elif self.phase is Phase.TRANSPORT:
+            if math.dist(bary, self.goal) < c.release_radius_m:
+                reason = self._enter(b, p, Phase.RELEASE, "barycenter within release radius")
+        elif self.phase is Phase.RELEASE and b.t - self.release_t >= c.release_hold_s:
+            reason = self._enter(b, p, Phase.DONE, "released")
+
+        return self._plan(b, p, bary, port_heading, reason)
+
+    def _enter(self, b: Belief, p: FloatArray, phase: Phase, reason: str) -> str:
+        if phase is Phase.OVERTAKE or (phase > Phase.OVERTAKE and math.isnan(self.advance_dir)):
+            d = p[2:4] - p[0:2]
+            self.advance_dir = wrap_angle(math.atan2(float(d[1]), float(d[0])) + math.pi / 2.0)
+        if phase is Phase.RELEASE:
+            self.release_t = b.t
+            self.hold_point = (0.5 * (p[0] + p[2]), 0.5 * (p[1] + p[3]))
+        if phase is Phase.DONE and math.isnan(self.release_t):
+            self.release_t = b.t
+        return self._switch(b.t, phase, reason)
+
+    def _hold_plan(self, b: Belief, p: FloatArray, reason: str) -> Plan:
+        assert self.hold_point is not None
+        ex = self.hold_point[0] - b.own.position[0]
+        ey = self.hold_point[1] - b.own.position[1]
+        dist = math.hypot(ex, ey)
+        # Deadband of 2 m (an under-actuated boat cannot hold a point exactly),
+        # then a proportional return saturated at half speed.
+        if dist < 2.0:
+            cmd = (0.0, 0.0)
+        else:
+            speed = min(0.2 * dist, 0.5 * self.v_max)
+            cmd = (speed * ex / dist, speed * ey / dist)
+        return Plan(
+            Phase.HOLD, (), self._limits(Phase.HOLD, p), p, override=cmd, reason=reason
+        )
+
+    def _plan(
+        self, b: Belief, p: FloatArray, bary: tuple[float, float], port_heading: float, reason: str
+    ) -> Plan:
+        c, g = self.config, self.gains
+        phase = self.phase
+        limits = self._limits(phase, p)
+        if phase in (Phase.INIT, Phase.RELEASE, Phase.DONE):
+            return Plan(phase, (), limits, p, override=(0.0, 0.0), reason=reason)
+        safety = self._safety_tasks(p, port_heading)
+        if phase is Phase.APPROACH:
+            goal = b.target
+        elif phase is Phase.OVERTAKE:
+            assert self.target0 is not None
+            ux, uy = _unit(self.advance_dir)
+            lead = c.overtake_past_m + c.overtake_lead_m
+            goal = (self.target0[0] + lead * ux, self.target0[1] + lead * uy)
+        elif phase is Phase.TRANSPORT:
+            goal = self.goal
+        else:  # EMERGENCY: hold the barycenter where the crossing was found
+            assert self.hold_point is not None
+            goal = self.hold_point
+        if phase is Phase.OVERTAKE:
+            angle = self.advance_dir
+        else:
+            dx, dy = goal[0] - bary[0], goal[1] - bary[1]
+            if math.hypot(dx, dy) > 2.0 * c.approach_threshold_m:
+                angle = math.atan2(dy, dx)
+            else:  # close to the goal the bearing is noise: keep the formation's angle
+                d = p[2:4] - p[0:2]
+                angle = math.atan2(float(d[1]), float(d[0])) + math.pi / 2.0
+        orientation = OrientationTask(desired=wrap_angle(angle), gain=g.orientation)
+        barycenter = BarycenterTask(desired=goal, gain=g.barycenter)
+        if phase is Phase.EMERGENCY:
+            collision, distance, _ = safety
+            cross = CrossTask(axis=port_heading, bound=-c.cross_margin_m, gain=5.0 * g.cross)
+            tasks: tuple[Task, ...] = (collision, distance, cross, barycenter)
+        else:
+            tasks = (*safety, orientation, barycenter)
+        return Plan(
+            phase,
+            tasks,
+            limits,
+            p,
+            reason=reason,
+            barycenter_goal=goal,
+            orientation_goal=wrap_angle(angle),
+        )
