@@ -1,0 +1,60 @@
+"""Vessel simulator: hull dynamics, actuators, environment, sensors, estimation, scheduling.
+
+One role per module:
+
+* :mod:`~hqp_caging.sim.params`: QBoat-I coefficients derived from the hull figures;
+* :mod:`~hqp_caging.sim.actuators`: thrusters (lag, saturation, weaker reverse) and rudder;
+* :mod:`~hqp_caging.sim.vessel`: Fossen 3-DOF model of one hull, dense output;
+* :mod:`~hqp_caging.sim.environment`: current and wind;
+* :mod:`~hqp_caging.sim.integrators`: fixed-step integrators by name;
+* :mod:`~hqp_caging.sim.world`: hulls + couplings + environment, stepped together;
+
+Conventions: world ENU (x east, y north) [m], yaw CCW from east [rad]; body x
+forward, y to port, r > 0 turns to port; Fossen names eta, nu, tau.
+"""
+
+from hqp_caging.sim.actuators import (
+    STOP,
+    ActuatorCommand,
+    motor_command_for_thrust,
+    thrust_from_motor,
+)
+from hqp_caging.sim.environment import (
+    ConstantCurrent,
+    ConstantWind,
+    Environment,
+    GustyWind,
+    VaryingCurrent,
+    wind_velocity_from,
+)
+from hqp_caging.sim.integrators import INTEGRATORS, Integrator, get_integrator
+from hqp_caging.sim.params import HullFigures, VesselParams, derive_params, qboat_params
+from hqp_caging.sim.vessel import ExternalForce, Vessel, point_force_to_body
+from hqp_caging.sim.world import DEFAULT_DT, Coupling, ElasticTether, World
+
+__all__ = [
+    "DEFAULT_DT",
+    "INTEGRATORS",
+    "STOP",
+    "ActuatorCommand",
+    "ConstantCurrent",
+    "ConstantWind",
+    "Coupling",
+    "ElasticTether",
+    "Environment",
+    "ExternalForce",
+    "GustyWind",
+    "HullFigures",
+    "Integrator",
+    "VaryingCurrent",
+    "Vessel",
+    "VesselParams",
+    "World",
+    "derive_params",
+    "get_integrator",
+    "motor_command_for_thrust",
+    "point_force_to_body",
+    "qboat_params",
+    "thrust_from_motor",
+    "wind_velocity_from",
+]
