@@ -8,6 +8,9 @@ One role per module:
 * :mod:`~hqp_caging.sim.environment`: current and wind;
 * :mod:`~hqp_caging.sim.integrators`: fixed-step integrators by name;
 * :mod:`~hqp_caging.sim.world`: hulls + couplings + environment, stepped together;
+* :mod:`~hqp_caging.sim.sensors`: GPS, compass, IMU;
+* :mod:`~hqp_caging.sim.estimator`: position/velocity/heading estimate, staleness;
+* :mod:`~hqp_caging.sim.scheduler`: multi-rate layers and their time series;
 
 Conventions: world ENU (x east, y north) [m], yaw CCW from east [rad]; body x
 forward, y to port, r > 0 turns to port; Fossen names eta, nu, tau.
@@ -27,8 +30,11 @@ from hqp_caging.sim.environment import (
     VaryingCurrent,
     wind_velocity_from,
 )
+from hqp_caging.sim.estimator import Estimator, EstimatorConfig, PerfectEstimator, StateEstimate
 from hqp_caging.sim.integrators import INTEGRATORS, Integrator, get_integrator
 from hqp_caging.sim.params import HullFigures, VesselParams, derive_params, qboat_params
+from hqp_caging.sim.scheduler import Priority, Scheduler, TimeSeries
+from hqp_caging.sim.sensors import Compass, CompassConfig, Gps, GpsConfig, Imu, ImuConfig
 from hqp_caging.sim.vessel import ExternalForce, Vessel, point_force_to_body
 from hqp_caging.sim.world import DEFAULT_DT, Coupling, ElasticTether, World
 
@@ -37,15 +43,28 @@ __all__ = [
     "INTEGRATORS",
     "STOP",
     "ActuatorCommand",
+    "Compass",
+    "CompassConfig",
     "ConstantCurrent",
     "ConstantWind",
     "Coupling",
     "ElasticTether",
     "Environment",
+    "Estimator",
+    "EstimatorConfig",
     "ExternalForce",
+    "Gps",
+    "GpsConfig",
     "GustyWind",
     "HullFigures",
+    "Imu",
+    "ImuConfig",
     "Integrator",
+    "PerfectEstimator",
+    "Priority",
+    "Scheduler",
+    "StateEstimate",
+    "TimeSeries",
     "VaryingCurrent",
     "Vessel",
     "VesselParams",
