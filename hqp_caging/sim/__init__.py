@@ -11,6 +11,7 @@ One role per module:
 * :mod:`~hqp_caging.sim.sensors`: GPS, compass, IMU;
 * :mod:`~hqp_caging.sim.estimator`: position/velocity/heading estimate, staleness;
 * :mod:`~hqp_caging.sim.scheduler`: multi-rate layers and their time series;
+* :mod:`~hqp_caging.sim.simulation`: boats wired to the scheduler.
 
 Conventions: world ENU (x east, y north) [m], yaw CCW from east [rad]; body x
 forward, y to port, r > 0 turns to port; Fossen names eta, nu, tau.
@@ -35,6 +36,7 @@ from hqp_caging.sim.integrators import INTEGRATORS, Integrator, get_integrator
 from hqp_caging.sim.params import HullFigures, VesselParams, derive_params, qboat_params
 from hqp_caging.sim.scheduler import Priority, Scheduler, TimeSeries
 from hqp_caging.sim.sensors import Compass, CompassConfig, Gps, GpsConfig, Imu, ImuConfig
+from hqp_caging.sim.simulation import Boat, Simulation
 from hqp_caging.sim.vessel import ExternalForce, Vessel, point_force_to_body
 from hqp_caging.sim.world import DEFAULT_DT, Coupling, ElasticTether, World
 
@@ -43,6 +45,7 @@ __all__ = [
     "INTEGRATORS",
     "STOP",
     "ActuatorCommand",
+    "Boat",
     "Compass",
     "CompassConfig",
     "ConstantCurrent",
@@ -63,6 +66,7 @@ __all__ = [
     "PerfectEstimator",
     "Priority",
     "Scheduler",
+    "Simulation",
     "StateEstimate",
     "TimeSeries",
     "VaryingCurrent",
