@@ -8,11 +8,14 @@
   fraction ``heading_gain`` of the wrapped innovation and the gyro bias b by
   ``gyro_bias_gain`` times it (time constant of the heading correction
   T_compass / heading_gain = 1 s at 5 Hz);
-* position and velocity: a Kalman filter with a constant-velocity model per
-  world axis, driven by the IMU specific force rotated to the world frame
-  with the estimated heading, and corrected by GPS fixes. A fix taken at
-  t_m and used at t is moved forward by the estimated velocity,
-  z + v (t - t_m) (latency compensation). Both axes share one covariance.
+* position and velocity: a Kalman filter per world axis with states
+  (position, velocity, acceleration bias), driven by the IMU specific force
+  rotated to the world frame with the estimated heading, and corrected by
+  GPS fixes. The bias state is a random walk: it absorbs the accelerometer
+  bias (which would otherwise integrate into a velocity error of a tenth of
+  a m/s) and follows it slowly as the hull turns. A fix taken at t_m and
+  used at t is moved forward by the estimated velocity, z + v (t - t_m)
+  (latency compensation). Both axes share one covariance (six numbers).
 
 Readings go into an inbox (:meth:`Estimator.on_gps`, :meth:`Estimator.on_compass`)
 stamped with the time they become available; :meth:`Estimator.update` uses those
@@ -120,30 +123,36 @@ class EstimatorConfig:
     Attributes:
         gps_sigma: position noise the filter assumes per axis [m].
         accel_sigma: acceleration uncertainty of the motion model [m/s^2].
+        accel_bias_sigma: random-walk rate of the acceleration bias [m/s^2/sqrt(s)].
+        initial_accel_bias_sigma: initial acceleration-bias uncertainty [m/s^2].
         heading_gain: fraction of the compass innovation applied per reading, in (0, 1].
         gyro_bias_gain: gyro-bias correction per radian of compass innovation [1/s].
         gps_timeout: position is stale after this long without a fix [s].
         compass_timeout: heading is stale after this long without a reading [s].
         use_accelerometers: drive the motion model with the IMU specific force.
-        initial_position_sigma: initial position uncertainty [m].
-        initial_velocity_sigma: initial velocity uncertainty [m/s].
+        initial_position_sigma: initial position uncertainty [m] (launch pose, GPS-grade).
+        initial_velocity_sigma: initial velocity uncertainty [m/s] (launched at rest).
 
     """
 
     gps_sigma: float = 0.6
     accel_sigma: float = 0.1
+    accel_bias_sigma: float = 0.005
+    initial_accel_bias_sigma: float = 0.05
     heading_gain: float = 0.2
     gyro_bias_gain: float = 0.002
     gps_timeout: float = 2.0
     compass_timeout: float = 1.0
     use_accelerometers: bool = True
-    initial_position_sigma: float = 2.0
-    initial_velocity_sigma: float = 0.5
+    initial_position_sigma: float = 1.0
+    initial_velocity_sigma: float = 0.1
 
     def __post_init__(self) -> None:
         for name in (
             "gps_sigma",
             "accel_sigma",
+            "accel_bias_sigma",
+            "initial_accel_bias_sigma",
             "gps_timeout",
             "compass_timeout",
             "initial_position_sigma",
@@ -196,9 +205,17 @@ class Estimator:
         self._r = 0.0
         self._vx = 0.0
         self._vy = 0.0
-        self._ppp = c.initial_position_sigma**2
-        self._ppv = 0.0
-        self._pvv = c.initial_velocity_sigma**2
+        self._bx = 0.0
+        self._by = 0.0
+        # shared covariance of (position, velocity, bias): p00 p01 p02 p11 p12 p22
+        self._cov = (
+            c.initial_position_sigma**2,
+            0.0,
+            0.0,
+            c.initial_velocity_sigma**2,
+            0.0,
+            c.initial_accel_bias_sigma**2,
+        )
         self._r_gps = c.gps_sigma**2
         if initial is None:
             self._x = self._y = self._psi = _NAN
@@ -292,23 +309,33 @@ class Estimator:
                 self._psi = wrap_angle(self._psi + c.heading_gain * e)
                 self._bias -= c.gyro_bias_gain * e
             self._last_heading = max(self._last_heading, t_meas)
-        # ---- position / velocity: predict
+        # ---- position / velocity / bias: predict
         if self._have_position and dt > 0.0:
             psi = self._psi if self._have_heading else 0.0
             cs = math.cos(psi)
             sn = math.sin(psi)
-            awx = cs * ax - sn * ay
-            awy = sn * ax + cs * ay
+            awx = cs * ax - sn * ay - self._bx
+            awy = sn * ax + cs * ay - self._by
             half = 0.5 * dt * dt
             self._x += self._vx * dt + half * awx
             self._y += self._vy * dt + half * awy
             self._vx += awx * dt
             self._vy += awy * dt
-            s2 = c.accel_sigma**2
-            ppp, ppv, pvv = self._ppp, self._ppv, self._pvv
-            self._ppp = ppp + 2.0 * dt * ppv + dt * dt * pvv + s2 * half * half
-            self._ppv = ppv + dt * pvv + s2 * half * dt
-            self._pvv = pvv + s2 * dt * dt
+            p00, p01, p02, p11, p12, p22 = self._cov
+            a00 = p00 + dt * p01 - half * p02
+            a01 = p01 + dt * p11 - half * p12
+            a02 = p02 + dt * p12 - half * p22
+            a11 = p11 - dt * p12
+            a12 = p12 - dt * p22
+            qa = c.accel_sigma**2
+            self._cov = (
+                a00 + dt * a01 - half * a02 + qa * half * half,
+                a01 - dt * a02 + qa * half * dt,
+                a02,
+                a11 - dt * a12 + qa * dt * dt,
+                a12,
+                p22 + c.accel_bias_sigma**2 * dt,
+            )
         # ---- GPS: correct
         q2 = self._gps
         while q2 and q2[0][0] <= t:
@@ -320,17 +347,23 @@ class Estimator:
                 lag = t - t_meas
                 ex = zx + self._vx * lag - self._x
                 ey = zy + self._vy * lag - self._y
-                s = self._ppp + self._r_gps
-                k0 = self._ppp / s
-                k1 = self._ppv / s
+                p00, p01, p02, p11, p12, p22 = self._cov
+                s_inv = 1.0 / (p00 + self._r_gps)
+                k0, k1, k2 = p00 * s_inv, p01 * s_inv, p02 * s_inv
                 self._x += k0 * ex
                 self._y += k0 * ey
                 self._vx += k1 * ex
                 self._vy += k1 * ey
-                ppp, ppv, pvv = self._ppp, self._ppv, self._pvv
-                self._ppp = (1.0 - k0) * ppp
-                self._ppv = (1.0 - k0) * ppv
-                self._pvv = pvv - k1 * ppv
+                self._bx += k2 * ex
+                self._by += k2 * ey
+                self._cov = (
+                    p00 - k0 * p00,
+                    p01 - k0 * p01,
+                    p02 - k0 * p02,
+                    p11 - k1 * p01,
+                    p12 - k1 * p02,
+                    p22 - k2 * p02,
+                )
             self._last_fix = max(self._last_fix, t_meas)
         self.estimate = est = self._make_estimate(t)
         return est
@@ -357,6 +390,11 @@ class Estimator:
     def gyro_bias(self) -> float:
         """Estimated gyro bias [rad/s]."""
         return self._bias
+
+    @property
+    def accel_bias(self) -> tuple[float, float]:
+        """Estimated acceleration bias in the world frame (x, y) [m/s^2]."""
+        return self._bx, self._by
 
     def __call__(self, t: float) -> tuple[float, ...]:
         """Scheduler layer: update at ``t`` [s] and return the estimate's row."""
