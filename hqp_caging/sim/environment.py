@@ -279,6 +279,12 @@ class Environment:
         self._steady: HullEnv | None = None
         if isinstance(self.current, ConstantCurrent) and isinstance(self.wind, ConstantWind):
             self._steady = self._pack(0.0, 0.0, 0.0)
+        #: Fields that do not depend on position are sampled once per time for all hulls.
+        self.uniform = isinstance(self.current, (ConstantCurrent, VaryingCurrent)) and isinstance(
+            self.wind, (ConstantWind, GustyWind)
+        )
+        self._cache_t = math.nan
+        self._cache: HullEnv = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, False)
 
     def _pack(self, t: float, x: float, y: float) -> HullEnv:
         cx, cy, dcx, dcy = self.current.sample(t, x, y)
@@ -297,12 +303,20 @@ class Environment:
     def hull_env(self, t: float, x: float, y: float) -> HullEnv:
         """Fields for one hull over one step at (x, y) [m], time ``t`` [s] (:data:`HullEnv`)."""
         steady = self._steady
-        return steady if steady is not None else self._pack(t, x, y)
+        if steady is not None:
+            return steady
+        if self.uniform:
+            if t != self._cache_t:
+                self._cache = self._pack(t, x, y)
+                self._cache_t = t
+            return self._cache
+        return self._pack(t, x, y)
 
     def advance(self, t: float, h: float) -> None:
         """Advance the random parts of both fields from ``t`` to ``t + h`` [s]."""
         self.current.advance(t, h)
         self.wind.advance(t, h)
+        self._cache_t = math.nan
 
     def current_at(self, t: float, x: float, y: float) -> tuple[float, float, float, float]:
         """Current (vx, vy) [m/s] and its rate of change [m/s^2] at (x, y) [m], time ``t`` [s]."""

@@ -2,10 +2,11 @@
 
 A *layer* is a callable ``fn(t) -> row | None`` run periodically at ``rate_hz``;
 the rows it returns (tuples of floats whose first entry is t [s], one entry
-per column) are appended to that layer's time series at the layer's own rate.
-Each series is a flat ``array('d')`` (amortised O(1) appends of raw doubles:
-no Python float objects are kept alive, no numpy array grows in the loop),
-viewed as an (n, columns) numpy array by :class:`TimeSeries` on demand.
+per column) are appended to that layer's list of rows at the layer's own rate
+(amortised O(1), no numpy array grows in the loop) and converted to an
+(n, columns) array by :class:`TimeSeries` on demand. A layer may instead keep
+its own record and hand the scheduler a function that returns it (the IMU
+does: it evaluates its 100 Hz samples with numpy when asked).
 Layers are supplied from outside with :meth:`Scheduler.add_layer`: the
 simulator's own sensors, estimators and low-level controllers, and the mission
 runner's supervisor + merger (1 Hz per boat) and peer link, all the same way.
@@ -40,7 +41,6 @@ from __future__ import annotations
 
 import math
 import time
-from array import array
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -130,21 +130,22 @@ class TimeSeries:
     Args:
         name: layer name.
         columns: column names; the first is ``"t"``.
-        data: the recorded values, row after row (shared, not copied).
+        rows: the recorded rows (a list of tuples, shared, not copied) or an array
+            of shape (n, len(columns)).
 
     """
 
-    def __init__(self, name: str, columns: Sequence[str], data: array[float]) -> None:
+    def __init__(self, name: str, columns: Sequence[str], rows: list[Row] | FloatArray) -> None:
         self.name = name
         self.columns = tuple(columns)
-        self.data = data
+        self.rows = rows
 
     def __len__(self) -> int:
-        return len(self.data) // len(self.columns)
+        return len(self.rows)
 
     def array(self) -> FloatArray:
         """All rows as a float array of shape (n, len(columns)) (a copy)."""
-        out = np.array(self.data, dtype=np.float64)
+        out = np.array(self.rows, dtype=np.float64)
         return out.reshape(-1, len(self.columns))
 
     def __getitem__(self, column: str) -> FloatArray:
@@ -179,7 +180,7 @@ class _Entry:
     columns: tuple[str, ...]
     batch: BatchLayerFn | None = None
     series: Callable[[], TimeSeries] | None = None
-    data: array[float] = field(default_factory=lambda: array("d"))
+    rows: list[Row] = field(default_factory=list)
     stats: LayerStats = field(default_factory=lambda: LayerStats(""))
 
 
@@ -349,7 +350,7 @@ class Scheduler:
             raise ConfigError("layer", name, f"no such layer; have {list(self._by_name)}")
         if entry.series is not None:
             return entry.series()
-        return TimeSeries(name, entry.columns, entry.data)
+        return TimeSeries(name, entry.columns, entry.rows)
 
     def stats(self) -> list[LayerStats]:
         """Profiling counters: the world first, then every layer."""
@@ -404,7 +405,7 @@ class Scheduler:
     def _store(e: _Entry, row: Sequence[float]) -> None:
         if len(row) != len(e.columns):
             raise StateError(f"{e.name}.row", row, f"expected {len(e.columns)} values {e.columns}")
-        e.data.extend(row)
+        e.rows.append(tuple(row))
 
     def _run_boundary(self, now: int) -> None:
         nxt = _NEVER
@@ -419,7 +420,7 @@ class Scheduler:
                     if row is not None and e.record:
                         if len(row) != len(e.columns):
                             self._store(e, row)  # raises
-                        e.data.extend(row)
+                        e.rows.append(row)
                 e.next_tick += e.period
                 if e.next_tick <= now:  # a late layer: skip to the next slot
                     e.next_tick += -(-(now + 1 - e.next_tick) // e.period) * e.period
@@ -453,7 +454,10 @@ class Scheduler:
                                 len(values),
                                 f"expected {len(times)} rows of {len(e.columns)} values",
                             )
-                        e.data.extend(values)
+                        ncols = len(e.columns)
+                        e.rows.extend(
+                            tuple(values[i : i + ncols]) for i in range(0, len(values), ncols)
+                        )
                 elif profile:
                     while tick <= now:
                         self._call(e, tick)
@@ -462,13 +466,13 @@ class Scheduler:
                     fn = e.fn
                     record = e.record
                     ncols = len(e.columns)
-                    data = e.data
+                    rows = e.rows
                     while tick <= now:
                         row = fn(tick / tps)
                         if record and row is not None:
                             if len(row) != ncols:
                                 store(e, row)  # raises
-                            data.extend(row)
+                            rows.append(row)
                         tick += period
                 e.next_tick = tick
             if tick < nxt:

@@ -27,8 +27,8 @@ seed), so a run is reproducible.
 from __future__ import annotations
 
 import math
-from array import array
 from dataclasses import dataclass
+from itertools import chain
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -358,9 +358,10 @@ class Imu:
         self._sy = 0.0
         self._t_last = _NAN
         self._psums: dict[tuple[int, int, int], tuple[float, ...]] = {}
-        self._rec_times: array[float] = array("d")
-        self._rec_noise: array[float] = array("d")
-        self._rec_steps: array[float] = array("d")
+        # per call of batch(): its times, its noise values, the step polynomials
+        self._rec_times: list[list[float]] = []
+        self._rec_noise: list[list[float]] = []
+        self._rec_steps: list[tuple[float, ...]] = []
 
     def __call__(self, t: float) -> None:
         """Sample at ``t`` [s] (inside the last dynamics step); recorded internally."""
@@ -371,7 +372,7 @@ class Imu:
         n = len(times)
         s0 = (times[0] - t0) * inv_h
         ds = (times[1] - times[0]) * inv_h if n > 1 else 0.0
-        key = (n, round(s0 * 1e9), round(ds * 1e9))
+        key = (n, int(s0 * 1e9 + 0.5), int(ds * 1e9 + 0.5))
         hit = self._psums.get(key)
         if hit is not None:
             return hit
@@ -400,11 +401,16 @@ class Imu:
         t0, h, x0, x1, k0, k1 = self.vessel.step_data()
         if h > 0.0:
             inv_h = 1.0 / h
-            ua, ub, uc, ud = _hermite(x0[3], x1[3], h * k0[3], h * k1[3])
-            va, vb, vc, vd = _hermite(x0[4], x1[4], h * k0[4], h * k1[4])
-            ra, rb, rc, rd = _hermite(x0[5], x1[5], h * k0[5], h * k1[5])
-            du0, dv0 = k0[3], k0[4]
-            ddu, ddv = k1[3] - du0, k1[4] - dv0
+            # cubic Hermite p(s) = a + b s + c s^2 + d s^3 (see _hermite), inlined
+            ua, va, ra = x0[3], x0[4], x0[5]
+            du0, dv0, dr0 = k0[3], k0[4], k0[5]
+            du1, dv1, dr1 = k1[3], k1[4], k1[5]
+            ub, vb, rb = h * du0, h * dv0, h * dr0
+            mu, mv, mr = h * du1, h * dv1, h * dr1
+            eu, ev, er = x1[3] - ua, x1[4] - va, x1[5] - ra
+            uc, vc, rc = 3.0 * eu - 2.0 * ub - mu, 3.0 * ev - 2.0 * vb - mv, 3.0 * er - 2.0 * rb - mr
+            ud, vd, rd = ub + mu - 2.0 * eu, vb + mv - 2.0 * ev, rb + mr - 2.0 * er
+            ddu, ddv = du1 - du0, dv1 - dv0
             p0, p1, p2, p3, p4, p5, p6 = self._power_sums(times, t0, inv_h)
         else:  # before the first step: the current state, no acceleration
             inv_h = 0.0
@@ -432,20 +438,20 @@ class Imu:
         self._sy += dv0 * p0 + ddv * p1 + sum_ru + n * self._by + self._as * sum(noise[2::3])
         self._n += n
         self._t_last = times[-1]
-        self._rec_times.extend(times)
-        self._rec_noise.extend(noise)
-        self._rec_steps.extend(
+        self._rec_times.append(times)
+        self._rec_noise.append(noise)
+        self._rec_steps.append(
             (t0, inv_h, ua, ub, uc, ud, va, vb, vc, vd, ra, rb, rc, rd, du0, ddu, dv0, ddv, n)
         )
         return []
 
     def samples(self) -> FloatArray:
         """All samples so far, shape (n, 4): t [s], gyro_z [rad/s], acc_x, acc_y [m/s^2]."""
-        t = np.frombuffer(self._rec_times, dtype=np.float64)
-        if t.size == 0:
+        if not self._rec_times:
             return np.empty((0, 4))
-        z = np.frombuffer(self._rec_noise, dtype=np.float64).reshape(-1, 3)
-        st = np.frombuffer(self._rec_steps, dtype=np.float64).reshape(-1, 19)
+        t = np.fromiter(chain.from_iterable(self._rec_times), dtype=np.float64)
+        z = np.fromiter(chain.from_iterable(self._rec_noise), dtype=np.float64).reshape(-1, 3)
+        st = np.array(self._rec_steps, dtype=np.float64)
         idx = np.repeat(np.arange(st.shape[0]), st[:, 18].astype(np.int64))
         c = st[idx]
         sf = (t - c[:, 0]) * c[:, 1]
@@ -461,7 +467,7 @@ class Imu:
 
     def series(self) -> TimeSeries:
         """The samples as a :class:`~hqp_caging.sim.scheduler.TimeSeries` (see :meth:`samples`)."""
-        return TimeSeries(self.name, self.columns, array("d", self.samples().ravel()))
+        return TimeSeries(self.name, self.columns, self.samples())
 
     def take(self) -> ImuSample:
         """Means of the samples since the last call, then reset (see :class:`ImuSample`)."""
