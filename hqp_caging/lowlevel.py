@@ -140,6 +140,8 @@ class LowLevelConfig:
         heading_integral_limit: clamp of the integral yaw moment [N m].
         speed_kp: proportional gain of the surge PI [N s/m].
         speed_ki: integral gain of the surge PI [N/m].
+        speed_integral_limit: clamp of the surge integral [N] (the drag feed-forward
+            carries the steady thrust; the integral only trims it).
         speed_scale_zero_deg: heading error at which the speed reference reaches 0 [deg].
         max_speed: speed-reference limit [m/s] (None: the hull's top speed).
         stop_speed: commands slower than this stop the boat [m/s].
@@ -160,6 +162,7 @@ class LowLevelConfig:
     heading_integral_limit: float = 0.5
     speed_kp: float = 15.0
     speed_ki: float = 4.0
+    speed_integral_limit: float = 2.0
     speed_scale_zero_deg: float = 60.0
     max_speed: float | None = None
     stop_speed: float = 0.02
@@ -187,6 +190,7 @@ class LowLevelConfig:
             "heading_integral_limit",
             "speed_kp",
             "speed_ki",
+            "speed_integral_limit",
             "stop_speed",
             "course_gain",
             "course_min_speed",
@@ -422,9 +426,8 @@ class LowLevelController:
         # anti-windup: integrate unless pushing further into saturation
         if not ((thrust > hi and e_u > 0.0) or (thrust < lo and e_u < 0.0)):
             i_u = self._i_u + c.speed_ki * e_u * dt
-            self._i_u = (
-                -2.0 * t_rev if i_u < -2.0 * t_rev else (2.0 * t_fwd if i_u > 2.0 * t_fwd else i_u)
-            )
+            lim_u = c.speed_integral_limit
+            self._i_u = -lim_u if i_u < -lim_u else (lim_u if i_u > lim_u else i_u)
         t_port = 0.5 * (thrust_sat - diff)
         t_stbd = 0.5 * (thrust_sat + diff)
         out = ActuatorCommand(
