@@ -49,7 +49,7 @@ from typing import Protocol
 
 from hqp_caging.errors import ConfigError
 from hqp_caging.geometry import wrap_angle
-from hqp_caging.sim.actuators import STOP, ActuatorCommand, motor_command_for_thrust
+from hqp_caging.sim.actuators import STOP, ActuatorCommand
 from hqp_caging.sim.logutil import EpisodeLogger
 from hqp_caging.sim.params import VesselParams
 
@@ -64,6 +64,7 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 _NAN = float("nan")
+_TWO_PI = 2.0 * math.pi
 
 
 class Mode:
@@ -327,19 +328,14 @@ class LowLevelController:
 
         """
         c = self.config
-        dt = 0.0 if self._t_prev is None else min(max(t - self._t_prev, 0.0), 1.0)
+        t_prev = self._t_prev
+        dt = 0.0 if t_prev is None else t - t_prev
+        dt = 0.0 if dt < 0.0 else (1.0 if dt > 1.0 else dt)
         self._t_prev = t
-        # ---- estimate
+        # ---- estimate (a NaN or inf anywhere makes the sum non-finite)
         mode = Mode.RUN
         e = estimate
-        if (
-            math.isfinite(e.x)
-            and math.isfinite(e.y)
-            and math.isfinite(e.psi)
-            and math.isfinite(e.vx)
-            and math.isfinite(e.vy)
-            and math.isfinite(e.r)
-        ):
+        if math.isfinite(e.x + e.y + e.psi + e.vx + e.vy + e.r):
             if self._log.episodes:
                 self._log.clear("estimate")
             self._est = e
@@ -372,7 +368,8 @@ class LowLevelController:
         speed_cmd = math.hypot(vx_c, vy_c)
         if speed_cmd < c.stop_speed:
             return self._stop(t, Mode.STOP_ZERO)
-        speed_cmd = min(speed_cmd, self._u_max)
+        if speed_cmd > self._u_max:
+            speed_cmd = self._u_max
         chi_d = math.atan2(vy_c, vx_c)
         psi = e.psi
         cs = math.cos(psi)
@@ -380,7 +377,7 @@ class LowLevelController:
         vx, vy, r = e.vx, e.vy, e.r
         psi_d = wrap_angle(chi_d + self._beta)
         e_psi = wrap_angle(psi_d - psi)
-        abs_e = abs(e_psi)
+        abs_e = e_psi if e_psi >= 0.0 else -e_psi
         # ---- course correction (crab angle), learnt in steady running only
         if (
             c.course_gain > 0.0
@@ -388,8 +385,8 @@ class LowLevelController:
             and abs_e < self._course_band
             and math.hypot(vx, vy) > c.course_min_speed
         ):
-            e_chi = wrap_angle(chi_d - math.atan2(vy, vx))
-            if abs(e_chi) < self._course_max:
+            e_chi = math.remainder(chi_d - math.atan2(vy, vx), _TWO_PI)
+            if -self._course_max < e_chi < self._course_max:
                 beta = self._beta + c.course_gain * e_chi * dt
                 cm = self._course_max
                 self._beta = -cm if beta < -cm else (cm if beta > cm else beta)
@@ -430,9 +427,10 @@ class LowLevelController:
             self._i_u = -lim_u if i_u < -lim_u else (lim_u if i_u > lim_u else i_u)
         t_port = 0.5 * (thrust_sat - diff)
         t_stbd = 0.5 * (thrust_sat + diff)
+        # inverse propeller law (motor_command_for_thrust), inlined; |T| is within limits
         out = ActuatorCommand(
-            motor_command_for_thrust(t_port, t_fwd, t_rev),
-            motor_command_for_thrust(t_stbd, t_fwd, t_rev),
+            math.sqrt(t_port / t_fwd) if t_port >= 0.0 else -math.sqrt(-t_port / t_rev),
+            math.sqrt(t_stbd / t_fwd) if t_stbd >= 0.0 else -math.sqrt(-t_stbd / t_rev),
             delta,
         )
         self.output = out

@@ -55,6 +55,8 @@ logger = logging.getLogger(__name__)
 
 _INF = float("inf")
 _NAN = float("nan")
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
 
 
 class StateEstimate(NamedTuple):
@@ -86,7 +88,11 @@ class StateEstimate(NamedTuple):
     stale: bool
 
     def row(self) -> tuple[float, ...]:
-        """The estimate as a recordable row (stale as 0/1)."""
+        """The estimate as a row of floats (stale as 0/1).
+
+        A :class:`StateEstimate` is itself a tuple of numbers and can be recorded
+        as it is (``stale`` becomes 0/1 in the array).
+        """
         return (
             self.t,
             self.x,
@@ -285,7 +291,7 @@ class Estimator:
         if imu is not None:
             n, g, mx, my, _ = imu.take()
             if n:
-                if math.isfinite(g) and math.isfinite(mx) and math.isfinite(my):
+                if math.isfinite(g + mx + my):
                     if self._log.episodes:
                         self._log.clear("imu")
                     self._r = g - self._bias
@@ -295,32 +301,40 @@ class Estimator:
                     self._log.report(
                         "imu", "IMU interval rejected: not finite (%r, %r, %r)", g, mx, my
                     )
-        # ---- heading
+        # ---- heading: integrate the gyro, correct with the compass
+        psi = self._psi
+        r = self._r
         if self._have_heading:
-            self._psi = wrap_angle(self._psi + self._r * dt)
+            psi += r * dt
+            if psi > _PI or psi <= -_PI:
+                psi = wrap_angle(psi)
         q = self._compass
         while q and q[0][0] <= t:
             _, t_meas, yaw = q.popleft()
             if not self._have_heading:
-                self._psi = yaw
+                psi = yaw
                 self._have_heading = True
             else:
-                e = wrap_angle(yaw - (self._psi - self._r * (t - t_meas)))
-                self._psi = wrap_angle(self._psi + c.heading_gain * e)
+                e = math.remainder(yaw - (psi - r * (t - t_meas)), _TWO_PI)
+                psi = wrap_angle(psi + c.heading_gain * e)
                 self._bias -= c.gyro_bias_gain * e
-            self._last_heading = max(self._last_heading, t_meas)
+            if t_meas > self._last_heading:
+                self._last_heading = t_meas
+        self._psi = psi
         # ---- position / velocity / bias: predict
+        x, y, vx, vy, bx, by = self._x, self._y, self._vx, self._vy, self._bx, self._by
         if self._have_position and dt > 0.0:
-            psi = self._psi if self._have_heading else 0.0
+            if not self._have_heading:
+                psi = 0.0
             cs = math.cos(psi)
             sn = math.sin(psi)
-            awx = cs * ax - sn * ay - self._bx
-            awy = sn * ax + cs * ay - self._by
+            awx = cs * ax - sn * ay - bx
+            awy = sn * ax + cs * ay - by
             half = 0.5 * dt * dt
-            self._x += self._vx * dt + half * awx
-            self._y += self._vy * dt + half * awy
-            self._vx += awx * dt
-            self._vy += awy * dt
+            x += vx * dt + half * awx
+            y += vy * dt + half * awy
+            vx += awx * dt
+            vy += awy * dt
             p00, p01, p02, p11, p12, p22 = self._cov
             a00 = p00 + dt * p01 - half * p02
             a01 = p01 + dt * p11 - half * p12
@@ -341,21 +355,21 @@ class Estimator:
         while q2 and q2[0][0] <= t:
             _, t_meas, zx, zy = q2.popleft()
             if not self._have_position:
-                self._x, self._y = zx, zy
+                x, y = zx, zy
                 self._have_position = True
             else:
                 lag = t - t_meas
-                ex = zx + self._vx * lag - self._x
-                ey = zy + self._vy * lag - self._y
+                ex = zx + vx * lag - x
+                ey = zy + vy * lag - y
                 p00, p01, p02, p11, p12, p22 = self._cov
                 s_inv = 1.0 / (p00 + self._r_gps)
                 k0, k1, k2 = p00 * s_inv, p01 * s_inv, p02 * s_inv
-                self._x += k0 * ex
-                self._y += k0 * ey
-                self._vx += k1 * ex
-                self._vy += k1 * ey
-                self._bx += k2 * ex
-                self._by += k2 * ey
+                x += k0 * ex
+                y += k0 * ey
+                vx += k1 * ex
+                vy += k1 * ey
+                bx += k2 * ex
+                by += k2 * ey
                 self._cov = (
                     p00 - k0 * p00,
                     p01 - k0 * p01,
@@ -364,7 +378,9 @@ class Estimator:
                     p12 - k1 * p02,
                     p22 - k2 * p02,
                 )
-            self._last_fix = max(self._last_fix, t_meas)
+            if t_meas > self._last_fix:
+                self._last_fix = t_meas
+        self._x, self._y, self._vx, self._vy, self._bx, self._by = x, y, vx, vy, bx, by
         self.estimate = est = self._make_estimate(t)
         return est
 

@@ -447,7 +447,7 @@ class Scheduler:
                         e.stats.calls += len(times)
                     else:
                         values = e.batch(times)
-                    if e.record and e.series is None:
+                    if values and e.record and e.series is None:
                         if len(values) != len(times) * len(e.columns):
                             raise StateError(
                                 f"{e.name}.rows",

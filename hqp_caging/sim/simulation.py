@@ -106,8 +106,8 @@ class Boat:
         return self.controller.set_command(t, vx, vy)
 
     def estimator_layer(self, t: float) -> Row:
-        """Scheduler layer: update the estimate at ``t`` [s]."""
-        return self.estimator.update(t).row()
+        """Scheduler layer: update the estimate at ``t`` [s]; the estimate is the row."""
+        return self.estimator.update(t)
 
     def lowlevel_layer(self, t: float) -> Row:
         """Scheduler layer: run the controller at ``t`` [s] and hold its output on the hull."""

@@ -298,8 +298,8 @@ class Vessel:
         self._t0 = 0.0
         self._h = 0.0
         self._x0: list[float] = list(self.state)
-        self._k0: list[float] = [0.0] * 6
-        self._k1: list[float] = [0.0] * 6
+        self._k0: Sequence[float] = (0.0,) * 6
+        self._k1: Sequence[float] = (0.0,) * 6
         self._have_step = False
         self._env: HullEnv = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, False)
         self._stage_cache: dict[float, tuple[float, float, float]] = {}
@@ -372,7 +372,15 @@ class Vessel:
 
     def apply(self, command: ActuatorCommand) -> bool:
         """Hold an :class:`ActuatorCommand` (see :meth:`set_actuators`)."""
-        return self.set_actuators(command.port, command.starboard, command.rudder)
+        port, starboard, rudder = command
+        dm = self._delta_max
+        if (
+            -1.0 <= port <= 1.0 and -1.0 <= starboard <= 1.0 and -dm <= rudder <= dm
+        ):  # finite and within limits (NaN fails every comparison): keep it as it is
+            self.command = command
+            self._stage_cache.clear()
+            return True
+        return self.set_actuators(port, starboard, rudder)
 
     def _actuators_at(self, tau: float) -> tuple[float, float, float]:
         """(thrust_port [N], thrust_starboard [N], rudder [rad]) at ``tau`` [s] into the step."""
@@ -524,8 +532,8 @@ class Vessel:
         """Commit a step: new state, actuator states at the step's end, dense-output data."""
         h = self._h
         self._x0 = self.state
-        self._k0 = list(k_start)
-        self._k1 = list(k_end)
+        self._k0 = k_start
+        self._k1 = k_end
         cmd = self.command
         decay = self._decay_full if h == self._decay_h else math.exp(-h * self._inv_tau_m)
         self.motor_port = cmd.port + (self.motor_port - cmd.port) * decay
@@ -605,7 +613,7 @@ class Vessel:
 
     def step_data(
         self,
-    ) -> tuple[float, float, list[float], list[float], list[float], list[float]]:
+    ) -> tuple[float, float, list[float], list[float], Sequence[float], Sequence[float]]:
         """Dense-output data of the last step: (t0 [s], h [s], x0, x1, k0, k1).
 
         x0, x1 are the states at t0 and t0 + h, k0, k1 the slopes there (see
