@@ -408,7 +408,9 @@ class Imu:
             ub, vb, rb = h * du0, h * dv0, h * dr0
             mu, mv, mr = h * du1, h * dv1, h * dr1
             eu, ev, er = x1[3] - ua, x1[4] - va, x1[5] - ra
-            uc, vc, rc = 3.0 * eu - 2.0 * ub - mu, 3.0 * ev - 2.0 * vb - mv, 3.0 * er - 2.0 * rb - mr
+            uc = 3.0 * eu - 2.0 * ub - mu
+            vc = 3.0 * ev - 2.0 * vb - mv
+            rc = 3.0 * er - 2.0 * rb - mr
             ud, vd, rd = ub + mu - 2.0 * eu, vb + mv - 2.0 * ev, rb + mr - 2.0 * er
             ddu, ddv = du1 - du0, dv1 - dv0
             p0, p1, p2, p3, p4, p5, p6 = self._power_sums(times, t0, inv_h)
