@@ -34,6 +34,7 @@ class GeoOrigin(NamedTuple):
     Attributes:
         lat: latitude [deg], positive north.
         lon: longitude [deg], positive east.
+
     """
 
     lat: float

@@ -29,6 +29,7 @@ class PeerMessage:
         heading: yaw [rad], ENU.
         phase: sender's supervisor phase.
         ready: sender's estimator has data.
+
     """
 
     sender: str

@@ -78,7 +78,8 @@ class Point(_Model):
         """The point in the local frame [m]."""
         if self.x is not None and self.y is not None:
             return (self.x, self.y)
-        assert self.lat is not None and self.lon is not None
+        if self.lat is None or self.lon is None:  # excluded by the validator
+            raise ConfigError("point", self, "needs x and y or lat and lon")
         return origin.to_local(self.lat, self.lon)
 
 
@@ -94,6 +95,7 @@ class Target(Point):
     Attributes:
         radius_m: object radius [m].
         active: the object reports its own (noisy) position.
+
     """
 
     radius_m: float = Field(default=0.5, gt=0.0)
@@ -247,6 +249,7 @@ def parse_scenario(data: dict[str, Any], name: str = "scenario") -> Scenario:
 
     Raises:
         ConfigError: naming the first invalid field.
+
     """
     raw = dict(data)
     origin = raw.pop("origin", None)
@@ -268,6 +271,7 @@ def load_scenario(path: str | Path) -> Scenario:
 
     Raises:
         ConfigError: unreadable file, invalid TOML or an invalid field.
+
     """
     p = Path(path)
     try:

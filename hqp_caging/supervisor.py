@@ -84,6 +84,7 @@ class VesselInfo:
         phase: its supervisor phase (for the peer, as last reported).
         ready: its estimator has data (INIT done on its side).
         age_s: age of the information [s] (0 for the own estimate).
+
     """
 
     position: tuple[float, float]
@@ -105,6 +106,7 @@ class Belief:
         peer_silent_s: time since the last peer message [s] (inf if never).
         target: target position [m]: its initial position, or its latest report.
         caged: the active target's report (None for a passive target).
+
     """
 
     t: float
@@ -129,6 +131,7 @@ class Plan:
         reason: why the phase changed at this tick (empty if it did not).
         barycenter_goal: desired barycenter [m] (for logs and figures).
         orientation_goal: desired formation angle [rad] (for logs and figures).
+
     """
 
     phase: Phase
@@ -149,7 +152,7 @@ def cross_value(p: FloatArray, port_heading: float) -> float:
     the :class:`~hqp_caging.tasks.CrossTask` value.
     """
     ex, ey = -math.sin(port_heading), math.cos(port_heading)
-    return ex * (p[2] - p[0]) + ey * (p[3] - p[1])
+    return float(ex * (p[2] - p[0]) + ey * (p[3] - p[1]))
 
 
 def _unit(a: float) -> tuple[float, float]:
@@ -169,6 +172,7 @@ class Supervisor:
         polygon_sides: K of the speed polygon (HQP).
         speed_model: ``"polygon"`` or ``"cone"``.
         no_backward_phases: phases in which the no-backward-motion bound is on.
+
     """
 
     role: Role
@@ -223,7 +227,9 @@ class Supervisor:
         c, g = self.config, self.gains
         d = p[2:4] - p[0:2]
         r = float(np.hypot(d[0], d[1]))
-        fallback = (float(d[0] / r), float(d[1] / r)) if r > 1e-6 else _unit(port_heading - math.pi / 2)
+        fallback = (
+            (float(d[0] / r), float(d[1] / r)) if r > 1e-6 else _unit(port_heading - math.pi / 2)
+        )
         return [
             CollisionTask(bound=c.collision_bound_m, gain=g.collision, fallback=fallback),
             DistanceTask(bound=c.distance_bound_m, gain=g.distance, fallback=fallback),
@@ -268,8 +274,10 @@ class Supervisor:
         elif self.phase is Phase.INIT:
             peer_ready = b.peer is not None and (b.peer.ready or b.peer.phase > Phase.INIT)
             if b.own.ready and peer_ready:
-                start = peer_phase if peer_phase in _SEQUENCE and peer_phase > Phase.INIT else (
-                    Phase.APPROACH
+                start = (
+                    peer_phase
+                    if peer_phase in _SEQUENCE and peer_phase > Phase.INIT
+                    else (Phase.APPROACH)
                 )
                 reason = self._enter(b, p, start, "both vessels initialised")
 
@@ -327,9 +335,7 @@ class Supervisor:
         else:
             speed = min(0.2 * dist, 0.5 * self.v_max)
             cmd = (speed * ex / dist, speed * ey / dist)
-        return Plan(
-            Phase.HOLD, (), self._limits(Phase.HOLD, p), p, override=cmd, reason=reason
-        )
+        return Plan(Phase.HOLD, (), self._limits(Phase.HOLD, p), p, override=cmd, reason=reason)
 
     def _plan(
         self, b: Belief, p: FloatArray, bary: tuple[float, float], port_heading: float, reason: str

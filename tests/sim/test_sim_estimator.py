@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-from simtools import run_closed_loop
 
 from hqp_caging.errors import ConfigError, StateError
 from hqp_caging.sim import Estimator, EstimatorConfig, GpsConfig, Simulation
 from hqp_caging.sim.sensors import ImuSample
+from tests.sim.simtools import run_closed_loop
 
 
 def _manoeuvre(t: float) -> tuple[float, float]:

@@ -9,7 +9,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from simtools import heading_error_deg, run_closed_loop, settling_time
 
 from hqp_caging.errors import ConfigError
 from hqp_caging.lowlevel import LowLevelConfig, LowLevelController, Mode
@@ -20,6 +19,7 @@ from hqp_caging.sim import (
     StateEstimate,
     qboat_params,
 )
+from tests.sim.simtools import heading_error_deg, run_closed_loop, settling_time
 
 P = qboat_params()
 

@@ -8,7 +8,6 @@ import math
 
 import numpy as np
 import pytest
-from simtools import run_open_loop
 
 from hqp_caging.errors import ConfigError
 from hqp_caging.sim import (
@@ -22,6 +21,7 @@ from hqp_caging.sim import (
     qboat_params,
 )
 from hqp_caging.sim.integrators import rk4_step
+from tests.sim.simtools import run_open_loop
 
 P = qboat_params()
 
