@@ -23,6 +23,37 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return bench_main(args.states, args.seed, args.json)
 
 
+def _cmd_run(args: argparse.Namespace) -> int:
+    from hqp_caging.hqp.backends import get_spec
+    from hqp_caging.mission import run_mission
+    from hqp_caging.report import write_outputs
+    from hqp_caging.scenario import default_scenario, load_scenario
+
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    if args.solver is not None:
+        get_spec(args.solver, field="--solver")  # unknown solver: exit 2 naming it
+    controller = args.controller or scenario.controller.kind
+    solver = args.solver or scenario.controller.solver
+    out = args.out or Path("runs") / f"{scenario.name}-{controller}"
+    label = controller + (f"/{solver}" if controller == "hqp" else "")
+    print(f"hqp-caging run: {scenario.name}, {label}, seed {args.seed}")
+    result = run_mission(scenario, controller=controller, solver=solver, seed=args.seed)
+    files = write_outputs(result, out)
+    s = result.summary
+    print(
+        f"success={s['success']} captured={s['captured']} delivered={s['delivered']} "
+        f"crossed={s['crossed']} duration={s['duration_s']:.0f} s "
+        f"goal distance={s['final_goal_distance_m']:.2f} m ({s['stop_reason']})"
+    )
+    print(
+        f"distance {s['min_distance_m']:.1f}-{s['max_distance_m']:.1f} m, max commanded speed "
+        f"{s['max_speed_mps']:.2f} m/s, max backward speed {s['max_backward_speed_mps']:.2f} m/s, "
+        f"merge {s['tick_us']:.0f} us, {s['realtime_factor']:.0f}x real time"
+    )
+    print(f"wrote {len(files)} files to {out}/")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``hqp-caging``."""
     parser = argparse.ArgumentParser(
@@ -30,6 +61,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Two-boat caging with NSB and lexicographic-QP task priority control.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run one caging mission in the simulator")
+    run.add_argument("scenario", nargs="?", type=Path, help="scenario TOML (default: Echo Park)")
+    run.add_argument("--controller", choices=("nsb", "hqp"), default=None)
+    run.add_argument("--solver", default=None, help="HQP backend (default: the scenario's)")
+    run.add_argument("--out", type=Path, default=None, help="output directory")
+    run.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    run.set_defaults(func=_cmd_run)
     bench = sub.add_parser("bench", help="benchmark NSB and every HQP backend")
     bench.add_argument("--states", type=int, default=1000, help="formation states (default 1000)")
     bench.add_argument("--seed", type=int, default=0, help="random seed (default 0)")

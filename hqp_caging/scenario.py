@@ -149,6 +149,9 @@ class SupervisorConfig(_Model):
     rope_length_m: float = Field(default=20.0, gt=0.0)
     cross_margin_m: float = Field(default=1.0, ge=0.0)
     release_hold_s: float = Field(default=5.0, ge=0.0)
+    orientation_rate_rad_s: float = Field(default=0.03, gt=0.0)
+    no_backward_phases: tuple[Literal["APPROACH", "OVERTAKE", "TRANSPORT"], ...] = ("TRANSPORT",)
+    orientation_lead_rad: float = Field(default=0.08, gt=0.0)
     peer_timeout_s: float = Field(default=5.0, gt=0.0)
 
     @model_validator(mode="after")
@@ -182,7 +185,7 @@ class MissionConfig(_Model):
     """Run length [s], integrator step [s], layer rates [Hz]."""
 
     duration_s: float = Field(default=400.0, gt=0.0)
-    dt: float = Field(default=0.01, gt=0.0, le=0.1)
+    dt: float = Field(default=0.1, gt=0.0, le=0.1)
     merger_rate_hz: float = Field(default=1.0, gt=0.0)
     control_rate_hz: float = Field(default=10.0, gt=0.0)
     rope: bool = False

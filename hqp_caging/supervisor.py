@@ -144,6 +144,17 @@ class Plan:
     orientation_goal: float = math.nan
 
 
+def twisted(p: FloatArray, port_heading: float, starboard_heading: float, margin: float) -> bool:
+    """True when each vessel sees the other on the wrong side of its own heading.
+
+    The rope is attached at the sterns: it twists when the starboard vessel
+    is on the port vessel's left *and* the port vessel is on the starboard
+    vessel's right, both by more than ``margin`` [m]. A single vessel turning
+    around (one heading reversed) is not a twist.
+    """
+    return cross_value(p, port_heading) > margin and cross_value(p, starboard_heading) > margin
+
+
 def cross_value(p: FloatArray, port_heading: float) -> float:
     """Lateral coordinate of the starboard vessel in the port vessel's frame [m].
 
@@ -190,6 +201,10 @@ class Supervisor:
     hold_point: tuple[float, float] | None = None
     release_t: float = math.nan
     transitions: list[tuple[float, Phase, str]] = field(default_factory=list)
+    #: Rate-limited orientation reference [rad] and its time [s].
+    angle_ref: float = math.nan
+    angle_ref_t: float = math.nan
+    twist_ticks: int = 0
 
     # ----------------------------------------------------------------- helpers
     def _stack(self, b: Belief) -> FloatArray:
@@ -201,10 +216,35 @@ class Supervisor:
         pp, ps = (own, peer) if self.role == "port" else (peer, own)
         return np.array([pp[0], pp[1], ps[0], ps[1]])
 
-    def _port_heading(self, b: Belief) -> float:
-        if self.role == "port" or b.peer is None:
-            return b.own.heading
-        return b.peer.heading
+    def _headings(self, b: Belief) -> tuple[float, float]:
+        peer = b.peer.heading if b.peer is not None else b.own.heading
+        return (b.own.heading, peer) if self.role == "port" else (peer, b.own.heading)
+
+    def _reference(self, t: float, target_angle: float, current: float) -> tuple[float, float]:
+        """Orientation reference and its rate [rad, rad/s].
+
+        The reference turns toward ``target_angle`` at most at
+        ``orientation_rate_rad_s`` and never leads the formation's current
+        angle by more than ``orientation_lead_rad`` (anti-windup: the
+        under-actuated boats turn slowly, and a reference that runs away makes
+        the orientation task ask for large relative velocities, i.e. backward
+        motion of one boat).
+        """
+        c = self.config
+        rate_max = c.orientation_rate_rad_s
+        if math.isnan(self.angle_ref):
+            self.angle_ref, self.angle_ref_t = current, t
+        dt = max(t - self.angle_ref_t, 0.0)
+        err = wrap_angle(target_angle - self.angle_ref)
+        step = max(-rate_max * dt, min(rate_max * dt, err))
+        ref = wrap_angle(self.angle_ref + step)
+        lead = wrap_angle(ref - current)
+        if abs(lead) > c.orientation_lead_rad:
+            ref = wrap_angle(current + math.copysign(c.orientation_lead_rad, lead))
+        self.angle_ref, self.angle_ref_t = ref, t
+        remaining = wrap_angle(target_angle - ref)
+        rate = 0.0 if abs(remaining) < 1e-3 else math.copysign(rate_max, remaining)
+        return ref, rate
 
     def _switch(self, t: float, phase: Phase, reason: str) -> str:
         self.phase = phase
@@ -223,17 +263,16 @@ class Supervisor:
             backward_axis=axis,
         )
 
-    def _safety_tasks(self, p: FloatArray, port_heading: float) -> list[Task]:
+    def _safety_tasks(self, p: FloatArray, axis: float) -> list[Task]:
         c, g = self.config, self.gains
         d = p[2:4] - p[0:2]
         r = float(np.hypot(d[0], d[1]))
-        fallback = (
-            (float(d[0] / r), float(d[1] / r)) if r > 1e-6 else _unit(port_heading - math.pi / 2)
-        )
+        # On top of each other: separate along the formation's starboard side.
+        fallback = (float(d[0] / r), float(d[1] / r)) if r > 1e-6 else _unit(axis - math.pi / 2)
         return [
             CollisionTask(bound=c.collision_bound_m, gain=g.collision, fallback=fallback),
             DistanceTask(bound=c.distance_bound_m, gain=g.distance, fallback=fallback),
-            CrossTask(axis=port_heading, bound=-c.cross_margin_m, gain=g.cross),
+            CrossTask(axis=axis, bound=-c.cross_margin_m, gain=g.cross),
         ]
 
     # -------------------------------------------------------------------- step
@@ -242,7 +281,7 @@ class Supervisor:
         c = self.config
         p = self._stack(b)
         bary = (0.5 * (p[0] + p[2]), 0.5 * (p[1] + p[3]))
-        port_heading = self._port_heading(b)
+        headings = self._headings(b)
         reason = ""
         if self.target0 is None:
             self.target0 = b.target
@@ -282,16 +321,14 @@ class Supervisor:
                 reason = self._enter(b, p, start, "both vessels initialised")
 
         # ---- crossing: untwist, then resume ----
-        crossed = cross_value(p, port_heading) > 0.0 and self.phase in (
-            Phase.APPROACH,
-            Phase.OVERTAKE,
-            Phase.TRANSPORT,
-        )
-        if crossed and self.phase is not Phase.EMERGENCY:
+        moving = self.phase in (Phase.APPROACH, Phase.OVERTAKE, Phase.TRANSPORT)
+        is_twisted = twisted(p, headings[0], headings[1], c.cross_margin_m)
+        self.twist_ticks = self.twist_ticks + 1 if is_twisted else 0
+        if moving and self.twist_ticks >= 3:
             self.resume = self.phase
             self.hold_point = bary
             reason = self._switch(b.t, Phase.EMERGENCY, "vessels crossed (rope twisted)")
-        elif self.phase is Phase.EMERGENCY and cross_value(p, port_heading) < -c.cross_margin_m:
+        elif self.phase is Phase.EMERGENCY and not is_twisted:
             reason = self._switch(b.t, self.resume, "formation untwisted")
 
         # ---- own thresholds ----
@@ -310,7 +347,7 @@ class Supervisor:
         elif self.phase is Phase.RELEASE and b.t - self.release_t >= c.release_hold_s:
             reason = self._enter(b, p, Phase.DONE, "released")
 
-        return self._plan(b, p, bary, port_heading, reason)
+        return self._plan(b, p, bary, headings, reason)
 
     def _enter(self, b: Belief, p: FloatArray, phase: Phase, reason: str) -> str:
         if phase is Phase.OVERTAKE or (phase > Phase.OVERTAKE and math.isnan(self.advance_dir)):
@@ -338,14 +375,18 @@ class Supervisor:
         return Plan(Phase.HOLD, (), self._limits(Phase.HOLD, p), p, override=cmd, reason=reason)
 
     def _plan(
-        self, b: Belief, p: FloatArray, bary: tuple[float, float], port_heading: float, reason: str
+        self,
+        b: Belief,
+        p: FloatArray,
+        bary: tuple[float, float],
+        headings: tuple[float, float],
+        reason: str,
     ) -> Plan:
         c, g = self.config, self.gains
         phase = self.phase
         limits = self._limits(phase, p)
         if phase in (Phase.INIT, Phase.RELEASE, Phase.DONE):
             return Plan(phase, (), limits, p, override=(0.0, 0.0), reason=reason)
-        safety = self._safety_tasks(p, port_heading)
         if phase is Phase.APPROACH:
             goal = b.target
         elif phase is Phase.OVERTAKE:
@@ -358,20 +399,26 @@ class Supervisor:
         else:  # EMERGENCY: hold the barycenter where the crossing was found
             assert self.hold_point is not None
             goal = self.hold_point
+        d = p[2:4] - p[0:2]
+        current = wrap_angle(math.atan2(float(d[1]), float(d[0])) + math.pi / 2.0)
         if phase is Phase.OVERTAKE:
-            angle = self.advance_dir
+            aim = self.advance_dir
         else:
             dx, dy = goal[0] - bary[0], goal[1] - bary[1]
-            if math.hypot(dx, dy) > 2.0 * c.approach_threshold_m:
-                angle = math.atan2(dy, dx)
-            else:  # close to the goal the bearing is noise: keep the formation's angle
-                d = p[2:4] - p[0:2]
-                angle = math.atan2(float(d[1]), float(d[0])) + math.pi / 2.0
-        orientation = OrientationTask(desired=wrap_angle(angle), gain=g.orientation)
+            # close to the goal the bearing is noise: keep the reference
+            near = math.hypot(dx, dy) <= 2.0 * c.approach_threshold_m
+            aim = self.angle_ref if near and not math.isnan(self.angle_ref) else math.atan2(dy, dx)
+        angle, rate = self._reference(b.t, aim, current)
+        safety = self._safety_tasks(p, angle)
+        orientation = OrientationTask(desired=angle, gain=g.orientation, desired_rate=rate)
         barycenter = BarycenterTask(desired=goal, gain=g.barycenter)
         if phase is Phase.EMERGENCY:
             collision, distance, _ = safety
-            cross = CrossTask(axis=port_heading, bound=-c.cross_margin_m, gain=5.0 * g.cross)
+            heading_mean = math.atan2(
+                math.sin(headings[0]) + math.sin(headings[1]),
+                math.cos(headings[0]) + math.cos(headings[1]),
+            )
+            cross = CrossTask(axis=heading_mean, bound=-c.cross_margin_m, gain=5.0 * g.cross)
             tasks: tuple[Task, ...] = (collision, distance, cross, barycenter)
         else:
             tasks = (*safety, orientation, barycenter)
@@ -382,5 +429,5 @@ class Supervisor:
             p,
             reason=reason,
             barycenter_goal=goal,
-            orientation_goal=wrap_angle(angle),
+            orientation_goal=angle,
         )

@@ -1,0 +1,351 @@
+"""Run one caging mission end to end in the simulator and summarise it.
+
+Each vessel is an :class:`Agent`: its own supervisor, merger (NSB or HQP)
+and peer tracker, on top of the simulated boat (sensors, estimator, low-level
+controller, hull). The agents talk only through the simulated link. Layers
+(paper Figure 7): merger/supervisor at ``mission.merger_rate_hz`` (1 Hz), link
+receive at 10 Hz and send at ``link.rate_hz``, low-level control at 10 Hz,
+GPS 2 Hz, compass 5 Hz, IMU 100 Hz, dynamics at ``mission.dt``.
+
+A phase change (own threshold or peer report) triggers an immediate merge and
+an immediate message, so both vessels switch within about one link latency.
+Nothing in a tick raises: an invalid belief (NaN) or a failed merge gives the
+zero velocity with a logged reason.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import statistics
+import sys
+import time
+from dataclasses import dataclass
+from functools import partial
+from typing import Any, TextIO
+
+import numpy as np
+import numpy.typing as npt
+
+from hqp_caging._types import FloatArray
+from hqp_caging.agent import Agent
+from hqp_caging.geometry import compass_deg_to_yaw
+from hqp_caging.hqp import HQPMerger
+from hqp_caging.nsb import NSBMerger
+from hqp_caging.scenario import Scenario
+from hqp_caging.sim.environment import Environment, GustyWind, VaryingCurrent
+from hqp_caging.sim.estimator import StateEstimate
+from hqp_caging.sim.link import SimLink
+from hqp_caging.sim.scheduler import Priority
+from hqp_caging.sim.sensors import CompassConfig, GpsConfig
+from hqp_caging.sim.simulation import Boat, Simulation
+from hqp_caging.supervisor import Phase, Supervisor, twisted
+
+__all__ = ["Agent", "MissionResult", "run_mission"]
+
+log = logging.getLogger(__name__)
+
+_SEQUENCE = (Phase.INIT, Phase.APPROACH, Phase.OVERTAKE, Phase.TRANSPORT, Phase.RELEASE, Phase.DONE)
+#: A vessel holding (peer lost) for this long ends the mission [s].
+HOLD_ABORT_S = 30.0
+MOVING_PHASES = (Phase.APPROACH, Phase.OVERTAKE, Phase.TRANSPORT)
+
+
+@dataclass
+class MissionResult:
+    """Everything a run produced.
+
+    Attributes:
+        scenario: the scenario that ran.
+        summary: the ``summary.json`` content (see :func:`summarize`).
+        ticks: one row per merger tick per vessel.
+        truth: true states: ``{"port": array, "starboard": array}`` with columns
+            :data:`hqp_caging.sim.simulation.TRUTH_COLUMNS`.
+        transitions: ``[{t, vessel, state, reason}]``.
+
+    """
+
+    scenario: Scenario
+    summary: dict[str, Any]
+    ticks: list[dict[str, Any]]
+    truth: dict[str, FloatArray]
+    transitions: list[dict[str, Any]]
+
+
+def _merger(scn: Scenario, controller: str, solver: str) -> NSBMerger | HQPMerger:
+    if controller == "nsb":
+        return NSBMerger()
+    return HQPMerger(backend=solver)
+
+
+def _environment(scn: Scenario, seed: int) -> Environment:
+    env = scn.environment
+    ss = np.random.SeedSequence([seed, 101])
+    cseed, wseed = ss.spawn(2)
+    current = VaryingCurrent(*env.current, sigma=env.current_variation, seed=cseed)
+    wind = GustyWind(*env.wind, gust_sigma=env.wind_gust_std, seed=wseed)
+    return Environment(current=current, wind=wind)
+
+
+class _Progress:
+    """A one-line progress bar on a terminal (nothing otherwise)."""
+
+    def __init__(self, total: float, stream: TextIO | None) -> None:
+        self.total = total
+        self.stream = stream if stream is not None and stream.isatty() else None
+        self.t0 = time.perf_counter()
+
+    def update(self, t: float, label: str) -> None:
+        if self.stream is None:
+            return
+        frac = min(t / self.total, 1.0)
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        wall = time.perf_counter() - self.t0
+        self.stream.write(f"\r[{bar}] {t:6.0f}/{self.total:.0f} s  {label:<22s} {wall:5.1f} s")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.stream is not None:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def run_mission(
+    scenario: Scenario,
+    controller: str | None = None,
+    solver: str | None = None,
+    seed: int = 0,
+    progress: TextIO | None = sys.stderr,
+) -> MissionResult:
+    """Run ``scenario`` and return its :class:`MissionResult`.
+
+    Args:
+        scenario: validated scenario.
+        controller: ``"nsb"`` or ``"hqp"`` (default: the scenario's).
+        solver: HQP backend name (default: the scenario's).
+        seed: seed of sensor noise, environment and link.
+        progress: terminal stream for the progress bar (None: silent).
+
+    """
+    kind = controller or scenario.controller.kind
+    backend = solver or scenario.controller.solver
+    mc = scenario.mission
+    ss = np.random.SeedSequence(seed)
+    sim_seed, link_seed = ss.spawn(2)
+    sim = Simulation(
+        dt=mc.dt,
+        environment=_environment(scenario, seed),
+        seed=int(sim_seed.generate_state(1)[0]),
+        control_rate_hz=mc.control_rate_hz,
+        estimator_rate_hz=mc.control_rate_hz,
+    )
+    sens = scenario.sensors
+    gps = GpsConfig(
+        sigma=sens.gps_noise_m, latency=sens.gps_latency_s, dropout_probability=sens.gps_dropout
+    )
+    compass = CompassConfig(sigma_deg=sens.compass_noise_deg)
+    lk = scenario.link
+    link = SimLink(
+        lk.latency_s, lk.jitter_s, lk.loss, lk.silence_after_s, lk.silent_vessel, link_seed
+    )
+    goal = scenario.local(scenario.goal)
+    target = scenario.local(scenario.target)
+    sc = scenario.controller
+    agents: dict[str, Agent] = {}
+    for role, pose in (("port", scenario.port), ("starboard", scenario.starboard)):
+        x, y = scenario.local(pose)
+        yaw = compass_deg_to_yaw(pose.heading_deg)
+        boat = sim.add_boat(role, (x, y, yaw), gps=gps, compass=compass)
+        sup = Supervisor(
+            role=role,  # type: ignore[arg-type]
+            goal=goal,
+            config=scenario.supervisor,
+            gains=scenario.gains,
+            v_max=sc.v_max,
+            polygon_sides=sc.polygon_sides,
+            speed_model=sc.speed_model,
+            no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
+        )
+        agents[role] = Agent(
+            role,
+            estimate=partial(_estimate, boat),
+            command=boat.command,
+            send=link.send,
+            supervisor=sup,
+            merger=_merger(scenario, kind, backend),
+            target=target,
+        )
+    for role, agent in agents.items():
+        rx = partial(_receive, agent, link)
+        sim.add_layer(f"{role}.link_rx", 10.0, rx, priority=Priority.PEER, record=False)
+        sim.add_layer(
+            f"{role}.link_tx",
+            lk.rate_hz,
+            _no_row(agent.broadcast),
+            priority=Priority.PEER,
+            record=False,
+        )
+        sim.add_layer(
+            f"{role}.mission",
+            mc.merger_rate_hz,
+            _no_row(agent.tick),
+            priority=Priority.MISSION,
+            record=False,
+        )
+
+    bar = _Progress(mc.duration_s, progress)
+    wall0 = time.perf_counter()
+    stop_reason = "time limit reached"
+    while sim.t < mc.duration_s - 1e-9:
+        sim.run(min(1.0, mc.duration_s - sim.t))
+        phases = [a.supervisor.phase for a in agents.values()]
+        bar.update(sim.t, "/".join(p.name for p in phases))
+        if all(p is Phase.DONE for p in phases):
+            stop_reason = "both vessels done"
+            break
+        held = [a for a in agents.values() if not math.isnan(a.hold_since)]
+        if any(sim.t - a.hold_since >= HOLD_ABORT_S for a in held):
+            who = held[0]
+            stop_reason = (
+                f"{who.role} lost its peer ({who.supervisor.transitions[-1][2]}) and held "
+                f"position for {HOLD_ABORT_S:.0f} s"
+            )
+            break
+    bar.close()
+    wall = time.perf_counter() - wall0
+    truth = {role: sim.series(f"{role}.truth").array() for role in agents}
+    transitions = sorted(
+        (
+            {"t": round(t, 3), "vessel": role, "state": ph.name, "reason": why}
+            for role, a in agents.items()
+            for t, ph, why in a.supervisor.transitions
+        ),
+        key=lambda r: (r["t"], r["vessel"]),
+    )
+    ticks = sorted((row for a in agents.values() for row in a.ticks), key=lambda r: r["t"])
+    summary = summarize(
+        scenario, kind, backend, agents, truth, transitions, stop_reason, sim.t, wall, goal, seed
+    )
+    summary["link"] = {"sent": link.sent, "lost": link.lost, "delivered": link.delivered}
+    return MissionResult(scenario, summary, ticks, truth, transitions)
+
+
+def _estimate(boat: Boat) -> StateEstimate:
+    return boat.estimate
+
+
+def _receive(agent: Agent, link: SimLink, t: float) -> None:
+    agent.receive(link.receive(agent.role, t), t)
+
+
+def _no_row(fn: Any) -> Any:
+    def layer(t: float) -> None:
+        fn(t)
+
+    return layer
+
+
+def summarize(
+    scenario: Scenario,
+    controller: str,
+    solver: str,
+    agents: dict[str, Agent],
+    truth: dict[str, FloatArray],
+    transitions: list[dict[str, Any]],
+    stop_reason: str,
+    duration: float,
+    wall: float,
+    goal: tuple[float, float],
+    seed: int,
+) -> dict[str, Any]:
+    """The ``summary.json`` of a run (keys documented in README.md)."""
+    port, stbd = truth["port"], truth["starboard"]
+    n = min(len(port), len(stbd))
+    port, stbd = port[:n], stbd[:n]
+    sep = np.hypot(stbd[:, 1] - port[:, 1], stbd[:, 2] - port[:, 2])
+    bary = 0.5 * (port[:, 1:3] + stbd[:, 1:3])
+    final_goal = float(np.hypot(*(bary[-1] - np.asarray(goal))))
+    # nu is over ground (Fossen): |(u, v)| is the speed over ground, current included
+    sog = [np.hypot(arr[:, 4], arr[:, 5]) for arr in (port, stbd)]
+    first = {
+        ph: min((r["t"] for r in transitions if r["state"] == ph), default=math.nan)
+        for ph in ("APPROACH", "OVERTAKE", "TRANSPORT", "RELEASE", "DONE", "EMERGENCY", "HOLD")
+    }
+    # Crossing, on the true state, while the formation moves: starboard on port's left.
+    moving = np.zeros(n, dtype=bool)
+    t_truth = port[:, 0]
+    start, end = first["APPROACH"], first["RELEASE"]
+    if math.isfinite(start):
+        moving = (t_truth >= start) & (t_truth < (end if math.isfinite(end) else math.inf))
+    margin = scenario.supervisor.cross_margin_m
+    twist = (
+        np.array(
+            [
+                twisted(
+                    np.array([port[i, 1], port[i, 2], stbd[i, 1], stbd[i, 2]]),
+                    port[i, 3],
+                    stbd[i, 3],
+                    margin,
+                )
+                for i in range(n)
+            ]
+        )
+        & moving
+    )
+    # crossed: twisted (each boat sees the other on the wrong side) for 2 s or more
+    dt_truth = float(t_truth[1] - t_truth[0]) if n > 1 else 0.1
+    crossed = _longest_run(twist) * dt_truth >= 2.0
+    ticks = [row for a in agents.values() for row in a.ticks]
+    transport = [r for r in ticks if r["phase"] == "TRANSPORT"]
+    merge_us = [x for a in agents.values() for x in a.merge_us]
+    captured = math.isfinite(first["TRANSPORT"])
+    delivered = (
+        captured and math.isfinite(first["RELEASE"]) and final_goal <= scenario.goal.radius_m
+    )
+    after = sep[moving] if moving.any() else sep
+    sync = _sync_gaps(transitions)
+    fallbacks = sum(1 for r in ticks if r["backend"] in ("nsb", "zero") and r["note"])
+    return {
+        "scenario": scenario.name,
+        "controller": controller,
+        "solver": solver if controller == "hqp" else "",
+        "seed": seed,
+        "success": bool(delivered and not crossed),
+        "captured": captured,
+        "delivered": delivered,
+        "lost": False,
+        "stop_reason": stop_reason,
+        "duration_s": round(duration, 3),
+        "time_to_deliver_s": first["RELEASE"],
+        "final_goal_distance_m": final_goal,
+        "min_distance_m": float(after.min()),
+        "max_distance_m": float(after.max()),
+        "crossed": crossed,
+        "max_speed_mps": max((r["cmd_speed"] for r in ticks), default=0.0),
+        "max_backward_speed_mps": max((r["cmd_backward"] for r in transport), default=0.0),
+        "max_sog_mps": float(max(s.max() for s in sog)),
+        "transitions": transitions,
+        "max_switch_gap_s": sync,
+        "tick_us": statistics.median(merge_us) if merge_us else math.nan,
+        "merger_fallbacks": fallbacks,
+        "wall_s": round(wall, 3),
+        "realtime_factor": duration / wall if wall > 0 else math.inf,
+    }
+
+
+def _longest_run(mask: npt.NDArray[np.bool_]) -> int:
+    best = run = 0
+    for m in mask.tolist():
+        run = run + 1 if m else 0
+        best = max(best, run)
+    return best
+
+
+def _sync_gaps(transitions: list[dict[str, Any]]) -> float:
+    """Largest time between the two vessels entering the same mission phase [s]."""
+    gaps = []
+    for ph in ("APPROACH", "OVERTAKE", "TRANSPORT", "RELEASE"):
+        ts = {r["vessel"]: r["t"] for r in transitions if r["state"] == ph}
+        if len(ts) == 2:
+            gaps.append(abs(ts["port"] - ts["starboard"]))
+    return max(gaps, default=0.0)
