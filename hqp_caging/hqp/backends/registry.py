@@ -65,8 +65,12 @@ def available_backends() -> list[str]:
     return [name for name, spec in _REGISTRY.items() if spec.installed()]
 
 
-def get_spec(name: str) -> BackendSpec:
+def get_spec(name: str, field: str = "backend") -> BackendSpec:
     """Return the spec of an installed backend.
+
+    Args:
+        name: backend name.
+        field: name of the setting reported in the error (e.g. ``"--solver"``).
 
     Raises:
         UnknownBackendError: if ``name`` is not registered or not installed.
@@ -74,7 +78,7 @@ def get_spec(name: str) -> BackendSpec:
     """
     spec = _REGISTRY.get(name)
     if spec is None or not spec.installed():
-        raise UnknownBackendError(name, available_backends())
+        raise UnknownBackendError(name, available_backends(), field=field)
     return spec
 
 
