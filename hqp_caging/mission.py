@@ -31,6 +31,7 @@ from hqp_caging._types import FloatArray
 from hqp_caging.agent import Agent
 from hqp_caging.geometry import compass_deg_to_yaw
 from hqp_caging.hqp import HQPMerger
+from hqp_caging.lowlevel import LowLevelConfig
 from hqp_caging.nsb import NSBMerger
 from hqp_caging.scenario import Scenario
 from hqp_caging.sim.environment import Environment, GustyWind, VaryingCurrent
@@ -151,11 +152,14 @@ def run_mission(
     goal = scenario.local(scenario.goal)
     target = scenario.local(scenario.target)
     sc = scenario.controller
+    # A boat asked to creep (< stop_speed) idles instead of pirouetting on the spot:
+    # an under-actuated hull that spins in place wraps the rope around itself.
+    lowlevel_cfg = LowLevelConfig(stop_speed=mc.stop_speed_mps)
     agents: dict[str, Agent] = {}
     for role, pose in (("port", scenario.port), ("starboard", scenario.starboard)):
         x, y = scenario.local(pose)
         yaw = compass_deg_to_yaw(pose.heading_deg)
-        boat = sim.add_boat(role, (x, y, yaw), gps=gps, compass=compass)
+        boat = sim.add_boat(role, (x, y, yaw), gps=gps, compass=compass, controller=lowlevel_cfg)
         sup = Supervisor(
             role=role,  # type: ignore[arg-type]
             goal=goal,
@@ -299,9 +303,11 @@ def summarize(
     transport = [r for r in ticks if r["phase"] == "TRANSPORT"]
     merge_us = [x for a in agents.values() for x in a.merge_us]
     captured = math.isfinite(first["TRANSPORT"])
-    delivered = (
-        captured and math.isfinite(first["RELEASE"]) and final_goal <= scenario.goal.radius_m
-    )
+    released = math.isfinite(first["RELEASE"])
+    # Delivered: the (true) barycenter is within the goal radius when the vessels release.
+    k_rel = min(int(np.searchsorted(t_truth, first["RELEASE"])), n - 1) if released else n - 1
+    release_goal = float(np.hypot(*(bary[k_rel] - np.asarray(goal))))
+    delivered = captured and released and release_goal <= scenario.goal.radius_m
     after = sep[moving] if moving.any() else sep
     sync = _sync_gaps(transitions)
     fallbacks = sum(1 for r in ticks if r["backend"] in ("nsb", "zero") and r["note"])
@@ -318,6 +324,7 @@ def summarize(
         "duration_s": round(duration, 3),
         "time_to_deliver_s": first["RELEASE"],
         "final_goal_distance_m": final_goal,
+        "release_goal_distance_m": release_goal,
         "min_distance_m": float(after.min()),
         "max_distance_m": float(after.max()),
         "crossed": crossed,

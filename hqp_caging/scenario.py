@@ -143,15 +143,21 @@ class SupervisorConfig(_Model):
     approach_threshold_m: float = Field(default=3.0, gt=0.0)
     overtake_past_m: float = Field(default=5.0, gt=0.0)
     overtake_lead_m: float = Field(default=10.0, gt=0.0)
-    release_radius_m: float = Field(default=3.0, gt=0.0)
+    release_radius_m: float = Field(default=2.0, gt=0.0)
     distance_bound_m: float = Field(default=14.0, gt=0.0)
     collision_bound_m: float = Field(default=8.0, gt=0.0)
     rope_length_m: float = Field(default=20.0, gt=0.0)
     cross_margin_m: float = Field(default=1.0, ge=0.0)
     release_hold_s: float = Field(default=5.0, ge=0.0)
     orientation_rate_rad_s: float = Field(default=0.03, gt=0.0)
-    no_backward_phases: tuple[Literal["APPROACH", "OVERTAKE", "TRANSPORT"], ...] = ("TRANSPORT",)
+    no_backward_phases: tuple[Literal["APPROACH", "OVERTAKE", "TRANSPORT"], ...] = (
+        "APPROACH",
+        "OVERTAKE",
+        "TRANSPORT",
+    )
     orientation_lead_rad: float = Field(default=0.08, gt=0.0)
+    turn_first_rad: float = Field(default=1.0, gt=0.0)
+    turn_lead_m: float = Field(default=4.0, gt=0.0)
     peer_timeout_s: float = Field(default=5.0, gt=0.0)
 
     @model_validator(mode="after")
@@ -189,6 +195,7 @@ class MissionConfig(_Model):
     merger_rate_hz: float = Field(default=1.0, gt=0.0)
     control_rate_hz: float = Field(default=10.0, gt=0.0)
     rope: bool = False
+    stop_speed_mps: float = Field(default=0.15, ge=0.0)
 
 
 class Scenario(_Model):

@@ -246,6 +246,27 @@ class Supervisor:
         rate = 0.0 if abs(remaining) < 1e-3 else math.copysign(rate_max, remaining)
         return ref, rate
 
+    def _passed_between(self, p: FloatArray, target: tuple[float, float]) -> bool:
+        """True when the target lies behind the line joining the vessels, between them.
+
+        With the formation advancing along a (normal to d = p_s - p_p), the
+        target has passed between the boats when (target - barycenter) . a < 0
+        and its offset along d is within r/2 - 1 m: the object is inside the
+        rope's U even if the barycenter never came within the approach threshold
+        (which, with a strong current, can leave the formation circling it).
+        """
+        d = p[2:4] - p[0:2]
+        r = float(np.hypot(d[0], d[1]))
+        if r < 1e-6:
+            return False
+        ux, uy = float(d[0]) / r, float(d[1]) / r
+        ax, ay = -uy, ux  # advancing direction: d rotated by +90 deg
+        rx = target[0] - 0.5 * float(p[0] + p[2])
+        ry = target[1] - 0.5 * float(p[1] + p[3])
+        along = rx * ax + ry * ay
+        lateral = rx * ux + ry * uy
+        return -self.config.approach_threshold_m < along < 0.0 and abs(lateral) < 0.5 * r - 1.0
+
     def _switch(self, t: float, phase: Phase, reason: str) -> str:
         self.phase = phase
         self.transitions.append((t, phase, reason))
@@ -335,6 +356,8 @@ class Supervisor:
         if self.phase is Phase.APPROACH:
             if math.dist(bary, b.target) < c.approach_threshold_m:
                 reason = self._enter(b, p, Phase.OVERTAKE, "barycenter within threshold of target")
+            elif self._passed_between(p, b.target):
+                reason = self._enter(b, p, Phase.OVERTAKE, "target passed between the vessels")
         elif self.phase is Phase.OVERTAKE:
             assert self.target0 is not None
             ux, uy = _unit(self.advance_dir)
@@ -411,7 +434,19 @@ class Supervisor:
         angle, rate = self._reference(b.t, aim, current)
         safety = self._safety_tasks(p, angle)
         orientation = OrientationTask(desired=angle, gain=g.orientation, desired_rate=rate)
-        barycenter = BarycenterTask(desired=goal, gain=g.barycenter)
+        bary_goal = goal
+        turn = wrap_angle(aim - current)
+        if phase in (Phase.APPROACH, Phase.TRANSPORT) and abs(turn) > c.turn_first_rad:
+            # Turn first: a large turn done on the spot would make the boats reverse
+            # (and the rope foul), and a fast barycenter would orbit the goal; aim the
+            # barycenter at a point close ahead, turn_first_rad off the formation's
+            # heading, so the formation wheels forward slowly until it faces the goal.
+            head = current + math.copysign(c.turn_first_rad, turn)
+            bary_goal = (
+                bary[0] + c.turn_lead_m * math.cos(head),
+                bary[1] + c.turn_lead_m * math.sin(head),
+            )
+        barycenter = BarycenterTask(desired=bary_goal, gain=g.barycenter)
         if phase is Phase.EMERGENCY:
             collision, distance, _ = safety
             heading_mean = math.atan2(
