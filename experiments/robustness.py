@@ -123,24 +123,23 @@ def main() -> int:
         w.writeheader()
         w.writerows(rows)
     print(f"{len(scenarios)} scenarios x {args.controllers}: {wall:.0f} s wall, {args.jobs} jobs")
-    print(
-        "| controller | success | crossed | min distance [m] | max distance [m] | max backward [m/s] |"
-    )
-    print("|---|---:|---:|---:|---:|---:|")
+    print("| controller | success | crossed | min / max distance [m] | max backward [m/s] |")
+    print("|---|---:|---:|---:|---:|")
     for c in args.controllers.split(","):
         rs = [r for r in rows if r["controller"] == c]
         ok = sum(r["success"] for r in rs)
-        print(
-            f"| {c} | {ok}/{len(rs)} | {sum(r['crossed'] for r in rs)} | "
-            f"{min(r['min_distance_m'] for r in rs):.1f} | {max(r['max_distance_m'] for r in rs):.1f} | "
-            f"{max(r['max_backward_speed_mps'] for r in rs):.2f} |"
-        )
+        lo = min(r["min_distance_m"] for r in rs)
+        hi = max(r["max_distance_m"] for r in rs)
+        back = max(r["max_backward_speed_mps"] for r in rs)
+        crossed = sum(r["crossed"] for r in rs)
+        print(f"| {c} | {ok}/{len(rs)} | {crossed} | {lo:.1f} / {hi:.1f} | {back:.2f} |")
     for r in rows:
         if not r["success"]:
             print(
-                f"  FAIL {r['controller']} {r['scenario']} bearing {r['target_bearing_deg']:+.0f} deg "
-                f"sep {r['start_distance_m']} m current {r['current_mps']} m/s: crossed={r['crossed']} "
-                f"delivered={r['delivered']} ({r['stop_reason']}, {r['duration_s']:.0f} s)"
+                f"  FAIL {r['controller']} {r['scenario']} bearing "
+                f"{r['target_bearing_deg']:+.0f} deg, sep {r['start_distance_m']} m, current "
+                f"{r['current_mps']} m/s: crossed={r['crossed']} delivered={r['delivered']} "
+                f"({r['stop_reason']}, {r['duration_s']:.0f} s)"
             )
     print(f"wrote {out / 'results.csv'}")
     return 0

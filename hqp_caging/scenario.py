@@ -68,9 +68,13 @@ class Point(_Model):
 
     @model_validator(mode="after")
     def _one_form(self) -> Point:
-        local = self.x is not None and self.y is not None
-        geo = self.lat is not None and self.lon is not None
-        if local == geo or (self.x is None) != (self.y is None):
+        given_local = (self.x is not None, self.y is not None)
+        given_geo = (self.lat is not None, self.lon is not None)
+        if not (
+            given_local in ((True, True), (False, False))
+            and given_geo in ((True, True), (False, False))
+            and any(given_local) != any(given_geo)
+        ):
             raise ValueError("give either x and y [m] or lat and lon [deg]")
         return self
 

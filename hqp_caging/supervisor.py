@@ -13,7 +13,10 @@ priority list, the desired values and the hard limits of that phase
 * ``OVERTAKE``: move along the advancing direction fixed at the switch until
   the barycenter is more than ``overtake_past_m`` past the target's initial
   position (with an active target: until the target also reports it is caged);
-* ``TRANSPORT``: barycenter to the goal, no backward motion;
+* ``TRANSPORT``: barycenter to the goal, no backward motion (the paper's rule;
+  by default HQP keeps the no-backward bound in APPROACH and OVERTAKE too,
+  see ``no_backward_phases``: it makes the formation wheel forward through
+  large turns instead of reversing one boat, which fouls a rope);
 * ``RELEASE``: stop for ``release_hold_s``, then ``DONE``.
 
 A vessel switches on its own thresholds *or* when its peer reports a later
@@ -193,7 +196,9 @@ class Supervisor:
     v_max: float = 1.5
     polygon_sides: int = 16
     speed_model: Literal["polygon", "cone"] = "polygon"
-    no_backward_phases: frozenset[Phase] = frozenset({Phase.TRANSPORT})
+    no_backward_phases: frozenset[Phase] = frozenset(
+        {Phase.APPROACH, Phase.OVERTAKE, Phase.TRANSPORT}
+    )
     phase: Phase = Phase.INIT
     resume: Phase = Phase.INIT
     advance_dir: float = math.nan

@@ -1,0 +1,156 @@
+"""The per-vessel finite-state machine, on hand-made beliefs."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from hqp_caging.scenario import SupervisorConfig
+from hqp_caging.supervisor import Belief, Phase, Supervisor, VesselInfo, cross_value, twisted
+from hqp_caging.tasks import BarycenterTask, CollisionTask, CrossTask, DistanceTask, OrientationTask
+
+NORTH = math.pi / 2
+TARGET = (0.0, 40.0)
+GOAL = (30.0, 80.0)
+
+
+def belief(
+    t: float,
+    port: tuple[float, float] = (-5.0, 0.0),
+    stbd: tuple[float, float] = (5.0, 0.0),
+    peer_phase: Phase = Phase.INIT,
+    peer_ready: bool = True,
+    silent: float = 0.2,
+    heading: float = NORTH,
+) -> Belief:
+    """Belief of the port vessel."""
+    return Belief(
+        t=t,
+        own=VesselInfo(port, (0.0, 0.0), heading),
+        peer=VesselInfo(stbd, (0.0, 0.0), heading, phase=peer_phase, ready=peer_ready),
+        peer_silent_s=silent,
+        target=TARGET,
+    )
+
+
+def phase(sup: Supervisor) -> Phase:
+    """The current phase (a call, so that type checkers do not narrow it)."""
+    return sup.phase
+
+
+def started() -> Supervisor:
+    sup = Supervisor(role="port", goal=GOAL)
+    sup.step(belief(0.0))
+    assert phase(sup) == Phase.APPROACH
+    return sup
+
+
+def test_init_waits_for_peer() -> None:
+    """INIT until the peer has reported that it is ready, then APPROACH; zero command."""
+    sup = Supervisor(role="port", goal=GOAL)
+    plan = sup.step(belief(0.0, peer_ready=False))
+    assert phase(sup) == Phase.INIT
+    assert plan.override == (0.0, 0.0)
+    plan = sup.step(belief(1.0))
+    assert phase(sup) == Phase.APPROACH
+    assert plan.reason == "both vessels initialised"
+
+
+def test_approach_plan_has_the_paper_priorities_and_targets_the_object() -> None:
+    """APPROACH: collision > distance > cross > orientation > barycenter, goal = target."""
+    plan = started().step(belief(1.0))
+    kinds = [type(t) for t in plan.tasks]
+    assert kinds == [CollisionTask, DistanceTask, CrossTask, OrientationTask, BarycenterTask]
+    assert plan.barycenter_goal == TARGET
+    assert plan.limits.backward_axis == pytest.approx(NORTH)  # formation faces north
+
+
+def test_switches_on_own_threshold_then_overtake_then_transport() -> None:
+    """Barycenter within 3 m -> OVERTAKE (goal ahead); 5 m past the target -> TRANSPORT."""
+    sup = started()
+    sup.step(belief(1.0, (-5.0, 38.0), (5.0, 38.0)))
+    assert phase(sup) == Phase.OVERTAKE
+    plan = sup.step(belief(2.0, (-5.0, 39.0), (5.0, 39.0)))
+    assert plan.barycenter_goal[1] > TARGET[1] + 5.0  # a point ahead along the advance
+    sup.step(belief(3.0, (-5.0, 45.5), (5.0, 45.5)))
+    assert phase(sup) == Phase.TRANSPORT
+    plan = sup.step(belief(4.0, (-5.0, 46.0), (5.0, 46.0)))
+    assert plan.barycenter_goal == GOAL
+
+
+def test_follows_a_peer_that_switched_first() -> None:
+    """A peer reporting a later phase makes this vessel switch although its own error is large."""
+    sup = started()
+    sup.step(belief(5.0, peer_phase=Phase.OVERTAKE))
+    assert phase(sup) == Phase.OVERTAKE
+    assert sup.transitions[-1][2] == "peer switched to OVERTAKE"
+
+
+def test_release_then_done_after_hold() -> None:
+    """Within the release radius of the goal: RELEASE (stop), DONE after release_hold_s."""
+    sup = started()
+    sup.step(belief(1.0, peer_phase=Phase.TRANSPORT))
+    sup.step(belief(2.0, (25.0, 80.0), (35.0, 80.0)))
+    assert phase(sup) == Phase.RELEASE
+    plan = sup.step(belief(4.0, (25.0, 80.0), (35.0, 80.0)))
+    assert plan.override == (0.0, 0.0)
+    sup.step(belief(7.5, (25.0, 80.0), (35.0, 80.0)))
+    assert phase(sup) == Phase.DONE
+
+
+def test_silent_peer_makes_the_vessel_hold_and_resume() -> None:
+    """No peer message for longer than the timeout: HOLD at the current point; resume later."""
+    sup = started()
+    plan = sup.step(belief(10.0, silent=6.0))
+    assert phase(sup) == Phase.HOLD
+    assert "no message from peer" in plan.reason
+    assert plan.override == (0.0, 0.0)  # at the hold point: inside the 2 m deadband
+    drifted = sup.step(belief(11.0, port=(-5.0, -6.0), silent=7.0))
+    assert drifted.override is not None
+    assert drifted.override[1] > 0.0  # returns north toward the hold point
+    sup.step(belief(12.0, silent=0.1))
+    assert phase(sup) == Phase.APPROACH
+
+
+def test_twisted_rope_triggers_emergency_then_resumes() -> None:
+    """Both vessels see each other on the wrong side for 3 ticks: EMERGENCY; untwisted: resume."""
+    sup = started()
+    crossed = ((5.0, 0.0), (-5.0, 0.0))  # port east of starboard, both heading north
+    for k in range(3):
+        sup.step(belief(1.0 + k, *crossed))
+    assert phase(sup) == Phase.EMERGENCY
+    plan = sup.step(belief(4.0, *crossed))
+    assert any(isinstance(t, CrossTask) for t in plan.tasks)
+    assert not any(isinstance(t, OrientationTask) for t in plan.tasks)
+    sup.step(belief(5.0))
+    assert phase(sup) == Phase.APPROACH
+
+
+def test_twist_needs_both_vessels_on_the_wrong_side() -> None:
+    """One vessel turned around is not a twist; both swapped is."""
+    p = [-5.0, 0.0, 5.0, 0.0]
+    import numpy as np
+
+    arr = np.array(p)
+    assert cross_value(arr, NORTH) == pytest.approx(-10.0)
+    assert not twisted(arr, -NORTH, NORTH, 1.0)  # port reversed only
+    assert twisted(arr, -NORTH, -NORTH, 1.0)  # both reversed: starboard on port's left
+
+
+def test_large_turn_aims_the_barycenter_ahead_first() -> None:
+    """Target behind: the barycenter goal is a point close ahead, not the target (turn first)."""
+    sup = Supervisor(role="port", goal=GOAL, config=SupervisorConfig())
+    sup.step(belief(0.0))
+    b = Belief(
+        0.0,
+        VesselInfo((-5.0, 0.0), (0, 0), NORTH),
+        VesselInfo((5.0, 0.0), (0, 0), NORTH, phase=Phase.APPROACH),
+        0.1,
+        (0.0, -40.0),
+    )
+    plan = sup.step(b)
+    bary = next(t for t in plan.tasks if isinstance(t, BarycenterTask))
+    assert plan.barycenter_goal == (0.0, -40.0)  # the mission goal, for the figures
+    assert bary.desired[1] > 0.0  # the task's goal: a point close ahead
+    assert math.dist(bary.desired, (0.0, 0.0)) <= SupervisorConfig().turn_lead_m + 1e-9
