@@ -54,6 +54,39 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from hqp_caging.errors import ConfigError
+
+    try:
+        from hqp_caging.campaign.compare import CompareOptions, compare, parse_list
+    except ImportError as exc:
+        raise ConfigError(
+            "compare", exc.name, "needs the campaign extra: pip install 'hqp-caging[campaign]'"
+        ) from None
+    opts = CompareOptions(
+        scenarios=args.scenarios,
+        controllers=parse_list(args.controllers),
+        solvers=parse_list(args.solvers),
+        seeds=args.seeds,
+        out=args.out,
+        generator=args.generator,
+        count=args.count,
+        generator_seed=args.generator_seed,
+        duration_s=args.duration,
+        scheduler=args.scheduler,
+        scheduler_timeout_s=args.scheduler_timeout,
+        workers=args.workers,
+        timeout_s=args.timeout,
+        resume=args.resume,
+        fresh=args.fresh,
+        max_runs=args.max_runs,
+        metrics=parse_list(args.metrics) if args.metrics is not None else CompareOptions.metrics,
+        figures=not args.no_figures,
+    )
+    compare(opts, progress=sys.stderr, log=sys.stdout)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``hqp-caging``."""
     parser = argparse.ArgumentParser(
@@ -73,6 +106,26 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     bench.add_argument("--json", type=Path, default=None, help="write the report to FILE")
     bench.set_defaults(func=_cmd_bench)
+    cmp = sub.add_parser("compare", help="campaign: scenarios x controllers x solvers x seeds")
+    cmp.add_argument("scenarios", nargs="*", type=Path, help="scenario TOML files or directories")
+    cmp.add_argument("--controllers", default="nsb,hqp", help="comma-separated (default nsb,hqp)")
+    cmp.add_argument("--solvers", default="daqp-hier", help="HQP backends, comma-separated")
+    cmp.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 per scenario (default 1)")
+    cmp.add_argument("--out", type=Path, default=Path("out/compare"), help="output directory")
+    cmp.add_argument("--generator", default=None, help="scenario generator (paper, sweep, ...)")
+    cmp.add_argument("--count", type=int, default=None, help="scenarios to generate")
+    cmp.add_argument("--generator-seed", type=int, default=0, help="seed of the generated set")
+    cmp.add_argument("--duration", type=float, default=None, help="mission duration override [s]")
+    cmp.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
+    cmp.add_argument("--scheduler-timeout", type=float, default=10.0, help="connect timeout [s]")
+    cmp.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    cmp.add_argument("--timeout", type=float, default=120.0, help="wall budget per run [s]")
+    cmp.add_argument("--resume", action="store_true", help="require and resume earlier results")
+    cmp.add_argument("--fresh", action="store_true", help="discard earlier results in --out")
+    cmp.add_argument("--max-runs", type=int, default=None, help="stop after N runs (resume later)")
+    cmp.add_argument("--metrics", default=None, help="metrics for the box plots, comma-separated")
+    cmp.add_argument("--no-figures", action="store_true", help="write the report without figures")
+    cmp.set_defaults(func=_cmd_compare)
     return parser
 
 
