@@ -53,19 +53,28 @@ class Progress:
         self.failed = 0
         self.t0 = time.perf_counter()
         self._last = 0.0
+        self._first: float | None = None
 
     def eta_s(self) -> float:
-        """Estimated time left [s]: elapsed time per finished run x runs left (nan at start)."""
+        """Estimated time left [s] (nan before the first result).
+
+        From the second result on, the rate is measured from the first result,
+        so the workers' start-up does not inflate the estimate.
+        """
         if self.done == 0:
             return float("nan")
-        elapsed = time.perf_counter() - self.t0
-        return elapsed / self.done * (self.total - self.done)
+        now = time.perf_counter()
+        if self.done == 1 or self._first is None or now <= self._first:
+            return (now - self.t0) / self.done * (self.total - self.done)
+        return (now - self._first) / (self.done - 1) * (self.total - self.done)
 
     def update(self, ok: bool) -> None:
         """Count one finished run and redraw (at most 10 times a second)."""
         self.done += 1
         self.failed += 0 if ok else 1
         now = time.perf_counter()
+        if self._first is None:
+            self._first = now
         if self.stream is None or (now - self._last < 0.1 and self.done < self.total):
             return
         self._last = now

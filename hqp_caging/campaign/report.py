@@ -531,16 +531,21 @@ def _success_vs(
     colors = _colors(labels)
     fig, ax = plt.subplots(figsize=(6.0, 4.0))
     centers = [(a + b) / 2.0 for a, b in itertools.pairwise(edges)]
+    counts: list[int] = []
     for label in labels:
         g = df[df["label"] == label]
         rates = []
+        counts = []
         for lo, hi in itertools.pairwise(edges):
             sel = g[(g[column] >= lo) & (g[column] < hi + (1e-9 if hi == edges[-1] else 0.0))]
             rates.append(float(sel["success"].fillna(False).mean()) if len(sel) else math.nan)
+            counts.append(len(sel))
         ax.plot(centers, [100 * r for r in rates], "o-", color=colors[label], label=label)
+    for x, n in zip(centers, counts, strict=True):
+        ax.annotate(f"n={n}", (x, -3.0), ha="center", fontsize=7, color="0.4")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("success [%]")
-    ax.set_ylim(-5, 105)
+    ax.set_ylim(-8, 105)
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()

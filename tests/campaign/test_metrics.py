@@ -1,8 +1,11 @@
+import io
+import math
 from typing import Any
 
 import numpy as np
 import pytest
 
+from hqp_caging.campaign.campaign import Progress
 from hqp_caging.campaign.metrics import (
     METRICS,
     TIMING_COLUMNS,
@@ -153,3 +156,28 @@ def test_metrics_of_a_real_mission_cover_every_metric_column() -> None:
     p = path_samples(res)
     assert p["t"][0] == 0.0 and p["t"][-1] == pytest.approx(res.truth["port"][-1, 0])
     assert len(p["t"]) == len(p["x_port"]) == len(p["y_starboard"])
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_shows_an_estimate_of_the_time_left_on_a_terminal_only() -> None:
+    """On a terminal the progress line counts runs and failures and gives the time left."""
+    tty = _Tty()
+    bar = Progress(4, tty, slots=2)
+    assert math.isnan(bar.eta_s())
+    bar.update(ok=True)
+    bar.update(ok=False)
+    assert bar.eta_s() >= 0.0
+    bar.update(ok=True)
+    bar.update(ok=True)
+    bar.close()
+    text = tty.getvalue()
+    assert "4/4 runs, 1 failed" in text and "left" in text
+    plain = io.StringIO()  # a pipe or a file: nothing written
+    quiet = Progress(2, plain)
+    quiet.update(ok=True)
+    quiet.close()
+    assert plain.getvalue() == ""
