@@ -25,6 +25,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import time
 from abc import ABC, abstractmethod
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
@@ -245,6 +246,7 @@ class DaskExecutor(Executor):
 
         todo: deque[T] = deque(items)
         window = 4 * self.slots
+        checked = time.monotonic()
         owner: dict[str, T] = {}
         as_completed: Any = distributed.as_completed  # untyped library
         pending = as_completed(loop=self.client.loop, with_results=False)
@@ -265,6 +267,8 @@ class DaskExecutor(Executor):
                 yield crash(item, f"dask: {type(exc).__name__}: {exc}")
             finally:
                 fut.release()
+            if time.monotonic() - checked > 5.0:  # workers may join or leave
+                window, checked = 4 * self.slots, time.monotonic()
             while todo and len(owner) < window:
                 submit()
 

@@ -127,7 +127,7 @@ class ResultStore:
     def __init__(self, out: Path, fresh: bool = False) -> None:
         self.out = Path(out)
         if fresh:
-            for name in (JOURNAL, TABLE, CSV, PATHS):
+            for name in (JOURNAL, TABLE, CSV, PATHS, "report.md"):
                 (self.out / name).unlink(missing_ok=True)
             shutil.rmtree(self.out / "figures", ignore_errors=True)
         self.out.mkdir(parents=True, exist_ok=True)
@@ -218,6 +218,6 @@ class ResultStore:
         """Write ``results.parquet``, ``results.csv`` and ``paths.parquet``; return the table."""
         df = self.table(keys)
         df.to_parquet(self.out / TABLE, index=False)
-        df.to_csv(self.out / CSV, index=False, float_format="%.17g")
+        df.to_csv(self.out / CSV, index=False)  # shortest round-trip floats
         self.paths(list(df["run_key"])).to_parquet(self.out / PATHS, index=False)
         return df
