@@ -25,6 +25,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import os
+import threading
 import time
 from abc import ABC, abstractmethod
 from collections import deque
@@ -90,9 +91,34 @@ class Executor(ABC):
         self.close()
 
 
-def _init_worker() -> None:
+def _alive(pid: int) -> bool:
+    """True while process ``pid`` runs (a zombie counts as gone)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True
+
+
+def _watch_parent(pid: int, period_s: float = 1.0) -> None:
+    while _alive(pid):
+        time.sleep(period_s)
+    os._exit(0)  # the campaign process is gone (killed): do not linger
+
+
+def _init_worker(parent_pid: int) -> None:
     # The table records every fallback and failure; keep the terminal quiet.
     logging.getLogger("hqp_caging").setLevel(logging.CRITICAL)
+    # A pool worker whose campaign process was killed would otherwise block
+    # forever on its task queue (it holds that pipe's write end itself), and
+    # keep the fork server alive with it.
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
 
 
 def _mp_context() -> multiprocessing.context.BaseContext:
@@ -132,7 +158,10 @@ class LocalPoolExecutor(Executor):
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=_mp_context(), initializer=_init_worker
+                max_workers=self.workers,
+                mp_context=_mp_context(),
+                initializer=_init_worker,
+                initargs=(os.getpid(),),
             )
         return self._pool
 

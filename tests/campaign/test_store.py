@@ -49,8 +49,31 @@ def test_rerun_with_the_same_seeds_gives_an_identical_table(tmp_path: Path) -> N
     assert a.report is not None and a.report.exists()
 
 
+def _session_members(sid: int) -> list[int]:
+    """Live (not zombie) processes of session ``sid``, from /proc."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":  # fields: state ppid pgrp session
+            out.append(int(entry.name))
+    return out
+
+
+def _leftovers(sid: int, within_s: float) -> list[int]:
+    """Processes of session ``sid`` still alive after ``within_s`` seconds."""
+    deadline = time.monotonic() + within_s
+    while (left := _session_members(sid)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return left
+
+
 def test_resume_after_a_killed_campaign_skips_finished_runs(tmp_path: Path) -> None:
-    """Kill a compare process mid-way; the resumed campaign runs only the rest, same table."""
+    """Kill a compare process mid-way: its pool exits; resuming runs only the rest; same table."""
     out = tmp_path / "killed"
     cmd = [
         sys.executable, "-m", "hqp_caging", "compare", "--generator", "robustness",
@@ -58,7 +81,13 @@ def test_resume_after_a_killed_campaign_skips_finished_runs(tmp_path: Path) -> N
         "--workers", "1", "--no-figures", "--out", str(out),
     ]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        cmd,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,  # its pool processes share the session id proc.pid
+    )
     journal = out / "runs.jsonl"
     deadline = time.monotonic() + 30.0
     while time.monotonic() < deadline:
@@ -67,6 +96,7 @@ def test_resume_after_a_killed_campaign_skips_finished_runs(tmp_path: Path) -> N
         time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)  # as a crash or a lost machine would
     proc.wait()
+    assert _leftovers(proc.pid, within_s=10.0) == []  # no orphaned pool process lingers
     with journal.open("a") as fh:
         fh.write('{"row": {"run_key": "cut sh')  # a line cut short by the kill
     done_before = ResultStore(out).finished()
