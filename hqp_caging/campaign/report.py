@@ -125,6 +125,14 @@ def _ok(df: pd.DataFrame) -> pd.DataFrame:
     return df[df["status"] == "ok"]
 
 
+def _stat(series: pd.Series, how: str) -> float:
+    """``series.<how>()`` as a float over the non-missing values; nan if there are none."""
+    values = series.dropna().astype(float)
+    if not len(values):
+        return 0.0 if how == "sum" else math.nan
+    return float(getattr(values, how)())
+
+
 def _count(series: pd.Series) -> tuple[int, int]:
     """(sum, number of runs with a nonzero value)."""
     s = series.fillna(0)
@@ -155,27 +163,27 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
                 "success_lo": lo,
                 "success_hi": hi,
                 "captured_rate": float(g["captured"].fillna(False).mean()) if n else math.nan,
-                "time_to_deliver_s": float(succ["time_to_deliver_s"].median()),
-                "path_length_m": float(succ["path_length_m"].median()),
-                "energy_J": float(succ["energy_J"].median()),
-                "min_distance_m": float(ok["min_distance_m"].min()),
-                "max_distance_m": float(ok["max_distance_m"].max()),
+                "time_to_deliver_s": _stat(succ["time_to_deliver_s"], "median"),
+                "path_length_m": _stat(succ["path_length_m"], "median"),
+                "energy_J": _stat(succ["energy_J"], "median"),
+                "min_distance_m": _stat(ok["min_distance_m"], "min"),
+                "max_distance_m": _stat(ok["max_distance_m"], "max"),
                 "close_runs": int(ok["close"].fillna(False).sum()),
-                "close_s": float(ok["close_s"].sum()),
+                "close_s": _stat(ok["close_s"], "sum"),
                 "far_runs": int(ok["far"].fillna(False).sum()),
-                "far_s": float(ok["far_s"].sum()),
+                "far_s": _stat(ok["far_s"], "sum"),
                 "crossed_runs": int(ok["crossed"].fillna(False).sum()),
                 "speed_violations": sv,
                 "speed_violation_runs": sv_runs,
-                "max_speed_mps": float(ok["max_speed_mps"].max()),
-                "max_backward_speed_mps": float(ok["max_backward_speed_mps"].max()),
+                "max_speed_mps": _stat(ok["max_speed_mps"], "max"),
+                "max_backward_speed_mps": _stat(ok["max_backward_speed_mps"], "max"),
                 "backward_ticks": bt,
                 "backward_runs": bt_runs,
-                "set_activations": float(ok["set_activations"].mean()),
-                "set_deactivations": float(ok["set_deactivations"].mean()),
-                "merge_us_median": float(ok["merge_us_median"].median()),
-                "merge_us_p95": float(ok["merge_us_p95"].median()),
-                "tick_us": float(ok["tick_us"].median()),
+                "set_activations": _stat(ok["set_activations"], "mean"),
+                "set_deactivations": _stat(ok["set_deactivations"], "mean"),
+                "merge_us_median": _stat(ok["merge_us_median"], "median"),
+                "merge_us_p95": _stat(ok["merge_us_p95"], "median"),
+                "tick_us": _stat(ok["tick_us"], "median"),
                 "solver_fallbacks": fb,
                 "solver_fallback_runs": fb_runs,
                 "solver_failures": fl,
@@ -450,7 +458,7 @@ def _failures(df: pd.DataFrame) -> list[str]:
     lines += _md(
         [
             "controller",
-            "unsuccessful runs",
+            "unsuccessful runs with a result",
             "crossed",
             "never captured",
             "captured, not delivered",

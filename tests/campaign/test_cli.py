@@ -104,3 +104,21 @@ def test_compare_writes_tables_report_and_figures(
     for fig in ("boxplots.png", "paths.png", "success_vs_current.png", "success_vs_bearing.png"):
         assert (out / "figures" / fig).stat().st_size > 1000
     assert "table identity" in printed
+
+
+def test_runs_over_their_budget_are_reported_and_the_campaign_completes(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """Every run timing out: exit 0, each row status timeout with its reason, report lists them."""
+    out = tmp_path / "to"
+    rc = main(
+        ["compare", "--generator", "bearing", "--count", "2", "--timeout", "0.0001",
+         "--no-figures", "--out", str(out)],
+    )  # fmt: skip
+    capsys.readouterr()
+    assert rc == 0
+    table = pd.read_parquet(out / "results.parquet")
+    assert len(table) == 4 and (table["status"] == "timeout").all()
+    assert table["reason"].str.contains("timed out").all()
+    report = (out / "report.md").read_text()
+    assert report.count(": timeout: timed out") == 4
