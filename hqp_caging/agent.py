@@ -123,6 +123,7 @@ class Agent:
         est = self.estimate()
         plan: Plan | None = None
         note = ""
+        merge_us = math.nan
         t0 = time.perf_counter()
         try:
             plan = self.supervisor.step(self.belief(t, est))
@@ -132,7 +133,9 @@ class Agent:
             elif plan.override is not None:
                 cmd = plan.override
             else:
+                tm = time.perf_counter()
                 res = self.merger.merge(plan.tasks, plan.p, plan.limits)
+                merge_us = (time.perf_counter() - tm) * 1e6
                 self.last_result = res
                 v = res.velocity("port" if self.role == "port" else "starboard")
                 cmd = (float(v[0]), float(v[1]))
@@ -154,7 +157,9 @@ class Agent:
             self.hold_since = t
         elif phase is not Phase.HOLD:
             self.hold_since = math.nan
-        self.ticks.append(self._row(t, est, plan, cmd, note))
+        row = self._row(t, est, plan, cmd, note)
+        row["merge_us"] = merge_us
+        self.ticks.append(row)
 
     def _row(
         self,
@@ -189,5 +194,6 @@ class Agent:
             "backend": res.backend if res is not None else "",
             "active": ",".join(res.active) if res is not None else "",
             "saturated": bool(res.saturated) if res is not None else False,
+            "fallback": bool(res.fallbacks) if res is not None else False,
             "note": note or (plan.reason if plan is not None else ""),
         }

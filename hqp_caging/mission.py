@@ -310,7 +310,7 @@ def summarize(
     delivered = captured and released and release_goal <= scenario.goal.radius_m
     after = sep[moving] if moving.any() else sep
     sync = _sync_gaps(transitions)
-    fallbacks = sum(1 for r in ticks if r["backend"] in ("nsb", "zero") and r["note"])
+    fallbacks = sum(1 for r in ticks if r["fallback"])
     return {
         "scenario": scenario.name,
         "controller": controller,

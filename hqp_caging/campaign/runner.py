@@ -12,10 +12,8 @@ progress once per simulated second to a terminal stream; the runner passes a
 stream that raises :class:`RunTimeoutError` once the budget is spent. A run stuck
 inside one simulated second is not interrupted.
 
-Merge time per call is measured by wrapping the merger that the mission
-builds (``hqp_caging.mission._merger``): the wrapper times ``merge`` and
-forwards everything else. It is installed once per process and records into
-a thread-local list, so concurrent runs in threads (a Dask worker) do not mix.
+Merge time per call comes from the ticks' ``merge_us`` column: the merger's
+``merge`` call alone, as timed by the agent.
 """
 
 from __future__ import annotations
@@ -24,10 +22,8 @@ import hashlib
 import math
 import os
 import socket
-import threading
 import time
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -149,60 +145,6 @@ def plan_runs(
     return specs
 
 
-# ----------------------------------------------------------------- merge timing
-_sink = threading.local()
-_install_lock = threading.Lock()
-
-
-class _TimedMerger:
-    """Forwards to a merger and appends the wall time of each ``merge`` call [us]."""
-
-    def __init__(self, inner: Any, times: list[float]) -> None:
-        self._inner = inner
-        self._times = times
-
-    def merge(self, *args: Any, **kwargs: Any) -> Any:
-        t0 = time.perf_counter()
-        try:
-            return self._inner.merge(*args, **kwargs)
-        finally:
-            self._times.append((time.perf_counter() - t0) * 1e6)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._inner, name)
-
-
-def _install_timer() -> bool:
-    """Wrap ``mission._merger`` once in this process; False if it is not there."""
-    with _install_lock:
-        current = getattr(mission, "_merger", None)
-        if current is None:
-            return False
-        if getattr(current, "_campaign_timed", False):
-            return True
-        original = current
-
-        def timed(*args: Any, **kwargs: Any) -> Any:
-            merger = original(*args, **kwargs)
-            times = getattr(_sink, "times", None)
-            return merger if times is None else _TimedMerger(merger, times)
-
-        timed._campaign_timed = True  # type: ignore[attr-defined]
-        setattr(mission, "_merger", timed)  # noqa: B010  (a private hook: see the docstring)
-        return True
-
-
-@contextmanager
-def _collect_merge_times() -> Iterator[list[float]]:
-    times: list[float] = []
-    _install_timer()
-    _sink.times = times
-    try:
-        yield times
-    finally:
-        _sink.times = None
-
-
 class _Deadline:
     """A fake terminal for ``run_mission``'s progress bar that raises once time is up."""
 
@@ -246,14 +188,14 @@ def execute_run(spec: RunSpec, timeout_s: float | None = None) -> RunRecord:
     t0 = time.perf_counter()
     progress = _Deadline(timeout_s) if timeout_s is not None else None
     try:
-        with _collect_merge_times() as times:
-            result = mission.run_mission(
-                spec.scenario,
-                controller=spec.controller,
-                solver=spec.solver if spec.solver != NO_SOLVER else None,
-                seed=spec.seed,
-                progress=progress,  # type: ignore[arg-type]
-            )
+        result = mission.run_mission(
+            spec.scenario,
+            controller=spec.controller,
+            solver=spec.solver if spec.solver != NO_SOLVER else None,
+            seed=spec.seed,
+            progress=progress,  # type: ignore[arg-type]
+        )
+        times = [float(r["merge_us"]) for r in result.ticks if math.isfinite(r["merge_us"])]
         metrics = run_metrics(result, times)
         path = path_samples(result)
     except RunTimeoutError as exc:
