@@ -148,6 +148,7 @@ class SupervisorConfig(_Model):
     overtake_past_m: float = Field(default=5.0, gt=0.0)
     overtake_lead_m: float = Field(default=10.0, gt=0.0)
     release_radius_m: float = Field(default=2.0, gt=0.0)
+    release_pass_margin_m: float = Field(default=0.5, ge=0.0)
     distance_bound_m: float = Field(default=14.0, gt=0.0)
     collision_bound_m: float = Field(default=8.0, gt=0.0)
     rope_length_m: float = Field(default=20.0, gt=0.0)
@@ -194,7 +195,7 @@ class SensorConfig(_Model):
 class MissionConfig(_Model):
     """Run length [s], integrator step [s], layer rates [Hz]."""
 
-    duration_s: float = Field(default=400.0, gt=0.0)
+    duration_s: float = Field(default=600.0, gt=0.0)
     dt: float = Field(default=0.1, gt=0.0, le=0.1)
     merger_rate_hz: float = Field(default=1.0, gt=0.0)
     control_rate_hz: float = Field(default=10.0, gt=0.0)

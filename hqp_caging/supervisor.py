@@ -251,6 +251,15 @@ class Supervisor:
         rate = 0.0 if abs(remaining) < 1e-3 else math.copysign(rate_max, remaining)
         return ref, rate
 
+    @staticmethod
+    def _behind(p: FloatArray, point: tuple[float, float]) -> bool:
+        """True when ``point`` lies behind the line joining the vessels."""
+        d = p[2:4] - p[0:2]
+        ax, ay = -float(d[1]), float(d[0])  # advancing direction (unnormalised)
+        rx = point[0] - 0.5 * float(p[0] + p[2])
+        ry = point[1] - 0.5 * float(p[1] + p[3])
+        return rx * ax + ry * ay < 0.0
+
     def _passed_between(self, p: FloatArray, target: tuple[float, float]) -> bool:
         """True when the target lies behind the line joining the vessels, between them.
 
@@ -370,8 +379,13 @@ class Supervisor:
             if past > c.overtake_past_m and b.caged is not False:
                 reason = self._enter(b, p, Phase.TRANSPORT, f"barycenter {past:.1f} m past target")
         elif self.phase is Phase.TRANSPORT:
-            if math.dist(bary, self.goal) < c.release_radius_m:
+            gap = math.dist(bary, self.goal)
+            if gap < c.release_radius_m:
                 reason = self._enter(b, p, Phase.RELEASE, "barycenter within release radius")
+            elif gap < c.release_radius_m + c.release_pass_margin_m and self._behind(p, self.goal):
+                # The formation cannot reverse: once the goal is behind it, coming
+                # closer means a full circle; release now.
+                reason = self._enter(b, p, Phase.RELEASE, "goal passed within release margin")
         elif self.phase is Phase.RELEASE and b.t - self.release_t >= c.release_hold_s:
             reason = self._enter(b, p, Phase.DONE, "released")
 
