@@ -81,3 +81,28 @@ __all__ = [
     "thrust_from_motor",
     "wind_velocity_from",
 ]
+
+# rope, floating object and active target (issue 5)
+from hqp_caging.sim.floating_object import (
+    ActiveTarget,
+    ActiveTargetConfig,
+    HullShape,
+    ObjectConfig,
+    ObjectCoupling,
+    TargetFix,
+)
+from hqp_caging.sim.rope import RopeConfig, RopeCoupling, RopeLoads, RopeModel, rope_layout
+
+__all__ += [
+    "ActiveTarget",
+    "ActiveTargetConfig",
+    "HullShape",
+    "ObjectConfig",
+    "ObjectCoupling",
+    "RopeConfig",
+    "RopeCoupling",
+    "RopeLoads",
+    "RopeModel",
+    "TargetFix",
+    "rope_layout",
+]

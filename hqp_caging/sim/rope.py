@@ -1,0 +1,1213 @@
+"""Lumped-mass floating rope between the two sterns, with the floating object in contact.
+
+Model
+-----
+The rope of rest length L is split into N segments of rest length l0 = L / N,
+with N + 1 nodes; node 0 is fixed to the port vessel's attachment point and
+node N to the starboard vessel's (body point (-1.05, 0) m, the stern of the
+2.1 m QBoat-I). Each interior node carries the mass of one segment plus the
+added mass of its submerged part, m = (mu + C_a rho_w f pi d^2 / 4) l0, where
+f = mu / (rho_w pi d^2 / 4) is the submerged fraction of the floating rope.
+Forces on the nodes:
+
+* axial, tension only: segment s between nodes a, b with length l and unit
+  vector e (a -> b) carries T = max(0, k (l - l0) + c dl/dt), k = EA / l0,
+  c = C / l0, i.e. T = EA eps + C eps_dot in strain units; a slack segment
+  carries nothing (the rope folds freely, no bending stiffness);
+* drag relative to the current, split along the local tangent t (the mean
+  direction of the two adjacent segments): per metre
+  f_n = -1/2 rho_w C_Dn (f d) (|w_n| + w0) w_n and
+  f_t = -1/2 rho_w C_Dt (pi f d) (|w_t| + w0) w_t, with w = v - v_current
+  (w0, a small floor, models the laminar regime and keeps the drag Jacobian
+  defined at rest); wind on a floating rope is neglected;
+* contact with the floating object (:mod:`hqp_caging.sim.floating_object`):
+  a penalty spring and damper along the normal from the segment's closest
+  point to the disk centre, shared by the segment's two nodes as (1 - t, t).
+  The disk keeps track of which side of each nearby segment it is on, so a
+  contact resolved late still pushes the disk back to the side it came from
+  (no tunnelling while the overlap stays below the rope-disk clearance).
+
+The object (a disk) is also in contact with the hulls (capsules), is driven by
+current and wind, and is integrated in the same solve as the rope.
+
+Integration scheme and stability
+--------------------------------
+A realistic 8 mm polypropylene line (mu = 0.03 kg/m, EA = 1e4 N, C_Dn = 1.2)
+is very stiff for its mass: with 1 m segments and m = 0.06 kg per node (added
+mass included) the highest axial mode is omega = 2 sqrt(k / m) ~ 820 rad/s,
+and drag relaxes a node's velocity at 2 c_n l0 |w| / m ~ 95 /s at 1 m/s. An
+explicit scheme (RK4 included) would need steps below ~3 ms; the vessel
+simulator steps at 0.1 s. An *effective* rope that RK4 could take at 0.1 s
+(omega h < 2.8) would need EA / m' < (14 l0)^2, i.e. EA < 12 N at the real
+mass (a rubber band stretching several-fold under the boats' 10 N) or a rope
+a hundred times too heavy; neither keeps the physics. So the rope keeps its
+real stiffness and is integrated *implicitly*, inside the coupling:
+
+* one **linearised backward-Euler step** per world step (Baraff-Witkin): with
+  v+ = v + dv and x+ = x + h v+,
+  (M - h C - h^2 K) dv = h (F(x, v) + h K v), K = dF/dx and C = dF/dv
+  evaluated at the start of the step. For tension-only springs K uses the
+  stiffness k e e^T plus the geometric term (T_el / l)(I - e e^T), T_el >= 0;
+  drag and contacts give negative semi-definite C and K; the position
+  dependence of the damping and drag directions is left out, which keeps the
+  matrix symmetric positive definite for any h: the step is unconditionally
+  stable. Backward Euler is L-stable: the axial modes (and fast string modes)
+  are damped out, not resolved; the slow, drag-dominated shape dynamics that
+  matter for caging are kept (drag damps the shape at ~1-100 /s anyway).
+  The matrix is block tridiagonal (2 x 2 blocks, bandwidth 3) and solved by
+  banded Cholesky (LAPACK dpbsv); the object adds a bordered row eliminated
+  by a Schur complement. Everything is vectorised over the nodes.
+* **tension-only and contact switching** is solved within the step, not
+  lagged: which segments are taut and which contacts push is found by an
+  active-set iteration on the predicted end-of-step forces (a segment is
+  active iff k (eps + h eps_dot+) + c eps_dot+ > 0, a contact iff its normal
+  force > 0), warm-started from the current state; 1.1 solves per step on
+  average in the mission benchmark, at most ``max_iterations``. Without it a
+  segment that becomes taut within a step would overshoot by (relative speed
+  x h) and release a spurious k x 0.15 m ~ 1500 N spike into the hulls.
+* **the hulls** stay in the world's RK4. The rope's step is taken at the first
+  stage of each world step with the attachment points moving at their
+  start-of-step velocities (x_end+ = x_end + h v_end), and the resulting
+  end-of-step forces on the attachment points (tension, end drag, contact
+  reactions) are held on the hulls over the whole step (world-frame force,
+  rotated into the body frame with each stage's heading). For a hull of mass
+  m on a rope that presents stiffness K at the attachment (taut 20 m rope:
+  K = EA / L = 500 N/m) this predictor coupling applies -K (x_n + h v_n); its
+  amplification factor is sqrt(1 - K h^2 / (2 m)) < 1 while K h^2 / m < 2
+  (stable and dissipative; holding the force of the start-of-step positions,
+  -K x_n, or the mean of the two, would inject energy: eigenvalues of the
+  one-step maps, det = 1 + K h^2 / (2 m) for the former).
+  For the QBoat-I (52 kg in surge, 68 kg in sway with added mass) at
+  h = 0.1 s the bound is K < 10 000 N/m: the taut rope (K h^2 / m = 0.1) and
+  the object pinned against a hull (k_c = 2000 N/m in series with its inertia)
+  are well inside. The price is first-order accuracy at the interface and
+  numerical damping of the boat-to-boat surge oscillation on a taut rope
+  (reduced mass m / 2: amplitude factor 0.95 per step, damping ratio ~0.1, on
+  top of the rope's own C: 0.04). Measured against the massless
+  :class:`~hqp_caging.sim.world.ElasticTether` (k = EA / L) integrated in the
+  RK4: identical first-step wrench; after 1 s of a 250 N snap the sterns are
+  21.00 m instead of 20.87 m apart (the held end-of-step force is the right
+  end of a falling force).
+
+Length tolerance (the trade-off of a stiff rope with an implicit step): the
+rope keeps its real stiffness, so it stretches by T / EA: 0.1 % per 10 N of
+tension (the two QBoat-I thrusters together give 9.8 N), i.e. 2 cm on 20 m.
+Stated tolerance: the node polyline is never longer than L (1 + T_max / EA)
+by more than 1e-4 L in steady conditions (measured 1.3e-5 in a 0.3 m/s cross
+current); at rest in calm water it keeps its length and shape to 1e-9 m. The
+linearised step adds a second-order stretch when a taut segment turns within
+a step, ~(dtheta l0)^2 / (2 l0): measured at most 7 mm on one segment for an
+end swung at 1.5 m/s around the other (0.75 mm with ``substeps=2``), relaxed
+in the next steps. A slack rope can have a polyline *shorter* than L while it
+folds (segments carry no compression; no bending stiffness), e.g. 18.0 m for
+a 20 m rope pushed through its chord by a current. The mechanical energy of a
+rope between fixed points never grows (kinetic + elastic, checked every step
+over 600 s, with and without drag and damping).
+
+Cost (2-core machine, N = 20): ~100 us per step for the rope alone, ~145 us
+with the object in contact; the mission stack with rope and object runs at
+~220x real time on one core (experiments/rope_realtime.py).
+
+Frames: world ENU (x east, y north) [m]; forces in the world frame [N] unless
+stated; the hull wrench is body-frame (X, Y, N) as everywhere in the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+from scipy.linalg import lapack
+
+from hqp_caging._types import FloatArray
+from hqp_caging.errors import ConfigError, StateError
+from hqp_caging.sim.floating_object import (
+    HullShape,
+    ObjectConfig,
+    hull_contact,
+    object_drag,
+)
+from hqp_caging.sim.world import World
+
+__all__ = [
+    "EndState",
+    "HullLoad",
+    "RopeConfig",
+    "RopeCoupling",
+    "RopeLoads",
+    "RopeModel",
+    "rope_layout",
+]
+
+_dpbsv = lapack.dpbsv
+_EPS_LEN = 1e-9
+
+#: Kinematics of one rope end or body point: (x, y, vx, vy) [m, m/s], world frame.
+EndState = tuple[float, float, float, float]
+#: A world-frame force (fx, fy) [N] at a body point (px, py) [m] of a hull.
+HullLoad = tuple[float, float, float, float]
+#: Complex array: 2-D vectors x + i y.
+ComplexArray = npt.NDArray[np.complex128]
+
+
+def _finite(field: str, value: object) -> float:
+    if not (isinstance(value, (int, float)) and math.isfinite(value)):
+        raise ConfigError(field, value, "must be a finite number")
+    return float(value)
+
+
+def _positive(field: str, value: object) -> float:
+    v = _finite(field, value)
+    if v <= 0.0:
+        raise ConfigError(field, value, "must be > 0")
+    return v
+
+
+def _nonnegative(field: str, value: object) -> float:
+    v = _finite(field, value)
+    if v < 0.0:
+        raise ConfigError(field, value, "must be >= 0")
+    return v
+
+
+def _int_at_least(field: str, value: object, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ConfigError(field, value, f"must be an integer >= {low}")
+    return value
+
+
+@dataclass(frozen=True)
+class RopeConfig:
+    """Floating rope: geometry, mass, elasticity, drag and numerics.
+
+    Defaults: 20 m of 8 mm polypropylene line (floats, about 60 % submerged).
+
+    Attributes:
+        length: rest length L [m] (paper: 20).
+        segments: N, number of segments (N + 1 nodes) [-].
+        mass_per_length: mu [kg/m]; must float (mu < rho_w pi d^2 / 4).
+        diameter: d [m].
+        axial_stiffness: EA [N]: tension per unit strain.
+        axial_damping: C [N s]: tension per unit strain rate (T = EA eps + C eps_dot).
+        drag_normal: C_Dn on the submerged projected depth f d [-].
+        drag_tangential: C_Dt on the submerged perimeter pi f d [-].
+        added_mass_coefficient: C_a on the submerged cross-section [-].
+        rho_water: [kg/m^3].
+        drag_floor_speed: w0 [m/s], linear floor of the quadratic drag.
+        attachment: body point (x, y) [m] of each vessel that holds a rope end.
+        contact_margin: extra distance [m] at which contacts are considered, on top
+            of the relative motion within a step.
+        substeps: implicit rope steps per world step [-].
+        max_iterations: active-set iterations per step (taut segments, contacts) [-].
+
+    Raises:
+        ConfigError: naming the field (``rope.<name>``) for an invalid value.
+
+    """
+
+    length: float = 20.0
+    segments: int = 20
+    mass_per_length: float = 0.03
+    diameter: float = 0.008
+    axial_stiffness: float = 1.0e4
+    axial_damping: float = 200.0
+    drag_normal: float = 1.2
+    drag_tangential: float = 0.01
+    added_mass_coefficient: float = 1.0
+    rho_water: float = 998.0
+    drag_floor_speed: float = 0.02
+    attachment: tuple[float, float] = (-1.05, 0.0)
+    contact_margin: float = 0.05
+    substeps: int = 1
+    max_iterations: int = 6
+
+    def __post_init__(self) -> None:
+        for name in ("length", "mass_per_length", "diameter", "axial_stiffness", "rho_water"):
+            _positive(f"rope.{name}", getattr(self, name))
+        for name in (
+            "axial_damping",
+            "drag_normal",
+            "drag_tangential",
+            "added_mass_coefficient",
+            "drag_floor_speed",
+            "contact_margin",
+        ):
+            _nonnegative(f"rope.{name}", getattr(self, name))
+        _int_at_least("rope.segments", self.segments, 2)
+        _int_at_least("rope.substeps", self.substeps, 1)
+        _int_at_least("rope.max_iterations", self.max_iterations, 1)
+        if self.submerged_fraction >= 1.0:
+            raise ConfigError(
+                "rope.mass_per_length",
+                self.mass_per_length,
+                f"a floating rope of diameter {self.diameter} m must weigh less than "
+                f"{self.rho_water * math.pi * self.diameter**2 / 4:.4g} kg/m",
+            )
+        if len(self.attachment) != 2 or not all(
+            isinstance(a, (int, float)) and math.isfinite(a) for a in self.attachment
+        ):
+            raise ConfigError("rope.attachment", self.attachment, "expected a body point (x, y)")
+
+    @cached_property
+    def submerged_fraction(self) -> float:
+        """Submerged share of the cross-section, f = mu / (rho_w pi d^2 / 4) [-]."""
+        return self.mass_per_length / (self.rho_water * math.pi * self.diameter**2 / 4.0)
+
+    @cached_property
+    def segment_length(self) -> float:
+        """l0 = L / N [m]."""
+        return self.length / self.segments
+
+    @cached_property
+    def node_mass(self) -> float:
+        """Mass of an interior node with added mass [kg]."""
+        area = math.pi * self.diameter**2 / 4.0
+        added = self.added_mass_coefficient * self.rho_water * self.submerged_fraction * area
+        return (self.mass_per_length + added) * self.segment_length
+
+    @cached_property
+    def normal_drag(self) -> float:
+        """c_n = 1/2 rho_w C_Dn f d [N s^2/m^3]: normal drag per metre per (m/s)^2."""
+        f = self.submerged_fraction
+        return 0.5 * self.rho_water * self.drag_normal * f * self.diameter
+
+    @cached_property
+    def tangential_drag(self) -> float:
+        """c_t = 1/2 rho_w C_Dt pi f d [N s^2/m^3]."""
+        f = self.submerged_fraction
+        return 0.5 * self.rho_water * self.drag_tangential * math.pi * f * self.diameter
+
+
+def rope_layout(
+    p0: Sequence[float],
+    p1: Sequence[float],
+    length: float,
+    segments: int,
+    bulge: Sequence[float] = (0.0, -1.0),
+) -> FloatArray:
+    """Node positions of a rope laid in a circular arc, every segment at its rest length.
+
+    The nodes lie on a circle through ``p0`` and ``p1``, equally spaced so that
+    each of the ``segments`` chords is ``length / segments`` long (the polyline
+    has the rope's length), bulging towards the side of the chord that ``bulge``
+    points to. If the ends are at least ``length`` apart, the rope is a straight
+    line (uniformly stretched).
+
+    Args:
+        p0: first end (x, y) [m].
+        p1: last end (x, y) [m].
+        length: rest length [m].
+        segments: number of segments.
+        bulge: direction (x, y) the arc bulges towards.
+
+    Returns:
+        (segments + 1, 2) array of node positions [m].
+
+    """
+    a = np.asarray(p0, dtype=float)
+    b = np.asarray(p1, dtype=float)
+    chord = b - a
+    dist = math.hypot(float(chord[0]), float(chord[1]))
+    s = np.linspace(0.0, 1.0, segments + 1)
+    if dist >= length * (1.0 - 1e-12):
+        line: FloatArray = a[None, :] + s[:, None] * chord[None, :]
+        return line
+    u = chord / dist if dist > 1e-12 else np.array([1.0, 0.0])
+    nb = np.array([-u[1], u[0]])
+    if float(nb @ np.asarray(bulge, dtype=float)) < 0.0:
+        nb = -nb
+    # each chord l0 subtends alpha: l0 = 2 R sin(alpha/2), dist = 2 R sin(N alpha/2),
+    # so dist / l0 = sin(N alpha/2) / sin(alpha/2), decreasing on alpha in (0, 2 pi / N)
+    l0 = length / segments
+    ratio = dist / l0
+    lo, hi = 1e-12, 2.0 * math.pi / segments
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if math.sin(segments * mid / 2.0) / math.sin(mid / 2.0) > ratio:
+            lo = mid
+        else:
+            hi = mid
+    alpha = 0.5 * (lo + hi)
+    theta = segments * alpha
+    radius = l0 / (2.0 * math.sin(alpha / 2.0))
+    centre = 0.5 * (a + b) - nb * radius * math.cos(theta / 2.0)
+    apex = math.atan2(float(nb[1]), float(nb[0]))
+    # p0 sits at apex + sigma theta / 2 for the sign that reproduces it
+    errs = []
+    for sigma in (1.0, -1.0):
+        phi0 = apex + sigma * theta / 2.0
+        p = centre + radius * np.array([math.cos(phi0), math.sin(phi0)])
+        errs.append((float(np.hypot(*(p - a))), sigma))
+    sigma = min(errs)[1]
+    phi = apex + sigma * theta / 2.0 - sigma * theta * s
+    pts: FloatArray = centre[None, :] + radius * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    pts[0], pts[-1] = a, b
+    return pts
+
+
+class RopeLoads(NamedTuple):
+    """Forces the rope system puts on the bodies it touches, held over one step.
+
+    Attributes:
+        end0: world force (fx, fy) [N] on the first attachment point.
+        end1: world force (fx, fy) [N] on the last attachment point.
+        hulls: per hull (in the order given to :meth:`RopeModel.step`), the object's
+            contact reactions as (fx, fy, px, py): world force at a body point.
+
+    """
+
+    end0: tuple[float, float]
+    end1: tuple[float, float]
+    hulls: list[list[HullLoad]]
+
+
+class _Contact:
+    """One object contact candidate inside a step (a rope segment or a hull).
+
+    Rope contacts act on nodes ``a`` and ``b`` with weights ``wa``, ``wb``; hull
+    contacts (``hull`` >= 0) on a hull surface point moving at ``vel``.
+    """
+
+    __slots__ = ("a", "b", "gap", "hull", "n", "on", "px", "py", "vel", "wa", "wb")
+
+    def __init__(
+        self,
+        gap: float,
+        n: complex,
+        a: int = -1,
+        b: int = -1,
+        wa: float = 0.0,
+        wb: float = 0.0,
+        hull: int = -1,
+        vel: complex = 0j,
+        px: float = 0.0,
+        py: float = 0.0,
+    ) -> None:
+        self.gap = gap
+        self.n = n
+        self.a, self.b, self.wa, self.wb = a, b, wa, wb
+        self.hull, self.vel, self.px, self.py = hull, vel, px, py
+        self.on = False
+
+    def rate(self, vo: complex, w: ComplexArray) -> float:
+        """Normal separation rate n . (v_object - v_contact point) [m/s]."""
+        if self.hull >= 0:
+            rel = vo - self.vel
+        else:
+            rel = vo - (self.wa * complex(w[self.a]) + self.wb * complex(w[self.b]))
+        n = self.n
+        return n.real * rel.real + n.imag * rel.imag
+
+
+class RopeModel:
+    """The rope (and optionally the floating object) with prescribed end kinematics.
+
+    The physics of the module docstring, without any vessel: :meth:`step` advances
+    by ``h`` given the two ends' positions and velocities at the start of the step
+    (they move at constant velocity over it), the current, the wind and the
+    hulls the object may touch, and returns the forces on the ends and hulls.
+    :class:`RopeCoupling` drives it from a :class:`~hqp_caging.sim.world.World`;
+    tests drive it directly.
+
+    Implementation: positions and velocities are complex arrays (x + i y), so a
+    2-D vector operation is one numpy call; a symmetric 2 x 2 block is kept as
+    an isotropic part a I plus a deviatoric part b [[c, s], [s, -c]] stored as
+    the complex number b (c + i s) (for a I + p u u^T with a unit vector u:
+    a + p / 2 and (p / 2) u^2).
+
+    Args:
+        config: the rope.
+        nodes: (N + 1, 2) initial node positions [m].
+        velocities: (N + 1, 2) initial node velocities [m/s] (default: at rest).
+        obj: the floating object, or None for a rope alone.
+        object_state: the object's initial (x, y, vx, vy) [m, m/s].
+
+    Raises:
+        ConfigError: for node arrays of the wrong shape or non-finite values.
+
+    """
+
+    def __init__(
+        self,
+        config: RopeConfig | None = None,
+        nodes: Sequence[Sequence[float]] | FloatArray | None = None,
+        velocities: Sequence[Sequence[float]] | FloatArray | None = None,
+        obj: ObjectConfig | None = None,
+        object_state: Sequence[float] = (0.0, 0.0, 0.0, 0.0),
+    ) -> None:
+        self.config = cfg = RopeConfig() if config is None else config
+        n = cfg.segments
+        self.n = n
+        if nodes is None:
+            nodes = rope_layout((0.0, 0.0), (cfg.length, 0.0), cfg.length, n)
+        x = np.array(nodes, dtype=float)
+        if x.shape != (n + 1, 2) or not np.all(np.isfinite(x)):
+            raise ConfigError("rope.nodes", x.shape, f"expected ({n + 1}, 2) finite positions")
+        v = np.zeros_like(x) if velocities is None else np.array(velocities, dtype=float)
+        if v.shape != (n + 1, 2) or not np.all(np.isfinite(v)):
+            raise ConfigError(
+                "rope.velocities", v.shape, f"expected ({n + 1}, 2) finite velocities"
+            )
+        self._z: ComplexArray = x[:, 0] + 1j * x[:, 1]
+        self._w: ComplexArray = v[:, 0] + 1j * v[:, 1]
+        self.obj = obj
+        if len(object_state) != 4 or not all(
+            isinstance(a, (int, float)) and math.isfinite(a) for a in object_state
+        ):
+            raise ConfigError("object.state", object_state, "expected finite (x, y, vx, vy)")
+        self._zo = complex(object_state[0], object_state[1])
+        self._wo = complex(object_state[2], object_state[3])
+        # constants
+        self._l0 = cfg.segment_length
+        self._k = cfg.axial_stiffness / self._l0
+        self._c = cfg.axial_damping / self._l0
+        self._m_int = cfg.node_mass
+        self._cn_l = cfg.normal_drag * self._l0  # drag of an interior node (length l0)
+        self._ct_l = cfg.tangential_drag * self._l0
+        self._w0 = cfg.drag_floor_speed
+        self._reach = 0.0 if obj is None else obj.radius + 0.5 * cfg.diameter
+        self._nd = nd = 2 * (n - 1)
+        # work arrays; see _substep. The band matrix (LAPACK lower storage, 4 x nd,
+        # Fortran order) is the C-contiguous (N - 1, 2, 4) buffer ``band``: entry
+        # (r, 2 j + k) of the band is band[j, k, r], written by one matmul from the
+        # (N - 1, 6) block array x6 (node block iso, dev.re, dev.im; then the
+        # off-diagonal segment block, sign flipped).
+        self._drag2 = np.array([cfg.tangential_drag, cfg.normal_drag]) * self._l0
+        self._half_sum_diff = np.array([[0.5, 0.5], [0.5, -0.5]])
+        self._seg = np.zeros((n, 3))
+        self._drag3 = np.zeros((n - 1, 3))
+        self._x6 = np.zeros((n - 1, 6))
+        self._dpad = np.zeros(n + 1, dtype=np.complex128)
+        buf = np.zeros((n - 1, 2, 4))
+        self._band = buf.reshape(n - 1, 8)
+        self._ab = buf.reshape(nd, 4).T
+        self._to_band = _band_map()
+        # state kept between steps
+        self._tension: FloatArray = np.zeros(n)
+        self._sides: dict[int, float] = {}
+        self.peak_tension = 0.0
+        self.contact_force = 0.0
+        self.hull_contact_force = 0.0
+        self.iterations = 0
+        self.unconverged = 0
+        self.steps = 0
+
+    # ------------------------------------------------------------------ read-out
+    @property
+    def nodes(self) -> FloatArray:
+        """(N + 1, 2) node positions [m] (a copy)."""
+        z = self._z
+        return np.stack([z.real, z.imag], axis=1)
+
+    @property
+    def velocities(self) -> FloatArray:
+        """(N + 1, 2) node velocities [m/s] (a copy)."""
+        w = self._w
+        return np.stack([w.real, w.imag], axis=1)
+
+    @property
+    def tensions(self) -> FloatArray:
+        """(N,) segment tensions at the end of the last step [N] (a copy)."""
+        return self._tension.copy()
+
+    @property
+    def max_tension(self) -> float:
+        """Largest segment tension at the end of the last step [N]."""
+        return float(self._tension.max())
+
+    @property
+    def end_tensions(self) -> tuple[float, float]:
+        """Tension of the first and last segments at the end of the last step [N]."""
+        t = self._tension
+        return float(t[0]), float(t[-1])
+
+    @property
+    def polyline_length(self) -> float:
+        """Length of the node polyline [m] (at most the stretched length; shorter when folded)."""
+        return float(np.abs(np.diff(self._z)).sum())
+
+    @property
+    def chord(self) -> float:
+        """Distance between the two ends [m]."""
+        return abs(complex(self._z[-1]) - complex(self._z[0]))
+
+    @property
+    def object_state(self) -> tuple[float, float, float, float]:
+        """Object (x, y, vx, vy) [m, m/s]."""
+        zo, wo = self._zo, self._wo
+        return zo.real, zo.imag, wo.real, wo.imag
+
+    @property
+    def object_position(self) -> tuple[float, float]:
+        """Object centre (x, y) [m]."""
+        return self._zo.real, self._zo.imag
+
+    @property
+    def object_velocity(self) -> tuple[float, float]:
+        """Object velocity (vx, vy) [m/s]."""
+        return self._wo.real, self._wo.imag
+
+    def kinetic_energy(self) -> float:
+        """Kinetic energy of the interior nodes (with added mass) and the object [J]."""
+        w = self._w[1:-1]
+        e = 0.5 * self._m_int * float((w.real * w.real + w.imag * w.imag).sum())
+        if self.obj is not None:
+            e += 0.5 * self.obj.effective_mass * abs(self._wo) ** 2
+        return e
+
+    def elastic_energy(self) -> float:
+        """Energy stored in the stretched segments [J]."""
+        stretch = np.maximum(np.abs(np.diff(self._z)) - self._l0, 0.0)
+        return 0.5 * self._k * float((stretch * stretch).sum())
+
+    # --------------------------------------------------------------------- step
+    def step(
+        self,
+        h: float,
+        end0: EndState,
+        end1: EndState,
+        current: tuple[float, float] | ComplexArray = (0.0, 0.0),
+        wind: tuple[float, float] = (0.0, 0.0),
+        hulls: Sequence[tuple[Sequence[float], HullShape]] = (),
+    ) -> RopeLoads:
+        """Advance by ``h`` [s] (in ``config.substeps`` implicit steps).
+
+        Args:
+            h: step [s].
+            end0: first end (x, y, vx, vy) at the start of the step; it moves at
+                constant velocity over the step.
+            end1: last end likewise.
+            current: water velocity (vx, vy) [m/s], uniform, or a complex (N + 1,)
+                array vx + i vy per node (the object takes the mean).
+            wind: air velocity (vx, vy) [m/s] at the object.
+            hulls: hulls the object can touch: (state [x, y, psi, u, v, r], shape),
+                at the start of the step (they move at constant velocity over it).
+
+        Returns:
+            The forces on the ends and on the hulls, averaged over the step.
+
+        """
+        cur: complex | ComplexArray
+        cur = complex(current[0], current[1]) if isinstance(current, tuple) else current
+        nsub = self.config.substeps
+        if nsub == 1:
+            return self._substep(h, end0, end1, cur, wind, hulls)
+        hs = h / nsub
+        f0 = f1 = 0j
+        hl: list[list[HullLoad]] = [[] for _ in hulls]
+        for k in range(nsub):
+            tau = k * hs
+            e0 = (end0[0] + tau * end0[2], end0[1] + tau * end0[3], end0[2], end0[3])
+            e1 = (end1[0] + tau * end1[2], end1[1] + tau * end1[3], end1[2], end1[3])
+            hk = [(_advance_hull(st, tau), shape) for st, shape in hulls]
+            loads = self._substep(hs, e0, e1, cur, wind, hk)
+            f0 += complex(*loads.end0)
+            f1 += complex(*loads.end1)
+            for i, lst in enumerate(loads.hulls):
+                hl[i].extend((fx / nsub, fy / nsub, px, py) for fx, fy, px, py in lst)
+        f0 /= nsub
+        f1 /= nsub
+        return RopeLoads((f0.real, f0.imag), (f1.real, f1.imag), hl)
+
+    def _substep(
+        self,
+        h: float,
+        end0: EndState,
+        end1: EndState,
+        cur: complex | ComplexArray,
+        wind: tuple[float, float],
+        hulls: Sequence[tuple[Sequence[float], HullShape]],
+    ) -> RopeLoads:
+        n = self.n
+        Z, W = self._z, self._w
+        Z[0] = complex(end0[0], end0[1])
+        W[0] = complex(end0[2], end0[3])
+        Z[n] = complex(end1[0], end1[1])
+        W[n] = complex(end1[2], end1[3])
+        k, c, l0 = self._k, self._c, self._l0
+        hh = h * h
+        # ---- segments: geometry and the unmasked implicit blocks (iso, dev) per segment
+        d = Z[1:] - Z[:-1]
+        ln = np.abs(d)
+        np.maximum(ln, _EPS_LEN, out=ln)
+        e = d / ln
+        ec = e.conjugate()
+        dv = W[1:] - W[:-1]
+        edot = (dv * ec).real  # strain rate x l0 [m/s]
+        tel = k * (ln - l0)  # elastic tension if taut (< 0: slack) [N]
+        g = np.maximum(tel, 0.0) / ln  # geometric stiffness T / l [N/m]
+        kg = k - g
+        a1h = (0.5 * hh) * kg + (0.5 * h * c)  # half the e e^T coefficient
+        a2 = hh * g
+        seg = self._seg  # (N, 3): iso, dev.re, dev.im of h^2 K + h C per segment
+        np.add(a2, a1h, out=seg[:, 0])
+        seg[:, 1:] = (a1h * (e * e)).view(np.float64).reshape(n, 2)
+        t0 = tel + c * edot
+        q = (h * (t0 + h * kg * edot)) * e + a2 * dv  # h (F + h K v) of a segment on node a
+        # ---- drag at the interior nodes, split along the local tangent
+        tn = e[:-1] + e[1:]
+        tl = np.abs(tn)
+        np.maximum(tl, _EPS_LEN, out=tl)
+        tn /= tl
+        wr = (W[1:-1] - (cur if isinstance(cur, complex) else cur[1:-1])) * tn.conjugate()
+        pair = wr.view(np.float64).reshape(n - 1, 2)  # (w . t, t x w): along, across
+        apair = np.abs(pair)
+        fd = (self._drag2 * (apair + self._w0) * pair).view(np.complex128).ravel() * tn
+        jac = self._drag2 * (2.0 * apair + self._w0)  # (a_t, a_n): d|f|/d|w| along, across
+        sd = jac @ self._half_sum_diff * h  # (h (a_t + a_n) / 2, h (a_t - a_n) / 2)
+        x6 = self._x6  # (N - 1, 6): node block (iso, dev) then off-diagonal segment block
+        drag3 = self._drag3
+        np.add(sd[:, 0], self._m_int, out=drag3[:, 0])
+        drag3[:, 1:] = (sd[:, 1] * (tn * tn)).view(np.float64).reshape(n - 1, 2)
+        b0 = -h * fd
+        # ---- object and its contact candidates
+        obj = self.obj
+        contacts: list[_Contact] = []
+        zo, wo = self._zo, self._wo
+        kc = cc = sc = 0.0
+        aoo = (1.0, 0.0, 1.0)
+        bo0 = 0j
+        if obj is not None:
+            ocur = cur if isinstance(cur, complex) else complex(cur.mean())
+            ofx, ofy, odxx, odxy, odyy = object_drag(
+                obj, wo.real, wo.imag, (ocur.real, ocur.imag), wind
+            )
+            mo = obj.effective_mass
+            aoo = (mo + h * odxx, h * odxy, mo + h * odyy)
+            bo0 = complex(h * ofx, h * ofy)
+            vmax = float(np.abs(W).max()) + abs(wo)
+            margin = self.config.contact_margin + 1.5 * h * vmax
+            contacts = self._object_contacts(zo, ln, margin)
+            for i, (st, shape) in enumerate(hulls):
+                far = shape.half_core + shape.radius + obj.radius + margin
+                if abs(zo - complex(st[0], st[1])) > far:
+                    continue
+                hc = hull_contact(zo.real, zo.imag, obj.radius, st, shape)
+                if hc.gap < margin:
+                    contacts.append(
+                        _Contact(
+                            hc.gap,
+                            complex(hc.nx, hc.ny),
+                            hull=i,
+                            vel=complex(hc.vx, hc.vy),
+                            px=hc.px,
+                            py=hc.py,
+                        )
+                    )
+            kc, cc = obj.contact_stiffness, obj.damping
+            sc = hh * kc + h * cc
+            for ct in contacts:
+                jv = ct.rate(wo, W)
+                ct.on = -kc * ct.gap - (cc + h * kc) * jv > 0.0  # predicted force now
+        # ---- active-set iteration on taut segments and pushing contacts
+        nd = self._nd
+        hkc = h * k + c
+        act = t0 > 0.0
+        used = act
+        dvi: ComplexArray = np.zeros(n - 1, dtype=np.complex128)
+        dpad = self._dpad
+        dvo = 0j
+        tnew = t0
+        lam = [0.0] * len(contacts)
+        used_on = [False] * len(contacts)
+        converged = False
+        iters = 0
+        band = self._band
+        ab = self._ab
+        while iters < self.config.max_iterations:
+            iters += 1
+            segm = seg * act[:, None]
+            np.add(segm[:-1], segm[1:], out=x6[:, :3])
+            x6[:, :3] += drag3
+            x6[:-1, 3:] = segm[1:-1]
+            qm = q * act
+            b = b0 + (qm[1:] - qm[:-1])
+            aro: FloatArray | None = None
+            a_oo = list(aoo)
+            b_o = bo0
+            for ct in contacts:
+                if not ct.on:
+                    continue
+                nrm = ct.n
+                jv = ct.rate(wo, W)
+                rc = h * (-kc * ct.gap - (cc + h * kc) * jv)
+                snx, sny = sc * nrm.real, sc * nrm.imag
+                a_oo[0] += snx * nrm.real
+                a_oo[1] += snx * nrm.imag
+                a_oo[2] += sny * nrm.imag
+                b_o += rc * nrm
+                if ct.hull >= 0:
+                    continue
+                s_i = 0.5 * sc
+                s_d = s_i * nrm * nrm
+                for node, wgt in ((ct.a, ct.wa), (ct.b, ct.wb)):
+                    j = node - 1
+                    if 0 <= j < n - 1 and wgt != 0.0:
+                        w2 = wgt * wgt
+                        x6[j, 0] += w2 * s_i
+                        x6[j, 1] += w2 * s_d.real
+                        x6[j, 2] += w2 * s_d.imag
+                        b[j] -= wgt * rc * nrm
+                        if aro is None:
+                            aro = np.zeros((nd, 2))
+                        aro[2 * j, 0] -= wgt * snx * nrm.real
+                        aro[2 * j, 1] -= wgt * snx * nrm.imag
+                        aro[2 * j + 1, 0] -= wgt * snx * nrm.imag
+                        aro[2 * j + 1, 1] -= wgt * sny * nrm.imag
+                j = ct.a - 1
+                if j >= 0 and ct.b <= n - 1:
+                    # off-diagonal block + wa wb s n n^T (x6 holds it with a minus sign)
+                    ww = ct.wa * ct.wb
+                    x6[j, 3] -= ww * s_i
+                    x6[j, 4] -= ww * s_d.real
+                    x6[j, 5] -= ww * s_d.imag
+            np.matmul(x6, self._to_band, out=band)
+            if aro is None:
+                _, sol, info = _dpbsv(ab, b.view(np.float64)[:, None], lower=1)
+                flat = sol[:, 0]
+                if obj is not None:
+                    det = a_oo[0] * a_oo[2] - a_oo[1] * a_oo[1]
+                    dvo = complex(
+                        (a_oo[2] * b_o.real - a_oo[1] * b_o.imag) / det,
+                        (a_oo[0] * b_o.imag - a_oo[1] * b_o.real) / det,
+                    )
+            else:
+                rhs = np.empty((nd, 3))
+                rhs[:, 0] = b.view(np.float64)
+                rhs[:, 1:] = aro
+                _, sol, info = _dpbsv(ab, rhs, lower=1)
+                y0 = sol[:, 0]
+                zc = sol[:, 1:]
+                sm = np.array([[a_oo[0], a_oo[1]], [a_oo[1], a_oo[2]]]) - aro.T @ zc
+                ro = np.array([b_o.real, b_o.imag]) - aro.T @ y0
+                det = float(sm[0, 0] * sm[1, 1] - sm[0, 1] * sm[1, 0])
+                dox = float(sm[1, 1] * ro[0] - sm[0, 1] * ro[1]) / det
+                doy = float(sm[0, 0] * ro[1] - sm[1, 0] * ro[0]) / det
+                flat = y0 - zc @ np.array([dox, doy])
+                dvo = complex(dox, doy)
+            if info != 0:
+                raise StateError("rope", info, "implicit rope matrix is not positive definite")
+            dvi = np.ascontiguousarray(flat).view(np.complex128)
+            # predicted end-of-step tensions and contact forces -> active sets
+            dpad[1:-1] = dvi
+            tnew = tel + hkc * (edot + ((dpad[1:] - dpad[:-1]) * ec).real)
+            new_act = tnew > 0.0
+            used = act
+            changed = bool((new_act != act).any())
+            act = new_act
+            if contacts:
+                won = wo + dvo
+                wn_ = W.copy()
+                wn_[1:-1] += dvi
+                for i, ct in enumerate(contacts):
+                    jv = ct.rate(won, wn_)
+                    lam[i] = -kc * (ct.gap + h * jv) - cc * jv
+                    used_on[i] = ct.on
+                    on = lam[i] > 0.0
+                    if on != ct.on:
+                        ct.on = on
+                        changed = True
+            if not changed:
+                converged = True
+                break
+        self.iterations += iters
+        if not converged:
+            self.unconverged += 1
+        # ---- commit the step with the forces of the last solve
+        W[1:-1] += dvi
+        Z += h * W
+        ten = np.maximum(tnew, 0.0) * used
+        self._tension = ten
+        tmax = float(ten.max())
+        if tmax > self.peak_tension:
+            self.peak_tension = tmax
+        e0, e1 = complex(e[0]), complex(e[-1])
+        f0 = float(ten[0]) * e0 + self._end_drag(complex(W[0]), e0, cur, 0)
+        f1 = -float(ten[-1]) * e1 + self._end_drag(complex(W[n]), e1, cur, n)
+        hull_loads: list[list[HullLoad]] = [[] for _ in hulls]
+        csum = hsum = 0.0
+        if obj is not None:
+            wo += dvo
+            self._wo = wo
+            self._zo = zo + h * wo
+            for i, ct in enumerate(contacts):
+                f = lam[i]
+                if not (used_on[i] and f > 0.0):
+                    continue
+                fn_ = f * ct.n
+                if ct.hull >= 0:
+                    hull_loads[ct.hull].append((-fn_.real, -fn_.imag, ct.px, ct.py))
+                    hsum += f
+                    continue
+                csum += f
+                if ct.a == 0:
+                    f0 -= ct.wa * fn_
+                if ct.b == n:
+                    f1 -= ct.wb * fn_
+        self.contact_force = csum
+        self.hull_contact_force = hsum
+        self.steps += 1
+        return RopeLoads((f0.real, f0.imag), (f1.real, f1.imag), hull_loads)
+
+    def _end_drag(self, w: complex, t: complex, cur: complex | ComplexArray, j: int) -> complex:
+        """Drag on the half segment at end node ``j`` (carried by the hull) [N]."""
+        cj = cur if isinstance(cur, complex) else complex(cur[j])
+        wr = (w - cj) * t.conjugate()
+        w0 = self._w0
+        ft = 0.5 * self._ct_l * (abs(wr.real) + w0) * wr.real
+        fn = 0.5 * self._cn_l * (abs(wr.imag) + w0) * wr.imag
+        return -complex(ft, fn) * t
+
+    def _object_contacts(self, zo: complex, ln: FloatArray, margin: float) -> list[_Contact]:
+        """Rope-object contact candidates (gap < margin), with the side memory updated.
+
+        Only the few segments with a node within reach are examined (in scalars).
+        """
+        reach = self._reach
+        z = self._z
+        dn = np.abs(zo - z)
+        lim = 0.5 * float(ln.max()) + reach + margin
+        near = np.flatnonzero(dn < lim).tolist()
+        side = self._sides
+        if not near:
+            side.clear()
+            return []
+        n = self.n
+        segs = sorted({s for j in near for s in (j - 1, j) if 0 <= s < n})
+        for s in list(side):
+            if s not in segs:
+                del side[s]
+        out: list[_Contact] = []
+        covered: set[int] = set()
+        zl = z.tolist()
+        for s in segs:
+            a = zl[s]
+            dseg = zl[s + 1] - a
+            lseg = abs(dseg)
+            if lseg < _EPS_LEN:
+                continue
+            u = dseg / lseg
+            rs = (zo - a) * u.conjugate()
+            t = rs.real / lseg
+            sig = rs.imag  # signed distance, > 0 on the left of a -> b
+            if 0.0 < t < 1.0:
+                sd = side.get(s, 0.0)
+                if abs(sig) > reach or sd == 0.0:
+                    sd = 1.0 if sig >= 0.0 else -1.0
+                    side[s] = sd
+                gap = sd * sig - reach
+                if gap < margin:
+                    out.append(_Contact(gap, 1j * sd * u, a=s, b=s + 1, wa=1.0 - t, wb=t))
+                    covered.add(s)
+            elif abs(sig) > reach + margin:
+                side.pop(s, None)
+        # node contacts where no adjacent segment has an interior contact
+        for j in near:
+            if (j - 1) in covered or j in covered:
+                continue
+            dist = float(dn[j])
+            gap = dist - reach
+            if gap >= margin or dist < 1e-12:
+                continue
+            nrm = (zo - zl[j]) / dist
+            if j < n:
+                out.append(_Contact(gap, nrm, a=j, b=j + 1, wa=1.0, wb=0.0))
+            else:
+                out.append(_Contact(gap, nrm, a=j - 1, b=j, wa=0.0, wb=1.0))
+        return out
+
+
+def _band_map() -> FloatArray:
+    """(6, 8) map from a node's block row (x6) to its 8 entries of LAPACK lower band storage.
+
+    Input: D = (iso, dev.re, dev.im) of the node's diagonal block, S = the same of
+    the off-diagonal block to the next node with a flipped sign. Output column
+    4 k + r is band row r at column 2 j + k (x: k = 0, y: k = 1):
+    r = 0: diagonal (Dxx, Dyy); r = 1: (Dxy, Oxy); r = 2: (Oxx, Oyy); r = 3: (Oyx, 0).
+    """
+    m = np.zeros((6, 8))
+    m[0, 0], m[1, 0] = 1.0, 1.0  # Dxx = iso + dev.re
+    m[2, 1] = 1.0  # Dxy
+    m[3, 2], m[4, 2] = -1.0, -1.0  # Oxx
+    m[5, 3] = -1.0  # Oyx
+    m[0, 4], m[1, 4] = 1.0, -1.0  # Dyy = iso - dev.re
+    m[5, 5] = -1.0  # Oxy
+    m[3, 6], m[4, 6] = -1.0, 1.0  # Oyy
+    return m
+
+
+def _advance_hull(state: Sequence[float], tau: float) -> list[float]:
+    """Hull state moved ``tau`` [s] ahead at constant velocity (for sub-steps)."""
+    x, y, psi, u, v, r = state[0], state[1], state[2], state[3], state[4], state[5]
+    c, s = math.cos(psi), math.sin(psi)
+    return [x + tau * (c * u - s * v), y + tau * (s * u + c * v), psi + tau * r, u, v, r]
+
+
+def _attachment(state: Sequence[float], px: float, py: float) -> EndState:
+    """World position and velocity of body point (px, py) of a hull in ``state``."""
+    x, y, psi, u, v, r = state[0], state[1], state[2], state[3], state[4], state[5]
+    c, s = math.cos(psi), math.sin(psi)
+    bu = u - r * py
+    bv = v + r * px
+    return x + c * px - s * py, y + s * px + c * py, c * bu - s * bv, s * bu + c * bv
+
+
+class RopeCoupling:
+    """The rope (and the floating object) between two vessels of a world.
+
+    A :class:`hqp_caging.sim.world.Coupling` with no integrator states of its
+    own: it takes one implicit rope step (:class:`RopeModel`) at the first
+    stage of every world step and holds the resulting forces on the two hulls
+    over the step (module docstring: predictor coupling, stable for
+    K h^2 / m_hull < 2). Add it with ``sim.add_coupling(rope)`` after the boats.
+
+    Args:
+        world: the world (``sim.world``): its vessels, step and environment.
+        port: name (or index) of the vessel holding node 0.
+        starboard: name (or index) of the vessel holding node N.
+        config: the rope.
+        obj: the floating object, or None.
+        object_position: the object's initial centre (x, y) [m] (needed with ``obj``).
+        object_velocity: its initial velocity [m/s] (None: drifting with the current).
+        nodes: (N + 1, 2) initial node positions [m] (None: an arc of the rope's
+            length between the two attachment points, bulging astern, see
+            :func:`rope_layout`; ends snap to the attachment points).
+
+    Raises:
+        ConfigError: for an unknown vessel, the same vessel twice, or a missing
+            object position.
+
+    """
+
+    n_states = 0
+
+    #: Columns of :meth:`record`.
+    columns = (
+        "t",
+        "tension_port",
+        "tension_starboard",
+        "tension_max",
+        "length",
+        "chord",
+        "object_x",
+        "object_y",
+        "object_vx",
+        "object_vy",
+        "contact_force",
+    )
+
+    def __init__(
+        self,
+        world: World,
+        port: str | int = "port",
+        starboard: str | int = "starboard",
+        config: RopeConfig | None = None,
+        obj: ObjectConfig | None = None,
+        object_position: Sequence[float] | None = None,
+        object_velocity: Sequence[float] | None = None,
+        nodes: Sequence[Sequence[float]] | FloatArray | None = None,
+    ) -> None:
+        self.world = world
+        self.config = cfg = RopeConfig() if config is None else config
+        self.i = self._index(world, port, "rope.port")
+        self.j = self._index(world, starboard, "rope.starboard")
+        if self.i == self.j:
+            raise ConfigError("rope.starboard", starboard, "must be a different vessel from port")
+        self._px, self._py = float(cfg.attachment[0]), float(cfg.attachment[1])
+        si = world.vessels[self.i].state
+        sj = world.vessels[self.j].state
+        e0 = _attachment(si, self._px, self._py)
+        e1 = _attachment(sj, self._px, self._py)
+        if nodes is None:
+            # bulge astern: against the mean heading
+            hx = math.cos(si[2]) + math.cos(sj[2])
+            hy = math.sin(si[2]) + math.sin(sj[2])
+            nodes = rope_layout(e0[:2], e1[:2], cfg.length, cfg.segments, (-hx, -hy))
+        x = np.array(nodes, dtype=float)
+        if x.shape == (cfg.segments + 1, 2):
+            x[0] = e0[:2]
+            x[-1] = e1[:2]
+        s = np.linspace(0.0, 1.0, cfg.segments + 1)[:, None]
+        vel = (1.0 - s) * np.array(e0[2:])[None, :] + s * np.array(e1[2:])[None, :]
+        env = world.environment
+        if obj is not None:
+            if object_position is None:
+                raise ConfigError("object.position", None, "an object needs an initial position")
+            ox = _finite("object.x", object_position[0])
+            oy = _finite("object.y", object_position[1])
+            if object_velocity is None:
+                cx, cy, _, _ = env.current_at(world.t, ox, oy)
+                object_velocity = (cx, cy)
+            ostate = (
+                ox,
+                oy,
+                _finite("object.vx", object_velocity[0]),
+                _finite("object.vy", object_velocity[1]),
+            )
+        else:
+            ostate = (0.0, 0.0, 0.0, 0.0)
+        self.model = RopeModel(cfg, x, vel, obj, ostate)
+        self._shapes = [HullShape.of(v.params) for v in world.vessels]
+        self._held: list[tuple[int, float, float, float, float]] | None = None
+
+    @staticmethod
+    def _index(world: World, who: str | int, field: str) -> int:
+        if isinstance(who, int) and not isinstance(who, bool):
+            if 0 <= who < len(world.vessels):
+                return who
+            raise ConfigError(field, who, f"no vessel at this index ({len(world.vessels)} vessels)")
+        for k, v in enumerate(world.vessels):
+            if v.name == who:
+                return k
+        raise ConfigError(field, who, f"no such vessel; have {[v.name for v in world.vessels]}")
+
+    # ------------------------------------------------------------- read-out
+    @property
+    def nodes(self) -> FloatArray:
+        """(N + 1, 2) node positions [m]: node 0 at the port stern, node N at starboard's."""
+        return self.model.nodes
+
+    @property
+    def tensions(self) -> FloatArray:
+        """(N,) segment tensions at the end of the last step [N]."""
+        return self.model.tensions
+
+    @property
+    def max_tension(self) -> float:
+        """Largest segment tension at the end of the last step [N]."""
+        return self.model.max_tension
+
+    @property
+    def peak_tension(self) -> float:
+        """Largest segment tension since the start [N]."""
+        return self.model.peak_tension
+
+    @property
+    def end_tensions(self) -> tuple[float, float]:
+        """Tension of the first and last segments (port, starboard) [N]."""
+        return self.model.end_tensions
+
+    @property
+    def object_position(self) -> tuple[float, float]:
+        """Object centre (x, y) [m]."""
+        return self.model.object_position
+
+    @property
+    def object_velocity(self) -> tuple[float, float]:
+        """Object velocity (vx, vy) [m/s]."""
+        return self.model.object_velocity
+
+    def record(self, t: float) -> tuple[float, ...]:
+        """Scheduler sampling layer: a row of :attr:`columns` at ``t`` [s] (state at step end)."""
+        m = self.model
+        t0, t1 = m.end_tensions
+        o = m.object_state
+        return (
+            t,
+            t0,
+            t1,
+            m.max_tension,
+            m.polyline_length,
+            m.chord,
+            o[0],
+            o[1],
+            o[2],
+            o[3],
+            m.contact_force,
+        )
+
+    def node_columns(self) -> tuple[str, ...]:
+        """Columns of :meth:`record_nodes`: t, x0, y0, ..., xN, yN."""
+        cols = ["t"]
+        for k in range(self.config.segments + 1):
+            cols += [f"x{k}", f"y{k}"]
+        return tuple(cols)
+
+    def record_nodes(self, t: float) -> tuple[float, ...]:
+        """Scheduler sampling layer: t and all node positions (x0, y0, ..., xN, yN)."""
+        return (t, *self.model._z.view(np.float64).tolist())
+
+    # ------------------------------------------------------------- coupling
+    def initial_state(self) -> list[float]:
+        """No integrator states: the rope is stepped implicitly inside the coupling."""
+        return []
+
+    def evaluate(
+        self,
+        t: float,
+        vessel_states: Sequence[Sequence[float]],
+        state: Sequence[float],
+        wrenches: list[list[float]],
+    ) -> list[float]:
+        """Take the rope step at the first stage; add the held forces at every stage.
+
+        The world-frame forces are held; their body-frame wrench is rotated with
+        each stage's heading psi: for loads F_i at body points p_i,
+        X + i Y = e^(-i psi) sum F_i and N = cos(psi) A - sin(psi) B with
+        A = sum (p_i x F_i), B = sum (p_i . F_i) (computed once per step).
+        """
+        held = self._held
+        if held is None:
+            held = self._held = self._hold(self._step(t, vessel_states))
+        for k, fx, fy, a, b in held:
+            psi = vessel_states[k][2]
+            c = math.cos(psi)
+            s = math.sin(psi)
+            w = wrenches[k]
+            w[0] += c * fx + s * fy
+            w[1] += c * fy - s * fx
+            w[2] += c * a - s * b
+        return []
+
+    @staticmethod
+    def _hold(loads: list[list[HullLoad]]) -> list[tuple[int, float, float, float, float]]:
+        """Per loaded hull: (index, sum fx, sum fy, A, B) of the module's wrench formula."""
+        out = []
+        for k, lst in enumerate(loads):
+            if not lst:
+                continue
+            fx = fy = a = b = 0.0
+            for lx, ly, px, py in lst:
+                fx += lx
+                fy += ly
+                a += px * ly - py * lx
+                b += px * lx + py * ly
+            out.append((k, fx, fy, a, b))
+        return out
+
+    def commit(self, state: Sequence[float]) -> None:
+        """End of the world step: the held forces are spent."""
+        self._held = None
+
+    def _step(self, t: float, vessel_states: Sequence[Sequence[float]]) -> list[list[HullLoad]]:
+        px, py = self._px, self._py
+        e0 = _attachment(vessel_states[self.i], px, py)
+        e1 = _attachment(vessel_states[self.j], px, py)
+        env = self.world.environment
+        m = self.model
+        current: tuple[float, float] | ComplexArray
+        if env.uniform:
+            z0 = complex(m._z[0])
+            cx, cy, _, _ = env.current_at(t, z0.real, z0.imag)
+            current = (cx, cy)
+        else:
+            samples = [env.current_at(t, p.real, p.imag) for p in m._z.tolist()]
+            current = np.array([complex(s_[0], s_[1]) for s_ in samples])
+        wind = (0.0, 0.0)
+        hulls: list[tuple[Sequence[float], HullShape]] = []
+        if m.obj is not None:
+            ox, oy = m.object_position
+            wind = env.wind_at(t, ox, oy)
+            hulls = list(zip(vessel_states, self._shapes, strict=True))
+        loads = m.step(self.world.dt, e0, e1, current, wind, hulls)
+        out: list[list[HullLoad]] = [[] for _ in vessel_states]
+        out[self.i].append((loads.end0[0], loads.end0[1], px, py))
+        out[self.j].append((loads.end1[0], loads.end1[1], px, py))
+        for k, lst in enumerate(loads.hulls):
+            out[k].extend(lst)
+        return out

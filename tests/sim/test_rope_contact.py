@@ -1,0 +1,155 @@
+"""The floating object against the rope: pushed, never passed through; caging by two boats."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hqp_caging.capture import cage_depth
+from hqp_caging.sim import Simulation
+from hqp_caging.sim.floating_object import HullShape, ObjectConfig
+from hqp_caging.sim.params import qboat_params
+from hqp_caging.sim.rope import RopeConfig, RopeCoupling, RopeModel, rope_layout
+
+DT = 0.1
+
+
+def _signed_clearance(rope: RopeModel) -> float:
+    """Smallest distance from the object centre to the rope, minus its radius [m].
+
+    Signed with the side of the nearest segment: negative if the centre has crossed.
+    """
+    z = rope.nodes
+    o = np.array(rope.object_position)
+    a, b = z[:-1], z[1:]
+    ab = b - a
+    t = np.clip(((o - a) * ab).sum(1) / (ab * ab).sum(1), 0.0, 1.0)
+    q = a + t[:, None] * ab
+    dist = np.hypot(*(o - q).T)
+    s = int(np.argmin(dist))
+    side = np.sign(ab[s, 0] * (o - a[s])[1] - ab[s, 1] * (o - a[s])[0])
+    assert rope.obj is not None
+    return float(side * dist[s]) - rope.obj.radius
+
+
+@pytest.mark.parametrize("x_obj", [7.5, 7.0, 5.2])  # mid-segment, at a node, off-centre
+@pytest.mark.parametrize("v_obj", [0.0, -1.5])  # at rest, or coming at the rope
+def test_rope_moving_at_1p5_pushes_the_object_and_never_lets_it_through(
+    x_obj: float, v_obj: float
+) -> None:
+    # ends move north at 1.5 m/s; the rope bows back; the object starts ahead of it
+    v = 1.5
+    rope = RopeModel(
+        RopeConfig(),
+        rope_layout((0.0, 0.0), (15.0, 0.0), 20.0, 20, bulge=(0.0, -1.0)),
+        obj=ObjectConfig(),
+        object_state=(x_obj, 2.0, 0.0, v_obj),
+    )
+    worst = math.inf
+    for k in range(600):
+        t = k * DT
+        rope.step(DT, (0.0, v * t, 0.0, v), (15.0, v * t, 0.0, v))
+        worst = min(worst, _signed_clearance(rope))
+    # pushed along at the rope's speed, on the side it started on
+    assert rope.object_velocity[1] == pytest.approx(v, abs=0.02)
+    assert rope.object_position[1] > rope.nodes[:, 1].min()
+    # stated tolerance: penetration below 0.1 m (k_c = 2000 N/m), never through
+    assert worst > -0.1
+    assert rope.contact_force > 5.0
+
+
+def test_fast_rope_with_a_heavy_object_still_does_not_tunnel() -> None:
+    # 3 m/s relative impact on a 40 kg object: deepest case for the penalty contact
+    obj = ObjectConfig(mass=40.0, radius=0.4)
+    rope = RopeModel(
+        RopeConfig(),
+        rope_layout((0.0, 0.0), (15.0, 0.0), 20.0, 20, bulge=(0.0, -1.0)),
+        obj=obj,
+        object_state=(7.5, 3.0, 0.0, -1.5),
+    )
+    worst = math.inf
+    for k in range(400):
+        t = k * DT
+        rope.step(DT, (0.0, 1.5 * t, 0.0, 1.5), (15.0, 1.5 * t, 0.0, 1.5))
+        worst = min(worst, _signed_clearance(rope))
+    assert -obj.radius < worst < 0.0
+    assert rope.object_velocity[1] == pytest.approx(1.5, abs=0.05)
+
+
+def test_object_contact_reaction_reaches_the_ends_as_extra_tension() -> None:
+    rope_cfg = RopeConfig()
+    ends = ((0.0, 0.0, 0.0, 0.5), (15.0, 0.0, 0.0, 0.5))
+    pulls = []
+    for obj in (None, ObjectConfig(mass=30.0)):
+        rope = RopeModel(
+            rope_cfg,
+            rope_layout((0.0, 0.0), (15.0, 0.0), 20.0, 20, bulge=(0.0, -1.0)),
+            obj=obj,
+            object_state=(7.5, 1.0, 0.0, 0.0),
+        )
+        for k in range(600):
+            t = k * DT
+            (e0, e1) = ends
+            loads = rope.step(DT, (e0[0], 0.5 * t, 0.0, 0.5), (e1[0], 0.5 * t, 0.0, 0.5))
+        pulls.append(-(loads.end0[1] + loads.end1[1]))
+        if obj is not None:
+            # the rope carries the object's drag to the ends: 1/2 rho C A v^2
+            drag = obj.water_drag * (0.5 + obj.drag_floor_speed) * 0.5
+            assert pulls[1] - pulls[0] == pytest.approx(drag, rel=0.1)
+            assert rope.object_velocity[1] == pytest.approx(0.5, abs=1e-3)
+
+
+def test_object_bounces_off_a_hull_and_pushes_it() -> None:
+    shape = HullShape.of(qboat_params())
+    assert (shape.half_core, shape.radius) == pytest.approx((0.7, 0.35))
+    # hull at the origin heading east, moving east at 1.5 m/s; object ahead of the bow
+    rope = RopeModel(
+        RopeConfig(),
+        rope_layout((-30.0, -30.0), (-15.0, -30.0), 20.0, 20),
+        obj=ObjectConfig(),
+        object_state=(3.0, 0.0, 0.0, 0.0),
+    )
+    worst = math.inf
+    pushes = []
+    for k in range(100):
+        t = k * DT
+        hull = [1.5 * t, 0.0, 0.0, 1.5, 0.0, 0.0]
+        loads = rope.step(
+            DT, (-30.0, -30.0, 0.0, 0.0), (-15.0, -30.0, 0.0, 0.0), hulls=[(hull, shape)]
+        )
+        gap = rope.object_position[0] - (1.5 * (t + DT) + 0.7 + 0.35 + 0.4)
+        worst = min(worst, gap)
+        pushes += [fx for fx, _, _, _ in loads.hulls[0]]
+    assert rope.object_position[0] > 1.5 * 10.0 + 1.45 - 0.1  # ahead of the bow
+    assert worst > -0.15
+    assert min(pushes) < -5.0  # the object pushes back on the hull (westwards)
+    assert rope.object_velocity[0] == pytest.approx(1.5, abs=0.05)
+
+
+def test_two_boats_cage_the_object_and_carry_it() -> None:
+    # boats 10 m apart steaming north at 0.5 m/s; the object 8 m ahead between them
+    sim = Simulation(dt=DT, seed=3)
+    port = sim.add_boat("port", (0.0, 0.0, math.pi / 2), perfect_state=True)
+    stbd = sim.add_boat("starboard", (10.0, 0.0, math.pi / 2), perfect_state=True)
+    obj = ObjectConfig()
+    rope = RopeCoupling(
+        sim.world, "port", "starboard", RopeConfig(), obj=obj, object_position=(5.0, 8.0)
+    )
+    sim.add_coupling(rope)
+
+    def command(t: float) -> None:
+        port.command(t, 0.0, 0.5)
+        stbd.command(t, 0.0, 0.5)
+
+    sim.add_layer("command", 1.0, command, record=False)
+    depths = []
+    for _ in range(90):
+        sim.run(1.0)
+        depths.append(cage_depth(rope.object_position, obj.radius, rope.nodes))
+    assert depths[0] < 0.0  # ahead of the boats at first
+    assert depths[-1] > 2.0  # then deep in the bight
+    assert all(d >= 0.0 for d in depths[30:])  # and kept there
+    assert rope.object_velocity[1] == pytest.approx(port.vessel.velocity_world()[1], abs=0.05)
+    assert rope.object_position[1] > 20.0
