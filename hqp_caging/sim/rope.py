@@ -132,6 +132,7 @@ from hqp_caging.sim.floating_object import (
     hull_contact,
     object_drag,
 )
+from hqp_caging.sim.vessel import ExternalForce
 from hqp_caging.sim.world import World
 
 __all__ = [
@@ -529,7 +530,8 @@ class RopeModel:
     @property
     def polyline_length(self) -> float:
         """Length of the node polyline [m] (at most the stretched length; shorter when folded)."""
-        return float(np.abs(np.diff(self._z)).sum())
+        z = self._z
+        return float(np.abs(z[1:] - z[:-1]).sum())
 
     @property
     def chord(self) -> float:
@@ -562,7 +564,8 @@ class RopeModel:
 
     def elastic_energy(self) -> float:
         """Energy stored in the stretched segments [J]."""
-        stretch = np.maximum(np.abs(np.diff(self._z)) - self._l0, 0.0)
+        z = self._z
+        stretch = np.maximum(np.abs(z[1:] - z[:-1]) - self._l0, 0.0)
         return 0.5 * self._k * float((stretch * stretch).sum())
 
     # --------------------------------------------------------------------- step
@@ -726,7 +729,7 @@ class RopeModel:
             x6[:, :3] += drag3
             x6[:-1, 3:] = segm[1:-1]
             qm = q * act
-            b = b0 + (qm[1:] - qm[:-1])
+            b = b0 + (qm[1:] - qm[:-1])  # complex: x + i y per interior node
             aro: FloatArray | None = None
             a_oo = list(aoo)
             b_o = bo0
@@ -768,7 +771,9 @@ class RopeModel:
                     x6[j, 5] -= ww * s_d.imag
             np.matmul(x6, self._to_band, out=band)
             if aro is None:
-                _, sol, info = _dpbsv(ab, b.view(np.float64)[:, None], lower=1)
+                _, sol, info = _dpbsv(
+                    ab, b.view(np.float64)[:, None], lower=1, overwrite_ab=1, overwrite_b=1
+                )
                 flat = sol[:, 0]
                 if obj is not None:
                     det = a_oo[0] * a_oo[2] - a_oo[1] * a_oo[1]
@@ -780,7 +785,7 @@ class RopeModel:
                 rhs = np.empty((nd, 3))
                 rhs[:, 0] = b.view(np.float64)
                 rhs[:, 1:] = aro
-                _, sol, info = _dpbsv(ab, rhs, lower=1)
+                _, sol, info = _dpbsv(ab, rhs, lower=1, overwrite_ab=1)
                 y0 = sol[:, 0]
                 zc = sol[:, 1:]
                 sm = np.array([[a_oo[0], a_oo[1]], [a_oo[1], a_oo[2]]]) - aro.T @ zc
@@ -962,9 +967,17 @@ class RopeCoupling:
 
     A :class:`hqp_caging.sim.world.Coupling` with no integrator states of its
     own: it takes one implicit rope step (:class:`RopeModel`) at the first
-    stage of every world step and holds the resulting forces on the two hulls
-    over the step (module docstring: predictor coupling, stable for
-    K h^2 / m_hull < 2). Add it with ``sim.add_coupling(rope)`` after the boats.
+    stage of every world step and holds the resulting forces on the hulls over
+    the step (module docstring: predictor coupling, stable for
+    K h^2 / m_hull < 2). Attach it after the boats are added, either with
+    ``sim.add_coupling(rope)`` or, faster and with the same forces, with
+    ``rope.install()`` (per-hull force hooks, see :meth:`install`).
+
+    Read-out between steps: :attr:`nodes` (node 0 at the port stern),
+    :attr:`tensions`, :attr:`max_tension`, :attr:`peak_tension`,
+    :attr:`end_tensions`, :attr:`object_position`, :attr:`object_velocity`,
+    ``model`` (the :class:`RopeModel`: contact forces, energies, iterations);
+    :meth:`record` / :meth:`record_nodes` are scheduler sampling layers.
 
     Args:
         world: the world (``sim.world``): its vessels, step and environment.
@@ -1054,6 +1067,9 @@ class RopeCoupling:
         self.model = RopeModel(cfg, x, vel, obj, ostate)
         self._shapes = [HullShape.of(v.params) for v in world.vessels]
         self._held: list[tuple[int, float, float, float, float]] | None = None
+        self._installed = False
+        self._hook_step = -1
+        self._per_vessel: list[tuple[float, float, float, float]] = []
 
     @staticmethod
     def _index(world: World, who: str | int, field: str) -> int:
@@ -1151,6 +1167,8 @@ class RopeCoupling:
         X + i Y = e^(-i psi) sum F_i and N = cos(psi) A - sin(psi) B with
         A = sum (p_i x F_i), B = sum (p_i . F_i) (computed once per step).
         """
+        if self._installed:
+            raise StateError("rope", "coupling", "installed as hooks; do not also add_coupling")
         held = self._held
         if held is None:
             held = self._held = self._hold(self._step(t, vessel_states))
@@ -1183,6 +1201,55 @@ class RopeCoupling:
     def commit(self, state: Sequence[float]) -> None:
         """End of the world step: the held forces are spent."""
         self._held = None
+
+    # ------------------------------------------------------------------ hooks
+    def install(self) -> RopeCoupling:
+        """Attach the rope through per-hull force hooks instead of ``add_coupling``.
+
+        The same physics and the same forces (the coupling has no integrator
+        states, so nothing needs the world's joint integration), but the world
+        keeps its fast single-hull RK4 path: about 50 us per step less. Call it
+        after all boats are added, instead of (never together with)
+        ``sim.add_coupling(rope)``. A hook already on a vessel is kept and added.
+
+        Raises:
+            ConfigError: if the rope is already a coupling of the world or installed.
+
+        """
+        world = self.world
+        if any(c is self for c in world.couplings) or self._installed:
+            raise ConfigError("rope", "install", "already attached to the world")
+        self._installed = True
+        self._per_vessel = [(0.0, 0.0, 0.0, 0.0)] * len(world.vessels)
+        for k, v in enumerate(world.vessels):
+            v.external_force = self._hook(k, v.external_force)
+        return self
+
+    def _hook(self, k: int, previous: ExternalForce | None) -> ExternalForce:
+        world = self.world
+
+        def hook(
+            t: float, eta: tuple[float, float, float], nu: tuple[float, float, float]
+        ) -> tuple[float, float, float]:
+            # the first hook of a world step runs before any hull has moved: every
+            # vessel's ``state`` is still the start-of-step state
+            if self._hook_step != world.steps:
+                self._hook_step = world.steps
+                per = [(0.0, 0.0, 0.0, 0.0)] * len(world.vessels)
+                held = self._hold(self._step(t, [v.state for v in world.vessels]))
+                for kk, fx, fy, a, b in held:
+                    per[kk] = (fx, fy, a, b)
+                self._per_vessel = per
+            fx, fy, a, b = self._per_vessel[k]
+            c = math.cos(eta[2])
+            s = math.sin(eta[2])
+            x_, y_, n_ = c * fx + s * fy, c * fy - s * fx, c * a - s * b
+            if previous is not None:
+                px, py, pn = previous(t, eta, nu)
+                return x_ + px, y_ + py, n_ + pn
+            return x_, y_, n_
+
+        return hook
 
     def _step(self, t: float, vessel_states: Sequence[Sequence[float]]) -> list[list[HullLoad]]:
         px, py = self._px, self._py

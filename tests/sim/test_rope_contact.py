@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from hqp_caging.capture import cage_depth
+from hqp_caging.errors import ConfigError, StateError
 from hqp_caging.sim import Simulation
 from hqp_caging.sim.floating_object import HullShape, ObjectConfig
 from hqp_caging.sim.params import qboat_params
@@ -153,3 +154,66 @@ def test_two_boats_cage_the_object_and_carry_it() -> None:
     assert all(d >= 0.0 for d in depths[30:])  # and kept there
     assert rope.object_velocity[1] == pytest.approx(port.vessel.velocity_world()[1], abs=0.05)
     assert rope.object_position[1] > 20.0
+
+
+def _caging_sim(hooks: bool) -> tuple[Simulation, RopeCoupling]:
+    sim = Simulation(dt=DT, seed=5)
+    port = sim.add_boat("port", (0.0, 0.0, math.pi / 2))
+    stbd = sim.add_boat("starboard", (10.0, 0.0, math.pi / 2))
+    rope = RopeCoupling(sim.world, obj=ObjectConfig(), object_position=(5.0, 6.0))
+    if hooks:
+        rope.install()
+    else:
+        sim.add_coupling(rope)
+
+    def command(t: float) -> None:
+        port.command(t, 0.1 * math.sin(t / 10.0), 0.6)
+        stbd.command(t, 0.0, 0.6)
+
+    sim.add_layer("command", 1.0, command, record=False)
+    return sim, rope
+
+
+def test_installing_as_hooks_gives_the_same_run_as_the_coupling() -> None:
+    runs = [_caging_sim(hooks) for hooks in (False, True)]
+    for sim, _ in runs:
+        sim.run(60.0)
+    (sim_c, rope_c), (sim_h, rope_h) = runs
+    for name in ("port", "starboard"):
+        np.testing.assert_allclose(
+            sim_c.boats[name].vessel.state, sim_h.boats[name].vessel.state, rtol=0, atol=1e-9
+        )
+    np.testing.assert_allclose(rope_c.nodes, rope_h.nodes, rtol=0, atol=1e-9)
+    assert rope_c.object_position == pytest.approx(rope_h.object_position, abs=1e-9)
+    assert rope_c.peak_tension == pytest.approx(rope_h.peak_tension, rel=1e-9)
+    assert rope_h.model.contact_force > 0.0  # the run did exercise the object
+
+
+def test_a_rope_is_attached_once() -> None:
+    sim, rope = _caging_sim(hooks=True)
+    with pytest.raises(ConfigError):
+        rope.install()
+    sim.add_coupling(rope)
+    with pytest.raises(StateError):
+        sim.run(0.2)
+    _, rope2 = _caging_sim(hooks=False)
+    with pytest.raises(ConfigError):
+        rope2.install()
+
+
+def test_install_keeps_an_existing_hook() -> None:
+    # a 3 N push on the port hull survives install(): with a slack rope the hull
+    # accelerates almost as without it (the rope end drags a little)
+    speeds = []
+    for with_rope in (False, True):
+        sim = Simulation(dt=DT, seed=0)
+        a = sim.add_boat(
+            "port", (0.0, 0.0, 0.0), perfect_state=True, external_force=lambda *_: (3.0, 0.0, 0.0)
+        )
+        sim.add_boat("starboard", (0.0, 10.0, 0.0), perfect_state=True)
+        if with_rope:
+            RopeCoupling(sim.world).install()
+        sim.run(5.0)
+        speeds.append(a.vessel.nu[0])
+    assert speeds[0] > 0.2
+    assert 0.9 * speeds[0] < speeds[1] < speeds[0]
