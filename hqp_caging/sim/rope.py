@@ -989,11 +989,16 @@ class RopeCoupling:
         object_velocity: its initial velocity [m/s] (None: drifting with the current).
         nodes: (N + 1, 2) initial node positions [m] (None: an arc of the rope's
             length between the two attachment points, bulging astern, see
-            :func:`rope_layout`; ends snap to the attachment points).
+            :func:`rope_layout`; straight and stretched, i.e. pulling from the
+            first step, if the sterns start more than L apart; given nodes:
+            the ends snap to the attachment points).
 
     Raises:
         ConfigError: for an unknown vessel, the same vessel twice, or a missing
             object position.
+
+    Add every boat to the world before creating the rope (the object can touch
+    any hull of the world; hooks are installed on all of them).
 
     """
 
