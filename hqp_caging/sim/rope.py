@@ -374,7 +374,7 @@ class _Contact:
     contacts (``hull`` >= 0) on a hull surface point moving at ``vel``.
     """
 
-    __slots__ = ("a", "b", "gap", "hull", "n", "on", "px", "py", "vel", "wa", "wb")
+    __slots__ = ("a", "b", "gap", "hull", "jv0", "n", "on", "px", "py", "vel", "wa", "wb")
 
     def __init__(
         self,
@@ -394,6 +394,7 @@ class _Contact:
         self.a, self.b, self.wa, self.wb = a, b, wa, wb
         self.hull, self.vel, self.px, self.py = hull, vel, px, py
         self.on = False
+        self.jv0 = 0.0  # separation rate at the start of the step
 
     def rate(self, vo: complex, w: ComplexArray) -> float:
         """Normal separation rate n . (v_object - v_contact point) [m/s]."""
@@ -705,7 +706,7 @@ class RopeModel:
             kc, cc = obj.contact_stiffness, obj.damping
             sc = hh * kc + h * cc
             for ct in contacts:
-                jv = ct.rate(wo, W)
+                ct.jv0 = jv = ct.rate(wo, W)
                 ct.on = -kc * ct.gap - (cc + h * kc) * jv > 0.0  # predicted force now
         # ---- active-set iteration on taut segments and pushing contacts
         nd = self._nd
@@ -730,19 +731,19 @@ class RopeModel:
             x6[:-1, 3:] = segm[1:-1]
             qm = q * act
             b = b0 + (qm[1:] - qm[:-1])  # complex: x + i y per interior node
-            aro: FloatArray | None = None
+            cpl: dict[int, list[float]] = {}  # rope DOF -> its row of A_ro (2 columns)
             a_oo = list(aoo)
             b_o = bo0
             for ct in contacts:
                 if not ct.on:
                     continue
                 nrm = ct.n
-                jv = ct.rate(wo, W)
-                rc = h * (-kc * ct.gap - (cc + h * kc) * jv)
-                snx, sny = sc * nrm.real, sc * nrm.imag
-                a_oo[0] += snx * nrm.real
-                a_oo[1] += snx * nrm.imag
-                a_oo[2] += sny * nrm.imag
+                nx, ny = nrm.real, nrm.imag
+                rc = h * (-kc * ct.gap - (cc + h * kc) * ct.jv0)
+                snx, sny = sc * nx, sc * ny
+                a_oo[0] += snx * nx
+                a_oo[1] += snx * ny
+                a_oo[2] += sny * ny
                 b_o += rc * nrm
                 if ct.hull >= 0:
                     continue
@@ -756,12 +757,12 @@ class RopeModel:
                         x6[j, 1] += w2 * s_d.real
                         x6[j, 2] += w2 * s_d.imag
                         b[j] -= wgt * rc * nrm
-                        if aro is None:
-                            aro = np.zeros((nd, 2))
-                        aro[2 * j, 0] -= wgt * snx * nrm.real
-                        aro[2 * j, 1] -= wgt * snx * nrm.imag
-                        aro[2 * j + 1, 0] -= wgt * snx * nrm.imag
-                        aro[2 * j + 1, 1] -= wgt * sny * nrm.imag
+                        rx = cpl.setdefault(2 * j, [0.0, 0.0])
+                        ry = cpl.setdefault(2 * j + 1, [0.0, 0.0])
+                        rx[0] -= wgt * snx * nx
+                        rx[1] -= wgt * snx * ny
+                        ry[0] -= wgt * snx * ny
+                        ry[1] -= wgt * sny * ny
                 j = ct.a - 1
                 if j >= 0 and ct.b <= n - 1:
                     # off-diagonal block + wa wb s n n^T (x6 holds it with a minus sign)
@@ -770,7 +771,7 @@ class RopeModel:
                     x6[j, 4] -= ww * s_d.real
                     x6[j, 5] -= ww * s_d.imag
             np.matmul(x6, self._to_band, out=band)
-            if aro is None:
+            if not cpl:
                 _, sol, info = _dpbsv(
                     ab, b.view(np.float64)[:, None], lower=1, overwrite_ab=1, overwrite_b=1
                 )
@@ -782,18 +783,27 @@ class RopeModel:
                         (a_oo[0] * b_o.imag - a_oo[1] * b_o.real) / det,
                     )
             else:
-                rhs = np.empty((nd, 3))
+                # bordered system: A_rr [y, Z] = [b_r, A_ro], then the object's 2 x 2
+                # Schur complement S = A_oo - A_ro^T Z from the few coupled rows
+                rhs = np.zeros((nd, 3), order="F")
                 rhs[:, 0] = b.view(np.float64)
-                rhs[:, 1:] = aro
-                _, sol, info = _dpbsv(ab, rhs, lower=1, overwrite_ab=1)
-                y0 = sol[:, 0]
-                zc = sol[:, 1:]
-                sm = np.array([[a_oo[0], a_oo[1]], [a_oo[1], a_oo[2]]]) - aro.T @ zc
-                ro = np.array([b_o.real, b_o.imag]) - aro.T @ y0
-                det = float(sm[0, 0] * sm[1, 1] - sm[0, 1] * sm[1, 0])
-                dox = float(sm[1, 1] * ro[0] - sm[0, 1] * ro[1]) / det
-                doy = float(sm[0, 0] * ro[1] - sm[1, 0] * ro[0]) / det
-                flat = y0 - zc @ np.array([dox, doy])
+                for dof, (c0, c1) in cpl.items():
+                    rhs[dof, 1] = c0
+                    rhs[dof, 2] = c1
+                _, sol, info = _dpbsv(ab, rhs, lower=1, overwrite_ab=1, overwrite_b=1)
+                s00, s01, s11 = a_oo
+                r0, r1 = b_o.real, b_o.imag
+                for dof, (c0, c1) in cpl.items():
+                    y, z0, z1 = sol[dof].tolist()
+                    s00 -= c0 * z0
+                    s01 -= c0 * z1
+                    s11 -= c1 * z1
+                    r0 -= c0 * y
+                    r1 -= c1 * y
+                det = s00 * s11 - s01 * s01
+                dox = (s11 * r0 - s01 * r1) / det
+                doy = (s00 * r1 - s01 * r0) / det
+                flat = sol @ np.array([1.0, -dox, -doy])
                 dvo = complex(dox, doy)
             if info != 0:
                 raise StateError("rope", info, "implicit rope matrix is not positive definite")
