@@ -104,9 +104,12 @@ a 20 m rope pushed through its chord by a current. The mechanical energy of a
 rope between fixed points never grows (kinetic + elastic, checked every step
 over 600 s, with and without drag and damping).
 
-Cost (2-core machine, N = 20): ~100 us per step for the rope alone, ~145 us
-with the object in contact; the mission stack with rope and object runs at
-~220x real time on one core (experiments/rope_realtime.py).
+Cost (2-core machine shared with other jobs, N = 20): 85-120 us per step for
+the rope alone, 150-200 us with the object in contact. The mission stack (two
+boats with sensors and low-level loops, rope, object, capture monitor, active
+target) runs 600 s at 241x real time (CPU, median of 3; 246x best) with
+``rope.install()`` and 195x with ``sim.add_coupling(rope)``; 654x without the
+rope, same load (experiments/rope_realtime.py).
 
 Frames: world ENU (x east, y north) [m]; forces in the world frame [N] unless
 stated; the hull wrench is body-frame (X, Y, N) as everywhere in the simulator.
