@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -217,3 +218,55 @@ def test_install_keeps_an_existing_hook() -> None:
         speeds.append(a.vessel.nu[0])
     assert speeds[0] > 0.2
     assert 0.9 * speeds[0] < speeds[1] < speeds[0]
+
+
+class _ShearCurrent:
+    """Current north only east of x = 5 m (not uniform: sampled per rope node)."""
+
+    def sample(self, t: float, x: float, y: float) -> tuple[float, float, float, float]:
+        return (0.0, 0.3 if x > 5.0 else 0.0, 0.0, 0.0)
+
+    def advance(self, t: float, h: float) -> None:
+        """Steady."""
+
+
+def test_a_non_uniform_current_is_sampled_at_every_node() -> None:
+    from hqp_caging.sim import Environment
+
+    env = Environment(current=_ShearCurrent())
+    assert not env.uniform
+    sim = Simulation(dt=DT, environment=env, seed=0)
+    sim.add_boat("port", (0.0, 0.0, math.pi / 2), perfect_state=True)
+    sim.add_boat("starboard", (10.0, 0.0, math.pi / 2), perfect_state=True)
+    rope = RopeCoupling(sim.world).install()
+    y0 = rope.nodes[:, 1].copy()
+    sim.run(20.0)
+    moved = rope.nodes[:, 1] - y0
+    x = rope.nodes[:, 0]
+    # the eastern half drifts north with the water, the western half much less
+    assert moved[x > 7.0].mean() > 1.0
+    assert moved[x < 3.0].mean() < 0.5 * moved[x > 7.0].mean()
+
+
+def test_substeps_in_the_coupling_with_the_object_agree_with_one_step() -> None:
+    results = []
+    for sub in (1, 3):
+        sim = Simulation(dt=DT, seed=2)
+        port = sim.add_boat("port", (0.0, 0.0, math.pi / 2), perfect_state=True)
+        stbd = sim.add_boat("starboard", (10.0, 0.0, math.pi / 2), perfect_state=True)
+        rope = RopeCoupling(
+            sim.world, config=RopeConfig(substeps=sub), obj=ObjectConfig(), object_position=(5, 6)
+        ).install()
+
+        def command(t: float, a: Any = port, b: Any = stbd) -> None:
+            a.command(t, 0.0, 0.5)
+            b.command(t, 0.0, 0.5)
+
+        sim.add_layer("command", 1.0, command, record=False)
+        sim.run(60.0)
+        results.append((rope.object_position, port.vessel.eta, rope.peak_tension))
+    (o1, p1, t1), (o3, p3, t3) = results
+    assert o1 == pytest.approx(o3, abs=0.1)
+    assert p1[:2] == pytest.approx(p3[:2], abs=0.05)
+    assert t1 == pytest.approx(t3, rel=0.2)
+    assert o1[1] > p1[1] - 15.0  # the object was caught and is carried
