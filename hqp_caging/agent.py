@@ -47,7 +47,6 @@ class Agent:
         supervisor: the vessel's state machine.
         merger: NSB or HQP.
         target: the target's known position [m].
-
     """
 
     role: str
@@ -62,6 +61,9 @@ class Agent:
     ticks: list[dict[str, Any]] = field(default_factory=list)
     merge_us: list[float] = field(default_factory=list)
     last_phase: Phase = Phase.INIT
+    target_t: float = math.nan
+    target_tau_s: float = 2.0
+    last_attempt: int = 0
     last_result: MergeResult | None = None
     hold_since: float = math.nan
 
@@ -79,7 +81,25 @@ class Agent:
             heading=est.psi,
             phase=self.supervisor.phase,
             ready=not est.stale,
+            attempt=self.supervisor.attempt,
         )
+
+    def receive_target(self, x: float, y: float, t: float) -> None:
+        """Take a report of the active target's position [m] received at ``t`` [s].
+
+        Reports are smoothed with a first-order filter (time constant
+        :attr:`target_tau_s`): the object drifts slowly, its GPS puck is noisy.
+        Non-finite reports are ignored.
+        """
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return
+        if math.isnan(self.target_t):
+            self.target = (x, y)
+        else:
+            a = 1.0 - math.exp(-max(t - self.target_t, 0.0) / self.target_tau_s)
+            tx, ty = self.target
+            self.target = (tx + a * (x - tx), ty + a * (y - ty))
+        self.target_t = t
 
     def broadcast(self, t: float) -> None:
         """Periodic broadcast of the own state at ``t`` [s]."""
@@ -96,7 +116,7 @@ class Agent:
             and own in SEQUENCE
             and own is not Phase.INIT
             and latest.phase in SEQUENCE
-            and latest.phase > own
+            and (latest.attempt, latest.phase) > (self.supervisor.attempt, own)
         ):
             self.tick(t)
 
@@ -150,8 +170,9 @@ class Agent:
             self.merge_us.append(dt_us)
         self.command(t, cmd[0], cmd[1])
         phase = self.supervisor.phase
-        if phase is not self.last_phase:
+        if phase is not self.last_phase or self.supervisor.attempt != self.last_attempt:
             self.send(t, self.message(t))  # tell the peer at once
+            self.last_attempt = self.supervisor.attempt
             self.last_phase = phase
         if phase is Phase.HOLD and math.isnan(self.hold_since):
             self.hold_since = t

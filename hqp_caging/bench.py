@@ -91,7 +91,6 @@ class BenchState:
         p: stacked positions [m].
         tasks: priority list, highest first.
         limits: hard limits.
-
     """
 
     category: str

@@ -82,7 +82,6 @@ def cage_polygon(rope_nodes: npt.ArrayLike) -> FloatArray:
 
     Raises:
         StateError: for fewer than 3 points or non-finite values.
-
     """
     return _points("rope_nodes", rope_nodes, 3).copy()
 
@@ -129,7 +128,6 @@ def point_in_polygon(p: Sequence[float], polygon: npt.ArrayLike) -> bool:
     Args:
         p: point (x, y) [m].
         polygon: (M, 2) vertices; the edge from the last to the first closes it.
-
     """
     inside, _ = _inside_and_distances(_centre(p), _points("polygon", polygon, 3))
     return inside
@@ -150,7 +148,6 @@ def cage_depth(centre: Sequence[float], radius: float, rope_nodes: npt.ArrayLike
 
     Raises:
         StateError: for a non-finite centre, a negative radius or bad nodes.
-
     """
     c = _centre(centre)
     if not (isinstance(radius, (int, float)) and math.isfinite(radius) and radius >= 0.0):
@@ -191,7 +188,6 @@ class CaptureConfig:
 
     Raises:
         ConfigError: naming the field (``capture.<name>``) for an invalid value.
-
     """
 
     capture_depth: float = 0.0
@@ -222,7 +218,6 @@ class CaptureEvent:
         state: the new state.
         since: time the condition started to hold [s].
         depth: depth at the decision [m].
-
     """
 
     t: float
@@ -248,7 +243,6 @@ class CaptureMonitor:
         caged: instantaneous predicate at the last update (depth >= capture_depth).
         depth: depth at the last update [m].
         events: every state change.
-
     """
 
     config: CaptureConfig = field(default_factory=CaptureConfig)
@@ -271,7 +265,6 @@ class CaptureMonitor:
 
         Raises:
             StateError: if time goes backwards.
-
         """
         if t < self._t_last:
             raise StateError("t", t, f"time went backwards (last {self._t_last})")

@@ -30,7 +30,6 @@ class ConfigError(HqpCagingError, ValueError):
         field: dotted name of the offending field, e.g. ``"barycenter.gain"``.
         value: the rejected value.
         reason: what is wrong with it.
-
     """
 
     def __init__(self, field: str, value: object, reason: str) -> None:
@@ -46,7 +45,6 @@ class UnknownBackendError(ConfigError):
     Attributes:
         name: the requested backend name.
         available: the names that are registered and installed.
-
     """
 
     def __init__(self, name: str, available: Sequence[str], field: str = "backend") -> None:
@@ -64,7 +62,6 @@ class StateError(HqpCagingError, ValueError):
         field: name of the offending input, e.g. ``"p"``.
         value: the rejected value.
         reason: what is wrong with it.
-
     """
 
     def __init__(self, field: str, value: object, reason: str) -> None:
@@ -83,7 +80,6 @@ class SolverError(HqpCagingError, RuntimeError):
     Attributes:
         backend: name of the backend that failed.
         reason: human-readable cause (status, violated bound, exception text).
-
     """
 
     def __init__(self, backend: str, reason: str) -> None:

@@ -34,7 +34,6 @@ class GeoOrigin(NamedTuple):
     Attributes:
         lat: latitude [deg], positive north.
         lon: longitude [deg], positive east.
-
     """
 
     lat: float

@@ -57,7 +57,6 @@ def wrap_angle(angle: float) -> float:
 
     Returns:
         The equivalent angle in (-pi, pi] [rad].
-
     """
     wrapped = math.remainder(angle, 2.0 * math.pi)
     return math.pi if wrapped == -math.pi else wrapped
@@ -90,7 +89,6 @@ def validate_positions(p: FloatArray, field: str = "p") -> FloatArray:
 
     Raises:
         StateError: if the shape is wrong or a coordinate is NaN or infinite.
-
     """
     arr = np.asarray(p, dtype=np.float64)
     if arr.shape != (4,):
@@ -109,7 +107,6 @@ def as_vec4(p: object, field: str = "p") -> Vec4:
 
     Raises:
         StateError: if ``p`` is not 4 finite numbers.
-
     """
     try:
         x0, x1, x2, x3 = (float(c) for c in p)  # type: ignore[attr-defined]
@@ -128,7 +125,6 @@ class Separation:
         r: |d| [m].
         direction: d / r, or ``fallback`` when r is below :data:`SEPARATION_EPS`.
         degenerate: True when the vessels are on top of each other.
-
     """
 
     __slots__ = ("d", "degenerate", "direction", "r")

@@ -64,7 +64,6 @@ def damped_pinv_apply(
 
     Returns:
         J^+ x (n,).
-
     """
     m = len(rows)
     n = len(rows[0])

@@ -153,7 +153,6 @@ class LowLevelConfig:
         course_max_deg: crab-angle limit; no learning beyond this course error [deg].
         course_band_deg: learn only while the heading error is below this [deg].
         rudder_min_speed: use the rudder only above this surge speed [m/s].
-
     """
 
     heading_omega: float = 1.0
@@ -219,7 +218,6 @@ class LowLevelController:
             from them).
         config: gains and limits.
         name: used in log messages.
-
     """
 
     columns = TELEMETRY_COLUMNS
@@ -255,6 +253,8 @@ class LowLevelController:
         self._cmd_vy = 0.0
         self._t_cmd = -math.inf
         self._have_cmd = False
+        self._ff_x = 0.0
+        self._ff_n = 0.0
         self._est: EstimateLike | None = None
         self._t_est = -math.inf
         self._t_prev: float | None = None
@@ -272,7 +272,6 @@ class LowLevelController:
             False if a value is NaN or infinite: the command is rejected, the reason
             logged and the previous command kept (it times out after
             ``command_timeout``).
-
         """
         if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(t)):
             self._log.report(
@@ -285,6 +284,33 @@ class LowLevelController:
         self._cmd_vy = float(vy)
         self._t_cmd = float(t)
         self._have_cmd = True
+        return True
+
+    def set_feedforward(self, surge_force: float, yaw_moment: float) -> bool:
+        """Hold a measured external load on the hull for feed-forward compensation.
+
+        Args:
+            surge_force: external force along the body x axis [N] (the rope
+                pulling astern is negative).
+            yaw_moment: external yaw moment [N m] (counter-clockwise positive).
+
+        The surge PI adds ``-surge_force`` to its common-mode thrust and the
+        heading loop adds ``-yaw_moment`` to its yaw-moment demand, so a steady
+        pull (the rope's tension at the stern, from a load cell) is cancelled
+        before the integrators have to learn it. Non-finite values are
+        rejected (logged) and the feed-forward is cleared.
+
+        Returns:
+            False if a value was rejected.
+        """
+        if not (math.isfinite(surge_force) and math.isfinite(yaw_moment)):
+            self._log.report(
+                "feedforward", "feed-forward (%r, %r) rejected: not finite", surge_force, yaw_moment
+            )
+            self._ff_x = self._ff_n = 0.0
+            return False
+        self._ff_x = float(surge_force)
+        self._ff_n = float(yaw_moment)
         return True
 
     @property
@@ -325,7 +351,6 @@ class LowLevelController:
         Returns:
             The :class:`ActuatorCommand` (also kept in :attr:`output`); the
             diagnostics row is in :attr:`telemetry`.
-
         """
         c = self.config
         t_prev = self._t_prev
@@ -395,14 +420,14 @@ class LowLevelController:
             lim = c.heading_integral_limit
             i_psi = self._i_psi + self.ki * e_psi * dt
             self._i_psi = -lim if i_psi < -lim else (lim if i_psi > lim else i_psi)
-        n_d = self.kp * e_psi - self.kd * r + self._i_psi
+        n_d = self.kp * e_psi - self.kd * r + self._i_psi - self._ff_n
         # ---- surge PI -> common-mode thrust
         scale = 1.0 - abs_e / self._e_zero
         speed_ref = speed_cmd * scale if scale > 0.0 else 0.0
         u = vx * cs + vy * sn
         e_u = speed_ref - u
         drag = (self._x_u + self._x_uu * speed_ref) * speed_ref
-        thrust = drag + c.speed_kp * e_u + self._i_u
+        thrust = drag + c.speed_kp * e_u + self._i_u - self._ff_x
         # ---- allocation: rudder first, then differential thrust
         delta = 0.0
         n_rudder = 0.0

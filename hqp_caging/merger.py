@@ -51,7 +51,6 @@ class VelocityLimits:
             (ENU): each vessel's velocity component along it must be
             >= -backward_tolerance (no backward motion, paper section VI).
         backward_tolerance: allowed backward speed [m/s], >= 0.
-
     """
 
     v_max: float = 1.5
@@ -80,7 +79,6 @@ class FallbackEvent:
     Attributes:
         backend: the backend that failed.
         reason: why it failed.
-
     """
 
     backend: str
@@ -101,7 +99,6 @@ class MergeResult:
         fallbacks: failed backends, in order, with reasons.
         residuals: per task, |achieved - target| of its active rows in velocity
             space [units of sigma per second].
-
     """
 
     v: FloatArray
@@ -144,7 +141,6 @@ def evaluate_tasks(tasks: Sequence[Task], p: object) -> list[TaskEvaluation]:
     Raises:
         StateError: if ``p`` is not 4 finite coordinates.
         ConfigError: if two tasks share a name.
-
     """
     q = as_vec4(p)
     names = {t.name for t in tasks}

@@ -29,6 +29,7 @@ import numpy.typing as npt
 
 from hqp_caging._types import FloatArray
 from hqp_caging.agent import Agent
+from hqp_caging.capture import CaptureConfig, CaptureMonitor
 from hqp_caging.geometry import compass_deg_to_yaw
 from hqp_caging.hqp import HQPMerger
 from hqp_caging.lowlevel import LowLevelConfig
@@ -36,7 +37,9 @@ from hqp_caging.nsb import NSBMerger
 from hqp_caging.scenario import Scenario
 from hqp_caging.sim.environment import Environment, GustyWind, VaryingCurrent
 from hqp_caging.sim.estimator import StateEstimate
+from hqp_caging.sim.floating_object import ActiveTarget, ActiveTargetConfig, ObjectConfig
 from hqp_caging.sim.link import SimLink
+from hqp_caging.sim.rope import RopeConfig, RopeCoupling
 from hqp_caging.sim.scheduler import Priority
 from hqp_caging.sim.sensors import CompassConfig, GpsConfig
 from hqp_caging.sim.simulation import Boat, Simulation
@@ -63,7 +66,6 @@ class MissionResult:
         truth: true states: ``{"port": array, "starboard": array}`` with columns
             :data:`hqp_caging.sim.simulation.TRUTH_COLUMNS`.
         transitions: ``[{t, vessel, state, reason}]``.
-
     """
 
     scenario: Scenario
@@ -126,13 +128,12 @@ def run_mission(
         solver: HQP backend name (default: the scenario's).
         seed: seed of sensor noise, environment and link.
         progress: terminal stream for the progress bar (None: silent).
-
     """
     kind = controller or scenario.controller.kind
     backend = solver or scenario.controller.solver
     mc = scenario.mission
     ss = np.random.SeedSequence(seed)
-    sim_seed, link_seed = ss.spawn(2)
+    sim_seed, link_seed, target_seed = ss.spawn(3)
     sim = Simulation(
         dt=mc.dt,
         environment=_environment(scenario, seed),
@@ -169,6 +170,8 @@ def run_mission(
             polygon_sides=sc.polygon_sides,
             speed_model=sc.speed_model,
             no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
+            caging=scenario.rope.enabled,
+            rope_length_m=scenario.rope.length_m,
         )
         agents[role] = Agent(
             role,
@@ -179,6 +182,7 @@ def run_mission(
             merger=_merger(scenario, kind, backend),
             target=target,
         )
+    rig = _Rig(scenario, sim, agents, target, target_seed) if scenario.rope.enabled else None
     for role, agent in agents.items():
         rx = partial(_receive, agent, link)
         sim.add_layer(f"{role}.link_rx", 10.0, rx, priority=Priority.PEER, record=False)
@@ -218,6 +222,9 @@ def run_mission(
     bar.close()
     wall = time.perf_counter() - wall0
     truth = {role: sim.series(f"{role}.truth").array() for role in agents}
+    if rig is not None:
+        truth["rope"] = sim.series("rope").array()
+        truth["rope_nodes"] = sim.series("rope.nodes").array()
     transitions = sorted(
         (
             {"t": round(t, 3), "vessel": role, "state": ph.name, "reason": why}
@@ -231,7 +238,130 @@ def run_mission(
         scenario, kind, backend, agents, truth, transitions, stop_reason, sim.t, wall, goal, seed
     )
     summary["link"] = {"sent": link.sent, "lost": link.lost, "delivered": link.delivered}
+    if rig is not None:
+        rig.summarize(summary, transitions, goal)
     return MissionResult(scenario, summary, ticks, truth, transitions)
+
+
+class _Rig:
+    """Rope, floating object, active target and capture monitor of one run.
+
+    Layers: the rope's record (10 Hz) and nodes (1 Hz), the target's reports
+    (its rate; both agents hear them), the capture monitor (1 Hz, on the true
+    geometry, for the summary), and the rope feed-forward (at the control
+    rate, before the low-level loop: each boat's stern load cell reading).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        sim: Simulation,
+        agents: dict[str, Agent],
+        target: tuple[float, float],
+        seed: np.random.SeedSequence,
+    ) -> None:
+        rs, tg = scenario.rope, scenario.target
+        self.obj = ObjectConfig(radius=tg.radius_m, mass=tg.mass_kg)
+        cfg = RopeConfig(
+            length=rs.length_m,
+            segments=rs.segments,
+            diameter=rs.diameter_m,
+            mass_per_length=rs.mass_per_length_kg_m,
+            axial_stiffness=rs.axial_stiffness_n,
+        )
+        self.rope = RopeCoupling(
+            sim.world, "port", "starboard", cfg, obj=self.obj, object_position=target
+        ).install()
+        self.sim = sim
+        self.agents = agents
+        self.monitor = CaptureMonitor(CaptureConfig())
+        self.events: list[dict[str, Any]] = []
+        self.active = tg.active
+        self.goal_radius = scenario.goal.radius_m
+        sim.add_layer("rope", 10.0, self.rope.record, columns=RopeCoupling.columns, sampling=True)
+        sim.add_layer(
+            "rope.nodes",
+            1.0,
+            self.rope.record_nodes,
+            columns=self.rope.node_columns(),
+            sampling=True,
+        )
+        self.beacon = ActiveTarget(
+            self._true_object,
+            ActiveTargetConfig(rate_hz=tg.report_rate_hz, sigma=tg.noise_m, latency=tg.latency_s),
+            seed=seed,
+        )
+        if self.active:
+            sim.add_layer(
+                "target",
+                tg.report_rate_hz,
+                self.beacon,
+                columns=ActiveTarget.columns,
+                sampling=True,
+            )
+            sim.add_layer("target.rx", 10.0, self._poll, priority=Priority.PEER, record=False)
+        sim.add_layer("capture", 1.0, self._capture, record=False)
+        if rs.feedforward:
+            index = {v.name: k for k, v in enumerate(sim.world.vessels)}
+            for role in agents:
+                sim.add_layer(
+                    f"{role}.rope_ff",
+                    scenario.mission.control_rate_hz,
+                    partial(self._feedforward, role, index[role]),
+                    priority=Priority.ESTIMATOR,
+                    record=False,
+                )
+
+    def _true_object(self) -> tuple[float, float]:
+        return self.rope.object_position
+
+    def _poll(self, t: float) -> None:
+        """Deliver the target's reports that have arrived (both vessels hear them)."""
+        fix = self.beacon.poll(t)
+        if fix is not None:
+            for agent in self.agents.values():
+                agent.receive_target(fix.x, fix.y, t)
+
+    def _capture(self, t: float) -> None:
+        ev = self.monitor.update_geometry(
+            t, self.rope.object_position, self.obj.radius, self.rope.nodes
+        )
+        if ev is not None:
+            self.events.append({"t": round(t, 3), "event": str(ev)})
+
+    def _feedforward(self, role: str, k: int, t: float) -> None:
+        boat = self.sim.boats[role]
+        x_, _, n_ = self.rope.body_wrench(k, boat.vessel.state[2])
+        boat.controller.set_feedforward(x_, n_)
+
+    def summarize(
+        self, summary: dict[str, Any], transitions: list[dict[str, Any]], goal: tuple[float, float]
+    ) -> None:
+        """Object outcome: captured, delivered (within the goal radius at release), lost."""
+        rope = self.sim.series("rope").array()
+        t = rope[:, 0]
+        cols = RopeCoupling.columns
+        ox, oy = rope[:, cols.index("object_x")], rope[:, cols.index("object_y")]
+        dist_end = float(math.hypot(ox[-1] - goal[0], oy[-1] - goal[1]))
+        release = [tr["t"] for tr in transitions if tr["state"] == "RELEASE"]
+        if release:
+            k = min(int(np.searchsorted(t, min(release))), len(t) - 1)
+            dist = float(math.hypot(ox[k] - goal[0], oy[k] - goal[1]))
+        else:
+            dist = dist_end
+        captured = bool(self.monitor.captured)
+        lost = bool(self.monitor.lost)
+        delivered = captured and bool(release) and dist <= self.goal_radius
+        summary.update(
+            captured=captured,
+            delivered=delivered,
+            lost=lost,
+            success=bool(delivered and not lost),
+            object_goal_distance_m=dist,
+            object_final_goal_distance_m=dist_end,
+            max_rope_tension_n=float(self.rope.peak_tension),
+            capture_events=self.events,
+        )
 
 
 def _estimate(boat: Boat) -> StateEstimate:

@@ -56,7 +56,6 @@ def saturation_scale(base: Sequence[float], contribution: Sequence[float], v_max
         base: accumulated stacked velocity, each vessel within the bound [m/s].
         contribution: stacked velocity to add [m/s].
         v_max: speed bound [m/s].
-
     """
     alpha = 1.0
     for i in (0, 2):
@@ -137,7 +136,6 @@ def compose(blocks: Sequence[Block], v_max: float | None = None) -> tuple[Vec, b
 
     Returns:
         The stacked velocity [m/s] and whether saturation cut a contribution.
-
     """
     comp = Composer(v_max)
     last = len(blocks) - 1
@@ -167,7 +165,6 @@ class NSBMerger:
 
     The no-backward-motion limit is not part of NSB (it has no constraints);
     :attr:`VelocityLimits.backward_axis` is ignored here.
-
     """
 
     name = "nsb"

@@ -29,7 +29,7 @@ class PeerMessage:
         heading: yaw [rad], ENU.
         phase: sender's supervisor phase.
         ready: sender's estimator has data.
-
+        attempt: sender's capture attempt (increased at each recapture).
     """
 
     sender: str
@@ -40,6 +40,7 @@ class PeerMessage:
     heading: float
     phase: Phase
     ready: bool
+    attempt: int = 0
 
 
 class PeerTracker:
@@ -86,4 +87,5 @@ class PeerTracker:
             phase=m.phase,
             ready=m.ready,
             age_s=max(now - m.stamp, 0.0),
+            attempt=m.attempt,
         )

@@ -28,10 +28,12 @@ from matplotlib.patches import Circle
 
 from hqp_caging._types import FloatArray
 from hqp_caging.mission import MissionResult
+from hqp_caging.sim.rope import RopeCoupling
 
 __all__ = ["FIGURES", "mission_series", "write_outputs"]
 
 FIGURES = ("paths.png", "barycenter_error.png", "orientation_error.png", "distance.png")
+_ROPE_COLUMNS = RopeCoupling.columns[1:]
 _PHASE_COLORS = {
     "OVERTAKE": "tab:orange",
     "TRANSPORT": "tab:purple",
@@ -120,6 +122,23 @@ def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Pat
         ax.plot(arr[:, 1], arr[:, 2], color=color, lw=1.4, label=f"{role} vessel")
         ax.plot(arr[0, 1], arr[0, 2], "o", color=color, ms=4)
     ax.plot(series["bary_x"], series["bary_y"], color="0.5", lw=0.8, ls="--", label="barycenter")
+    if "rope" in result.truth:
+        rope = result.truth["rope"]
+        cols = ("t", *_ROPE_COLUMNS)
+        ox, oy = rope[:, cols.index("object_x")], rope[:, cols.index("object_y")]
+        ax.plot(ox, oy, color="tab:orange", lw=1.4, label="object")
+        nodes = result.truth["rope_nodes"]
+        step = max(1, len(nodes) // 8)
+        for k, row in enumerate(nodes[::step]):
+            xy = row[1:].reshape(-1, 2)
+            ax.plot(
+                xy[:, 0],
+                xy[:, 1],
+                color="tab:brown",
+                lw=0.7,
+                alpha=0.6,
+                label="rope (snapshots)" if k == 0 else None,
+            )
     ax.plot(*target, "o", color="green", ms=9, label="target (initial)")
     ax.add_patch(Circle(goal, scn.goal.radius_m, color="blue", alpha=0.15))
     ax.plot(*goal, "o", color="blue", ms=9, label="goal")
@@ -172,7 +191,7 @@ def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Pat
         sup.collision_bound_m, color="red", lw=1, label=f"collision ({sup.collision_bound_m:g} m)"
     )
     ax.axhline(
-        sup.rope_length_m, color="0.4", ls="--", lw=1, label=f"rope ({sup.rope_length_m:g} m)"
+        scn.rope.length_m, color="0.4", ls="--", lw=1, label=f"rope ({scn.rope.length_m:g} m)"
     )
     ax.set_xlabel("t [s]")
     ax.set_ylabel("inter-vessel distance [m]")

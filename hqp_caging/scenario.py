@@ -42,6 +42,7 @@ __all__ = [
     "MissionConfig",
     "Point",
     "Pose",
+    "RopeSection",
     "Scenario",
     "SensorConfig",
     "SupervisorConfig",
@@ -94,16 +95,24 @@ class Pose(Point):
 
 
 class Target(Point):
-    """The floating object's initial position and, for the rope issue, its body.
+    """The floating object: initial position, body and (for an active target) its reports.
 
     Attributes:
         radius_m: object radius [m].
-        active: the object reports its own (noisy) position.
-
+        mass_kg: object mass [kg].
+        active: the object broadcasts its own noisy GPS position (else the vessels
+            only know its initial position).
+        report_rate_hz: report rate of an active target [Hz].
+        noise_m: white position noise of the reports, per axis [m].
+        latency_s: delay of the reports [s].
     """
 
-    radius_m: float = Field(default=0.5, gt=0.0)
+    radius_m: float = Field(default=0.4, gt=0.0)
+    mass_kg: float = Field(default=10.0, gt=0.0)
     active: bool = True
+    report_rate_hz: float = Field(default=1.0, gt=0.0)
+    noise_m: float = Field(default=1.0, ge=0.0)
+    latency_s: float = Field(default=0.3, ge=0.0)
 
 
 class Goal(Point):
@@ -151,7 +160,6 @@ class SupervisorConfig(_Model):
     release_pass_margin_m: float = Field(default=0.5, ge=0.0)
     distance_bound_m: float = Field(default=14.0, gt=0.0)
     collision_bound_m: float = Field(default=8.0, gt=0.0)
-    rope_length_m: float = Field(default=20.0, gt=0.0)
     cross_margin_m: float = Field(default=1.0, ge=0.0)
     release_hold_s: float = Field(default=5.0, ge=0.0)
     orientation_rate_rad_s: float = Field(default=0.03, gt=0.0)
@@ -164,11 +172,13 @@ class SupervisorConfig(_Model):
     turn_first_rad: float = Field(default=1.0, gt=0.0)
     turn_lead_m: float = Field(default=4.0, gt=0.0)
     peer_timeout_s: float = Field(default=5.0, gt=0.0)
+    lost_ticks: int = Field(default=8, ge=1)
+    release_open_speed_mps: float = Field(default=0.4, ge=0.0)
 
     @model_validator(mode="after")
     def _ordered(self) -> SupervisorConfig:
-        if not self.collision_bound_m < self.distance_bound_m <= self.rope_length_m:
-            raise ValueError("need collision_bound_m < distance_bound_m <= rope_length_m")
+        if not self.collision_bound_m < self.distance_bound_m:
+            raise ValueError("need collision_bound_m < distance_bound_m")
         return self
 
 
@@ -192,6 +202,22 @@ class SensorConfig(_Model):
     compass_noise_deg: float = Field(default=2.0, ge=0.0)
 
 
+class RopeSection(_Model):
+    """The floating rope between the sterns (see :class:`hqp_caging.sim.rope.RopeConfig`).
+
+    ``enabled = false`` runs the paper's rehearsal without rope and object:
+    success is then the barycenter delivered.
+    """
+
+    enabled: bool = True
+    length_m: float = Field(default=20.0, gt=0.0)
+    segments: int = Field(default=20, ge=2)
+    diameter_m: float = Field(default=0.006, gt=0.0)
+    mass_per_length_kg_m: float = Field(default=0.012, gt=0.0)
+    axial_stiffness_n: float = Field(default=1.0e4, gt=0.0)
+    feedforward: bool = True
+
+
 class MissionConfig(_Model):
     """Run length [s], integrator step [s], layer rates [Hz]."""
 
@@ -199,7 +225,6 @@ class MissionConfig(_Model):
     dt: float = Field(default=0.1, gt=0.0, le=0.1)
     merger_rate_hz: float = Field(default=1.0, gt=0.0)
     control_rate_hz: float = Field(default=10.0, gt=0.0)
-    rope: bool = False
     stop_speed_mps: float = Field(default=0.15, ge=0.0)
 
 
@@ -213,6 +238,7 @@ class Scenario(_Model):
     target: Target
     goal: Goal
     environment: EnvironmentConfig = EnvironmentConfig()
+    rope: RopeSection = RopeSection()
     controller: ControllerConfig = ControllerConfig()
     gains: GainConfig = GainConfig()
     supervisor: SupervisorConfig = SupervisorConfig()
@@ -264,7 +290,6 @@ def parse_scenario(data: dict[str, Any], name: str = "scenario") -> Scenario:
 
     Raises:
         ConfigError: naming the first invalid field.
-
     """
     raw = dict(data)
     origin = raw.pop("origin", None)
@@ -286,7 +311,6 @@ def load_scenario(path: str | Path) -> Scenario:
 
     Raises:
         ConfigError: unreadable file, invalid TOML or an invalid field.
-
     """
     p = Path(path)
     try:

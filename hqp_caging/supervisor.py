@@ -87,7 +87,7 @@ class VesselInfo:
         phase: its supervisor phase (for the peer, as last reported).
         ready: its estimator has data (INIT done on its side).
         age_s: age of the information [s] (0 for the own estimate).
-
+        attempt: its capture attempt (recaptures increase it).
     """
 
     position: tuple[float, float]
@@ -96,6 +96,7 @@ class VesselInfo:
     phase: Phase = Phase.INIT
     ready: bool = True
     age_s: float = 0.0
+    attempt: int = 0
 
 
 @dataclass(frozen=True)
@@ -109,7 +110,6 @@ class Belief:
         peer_silent_s: time since the last peer message [s] (inf if never).
         target: target position [m]: its initial position, or its latest report.
         caged: the active target's report (None for a passive target).
-
     """
 
     t: float
@@ -134,7 +134,6 @@ class Plan:
         reason: why the phase changed at this tick (empty if it did not).
         barycenter_goal: desired barycenter [m] (for logs and figures).
         orientation_goal: desired formation angle [rad] (for logs and figures).
-
     """
 
     phase: Phase
@@ -186,7 +185,6 @@ class Supervisor:
         polygon_sides: K of the speed polygon (HQP).
         speed_model: ``"polygon"`` or ``"cone"``.
         no_backward_phases: phases in which the no-backward-motion bound is on.
-
     """
 
     role: Role
@@ -210,6 +208,14 @@ class Supervisor:
     angle_ref: float = math.nan
     angle_ref_t: float = math.nan
     twist_ticks: int = 0
+    #: A rope and an object: capture is judged and the object steered to the goal.
+    caging: bool = False
+    rope_length_m: float = 20.0
+    #: Capture attempt, increased at each recapture; the peers follow the later one.
+    attempt: int = 0
+    overtake_ref: tuple[float, float] = (math.nan, math.nan)
+    caged_ticks: int = 0
+    uncaged_ticks: int = 0
 
     # ----------------------------------------------------------------- helpers
     def _stack(self, b: Belief) -> FloatArray:
@@ -250,6 +256,28 @@ class Supervisor:
         remaining = wrap_angle(target_angle - ref)
         rate = 0.0 if abs(remaining) < 1e-3 else math.copysign(rate_max, remaining)
         return ref, rate
+
+    def _caged_belief(self, p: FloatArray, target: tuple[float, float]) -> bool:
+        """The vessels' own judgement that the object is inside the rope's U.
+
+        The vessels do not see the rope: the object (its reported position)
+        counts as caged when it is behind the line joining them, by at most half
+        three quarters of the rope length, and within their lateral span.
+        """
+        d = p[2:4] - p[0:2]
+        r = float(np.hypot(d[0], d[1]))
+        if r < 1e-6:
+            return False
+        ux, uy = float(d[0]) / r, float(d[1]) / r
+        ax, ay = -uy, ux
+        rx = target[0] - 0.5 * float(p[0] + p[2])
+        ry = target[1] - 0.5 * float(p[1] + p[3])
+        along = rx * ax + ry * ay
+        lateral = rx * ux + ry * uy
+        # The report lags (latency, smoothing) while the formation tows the object,
+        # so the depth allowance is generous: three quarters of the rope.
+        depth = 0.75 * self.rope_length_m
+        return -depth < along < -0.5 and abs(lateral) < 0.5 * r
 
     @staticmethod
     def _behind(p: FloatArray, point: tuple[float, float]) -> bool:
@@ -338,12 +366,17 @@ class Supervisor:
 
         # ---- synchronisation: follow a peer that reports a later phase ----
         peer_phase = b.peer.phase if b.peer is not None else Phase.INIT
+        peer_attempt = b.peer.attempt if b.peer is not None else 0
         if (
             self.phase in _SEQUENCE
             and peer_phase in _SEQUENCE
-            and peer_phase > self.phase
             and self.phase is not Phase.INIT
+            and (peer_attempt, peer_phase) > (self.attempt, self.phase)
         ):
+            if peer_attempt > self.attempt:
+                self.attempt = peer_attempt
+                self.advance_dir = math.nan
+                self.caged_ticks = self.uncaged_ticks = 0
             reason = self._enter(b, p, peer_phase, f"peer switched to {peer_phase.name}")
         elif self.phase is Phase.INIT:
             peer_ready = b.peer is not None and (b.peer.ready or b.peer.phase > Phase.INIT)
@@ -367,6 +400,9 @@ class Supervisor:
             reason = self._switch(b.t, self.resume, "formation untwisted")
 
         # ---- own thresholds ----
+        caged = self._caged_belief(p, b.target) if self.caging else True
+        self.caged_ticks = self.caged_ticks + 1 if caged else 0
+        self.uncaged_ticks = 0 if caged else self.uncaged_ticks + 1
         if self.phase is Phase.APPROACH:
             if math.dist(bary, b.target) < c.approach_threshold_m:
                 reason = self._enter(b, p, Phase.OVERTAKE, "barycenter within threshold of target")
@@ -375,13 +411,24 @@ class Supervisor:
         elif self.phase is Phase.OVERTAKE:
             assert self.target0 is not None
             ux, uy = _unit(self.advance_dir)
-            past = (bary[0] - self.target0[0]) * ux + (bary[1] - self.target0[1]) * uy
-            if past > c.overtake_past_m and b.caged is not False:
-                reason = self._enter(b, p, Phase.TRANSPORT, f"barycenter {past:.1f} m past target")
+            ref = b.target if self.caging else self.target0
+            past = (bary[0] - ref[0]) * ux + (bary[1] - ref[1]) * uy
+            if past > c.overtake_past_m and (not self.caging or self.caged_ticks >= 2):
+                why = f"barycenter {past:.1f} m past target" + (
+                    ", target caged" if self.caging else ""
+                )
+                reason = self._enter(b, p, Phase.TRANSPORT, why)
+            elif self.caging and past > c.overtake_past_m + c.overtake_lead_m - 1.0:
+                reason = self._retry(b, p, "overtake ended, target not caged: retry")
         elif self.phase is Phase.TRANSPORT:
-            gap = math.dist(bary, self.goal)
-            if gap < c.release_radius_m:
-                reason = self._enter(b, p, Phase.RELEASE, "barycenter within release radius")
+            # With an object, steer the object (the reported target) to the goal.
+            point = b.target if self.caging else bary
+            gap = math.dist(point, self.goal)
+            if self.caging and self.uncaged_ticks >= c.lost_ticks:
+                reason = self._retry(b, p, "target lost during transport: recapture")
+            elif gap < c.release_radius_m:
+                what = "object" if self.caging else "barycenter"
+                reason = self._enter(b, p, Phase.RELEASE, f"{what} within release radius")
             elif gap < c.release_radius_m + c.release_pass_margin_m and self._behind(p, self.goal):
                 # The formation cannot reverse: once the goal is behind it, coming
                 # closer means a full circle; release now.
@@ -391,10 +438,19 @@ class Supervisor:
 
         return self._plan(b, p, bary, headings, reason)
 
+    def _retry(self, b: Belief, p: FloatArray, reason: str) -> str:
+        """Back to APPROACH for a new capture attempt (announced to the peer)."""
+        self.attempt += 1
+        self.advance_dir = math.nan
+        self.caged_ticks = self.uncaged_ticks = 0
+        return self._enter(b, p, Phase.APPROACH, reason)
+
     def _enter(self, b: Belief, p: FloatArray, phase: Phase, reason: str) -> str:
         if phase is Phase.OVERTAKE or (phase > Phase.OVERTAKE and math.isnan(self.advance_dir)):
             d = p[2:4] - p[0:2]
             self.advance_dir = wrap_angle(math.atan2(float(d[1]), float(d[0])) + math.pi / 2.0)
+            base = b.target if self.caging else self.target0
+            self.overtake_ref = base if base is not None else b.target
         if phase is Phase.RELEASE:
             self.release_t = b.t
             self.hold_point = (0.5 * (p[0] + p[2]), 0.5 * (p[1] + p[3]))
@@ -427,15 +483,35 @@ class Supervisor:
         c, g = self.config, self.gains
         phase = self.phase
         limits = self._limits(phase, p)
+        if phase is Phase.RELEASE and self.caging:
+            # Open the formation behind the object: each vessel moves outward.
+            d = p[2:4] - p[0:2]
+            r = float(np.hypot(d[0], d[1]))
+            sign = -1.0 if self.role == "port" else 1.0
+            k = sign * c.release_open_speed_mps / max(r, 1e-6)
+            cmd = (k * float(d[0]), k * float(d[1])) if r > 1e-6 else (0.0, 0.0)
+            return Plan(phase, (), limits, p, override=cmd, reason=reason)
         if phase in (Phase.INIT, Phase.RELEASE, Phase.DONE):
             return Plan(phase, (), limits, p, override=(0.0, 0.0), reason=reason)
         if phase is Phase.APPROACH:
             goal = b.target
         elif phase is Phase.OVERTAKE:
-            assert self.target0 is not None
             ux, uy = _unit(self.advance_dir)
             lead = c.overtake_past_m + c.overtake_lead_m
-            goal = (self.target0[0] + lead * ux, self.target0[1] + lead * uy)
+            ref = self.overtake_ref
+            goal = (ref[0] + lead * ux, ref[1] + lead * uy)
+        elif phase is Phase.TRANSPORT and self.caging:
+            # Steer the object, not the barycenter: aim the barycenter past the goal
+            # by the object's depth behind it (along the advancing direction).
+            d = p[2:4] - p[0:2]
+            r = float(np.hypot(d[0], d[1]))
+            ax, ay = (-float(d[1]) / r, float(d[0]) / r) if r > 1e-6 else (0.0, 0.0)
+            depth = (bary[0] - b.target[0]) * ax + (bary[1] - b.target[1]) * ay
+            depth = min(max(depth, 0.0), 0.5 * self.rope_length_m)
+            gx, gy = self.goal[0] - bary[0], self.goal[1] - bary[1]
+            gn = math.hypot(gx, gy)
+            ux, uy = (gx / gn, gy / gn) if gn > 1e-6 else (ax, ay)
+            goal = (self.goal[0] + depth * ux, self.goal[1] + depth * uy)
         elif phase is Phase.TRANSPORT:
             goal = self.goal
         else:  # EMERGENCY: hold the barycenter where the crossing was found

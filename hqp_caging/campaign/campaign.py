@@ -42,7 +42,6 @@ class Progress:
         total: runs to do in this session.
         stream: terminal stream; nothing is written if it is not a terminal.
         slots: runs in parallel (the estimate counts whole waves at the start).
-
     """
 
     def __init__(self, total: int, stream: TextIO | None, slots: int = 1) -> None:
@@ -106,7 +105,6 @@ class CampaignStats:
         executed: runs executed now.
         statuses: count per status of the runs executed now.
         wall_s: wall time of this call [s].
-
     """
 
     planned: int
@@ -133,7 +131,6 @@ def run_campaign(
         timeout_s: wall-time budget per run [s] (None: none).
         progress: terminal stream for the progress line (None: none).
         limit: stop after this many runs (a partial campaign; for tests and trials).
-
     """
     t0 = time.perf_counter()
     done = store.finished()

@@ -73,7 +73,6 @@ class CompareOptions:
         metrics: metrics drawn as box plots.
         figures: draw the report's figures.
         title: the report's title.
-
     """
 
     scenarios: Sequence[Path] = ()
@@ -108,7 +107,6 @@ class CompareOutcome:
         digest: the table's identity digest.
         report: path of ``report.md`` (None if the campaign is not complete).
         files: every file written.
-
     """
 
     table: pd.DataFrame
@@ -176,7 +174,6 @@ def compare(
 
     Raises:
         ConfigError: bad input, named by its option, before any run starts.
-
     """
 
     def say(text: str) -> None:

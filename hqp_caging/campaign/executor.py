@@ -73,7 +73,6 @@ class Executor(ABC):
             items: the work.
             crash: builds the result of an item whose worker died (or whose
                 call raised anyway), from the item and a one-line reason.
-
         """
 
     def close(self) -> None:  # noqa: B027  (optional hook: nothing to release by default)
@@ -138,7 +137,6 @@ class LocalPoolExecutor(Executor):
 
     Raises:
         ConfigError: if ``workers`` < 1.
-
     """
 
     name = "local"
@@ -226,7 +224,6 @@ class DaskExecutor(Executor):
     Raises:
         ConfigError: ``dask[distributed]`` is not installed, the address is not
             a URL, or the scheduler cannot be reached.
-
     """
 
     name = "dask"

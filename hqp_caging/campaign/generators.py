@@ -84,7 +84,6 @@ class ScenarioParams:
         gps_noise_m: GPS white-noise standard deviation [m].
         link_loss: probability that a peer message is lost [-].
         link_latency_s: peer-link latency [s].
-
     """
 
     bearing_deg: float = 10.0
@@ -129,7 +128,6 @@ def make_scenario(
 
     Raises:
         ConfigError: naming the first invalid field.
-
     """
     b = math.radians(p.bearing_deg)
     tx, ty = p.target_distance_m * math.sin(b), p.target_distance_m * math.cos(b)
@@ -201,7 +199,6 @@ class GeneratorSpec:
         description: one line for ``--help`` and the report.
         sample: ``(count, rng) -> params``, one per scenario.
         fixed_count: the number of scenarios if it is fixed (``paper``), else None.
-
     """
 
     name: str
@@ -347,7 +344,6 @@ def generate(
 
     Raises:
         ConfigError: unknown generator, bad count, or an invalid scenario field.
-
     """
     spec = GENERATORS.get(name)
     if spec is None:
@@ -377,7 +373,6 @@ def with_overrides(scn: Scenario, overrides: Mapping[str, Any]) -> Scenario:
 
     Raises:
         ConfigError: naming the first invalid field.
-
     """
     return parse_scenario(_deep_merge(_scenario_dict(scn), overrides), name=scn.name)
 

@@ -83,7 +83,6 @@ class Metric:
         aggregate: how the report summarises it over runs.
         description: one line.
         timing: a wall-clock quantity (not reproducible, excluded from the identity).
-
     """
 
     name: str
@@ -172,7 +171,6 @@ def run_metrics(result: MissionResult, merge_us: list[float] | None = None) -> d
     Args:
         result: the mission's result.
         merge_us: per-merge wall times [us] if the caller timed them, else None.
-
     """
     s = result.summary
     scn = result.scenario
@@ -186,7 +184,7 @@ def run_metrics(result: MissionResult, merge_us: list[float] | None = None) -> d
     sep = np.hypot(stbd[:, 1] - port[:, 1], stbd[:, 2] - port[:, 2])
     moving = _moving_mask(port[:, 0], result.transitions)
     close_n = int(np.count_nonzero(moving & (sep < scn.supervisor.collision_bound_m)))
-    far_n = int(np.count_nonzero(moving & (sep > scn.supervisor.rope_length_m)))
+    far_n = int(np.count_nonzero(moving & (sep > scn.rope.length_m)))
     ticks = result.ticks
     v_lim = scn.controller.v_max + SPEED_TOLERANCE
     merged = [r for r in ticks if r["backend"]]

@@ -73,7 +73,6 @@ def check_metrics(names: Sequence[str]) -> list[str]:
 
     Raises:
         ConfigError: an empty list, an unknown name or a non-numeric metric.
-
     """
     names = [n.strip() for n in names if n.strip()]
     if not names:
@@ -588,7 +587,6 @@ def write_report(
 
     Raises:
         ConfigError: an unknown metric, or an empty table.
-
     """
     metrics = check_metrics(list(metrics))
     if not len(df):

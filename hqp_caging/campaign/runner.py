@@ -56,7 +56,6 @@ class RunTimeoutError(HqpCagingError):
 
     Attributes:
         budget_s: the budget [s].
-
     """
 
     def __init__(self, budget_s: float) -> None:
@@ -81,7 +80,6 @@ class RunSpec:
         seed: seed of noise, environment and link.
         source: where the scenario came from (generator name or file path).
         scenario_hash: digest of every scenario field.
-
     """
 
     scenario: Scenario
@@ -129,7 +127,6 @@ def plan_runs(
         controllers: ``"nsb"`` and/or ``"hqp"``.
         solvers: HQP backends (NSB runs once per scenario and seed).
         seeds: run seeds.
-
     """
     specs: list[RunSpec] = []
     seen: set[str] = set()
@@ -183,7 +180,6 @@ def execute_run(spec: RunSpec, timeout_s: float | None = None) -> RunRecord:
     Args:
         spec: the run.
         timeout_s: wall-time budget [s] (None: no limit).
-
     """
     t0 = time.perf_counter()
     progress = _Deadline(timeout_s) if timeout_s is not None else None

@@ -121,7 +121,6 @@ class ResultStore:
     Args:
         out: directory (created if missing).
         fresh: discard the results already there.
-
     """
 
     def __init__(self, out: Path, fresh: bool = False) -> None:

@@ -48,7 +48,6 @@ class HQPMerger:
 
     Raises:
         UnknownBackendError: if a backend name is unknown or not installed.
-
     """
 
     name = "hqp"

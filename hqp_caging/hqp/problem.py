@@ -55,7 +55,6 @@ class Level(NamedTuple):
         A: rows (m x 4).
         lower: lower bounds (m,), -inf where absent.
         upper: upper bounds (m,), +inf where absent.
-
     """
 
     name: str
@@ -76,7 +75,6 @@ class Level(NamedTuple):
 
         Returns:
             (G, h, is_equality).
-
         """
         if self.kind is TaskKind.EQUALITY:
             return self.A, self.upper, True
@@ -92,7 +90,6 @@ class TaskStatus(NamedTuple):
         rows: the active task rows, in priority order.
         active: names of the tasks with an active row.
         residuals: per task, the norm of its unmet part in velocity space.
-
     """
 
     rows: list[Row]
@@ -120,7 +117,6 @@ class HierarchicalProblem:
         regularization: Tikhonov weight on |v|^2 used by the sequential solver.
         bounds: the task rows as plain floats ``(row, lower, upper)``, for
             checks that are cheaper without numpy.
-
     """
 
     __slots__ = (

@@ -30,7 +30,6 @@ class Cone:
         F: (2 x n) matrix.
         g: (2,) offset.
         t: radius (> 0).
-
     """
 
     F: FloatArray
@@ -48,7 +47,6 @@ class LevelQP:
         G: inequality rows (k x n).
         h: right-hand sides (k,).
         cones: second-order cone constraints.
-
     """
 
     P: FloatArray
@@ -77,7 +75,6 @@ class HierarchySolution:
         v: stacked velocity [m/s], shape (4,).
         backend: name of the solver.
         qp_calls: number of QPs solved (1 for a native hierarchical solve).
-
     """
 
     v: FloatArray

@@ -42,7 +42,6 @@ class ActuatorCommand(NamedTuple):
         port: normalised motor command of the port thruster, in [-1, 1] [-].
         starboard: normalised motor command of the starboard thruster, in [-1, 1] [-].
         rudder: rudder angle command [rad], > 0 turns the bow to port.
-
     """
 
     port: float
@@ -61,7 +60,6 @@ def thrust_from_motor(n: float, thrust_forward: float, thrust_reverse: float) ->
         n: motor speed in [-1, 1] (values outside are not clipped here).
         thrust_forward: thrust at n = 1 [N].
         thrust_reverse: thrust magnitude at n = -1 [N].
-
     """
     return (thrust_forward if n >= 0.0 else thrust_reverse) * n * abs(n)
 
@@ -76,7 +74,6 @@ def motor_command_for_thrust(thrust: float, thrust_forward: float, thrust_revers
 
     Returns:
         The normalised motor command [-].
-
     """
     if thrust >= 0.0:
         return min(math.sqrt(thrust / thrust_forward), 1.0)
@@ -90,7 +87,6 @@ def motor_speed_after(n0: float, command: float, decay: float) -> float:
         n0: motor speed at the start [-].
         command: held command [-].
         decay: exp(-s / tau_m) [-].
-
     """
     return command + (n0 - command) * decay
 
@@ -106,7 +102,6 @@ def rudder_angle_after(
         rate: rate limit [rad/s].
         time_constant: servo time constant tau_delta [s].
         elapsed: time since the start [s], >= 0.
-
     """
     err = command - delta0
     band = rate * time_constant

@@ -68,7 +68,6 @@ def wind_velocity_from(speed: float, from_compass_deg: float) -> tuple[float, fl
     Args:
         speed: wind speed [m/s].
         from_compass_deg: direction the wind comes from, degrees clockwise from north.
-
     """
     toward = math.radians(90.0 - from_compass_deg) + math.pi
     return speed * math.cos(toward), speed * math.sin(toward)
@@ -104,7 +103,6 @@ class ConstantCurrent:
     Args:
         vx: east component [m/s].
         vy: north component [m/s].
-
     """
 
     def __init__(self, vx: float = 0.0, vy: float = 0.0) -> None:
@@ -139,7 +137,6 @@ class VaryingCurrent:
         max_period: longest period [s].
         components: sinusoids per axis.
         seed: seed of the phases and periods.
-
     """
 
     def __init__(
@@ -191,7 +188,6 @@ class ConstantWind:
     Args:
         vx: east component of the air velocity [m/s].
         vy: north component of the air velocity [m/s].
-
     """
 
     def __init__(self, vx: float = 0.0, vy: float = 0.0) -> None:
@@ -225,7 +221,6 @@ class GustyWind:
         gust_sigma: standard deviation of each gust axis [m/s].
         gust_time_constant: correlation time T_g [s].
         seed: seed of the gust process.
-
     """
 
     def __init__(
@@ -270,7 +265,6 @@ class Environment:
     Args:
         current: current field (default: none).
         wind: wind field (default: none).
-
     """
 
     def __init__(self, current: CurrentModel | None = None, wind: WindModel | None = None) -> None:

@@ -73,7 +73,6 @@ class StateEstimate(NamedTuple):
         position_age: time since the last GPS fix used was measured [s] (inf if none).
         heading_age: time since the last compass reading used was measured [s] (inf if none).
         stale: True if either age exceeds its timeout.
-
     """
 
     t: float
@@ -138,7 +137,6 @@ class EstimatorConfig:
         use_accelerometers: drive the motion model with the IMU specific force.
         initial_position_sigma: initial position uncertainty [m] (launch pose, GPS-grade).
         initial_velocity_sigma: initial velocity uncertainty [m/s] (launched at rest).
-
     """
 
     gps_sigma: float = 0.6
@@ -184,7 +182,6 @@ class Estimator:
             filter and the estimate is NaN until then.
         t0: time of the initial guess [s].
         name: used in log messages.
-
     """
 
     columns = ESTIMATE_COLUMNS
@@ -240,7 +237,6 @@ class Estimator:
 
         Returns:
             False (and logs why) if any value is NaN or infinite.
-
         """
         if not (
             math.isfinite(x)
@@ -260,7 +256,6 @@ class Estimator:
 
         Returns:
             False (and logs why) if any value is NaN or infinite.
-
         """
         if not (math.isfinite(heading_deg) and math.isfinite(t_meas) and math.isfinite(t_avail)):
             self._log.report(
@@ -278,7 +273,6 @@ class Estimator:
 
         Raises:
             StateError: if ``t`` is not finite or goes backwards.
-
         """
         if not math.isfinite(t) or t < self._t:
             raise StateError("t", t, f"must be finite and >= the last update time {self._t}")
@@ -422,7 +416,6 @@ class PerfectEstimator:
 
     Args:
         vessel: the hull whose state is reported.
-
     """
 
     columns = ESTIMATE_COLUMNS

@@ -117,7 +117,6 @@ class ObjectConfig:
 
     Raises:
         ConfigError: naming the field (``object.<name>``) for an invalid value.
-
     """
 
     radius: float = 0.4
@@ -208,7 +207,6 @@ def object_drag(
     Returns:
         (Fx, Fy, Dxx, Dxy, Dyy): the force [N] and D = -dF/dv [N s/m] (symmetric,
         positive semi-definite).
-
     """
     w0 = cfg.drag_floor_speed
     fx = fy = dxx = dxy = dyy = 0.0
@@ -237,7 +235,6 @@ class HullShape:
     Attributes:
         half_core: half length of the capsule's core segment [m] ((L - B) / 2).
         radius: capsule radius [m] (B / 2).
-
     """
 
     half_core: float
@@ -265,7 +262,6 @@ class HullContact(NamedTuple):
         vy: velocity of the hull's surface point (north) [m/s].
         px: body x of the contact point on the hull [m].
         py: body y of the contact point on the hull [m].
-
     """
 
     gap: float
@@ -288,7 +284,6 @@ def hull_contact(
         reach: disk radius [m].
         state: hull state ``[x, y, psi, u, v, r]``.
         shape: hull capsule.
-
     """
     x, y, psi, u, v, r = state[0], state[1], state[2], state[3], state[4], state[5]
     c = math.cos(psi)
@@ -336,7 +331,6 @@ class ObjectCoupling:
         config: the object.
         position: initial centre (x, y) [m].
         velocity: initial velocity [m/s] (None: drifting with the current at t0).
-
     """
 
     n_states = 0
@@ -469,7 +463,6 @@ class TargetFix(NamedTuple):
         t_avail: time it is available to the vessels [s].
         x: reported east position [m].
         y: reported north position [m].
-
     """
 
     t: float
@@ -490,7 +483,6 @@ class ActiveTargetConfig:
 
     Raises:
         ConfigError: naming the field (``target.<name>``) for an invalid value.
-
     """
 
     rate_hz: float = 1.0
@@ -523,7 +515,6 @@ class ActiveTarget:
         config: errors and timing.
         seed: seed of the noise (int, SeedSequence, or None for fresh entropy).
         sink: called with every report when it is taken (e.g. a radio link).
-
     """
 
     columns = ("t", "x", "y", "valid")

@@ -46,7 +46,6 @@ class Integrator(NamedTuple):
         name: registry key.
         order: global order of accuracy.
         step: the step function ``step(f, t, x, h) -> (x_new, k_start, k_end)``.
-
     """
 
     name: str
@@ -99,7 +98,6 @@ def get_integrator(name: str, field: str = "integrator") -> Integrator:
 
     Raises:
         ConfigError: if ``name`` is not registered; the message lists the names that are.
-
     """
     try:
         return INTEGRATORS[name]

@@ -30,7 +30,6 @@ class SimLink:
         silence_after_s: time after which ``silent_vessel`` stops sending [s] (None: never).
         silent_vessel: which vessel goes silent.
         seed: seed of the loss and jitter draws.
-
     """
 
     def __init__(

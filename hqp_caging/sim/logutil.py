@@ -18,7 +18,6 @@ class EpisodeLogger:
     Args:
         logger: where to log.
         prefix: prepended to every message (e.g. the vessel name).
-
     """
 
     def __init__(self, logger: logging.Logger, prefix: str) -> None:

@@ -25,7 +25,6 @@ class NoiseStream:
     Args:
         rng: the generator that owns the stream.
         block: numbers drawn per refill.
-
     """
 
     __slots__ = ("_block", "_i", "_normals", "_rng", "_u", "_uniforms")

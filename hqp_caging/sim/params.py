@@ -157,7 +157,6 @@ class HullFigures:
         wind_cx: surge wind-force coefficient [-].
         wind_cy: sway wind-force coefficient [-].
         wind_cn: yaw wind-moment coefficient [-] (> 0: weathervaning).
-
     """
 
     length: float = 2.1
@@ -278,7 +277,6 @@ class VesselParams:
         ConfigError: naming the field, for a non-finite value, a mass, inertia,
             area, limit or time constant that is not > 0, or a magnitude that
             is negative.
-
     """
 
     mass: float
@@ -406,7 +404,6 @@ def hull_resistance(figures: HullFigures, speed: float) -> float:
     Returns:
         The resistance [N]; 0 at U = 0. C_F is the ITTC-57 line, evaluated at
         Re >= 1e4 to stay on the turbulent branch.
-
     """
     if speed <= 0.0:
         return 0.0
@@ -443,7 +440,6 @@ def derive_params(figures: HullFigures | None = None) -> VesselParams:
 
     Returns:
         The validated :class:`VesselParams`.
-
     """
     fig = HullFigures() if figures is None else figures
     rho = fig.rho_water

@@ -211,7 +211,6 @@ class RopeConfig:
 
     Raises:
         ConfigError: naming the field (``rope.<name>``) for an invalid value.
-
     """
 
     length: float = 20.0
@@ -311,7 +310,6 @@ def rope_layout(
 
     Returns:
         (segments + 1, 2) array of node positions [m].
-
     """
     a = np.asarray(p0, dtype=float)
     b = np.asarray(p1, dtype=float)
@@ -362,7 +360,6 @@ class RopeLoads(NamedTuple):
         end1: world force (fx, fy) [N] on the last attachment point.
         hulls: per hull (in the order given to :meth:`RopeModel.step`), the object's
             contact reactions as (fx, fy, px, py): world force at a body point.
-
     """
 
     end0: tuple[float, float]
@@ -434,7 +431,6 @@ class RopeModel:
 
     Raises:
         ConfigError: for node arrays of the wrong shape or non-finite values.
-
     """
 
     def __init__(
@@ -597,7 +593,6 @@ class RopeModel:
 
         Returns:
             The forces on the ends and on the hulls, averaged over the step.
-
         """
         cur: complex | ComplexArray
         cur = complex(current[0], current[1]) if isinstance(current, tuple) else current
@@ -1012,7 +1007,6 @@ class RopeCoupling:
 
     Add every boat to the world before creating the rope (the object can touch
     any hull of the world; hooks are installed on all of them).
-
     """
 
     n_states = 0
@@ -1221,6 +1215,24 @@ class RopeCoupling:
         self._held = None
 
     # ------------------------------------------------------------------ hooks
+    def body_wrench(self, vessel: int, psi: float) -> tuple[float, float, float]:
+        """Rope (and object) load on ``vessel`` over the last step, in its body frame.
+
+        Args:
+            vessel: index of the vessel in the world.
+            psi: the vessel's heading [rad] (ENU).
+
+        Returns:
+            (X [N], Y [N], N [N m]): what a load cell at the attachment would
+            read, as the force and moment on the hull (zeros before the first
+            step or when not installed).
+        """
+        if not self._per_vessel:
+            return (0.0, 0.0, 0.0)
+        fx, fy, a, b = self._per_vessel[vessel]
+        c, s = math.cos(psi), math.sin(psi)
+        return (c * fx + s * fy, c * fy - s * fx, c * a - s * b)
+
     def install(self) -> RopeCoupling:
         """Attach the rope through per-hull force hooks instead of ``add_coupling``.
 
@@ -1232,7 +1244,6 @@ class RopeCoupling:
 
         Raises:
             ConfigError: if the rope is already a coupling of the world or installed.
-
         """
         world = self.world
         if any(c is self for c in world.couplings) or self._installed:

@@ -116,7 +116,6 @@ class LayerStats:
         name: layer name.
         calls: number of calls.
         seconds: wall time spent in the layer [s].
-
     """
 
     name: str
@@ -132,7 +131,6 @@ class TimeSeries:
         columns: column names; the first is ``"t"``.
         rows: the recorded rows (a list of tuples, shared, not copied) or an array
             of shape (n, len(columns)).
-
     """
 
     def __init__(self, name: str, columns: Sequence[str], rows: list[Row] | FloatArray) -> None:
@@ -153,7 +151,6 @@ class TimeSeries:
 
         Raises:
             StateError: for an unknown column name.
-
         """
         try:
             k = self.columns.index(column)
@@ -193,7 +190,6 @@ class Scheduler:
 
     Raises:
         ConfigError: if the world's step is not a whole number of microseconds.
-
     """
 
     def __init__(self, world: Steppable, *, profile: bool = False) -> None:
@@ -244,7 +240,6 @@ class Scheduler:
             ConfigError: naming the field, for a duplicate name, a rate that is not
                 > 0, a phase outside [0, period), or a boundary layer whose period
                 (or phase) is not a whole number of dynamics steps.
-
         """
         if name in self._by_name:
             raise ConfigError("layer.name", name, "duplicate layer name")
@@ -309,7 +304,6 @@ class Scheduler:
 
         Raises:
             ConfigError: as :meth:`add_layer`.
-
         """
 
         def _single(t: float) -> Row | None:
@@ -343,7 +337,6 @@ class Scheduler:
 
         Raises:
             ConfigError: if no layer has that name.
-
         """
         entry = self._by_name.get(name)
         if entry is None:

@@ -85,7 +85,6 @@ class GpsConfig:
         latency: delay between measurement and availability [s].
         dropout_probability: probability that a fix is lost [-].
         outages: time windows [start, end) [s] without any fix.
-
     """
 
     rate_hz: float = 2.0
@@ -128,7 +127,6 @@ class CompassConfig:
         sigma_deg: white noise [deg].
         bias_deg: constant bias [deg] (residual deviation after calibration).
         latency: delay between measurement and availability [s].
-
     """
 
     rate_hz: float = 5.0
@@ -153,7 +151,6 @@ class ImuConfig:
         gyro_bias: constant yaw-rate bias [rad/s].
         accel_sigma: specific-force white noise per sample and axis [m/s^2].
         accel_bias: constant specific-force bias (x, y) [m/s^2].
-
     """
 
     rate_hz: float = 100.0
@@ -203,7 +200,6 @@ class Gps:
         sink: where fixes go (the estimator), or None.
         config: errors and timing.
         rng: the sensor's own random generator.
-
     """
 
     columns = ("t", "x", "y", "valid")
@@ -256,7 +252,6 @@ class Compass:
         sink: where readings go (the estimator), or None.
         config: errors and timing.
         rng: the sensor's own random generator.
-
     """
 
     columns = ("t", "heading_deg")
@@ -294,7 +289,6 @@ class ImuSample(NamedTuple):
         acc_x: mean body x specific force [m/s^2] (NaN when n = 0).
         acc_y: mean body y specific force [m/s^2] (NaN when n = 0).
         t_last: time of the last sample [s] (NaN before the first).
-
     """
 
     n: int
@@ -333,7 +327,6 @@ class Imu:
         vessel: the hull carrying it (truth source).
         config: errors and rate.
         rng: the sensor's own random generator.
-
     """
 
     columns = ("t", "gyro_z", "acc_x", "acc_y")
@@ -393,7 +386,6 @@ class Imu:
 
         Returns:
             An empty list: the samples are recorded by the IMU itself (:meth:`series`).
-
         """
         n = len(times)
         if n == 0:

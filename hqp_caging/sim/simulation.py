@@ -70,7 +70,6 @@ class Boat:
         imu: IMU, or None with a perfect estimator.
         estimator: the estimator whose :attr:`estimate` the controller uses.
         controller: the low-level controller.
-
     """
 
     def __init__(
@@ -101,7 +100,6 @@ class Boat:
 
         Returns:
             False if rejected (NaN/inf; logged, previous command held).
-
         """
         return self.controller.set_command(t, vx, vy)
 
@@ -136,7 +134,6 @@ class Simulation:
 
     Raises:
         ConfigError: for an invalid step, integrator or rate.
-
     """
 
     def __init__(
@@ -197,7 +194,6 @@ class Simulation:
 
         Returns:
             The :class:`Boat`.
-
         """
         vessel = self.world.add_vessel(Vessel(name, params, eta, nu, external_force=external_force))
         seeds = self._seed.spawn(3)

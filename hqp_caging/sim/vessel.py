@@ -84,7 +84,6 @@ def point_force_to_body(
 
     Returns:
         (X, Y, N) in the body frame [N, N, N m], N = px Y - py X.
-
     """
     c = math.cos(psi)
     s = math.sin(psi)
@@ -160,7 +159,6 @@ def hull_rhs(
         x_ext: external surge force [N].
         y_ext: external sway force [N].
         n_ext: external yaw moment [N m].
-
     """
     (
         m,
@@ -251,7 +249,6 @@ class Vessel:
 
     Raises:
         ConfigError: for a non-finite initial pose or velocity.
-
     """
 
     def __init__(
@@ -290,7 +287,6 @@ class Vessel:
 
         Raises:
             ConfigError: for a non-finite pose or velocity.
-
         """
         x, y, psi = _check_pose("eta", eta)
         u, v, r = _check_pose("nu", nu)
@@ -349,7 +345,6 @@ class Vessel:
         Returns:
             True if applied; False if a value was NaN or infinite, in which case the
             previous commands are kept and the reason is logged.
-
         """
         if not (math.isfinite(port) and math.isfinite(starboard) and math.isfinite(rudder)):
             logger.warning(

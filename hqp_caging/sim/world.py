@@ -47,7 +47,6 @@ def check_time_step(dt: float, field: str = "dt") -> float:
 
     Raises:
         ConfigError: naming ``field`` unless ``dt`` is a finite number > 0.
-
     """
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
         raise ConfigError(field, dt, "must be a finite time step > 0 [s]")
@@ -104,7 +103,6 @@ class ElasticTether:
         damping: c [N s/m].
         point_i: body point of the first vessel [m] (default: its stern at x = -1.05).
         point_j: body point of the second vessel [m].
-
     """
 
     n_states = 0
@@ -194,7 +192,6 @@ class World:
     Raises:
         ConfigError: for a time step that is not > 0, an unknown integrator or a
             duplicate vessel name.
-
     """
 
     def __init__(
@@ -228,7 +225,6 @@ class World:
 
         Raises:
             ConfigError: if a vessel of the same name is already in the world.
-
         """
         if any(v.name == vessel.name for v in self.vessels):
             raise ConfigError("vessel.name", vessel.name, "duplicate vessel name")
@@ -246,7 +242,6 @@ class World:
 
         Raises:
             ConfigError: if there is none.
-
         """
         for v in self.vessels:
             if v.name == name:

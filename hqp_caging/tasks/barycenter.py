@@ -20,7 +20,6 @@ class BarycenterTask(EqualityTask):
         gain: Lambda_b [1/s], scalar or 2x2; the paper uses 0.1 I2.
         desired_rate: sigma_dot_b,d [m/s].
         name: task name.
-
     """
 
     def __init__(

@@ -24,7 +24,6 @@ class CollisionTask(SetTask):
         gain: lambda [1/s]; the paper gives no value: 1.0, like the distance task.
         fallback: direction used as port -> starboard at r = 0 (default east).
         name: task name.
-
     """
 
     def __init__(

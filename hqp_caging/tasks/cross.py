@@ -37,7 +37,6 @@ class CrossTask(SetTask):
         bound: b [m]; violated when sigma_x > b.
         gain: lambda_c [1/s]; the paper uses 0.2.
         name: task name.
-
     """
 
     def __init__(

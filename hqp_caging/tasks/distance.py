@@ -22,7 +22,6 @@ class DistanceTask(SetTask):
         fallback: direction used as port -> starboard when the vessels
             coincide (default east).
         name: task name.
-
     """
 
     def __init__(

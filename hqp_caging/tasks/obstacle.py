@@ -26,7 +26,6 @@ class ObstacleTask(SetTask):
         margin: clearance kept from the obstacle's edge [m], >= 0.
         gain: lambda [1/s].
         name: task name.
-
     """
 
     def __init__(

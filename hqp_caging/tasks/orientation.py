@@ -30,7 +30,6 @@ class OrientationTask(EqualityTask):
         gain: lambda_o [1/s]; the paper uses 1.0.
         desired_rate: sigma_dot_o,d [rad/s].
         name: task name.
-
     """
 
     def __init__(

@@ -69,7 +69,6 @@ class TaskEvaluation(NamedTuple):
             ``lambda (b - sigma)`` (the bound on ``J v``).
         violated: per row, True when sigma is past the bound (set-based tasks
             only; all False for equality tasks).
-
     """
 
     name: str
@@ -148,7 +147,6 @@ class Task(ABC):
         name: task name used in logs and merge results.
         kind: equality or set-based.
         dim: task dimension m.
-
     """
 
     kind: TaskKind
@@ -194,7 +192,6 @@ class EqualityTask(Task):
         gain: Lambda, positive definite (m x m) [1/s], as row tuples.
         desired: sigma_d (m,).
         desired_rate: sigma_dot_d (m,) [units of sigma per second].
-
     """
 
     kind = TaskKind.EQUALITY
@@ -256,7 +253,6 @@ class SetTask(Task):
         kind: :attr:`TaskKind.UPPER` (sigma <= bound) or :attr:`TaskKind.LOWER`.
         bound: b, the activation threshold, in the units of sigma.
         gain: lambda > 0 [1/s]: the velocity target is ``lambda (b - sigma)``.
-
     """
 
     def __init__(self, name: str, dim: int, kind: TaskKind, bound: float, gain: float) -> None:

@@ -39,7 +39,6 @@ class CasadiLevelSolver:
     Args:
         plugin: CasADi conic plugin (``"qpoases"``, ``"osqp"``, ``"highs"`` ...).
         options: plugin options.
-
     """
 
     supports_cone = False

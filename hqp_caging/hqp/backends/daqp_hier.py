@@ -78,7 +78,6 @@ class DaqpHierarchicalSolver:
         primal_tol: DAQP primal feasibility tolerance.
         rho_soft: DAQP's proximal weight of soft constraints (see module doc).
         guard: raise SolverError when the active rows are dependent (see module doc).
-
     """
 
     name = "daqp-hier"

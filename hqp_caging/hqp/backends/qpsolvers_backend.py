@@ -95,7 +95,6 @@ class QpsolversLevelSolver:
     Args:
         solver: qpsolvers solver name.
         settings: keyword arguments for the solver (defaults: :data:`QPSOLVERS_SETTINGS`).
-
     """
 
     supports_cone = False

@@ -36,7 +36,6 @@ class BackendSpec:
             to 1e-6 on the hard speed bounds; only accurate backends enter the
             default fallback chain.
         supports_cone: takes the exact speed cone as well as the polygon.
-
     """
 
     name: str
@@ -74,7 +73,6 @@ def get_spec(name: str, field: str = "backend") -> BackendSpec:
 
     Raises:
         UnknownBackendError: if ``name`` is not registered or not installed.
-
     """
     spec = _REGISTRY.get(name)
     if spec is None or not spec.installed():
@@ -87,6 +85,5 @@ def get_backend(name: str) -> HierarchySolver:
 
     Raises:
         UnknownBackendError: if ``name`` is not registered or not installed.
-
     """
     return get_spec(name).factory()
