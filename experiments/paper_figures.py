@@ -1,10 +1,12 @@
-"""Regenerate the paper's Figures 8-11 from the built-in Echo Park Lake scenario.
+"""Regenerate the paper's Figures 8-11, and the same figures for the mission with the rope.
 
-Runs the default mission with NSB and with HQP (same seed) and writes, for
-each controller, ``paths.png``, ``barycenter_error.png``,
-``orientation_error.png`` and ``distance.png`` into
-``docs/figures/paper/<controller>/``, plus each run's ``summary.json``; prints
-the key numbers (phase switch times, delivery, distance range, speeds).
+The paper's field experiment ran without the rope (section VI): the built-in
+Echo Park Lake scenario with ``[rope] enabled = false`` reproduces it. The
+same scenario with the rope and the object (the default of ``hqp-caging
+run``) shows the full caging mission. For each setting and controller (NSB,
+HQP, same seed) the script writes ``paths.png``, ``barycenter_error.png``,
+``orientation_error.png``, ``distance.png`` and ``summary.json`` into
+``docs/figures/<paper|rope>/<controller>/`` and prints the key numbers.
 
 Usage: ``python experiments/paper_figures.py [--seed S] [--out DIR]``
 """
@@ -17,33 +19,44 @@ from pathlib import Path
 
 from hqp_caging.mission import run_mission
 from hqp_caging.report import _clean, write_figures
-from hqp_caging.scenario import default_scenario
+from hqp_caging.scenario import Scenario, default_scenario, parse_scenario
+
+
+def without_rope(scn: Scenario) -> Scenario:
+    d = scn.model_dump()
+    d["origin"] = {"lat": d["origin"][0], "lon": d["origin"][1]}
+    d["rope"]["enabled"] = False
+    return parse_scenario(d, scn.name)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, default=Path("docs/figures/paper"))
+    ap.add_argument("--out", type=Path, default=Path("docs/figures"))
     args = ap.parse_args()
-    scn = default_scenario()
-    for controller in ("nsb", "hqp"):
-        res = run_mission(scn, controller=controller, seed=args.seed, progress=None)
-        out = args.out / controller
-        out.mkdir(parents=True, exist_ok=True)
-        write_figures(res, out)
-        (out / "summary.json").write_text(json.dumps(_clean(res.summary), indent=2) + "\n")
-        s = res.summary
-        switches = ", ".join(
-            f"{t['state'].lower()} {t['t']:.0f} s"
-            for t in s["transitions"]
-            if t["vessel"] == "port"
-        )
-        print(
-            f"{controller}: success={s['success']} ({switches}); distance "
-            f"{s['min_distance_m']:.1f}-{s['max_distance_m']:.1f} m; max commanded speed "
-            f"{s['max_speed_mps']:.2f} m/s; max backward {s['max_backward_speed_mps']:.2f} m/s; "
-            f"max SOG {s['max_sog_mps']:.2f} m/s -> {out}/"
-        )
+    base = default_scenario()
+    for setting, scn in (("paper", without_rope(base)), ("rope", base)):
+        for controller in ("nsb", "hqp"):
+            res = run_mission(scn, controller=controller, seed=args.seed, progress=None)
+            out = args.out / setting / controller
+            out.mkdir(parents=True, exist_ok=True)
+            write_figures(res, out)
+            (out / "summary.json").write_text(json.dumps(_clean(res.summary), indent=2) + "\n")
+            s = res.summary
+            port = [t for t in s["transitions"] if t["vessel"] == "port"]
+            switches = ", ".join(f"{t['state'].lower()} {t['t']:.0f} s" for t in port)
+            extra = (
+                f"; object {s['object_goal_distance_m']:.1f} m from the goal, peak tension "
+                f"{s['max_rope_tension_n']:.1f} N"
+                if setting == "rope"
+                else ""
+            )
+            print(
+                f"{setting}/{controller}: success={s['success']} ({switches}); distance "
+                f"{s['min_distance_m']:.1f}-{s['max_distance_m']:.1f} m; max commanded speed "
+                f"{s['max_speed_mps']:.2f} m/s; max backward {s['max_backward_speed_mps']:.2f} "
+                f"m/s; max SOG {s['max_sog_mps']:.2f} m/s{extra}"
+            )
     return 0
 
 

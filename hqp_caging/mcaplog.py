@@ -8,7 +8,9 @@ Topics:
   the lake;
 * ``/port/state``, ``/starboard/state``: each merger tick of each vessel
   (phase, estimate, command, active tasks, backend, notes);
-* ``/mission/transitions``: each phase change with its reason.
+* ``/mission/transitions``: each phase change with its reason;
+* ``/object/fix`` (``foxglove.LocationFix``, 2 Hz) and ``/rope`` (node
+  latitudes/longitudes and the largest tension, 1 Hz) when the run has a rope.
 
 Log time starts at :data:`LOG_EPOCH_S` (fixed, so two runs give the same file).
 """
@@ -20,9 +22,11 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from mcap.writer import Writer
 
 from hqp_caging.mission import MissionResult
+from hqp_caging.sim.rope import RopeCoupling
 
 __all__ = ["LOG_EPOCH_S", "write_mcap"]
 
@@ -75,6 +79,9 @@ def write_mcap(result: MissionResult, path: Path, fix_rate_hz: float = 2.0) -> P
         ch: dict[str, int] = {}
         for topic in ("/port/fix", "/starboard/fix", "/target/fix", "/goal/fix"):
             ch[topic] = w.register_channel(topic, "json", fix_schema)
+        if "rope" in result.truth:
+            ch["/object/fix"] = w.register_channel("/object/fix", "json", fix_schema)
+            ch["/rope"] = w.register_channel("/rope", "json", free_schema)
         for topic in ("/port/state", "/starboard/state", "/mission/transitions"):
             ch[topic] = w.register_channel(topic, "json", free_schema)
 
@@ -101,6 +108,19 @@ def write_mcap(result: MissionResult, path: Path, fix_rate_hz: float = 2.0) -> P
             step = max(1, round(1.0 / (fix_rate_hz * max(arr[1, 0] - arr[0, 0], 1e-9))))
             for row in arr[::step]:
                 fix(f"/{role}/fix", float(row[0]), float(row[1]), float(row[2]), 0.0)
+        if "rope" in result.truth:
+            rope = result.truth["rope"]
+            cols = RopeCoupling.columns
+            ix, iy, it = cols.index("object_x"), cols.index("object_y"), cols.index("tension_max")
+            for row in rope[::5]:  # 2 Hz
+                fix("/object/fix", float(row[0]), float(row[ix]), float(row[iy]), 0.0)
+            for row in result.truth["rope_nodes"]:
+                t = float(row[0])
+                ns, _ = _stamp(t)
+                pts = [origin.to_geodetic(float(x), float(y)) for x, y in row[1:].reshape(-1, 2)]
+                k = min(int(np.searchsorted(rope[:, 0], t)), len(rope) - 1)
+                msg = {"t": t, "nodes_latlon": pts, "tension_max_n": float(rope[k, it])}
+                w.add_message(ch["/rope"], ns, json.dumps(msg).encode(), ns)
         for row in result.ticks:
             ns, _ = _stamp(float(row["t"]))
             w.add_message(ch[f"/{row['vessel']}/state"], ns, json.dumps(_clean(row)).encode(), ns)

@@ -63,8 +63,10 @@ class MissionResult:
         scenario: the scenario that ran.
         summary: the ``summary.json`` content (see :func:`summarize`).
         ticks: one row per merger tick per vessel.
-        truth: true states: ``{"port": array, "starboard": array}`` with columns
-            :data:`hqp_caging.sim.simulation.TRUTH_COLUMNS`.
+        truth: recorded series: ``"port"``/``"starboard"`` (true states, columns
+            :data:`hqp_caging.sim.simulation.TRUTH_COLUMNS`), ``"<role>.lowlevel"``
+            (:data:`hqp_caging.lowlevel.TELEMETRY_COLUMNS`) and, with a rope,
+            ``"rope"`` (:attr:`RopeCoupling.columns`) and ``"rope_nodes"``.
         transitions: ``[{t, vessel, state, reason}]``.
     """
 
@@ -222,6 +224,8 @@ def run_mission(
     bar.close()
     wall = time.perf_counter() - wall0
     truth = {role: sim.series(f"{role}.truth").array() for role in agents}
+    for role in agents:  # low-level telemetry (columns: hqp_caging.lowlevel.TELEMETRY_COLUMNS)
+        truth[f"{role}.lowlevel"] = sim.series(f"{role}.lowlevel").array()
     if rig is not None:
         truth["rope"] = sim.series("rope").array()
         truth["rope_nodes"] = sim.series("rope.nodes").array()

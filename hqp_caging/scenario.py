@@ -172,7 +172,8 @@ class SupervisorConfig(_Model):
     turn_first_rad: float = Field(default=1.0, gt=0.0)
     turn_lead_m: float = Field(default=4.0, gt=0.0)
     peer_timeout_s: float = Field(default=5.0, gt=0.0)
-    lost_ticks: int = Field(default=8, ge=1)
+    lost_ticks: int = Field(default=10, ge=1)
+    lost_margin_m: float = Field(default=2.0, ge=0.0)
     release_open_speed_mps: float = Field(default=0.4, ge=0.0)
 
     @model_validator(mode="after")

@@ -257,36 +257,32 @@ class Supervisor:
         rate = 0.0 if abs(remaining) < 1e-3 else math.copysign(rate_max, remaining)
         return ref, rate
 
-    def _caged_belief(self, p: FloatArray, target: tuple[float, float]) -> bool:
-        """The vessels' own judgement that the object is inside the rope's U.
+    def _cage_margin(self, p: FloatArray, target: tuple[float, float]) -> float:
+        """How far inside the rope's U the object (its report) is, by the vessels' judgement [m].
 
-        The vessels do not see the rope: the object (its reported position)
-        counts as caged when it is behind the line joining them, by at most half
-        three quarters of the rope length, and within their lateral span.
+        The vessels do not see the rope: the U is taken as the region behind the
+        line joining them, 0.5 m to three quarters of the rope length deep (the
+        report lags the towed object), within their lateral span. Positive
+        inside, negative outside (the distance to the nearest side).
         """
         d = p[2:4] - p[0:2]
         r = float(np.hypot(d[0], d[1]))
         if r < 1e-6:
-            return False
+            return -math.inf
         ux, uy = float(d[0]) / r, float(d[1]) / r
         ax, ay = -uy, ux
         rx = target[0] - 0.5 * float(p[0] + p[2])
         ry = target[1] - 0.5 * float(p[1] + p[3])
         along = rx * ax + ry * ay
         lateral = rx * ux + ry * uy
-        # The report lags (latency, smoothing) while the formation tows the object,
-        # so the depth allowance is generous: three quarters of the rope.
         depth = 0.75 * self.rope_length_m
-        return -depth < along < -0.5 and abs(lateral) < 0.5 * r
+        return min(-0.5 - along, along + depth, 0.5 * r - abs(lateral))
 
-    @staticmethod
-    def _behind(p: FloatArray, point: tuple[float, float]) -> bool:
-        """True when ``point`` lies behind the line joining the vessels."""
+    def _passed(self, p: FloatArray, point: tuple[float, float]) -> bool:
+        """True when the goal is behind ``point`` along the formation's advancing direction."""
         d = p[2:4] - p[0:2]
         ax, ay = -float(d[1]), float(d[0])  # advancing direction (unnormalised)
-        rx = point[0] - 0.5 * float(p[0] + p[2])
-        ry = point[1] - 0.5 * float(p[1] + p[3])
-        return rx * ax + ry * ay < 0.0
+        return (self.goal[0] - point[0]) * ax + (self.goal[1] - point[1]) * ay < 0.0
 
     def _passed_between(self, p: FloatArray, target: tuple[float, float]) -> bool:
         """True when the target lies behind the line joining the vessels, between them.
@@ -400,9 +396,11 @@ class Supervisor:
             reason = self._switch(b.t, self.resume, "formation untwisted")
 
         # ---- own thresholds ----
-        caged = self._caged_belief(p, b.target) if self.caging else True
-        self.caged_ticks = self.caged_ticks + 1 if caged else 0
-        self.uncaged_ticks = 0 if caged else self.uncaged_ticks + 1
+        # Capture needs the object inside; loss needs it clearly outside (2 m) for a
+        # while: a false loss makes the formation leave the object behind.
+        margin = self._cage_margin(p, b.target) if self.caging else math.inf
+        self.caged_ticks = self.caged_ticks + 1 if margin > 0.0 else 0
+        self.uncaged_ticks = self.uncaged_ticks + 1 if margin < -c.lost_margin_m else 0
         if self.phase is Phase.APPROACH:
             if math.dist(bary, b.target) < c.approach_threshold_m:
                 reason = self._enter(b, p, Phase.OVERTAKE, "barycenter within threshold of target")
@@ -429,7 +427,7 @@ class Supervisor:
             elif gap < c.release_radius_m:
                 what = "object" if self.caging else "barycenter"
                 reason = self._enter(b, p, Phase.RELEASE, f"{what} within release radius")
-            elif gap < c.release_radius_m + c.release_pass_margin_m and self._behind(p, self.goal):
+            elif gap < c.release_radius_m + c.release_pass_margin_m and self._passed(p, point):
                 # The formation cannot reverse: once the goal is behind it, coming
                 # closer means a full circle; release now.
                 reason = self._enter(b, p, Phase.RELEASE, "goal passed within release margin")
