@@ -1,7 +1,68 @@
-"""Boat-side code: drivers (simulator, MAVLink) and the on-board node.
+"""Boat-side code: drivers, the boat-to-boat link, the on-board node, software in the loop.
 
-The driver interface and the nodes arrive with the boats issue; this package
-is part of the build so that ``hqp-caging boat`` can live here.
+* :mod:`boats.driver`: the driver interface (:class:`Driver`, :class:`VehicleState`,
+  :class:`Health`, :class:`CommandMode`) and the telemetry -> estimate conversion;
+* :mod:`boats.sim_driver`: :class:`SimDriver`, a simulated vehicle in-process;
+* :mod:`boats.mavlink_driver`: :class:`MavlinkDriver`, ArduPilot Rover over MAVLink 2;
+* :mod:`boats.vehicle`: the Rover autopilot model on the project's simulated hulls;
+* :mod:`boats.vehicle_sim`: :class:`VehicleSimulator`, both boats as MAVLink vehicles on UDP;
+* :mod:`boats.link`: the authenticated UDP boat-to-boat message (:class:`PeerLink`);
+* :mod:`boats.safety`: :class:`SafetyMonitor` (autopilot link, GPS fix, geofence);
+* :mod:`boats.node`: :class:`Node`, one boat's supervisor + merger + low level on the vehicle clock;
+* :mod:`boats.rehearse`: :func:`rehearse`, simulator + two nodes as three processes;
+* :mod:`boats.config`, :mod:`boats.keys`, :mod:`boats.frames`, :mod:`boats.errors`.
+
+Submodules that need pymavlink (``mavlink_driver``, ``vehicle_sim``) import it
+lazily; install it with the ``mavlink`` extra.
 """
 
-__all__: list[str] = []
+from boats.config import BoatConfig, DriverConfig, LinkCheckConfig, load_boat_config
+from boats.driver import CommandMode, Driver, Health, VehicleState, estimate_from_state
+from boats.errors import BoatError, DriverError, PacketError
+from boats.keys import generate_key, link_key, load_key
+from boats.link import LinkReceiver, LinkStats, PeerLink, WireState, decode, encode
+from boats.mavlink_driver import MavlinkDriver
+from boats.node import Node, NodeResult, write_node_outputs
+from boats.rehearse import RehearsalResult, rehearse
+from boats.safety import SafetyConfig, SafetyEvent, SafetyMonitor
+from boats.sim_driver import SimDriver
+from boats.vehicle import Autopilot, AutopilotConfig, VehicleFleet
+from boats.vehicle_sim import VehicleSimulator
+
+__all__ = [
+    "Autopilot",
+    "AutopilotConfig",
+    "BoatConfig",
+    "BoatError",
+    "CommandMode",
+    "Driver",
+    "DriverConfig",
+    "DriverError",
+    "Health",
+    "LinkCheckConfig",
+    "LinkReceiver",
+    "LinkStats",
+    "MavlinkDriver",
+    "Node",
+    "NodeResult",
+    "PacketError",
+    "PeerLink",
+    "RehearsalResult",
+    "SafetyConfig",
+    "SafetyEvent",
+    "SafetyMonitor",
+    "SimDriver",
+    "VehicleFleet",
+    "VehicleSimulator",
+    "VehicleState",
+    "WireState",
+    "decode",
+    "encode",
+    "estimate_from_state",
+    "generate_key",
+    "link_key",
+    "load_boat_config",
+    "load_key",
+    "rehearse",
+    "write_node_outputs",
+]

@@ -54,6 +54,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_boat(args: argparse.Namespace) -> int:
+    from boats.commands import boat_main
+
+    return boat_main(args)
+
+
+def _cmd_rehearse(args: argparse.Namespace) -> int:
+    from boats.commands import rehearse_main
+
+    return rehearse_main(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``hqp-caging``."""
     parser = argparse.ArgumentParser(
@@ -73,6 +85,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     bench.add_argument("--json", type=Path, default=None, help="write the report to FILE")
     bench.set_defaults(func=_cmd_bench)
+    from boats.commands import add_boat_arguments, add_rehearse_arguments
+
+    boat = sub.add_parser("boat", help="run one boat's on-board node (sim or MAVLink vehicle)")
+    add_boat_arguments(boat)
+    boat.set_defaults(func=_cmd_boat)
+    rehearse = sub.add_parser("rehearse", help="vehicle simulator + two boat nodes over UDP")
+    add_rehearse_arguments(rehearse)
+    rehearse.set_defaults(func=_cmd_rehearse)
     return parser
 
 

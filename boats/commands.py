@@ -1,0 +1,176 @@
+"""``hqp-caging boat`` and ``hqp-caging rehearse``: argument definitions and entry points.
+
+Kept apart from :mod:`hqp_caging.cli` so that the main command line imports
+nothing of the boat side until one of these commands runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+__all__ = ["add_boat_arguments", "add_rehearse_arguments", "boat_main", "rehearse_main"]
+
+
+def add_boat_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``hqp-caging boat``."""
+    p.add_argument("scenario", nargs="?", type=Path, help="scenario TOML (default: Echo Park)")
+    p.add_argument("--role", required=True, choices=("port", "starboard"))
+    p.add_argument(
+        "--driver",
+        required=True,
+        help="'sim', 'sim:speedup=K', or 'mavlink:DEVICE' (e.g. mavlink:udpout:127.0.0.1:14550, "
+        "mavlink:/dev/ttyAMA0,921600)",
+    )
+    p.add_argument("--peer", required=True, help="peer node's link address HOST:PORT")
+    p.add_argument("--listen", required=True, help="this node's link address HOST:PORT")
+    p.add_argument("--key", type=Path, default=None, help="shared link key file")
+    p.add_argument("--signing-key", type=Path, default=None, help="MAVLink 2 signing key file")
+    p.add_argument("--config", type=Path, default=None, help="boat configuration TOML")
+    p.add_argument(
+        "--command",
+        choices=("setpoint", "manual_control", "rc_override"),
+        default=None,
+        help="command path (default: the configuration's, setpoint)",
+    )
+    p.add_argument("--controller", choices=("nsb", "hqp"), default=None)
+    p.add_argument("--solver", default=None, help="HQP backend (default: the scenario's)")
+    p.add_argument("--out", type=Path, default=None, help="output directory")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+
+
+def add_rehearse_arguments(p: argparse.ArgumentParser) -> None:
+    """Options of ``hqp-caging rehearse``."""
+    p.add_argument("scenario", nargs="?", type=Path, help="scenario TOML (default: Echo Park)")
+    p.add_argument("--speedup", type=float, default=10.0, help="vehicle clock speed-up (10)")
+    p.add_argument("--out", type=Path, default=None, help="output directory")
+    p.add_argument("--controller", choices=("nsb", "hqp"), default=None)
+    p.add_argument("--solver", default=None, help="HQP backend (default: the scenario's)")
+    p.add_argument(
+        "--command", choices=("setpoint", "manual_control", "rc_override"), default="setpoint"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument(
+        "--kill",
+        default=None,
+        metavar="ROLE@T",
+        help="SIGKILL one node at vehicle time T [s] (failure rehearsal)",
+    )
+    p.add_argument("--gps-outage", action="append", default=[], metavar="ROLE:T0:T1")
+    p.add_argument("--silence", action="append", default=[], metavar="ROLE:T0[:T1]")
+    p.add_argument("--timeout", type=float, default=None, help="wall-clock bound [s]")
+
+
+def boat_main(args: argparse.Namespace) -> int:
+    """Run one boat's node; returns the exit status."""
+    from boats.config import load_boat_config
+    from boats.driver import CommandMode, Driver
+    from boats.keys import link_key, load_key
+    from boats.link import PeerLink, parse_address
+    from boats.node import Node, write_node_outputs
+    from hqp_caging.errors import ConfigError
+    from hqp_caging.scenario import default_scenario, load_scenario
+
+    if args.verbose:
+        logging.getLogger().setLevel(logging.INFO)
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    config = load_boat_config(args.config)
+    if args.command is not None:
+        config = config.model_copy(
+            update={"driver": config.driver.model_copy(update={"command": args.command})}
+        )
+    mode = CommandMode(config.driver.command)
+    listen = parse_address(args.listen, "--listen")
+    peer = parse_address(args.peer, "--peer")
+    if args.key is None:
+        raise ConfigError("--key", None, "a shared link key file is required (see README)")
+    key = link_key(load_key(args.key, "--key"))
+    signing_path = args.signing_key or (config.driver.signing_key or None)
+    signing = load_key(signing_path, "--signing-key") if signing_path else None
+    driver: Driver
+    if args.driver.startswith("mavlink:"):
+        from boats.mavlink_driver import MavlinkDriver
+
+        driver = MavlinkDriver(args.driver.removeprefix("mavlink:"), config.driver, signing)
+    elif args.driver.startswith("sim"):
+        from boats.sim_driver import SimDriver, parse_sim_url
+        from boats.vehicle import VehicleFleet
+
+        speedup = parse_sim_url(args.driver)
+        fleet = VehicleFleet(scenario, roles=(args.role,))
+        driver = SimDriver(fleet, args.role, mode, speedup)
+    else:
+        raise ConfigError("--driver", args.driver, "expected 'sim[:speedup=K]' or 'mavlink:URL'")
+    lc = config.link
+    link = PeerLink(
+        args.role,
+        listen,
+        peer,
+        key,
+        scenario.geo_origin,
+        max_age_s=lc.max_age_s,
+        max_future_s=lc.max_future_s,
+    )
+    node = Node(args.role, scenario, driver, link, config, args.controller, args.solver)
+    out = args.out or Path("runs") / f"{scenario.name}-{args.role}"
+    print(
+        f"hqp-caging boat: {args.role}, {driver.name}, {mode.value}, link {listen[0]}:"
+        f"{link.address[1]} -> {peer[0]}:{peer[1]}",
+        flush=True,
+    )
+    result = node.run()
+    files = write_node_outputs(result, out)
+    s = result.mission.summary if result.mission is not None else {}
+    print(
+        f"{args.role}: {result.stop_reason}; success={s.get('success')} "
+        f"duration={result.record.get('duration_s', 0.0):.0f} s, link "
+        f"{link.stats.accepted} accepted / {sum(link.stats.rejected.values())} rejected",
+        flush=True,
+    )
+    print(f"wrote {len(files)} files to {out}/", flush=True)
+    return result.status
+
+
+def rehearse_main(args: argparse.Namespace) -> int:
+    """Run a rehearsal; returns 0 when it ran (its success is in ``summary.json``)."""
+    from boats.rehearse import parse_kill, rehearse
+    from hqp_caging.scenario import default_scenario, load_scenario
+
+    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    controller = args.controller or scenario.controller.kind
+    out = args.out or Path("runs") / f"rehearse-{scenario.name}-{controller}"
+    print(
+        f"hqp-caging rehearse: {scenario.name}, {controller}, speed-up {args.speedup:g}, "
+        f"{args.command}",
+        flush=True,
+    )
+    result = rehearse(
+        args.scenario,
+        out,
+        speedup=args.speedup,
+        controller=args.controller,
+        solver=args.solver,
+        command=args.command,
+        seed=args.seed,
+        kill=parse_kill(args.kill) if args.kill else None,
+        gps_outages=args.gps_outage,
+        silences=args.silence,
+        timeout_s=args.timeout,
+        progress=sys.stderr,
+    )
+    s = result.summary
+    print(
+        f"success={s['success']} captured={s['captured']} delivered={s['delivered']} "
+        f"crossed={s['crossed']} duration={s['duration_s']:.0f} s "
+        f"goal distance={s['final_goal_distance_m']:.2f} m ({s['stop_reason']})"
+    )
+    r = s["rehearsal"]
+    print(
+        f"wall {s['wall_s']:.1f} s, vehicle clock {r['achieved_speedup']:.1f}x, "
+        f"distance {s['min_distance_m']:.1f}-{s['max_distance_m']:.1f} m, "
+        f"max commanded speed {s['max_speed_mps']:.2f} m/s, exits {r['exit_codes']}"
+    )
+    print(f"wrote {len(result.files)} files to {out}/")
+    return 0

@@ -1,0 +1,582 @@
+"""MAVLink driver (pymavlink): an ArduPilot Rover boat over UDP or serial.
+
+URL (after ``mavlink:`` on the command line): any pymavlink device,
+e.g. ``udpout:127.0.0.1:14550`` (send to the vehicle; it answers to our
+address), ``udpin:0.0.0.0:14550`` (listen), ``tcp:127.0.0.1:5760`` or a
+serial port ``/dev/ttyAMA0`` with an optional ``,BAUD`` (default
+``driver.baud``).
+
+:meth:`MavlinkDriver.open`:
+
+1. sends this node's HEARTBEAT (``MAV_TYPE_ONBOARD_CONTROLLER``) until the
+   autopilot's HEARTBEAT arrives (a UDP vehicle learns our address from it);
+2. requests the telemetry with ``MAV_CMD_SET_MESSAGE_INTERVAL`` (rates in
+   vehicle time): GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, SYSTEM_TIME and
+   GPS_RAW_INT (the fix type);
+3. waits for SYSTEM_TIME with a valid Unix time (GPS time) and for position
+   and attitude.
+
+The vehicle clock is ``time_boot_ms`` of the latest message plus the offset
+``time_unix_usec - time_boot_ms`` of the latest SYSTEM_TIME; between messages
+it advances at the observed clock rate (vehicle seconds per wall second, i.e.
+the simulator's speed-up, 1 on a real boat), so it keeps running when the
+link is lost and the safety monitor can time the loss.
+
+Commands:
+
+* setpoint: ``SET_POSITION_TARGET_GLOBAL_INT`` with velocity (NED) and yaw
+  (type mask 2503: position, acceleration and yaw rate ignored). Rover's
+  GUIDED mode turns it into a heading (the yaw) and a speed (|v|). The yaw is
+  the course of the velocity, or the current heading at zero speed, so that
+  a stopped skid-steer boat does not pivot to north. The node resends the
+  last setpoint at ``driver.setpoint_rate_hz`` (Rover stops a target older
+  than 3 s).
+* manual_control: ``MANUAL_CONTROL`` with y = steering and z = throttle in
+  [-1000, 1000] (Rover maps them onto its steering and throttle channels).
+* rc_override: ``RC_CHANNELS_OVERRIDE`` on channel 1 (steering) and 3
+  (throttle), 1000-2000 us, others ignored (RCMAP defaults).
+
+MAVLink 2 signing: with a key, outgoing messages are signed and incoming
+ones must carry a valid signature (unsigned or badly signed ones are dropped
+and counted in :attr:`Health.rejected`).
+
+:meth:`MavlinkDriver.stop`: zero setpoint (or neutral sticks), then HOLD; the
+override is released.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import logging
+import math
+import os
+import select
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from boats.config import DriverConfig
+from boats.driver import (
+    GPS_FIX_3D,
+    CommandMode,
+    Driver,
+    Health,
+    VehicleState,
+    throttle_steering,
+)
+from boats.errors import DriverError
+from boats.frames import (
+    ROVER_MODE_NAMES,
+    e7_to_deg,
+    enu_to_ned_velocity,
+    enu_yaw_to_ned,
+    rover_mode_number,
+)
+from hqp_caging.errors import ConfigError
+from hqp_caging.sim.actuators import ActuatorCommand
+
+__all__ = ["TYPE_MASK_VELOCITY_YAW", "MavlinkDriver", "VehicleClock"]
+
+log = logging.getLogger(__name__)
+
+#: SET_POSITION_TARGET type mask: use vx, vy, vz and yaw (ignore x, y, z, accelerations, yaw rate).
+TYPE_MASK_VELOCITY_YAW = 1 | 2 | 4 | 64 | 128 | 256 | 2048
+_UINT16_MAX = 65535
+#: Full rudder assumed by the steering mapping [rad] (QBoat-I: 30 deg).
+RUDDER_MAX = math.radians(30.0)
+
+
+class VehicleClock:
+    """Vehicle clock from message timestamps (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self.offset: float | None = None
+        self._boot: float | None = None
+        self._wall = 0.0
+        self._now = -math.inf
+        self.rate = 1.0
+        self._samples: collections.deque[tuple[float, float]] = collections.deque()
+
+    @property
+    def ready(self) -> bool:
+        """Unix time known and at least one timestamped message seen."""
+        return self.offset is not None and self._boot is not None
+
+    def on_boot_time(self, boot_s: float, wall: float) -> None:
+        """A message stamped ``boot_s`` [s since boot] arrived at wall time ``wall``."""
+        if self._boot is not None and boot_s < self._boot - 1.0:  # the vehicle rebooted
+            log.warning("vehicle clock went back from %.3f to %.3f s: reboot?", self._boot, boot_s)
+            self._samples.clear()
+            self.offset = None
+            self._now = -math.inf
+        if self._boot is not None and boot_s < self._boot:
+            return  # reordered message
+        self._boot, self._wall = boot_s, wall
+        s = self._samples
+        s.append((wall, boot_s))
+        while len(s) > 2 and wall - s[0][0] > 5.0:
+            s.popleft()
+        w0, b0 = s[0]
+        if wall - w0 > 0.5 and boot_s > b0:
+            self.rate = min(max((boot_s - b0) / (wall - w0), 0.01), 1000.0)
+
+    def on_system_time(self, unix_s: float, boot_s: float, wall: float) -> None:
+        """A SYSTEM_TIME (Unix time ``unix_s`` at ``boot_s``) arrived at ``wall``."""
+        if unix_s > 0.0:
+            self.offset = unix_s - boot_s
+        self.on_boot_time(boot_s, wall)
+
+    def to_unix(self, boot_s: float) -> float:
+        """Vehicle Unix time of a boot-time stamp [s]."""
+        return (self.offset or 0.0) + boot_s
+
+    def boot_now(self, wall: float) -> float:
+        """Extrapolated time since boot [s]."""
+        if self._boot is None:
+            return 0.0
+        return self._boot + (wall - self._wall) * self.rate
+
+    def now(self, wall: float) -> float:
+        """Extrapolated, monotone vehicle Unix time at wall time ``wall`` [s]."""
+        if self.offset is None or self._boot is None:
+            return math.nan
+        self._now = max(self._now, self.offset + self.boot_now(wall))
+        return self._now
+
+    def age(self, wall: float) -> float:
+        """Vehicle time since the last timestamped message [s]."""
+        if self._boot is None:
+            return math.inf
+        return (wall - self._wall) * self.rate
+
+
+def _split_url(url: str, baud: int) -> tuple[str, int]:
+    if not url:
+        raise ConfigError(
+            "--driver", url, "expected mavlink:DEVICE, e.g. mavlink:udpout:127.0.0.1:14550"
+        )
+    if url.startswith(("udp", "tcp")):
+        return url, baud
+    device, _, rate = url.partition(",")
+    if rate and not rate.isdigit():
+        raise ConfigError("--driver", url, "serial baud rate must be an integer")
+    return device, int(rate) if rate else baud
+
+
+class MavlinkDriver(Driver):
+    """ArduPilot Rover over MAVLink 2 (see the module docstring).
+
+    Args:
+        url: pymavlink device (without the ``mavlink:`` prefix).
+        config: connection settings, stream rates, ids.
+        signing_key: 32-byte MAVLink 2 signing key, or None.
+
+    """
+
+    def __init__(
+        self, url: str, config: DriverConfig | None = None, signing_key: bytes | None = None
+    ) -> None:
+        self.config = config or DriverConfig()
+        self.device, self.baud = _split_url(url, self.config.baud)
+        self.name = f"mavlink:{url}"
+        self.command_mode = self.config.command_mode
+        self.signing_key = signing_key
+        self.conn: Any = None
+        self.mavlink: Any = None
+        self.clock = VehicleClock()
+        self.target_system = self.config.target_system
+        self.target_component = 1
+        self._connected = False
+        self._wall_rx = -math.inf
+        self._st: dict[str, Any] = {
+            "lat": math.nan,
+            "lon": math.nan,
+            "v_north": math.nan,
+            "v_east": math.nan,
+            "yaw_ned": math.nan,
+            "yaw_rate_ned": 0.0,
+            "gps_fix": 0,
+            "gps_fix_time_s": -math.inf,
+            "groundspeed": math.nan,
+            "throttle_pct": math.nan,
+            "armed": False,
+            "mode": "UNKNOWN",
+        }
+        self._acks: dict[int, int] = {}
+        self.notes: collections.deque[str] = collections.deque(maxlen=20)
+        self.messages = 0
+        self.rejected = 0
+        self.counts: collections.Counter[str] = collections.Counter()
+        self._next_hb_boot = -math.inf
+        self._last_hb_wall = -math.inf
+        self._t_open = -math.inf
+        self._boot_pos = -math.inf
+        self._boot_att = -math.inf
+
+    # ------------------------------------------------------------ connection
+    def open(self, timeout_s: float) -> None:
+        """Connect, wait for the heartbeat, request streams, wait for the clock and telemetry.
+
+        Raises:
+            DriverError: nothing heard within ``timeout_s`` [s, wall].
+
+        """
+        os.environ["MAVLINK20"] = "1"  # pymavlink picks the MAVLink 2 dialect (signing) from this
+        from pymavlink import mavutil
+
+        c = self.config
+        try:
+            self.conn = mavutil.mavlink_connection(
+                self.device,
+                baud=self.baud,
+                source_system=c.source_system,
+                source_component=c.source_component,
+                dialect="ardupilotmega",
+                autoreconnect=True,
+            )
+        except (OSError, ValueError) as exc:
+            raise DriverError("connect", f"cannot open {self.device}: {exc}") from None
+        self.mavlink = mavutil.mavlink
+        if self.signing_key is not None:
+            self.conn.setup_signing(self.signing_key, sign_outgoing=True)
+        deadline = time.monotonic() + timeout_s
+        while not self._connected:
+            self._heartbeat(force=True)
+            self._pump(0.2)
+            if time.monotonic() > deadline:
+                raise DriverError("connect", f"no heartbeat from {self.device} in {timeout_s:g} s")
+        self._request_streams(deadline)
+        while not (self.clock.ready and math.isfinite(self._st["lat"])):
+            self._heartbeat()
+            self._pump(0.1)
+            if time.monotonic() > deadline:
+                raise DriverError(
+                    "connect", "no SYSTEM_TIME (GPS time) or position telemetry from the vehicle"
+                )
+        self._t_open = self.now()
+        log.info("connected to system %d on %s", self.target_system, self.device)
+
+    def _request_streams(self, deadline: float) -> None:
+        m = self.mavlink
+        for name, hz in self.config.stream_rates_hz.items():
+            msg_id = getattr(m, f"MAVLINK_MSG_ID_{name}", None)
+            if msg_id is None:
+                raise ConfigError("driver.stream_rates_hz", name, "unknown MAVLink message")
+            interval_us = int(1e6 / hz) if hz > 0 else -1
+            try:
+                self._command(
+                    m.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us, 0, 0, 0, 0, 0), deadline
+                )
+            except DriverError as exc:  # an old autopilot: streams may still be on by default
+                log.warning("stream %s not confirmed: %s", name, exc)
+
+    def close(self) -> None:
+        """Close the connection."""
+        if self.conn is not None:
+            with contextlib.suppress(OSError):
+                self.conn.close()
+            self.conn = None
+
+    # ----------------------------------------------------------------- clock
+    def now(self) -> float:
+        """Vehicle Unix time [s] (extrapolated between messages)."""
+        return self.clock.now(time.monotonic())
+
+    def wait(self, until: float, max_wall_s: float, also: Sequence[int] = ()) -> float:
+        """Read messages until the vehicle clock reaches ``until`` [s, Unix].
+
+        Returns early when a descriptor of ``also`` is readable or after ``max_wall_s``.
+        """
+        deadline = time.monotonic() + max_wall_s
+        while True:
+            self._heartbeat()
+            self._pump(0.0)
+            wall = time.monotonic()
+            now = self.clock.now(wall)
+            if not now < until or wall >= deadline:
+                return now
+            remaining = (until - now) / max(self.clock.rate, 1e-3)
+            timeout = max(0.0, min(deadline - wall, remaining))
+            fds = [*also]
+            fd = self._fd()
+            if fd is not None:
+                fds.append(fd)
+            if not fds:
+                time.sleep(timeout)
+                continue
+            ready, _, _ = select.select(fds, [], [], timeout)
+            if any(r in also for r in ready):
+                self._pump(0.0)
+                return self.clock.now(time.monotonic())
+
+    def _fd(self) -> int | None:
+        fd = getattr(self.conn, "fd", None)
+        return fd if isinstance(fd, int) and fd >= 0 else None
+
+    # -------------------------------------------------------------- messages
+    def _pump(self, timeout: float) -> int:
+        """Handle every message waiting (after waiting up to ``timeout`` [s] for one)."""
+        if self.conn is None:
+            return 0
+        fd = self._fd()
+        if timeout > 0.0 and fd is not None:
+            select.select([fd], [], [], timeout)
+        n = 0
+        while True:
+            try:
+                msg = self.conn.recv_msg()
+            except (OSError, ValueError) as exc:
+                log.warning("MAVLink receive failed: %s", exc)
+                break
+            if msg is None:
+                break
+            n += 1
+            self._handle(msg)
+        return n
+
+    def _from_autopilot(self, msg: Any) -> bool:
+        return bool(
+            msg.get_srcSystem() == self.target_system
+            and msg.get_srcComponent() == self.target_component
+        )
+
+    def _handle(self, msg: Any) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.rejected += 1
+            self.counts["BAD_DATA"] += 1
+            return
+        m = self.mavlink
+        if (
+            kind == "HEARTBEAT"
+            and not self._connected
+            and self.conn.probably_vehicle_heartbeat(msg)
+            and self.target_system in (0, msg.get_srcSystem())
+        ):
+            self.target_system = msg.get_srcSystem()
+            self.target_component = msg.get_srcComponent()
+            self._connected = True
+        if not self._connected or not self._from_autopilot(msg):
+            return
+        wall = time.monotonic()
+        self._wall_rx = wall
+        self.messages += 1
+        self.counts[kind] += 1
+        st = self._st
+        clock = self.clock
+        if kind == "SYSTEM_TIME":
+            clock.on_system_time(msg.time_unix_usec * 1e-6, msg.time_boot_ms * 1e-3, wall)
+        elif hasattr(msg, "time_boot_ms"):
+            clock.on_boot_time(msg.time_boot_ms * 1e-3, wall)
+        if kind == "HEARTBEAT":
+            st["armed"] = bool(msg.base_mode & m.MAV_MODE_FLAG_SAFETY_ARMED)
+            st["mode"] = ROVER_MODE_NAMES.get(msg.custom_mode, f"MODE{msg.custom_mode}")
+        elif kind == "GLOBAL_POSITION_INT":
+            st["lat"], st["lon"] = e7_to_deg(msg.lat), e7_to_deg(msg.lon)
+            st["v_north"], st["v_east"] = msg.vx * 0.01, msg.vy * 0.01
+            self._boot_pos = msg.time_boot_ms * 1e-3
+        elif kind == "ATTITUDE":
+            st["yaw_ned"] = msg.yaw
+            st["yaw_rate_ned"] = msg.yawspeed
+            self._boot_att = msg.time_boot_ms * 1e-3
+        elif kind == "GPS_RAW_INT":
+            st["gps_fix"] = msg.fix_type
+            if msg.fix_type >= GPS_FIX_3D:
+                st["gps_fix_time_s"] = clock.now(wall)
+        elif kind == "VFR_HUD":
+            st["groundspeed"] = msg.groundspeed
+            st["throttle_pct"] = float(msg.throttle)
+        elif kind == "COMMAND_ACK":
+            self._acks[msg.command] = msg.result
+        elif kind == "STATUSTEXT":
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+            self.notes.append(text.rstrip("\x00"))
+            log.info("autopilot: %s", text)
+
+    def _heartbeat(self, force: bool = False) -> None:
+        """Our heartbeat: 1 Hz in vehicle time and at least 1 Hz in wall time."""
+        if self.conn is None:
+            return
+        wall = time.monotonic()
+        boot = self.clock.boot_now(wall)
+        if force or boot >= self._next_hb_boot or wall - self._last_hb_wall >= 1.0:
+            m = self.mavlink
+            self.conn.mav.heartbeat_send(
+                m.MAV_TYPE_ONBOARD_CONTROLLER, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE
+            )
+            self._next_hb_boot = boot + 1.0
+            self._last_hb_wall = wall
+
+    def _command(
+        self, command: int, params: Sequence[float], deadline: float | None = None
+    ) -> None:
+        """COMMAND_LONG with retries until COMMAND_ACK.
+
+        Raises:
+            DriverError: refused (with the result) or no ACK.
+
+        """
+        m = self.mavlink
+        name = m.enums["MAV_CMD"][command].name if command in m.enums["MAV_CMD"] else str(command)
+        if self.conn is None or not self._connected:
+            raise DriverError(name, "not connected")
+        for attempt in range(3):
+            self._acks.pop(command, None)
+            self.conn.mav.command_long_send(
+                self.target_system, self.target_component, command, attempt, *params
+            )
+            t_end = time.monotonic() + 1.0
+            while time.monotonic() < t_end:
+                self._pump(0.05)
+                result = self._acks.pop(command, None)
+                if result is None:
+                    continue
+                if result == m.MAV_RESULT_ACCEPTED:
+                    return
+                if result == m.MAV_RESULT_IN_PROGRESS:
+                    continue
+                text = (
+                    m.enums["MAV_RESULT"][result].name
+                    if result in m.enums["MAV_RESULT"]
+                    else result
+                )
+                note = f" ({self.notes[-1]})" if self.notes else ""
+                raise DriverError(name, f"refused: {text}{note}")
+            if deadline is not None and time.monotonic() > deadline:
+                break
+        raise DriverError(name, "no COMMAND_ACK")
+
+    def _confirm(self, what: str, ok: Any, timeout_s: float) -> None:
+        t_end = time.monotonic() + timeout_s
+        while not ok():
+            self._heartbeat()
+            self._pump(0.05)
+            if time.monotonic() > t_end:
+                raise DriverError(what, "not confirmed by the vehicle's heartbeat")
+
+    def set_mode(self, mode: str, timeout_s: float = 5.0) -> None:
+        """DO_SET_MODE (custom mode), confirmed by HEARTBEAT.
+
+        Raises:
+            DriverError: refused or not confirmed.
+
+        """
+        number = rover_mode_number(mode)
+        m = self.mavlink
+        self._command(
+            m.MAV_CMD_DO_SET_MODE, (m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number, 0, 0, 0, 0, 0)
+        )
+        self._confirm(f"set_mode({mode})", lambda: self._st["mode"] == mode.upper(), timeout_s)
+
+    def arm(self, arm: bool = True, timeout_s: float = 5.0) -> None:
+        """COMPONENT_ARM_DISARM, confirmed by HEARTBEAT.
+
+        Raises:
+            DriverError: refused (e.g. pre-arm check failed) or not confirmed.
+
+        """
+        m = self.mavlink
+        self._command(m.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, 0, 0, 0, 0, 0, 0))
+        self._confirm("arm" if arm else "disarm", lambda: self._st["armed"] == arm, timeout_s)
+
+    # -------------------------------------------------------------- commands
+    def _boot_ms(self) -> int:
+        return int(self.clock.boot_now(time.monotonic()) * 1000.0) & 0xFFFFFFFF
+
+    def send_velocity(self, vx: float, vy: float, heading: float) -> None:
+        """SET_POSITION_TARGET_GLOBAL_INT, velocity + yaw (see the module docstring)."""
+        if self.conn is None:
+            return
+        v_north, v_east = enu_to_ned_velocity(vx, vy)
+        yaw = math.atan2(v_east, v_north) if math.hypot(vx, vy) > 0.001 else enu_yaw_to_ned(heading)
+        m = self.mavlink
+        self.conn.mav.set_position_target_global_int_send(
+            self._boot_ms(),
+            self.target_system,
+            self.target_component,
+            m.MAV_FRAME_GLOBAL_INT,
+            TYPE_MASK_VELOCITY_YAW,
+            0,
+            0,
+            0.0,
+            v_north,
+            v_east,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            yaw,
+            0.0,
+        )
+
+    def send_actuators(self, cmd: ActuatorCommand) -> None:
+        """MANUAL_CONTROL or RC_CHANNELS_OVERRIDE with throttle and steering."""
+        if self.conn is None:
+            return
+        thr, steer = throttle_steering(cmd, RUDDER_MAX)
+        self._send_sticks(thr, steer)
+
+    def _send_sticks(self, thr: float, steer: float) -> None:
+        if self.command_mode is CommandMode.RC_OVERRIDE:
+            ch1 = round(1500 + 500 * steer)
+            ch3 = round(1500 + 500 * thr)
+            ign = _UINT16_MAX
+            self.conn.mav.rc_channels_override_send(
+                self.target_system, self.target_component, ch1, ign, ch3, ign, ign, ign, ign, ign
+            )
+        else:
+            self.conn.mav.manual_control_send(
+                self.target_system, 0, round(1000 * steer), round(1000 * thr), 0, 0
+            )
+
+    def stop(self) -> None:
+        """Zero command, HOLD, release the override; never raises."""
+        if self.conn is None or not self._connected:
+            return
+        try:
+            if self.command_mode is CommandMode.SETPOINT:
+                yaw = self._st["yaw_ned"]
+                psi = math.pi / 2.0 - yaw if math.isfinite(yaw) else 0.0
+                self.send_velocity(0.0, 0.0, psi)
+            else:
+                self._send_sticks(0.0, 0.0)
+            self.set_mode("HOLD", timeout_s=2.0)
+        except (DriverError, OSError) as exc:
+            log.error("stop: %s", exc)
+        finally:
+            if self.command_mode is CommandMode.RC_OVERRIDE:
+                with contextlib.suppress(OSError):
+                    self.conn.mav.rc_channels_override_send(
+                        self.target_system, self.target_component, 0, 0, 0, 0, 0, 0, 0, 0
+                    )
+
+    # --------------------------------------------------------------- reading
+    def state(self) -> VehicleState:
+        """Latest telemetry."""
+        c = self.clock
+        return VehicleState(
+            time_s=self.now() if c.ready else math.nan,
+            position_time_s=c.to_unix(self._boot_pos) if c.ready else -math.inf,
+            attitude_time_s=c.to_unix(self._boot_att) if c.ready else -math.inf,
+            **self._st,
+        )
+
+    def health(self) -> Health:
+        """Connection health."""
+        wall = time.monotonic()
+        now = self.clock.now(wall)
+        st = self._st
+        since = max(st["gps_fix_time_s"], self._t_open)
+        lost = 0.0 if st["gps_fix"] >= GPS_FIX_3D else max(now - since, 0.0)
+        rate = self.clock.rate
+        age = (wall - self._wall_rx) * rate if self._connected else math.inf
+        return Health(
+            connected=self._connected,
+            link_age_s=age,
+            clock_rate=rate,
+            gps_lost_s=lost if math.isfinite(now) else 0.0,
+            messages=self.messages,
+            rejected=self.rejected,
+            notes=tuple(list(self.notes)[-3:]),
+        )

@@ -1,0 +1,502 @@
+"""The on-board node: one boat's supervisor, merger and low-level loop on the vehicle clock.
+
+A :class:`Node` wires the project's driver-agnostic
+:class:`~hqp_caging.agent.Agent` (supervisor + merger + peer tracker) to a
+:class:`~boats.driver.Driver` and a :class:`~boats.link.PeerLink`, and runs
+its layers at their rates in *vehicle* time, like the simulator's scheduler
+(paper Figure 7):
+
+======================  ============================  ==========================
+layer                   rate (vehicle time)           what
+======================  ============================  ==========================
+own estimate            every loop iteration          autopilot telemetry -> ENU
+peer receive            every iteration (select)      authenticated datagrams
+safety                  every iteration               link, GPS fix, geofence
+supervisor + merger     ``mission.merger_rate_hz``    :meth:`Agent.tick`
+peer send               ``link.rate_hz``              :meth:`Agent.broadcast`
+setpoint resend         ``driver.setpoint_rate_hz``   GUIDED keeps its target
+low-level loop          ``mission.control_rate_hz``   manual/RC paths only
+record                  ``mission.control_rate_hz``   own and peer track
+======================  ============================  ==========================
+
+Start: connect, wait for telemetry and the vehicle clock, switch to GUIDED
+(setpoint path) or MANUAL (own low-level loop) and arm. End: both vessels
+done, a hold of :data:`hqp_caging.mission.HOLD_ABORT_S` (peer lost), a safety
+stop (after ``safety.stop_linger_s``), the scenario's duration, or SIGINT /
+SIGTERM. In every case the boat is stopped (zero command, HOLD, disarm) before
+the node exits, and the reason is in ``summary.json`` (``stop_reason``).
+
+Outputs in ``--out``: ``summary.json``, ``timeseries.csv``, the four figures
+and ``log.mcap`` as :func:`hqp_caging.report.write_outputs` writes them, from
+this node's belief (own telemetry and the peer's messages, not ground truth),
+and ``node.json`` (everything, for :mod:`boats.rehearse`).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+
+from boats.config import BoatConfig
+from boats.driver import CommandMode, Driver, estimate_from_state
+from boats.errors import DriverError
+from boats.link import STOP_CODES, PeerLink
+from boats.safety import SafetyEvent, SafetyMonitor
+from hqp_caging.agent import Agent
+from hqp_caging.hqp import HQPMerger
+from hqp_caging.lowlevel import LowLevelConfig, LowLevelController
+from hqp_caging.mission import HOLD_ABORT_S, MissionResult, summarize
+from hqp_caging.nsb import NSBMerger
+from hqp_caging.peer import PeerMessage
+from hqp_caging.scenario import Scenario
+from hqp_caging.sim.actuators import STOP
+from hqp_caging.sim.estimator import StateEstimate
+from hqp_caging.sim.params import qboat_params
+from hqp_caging.supervisor import Phase, Supervisor
+
+__all__ = ["DONE_LINGER_S", "Node", "NodeResult", "write_node_outputs"]
+
+log = logging.getLogger(__name__)
+
+#: After DONE, keep telling the peer for this long [s, vehicle time].
+DONE_LINGER_S = 2.0
+_STOP_NUMBERS = {v: k for k, v in STOP_CODES.items()}
+
+
+@dataclass
+class NodeResult:
+    """What a node run produced.
+
+    Attributes:
+        role: ``"port"`` or ``"starboard"``.
+        status: exit status (0: the run ended as planned or by a signal).
+        stop_reason: why the run ended.
+        mission: this node's :class:`MissionResult` (belief, not ground truth).
+        record: plain data of the run (``node.json``).
+
+    """
+
+    role: str
+    status: int
+    stop_reason: str
+    mission: MissionResult | None
+    record: dict[str, Any] = field(default_factory=dict)
+
+
+class Node:
+    """One boat's on-board software (see the module docstring).
+
+    Args:
+        role: ``"port"`` or ``"starboard"``.
+        scenario: the mission (both boats run the same file).
+        driver: the vehicle.
+        link: the peer link (its epoch is set when the vehicle clock is known).
+        config: boat configuration.
+        controller: ``"nsb"`` or ``"hqp"`` (default: the scenario's).
+        solver: HQP backend (default: the scenario's).
+
+    """
+
+    def __init__(
+        self,
+        role: str,
+        scenario: Scenario,
+        driver: Driver,
+        link: PeerLink,
+        config: BoatConfig | None = None,
+        controller: str | None = None,
+        solver: str | None = None,
+    ) -> None:
+        self.role = role
+        self.scenario = scenario
+        self.driver = driver
+        self.link = link
+        self.config = config or BoatConfig()
+        self.mode = self.config.driver.command_mode
+        sc = scenario.controller
+        self.controller = controller or sc.kind
+        self.solver = solver or sc.solver
+        merger: NSBMerger | HQPMerger = (
+            NSBMerger() if self.controller == "nsb" else HQPMerger(backend=self.solver)
+        )
+        sup = Supervisor(
+            role=role,  # type: ignore[arg-type]
+            goal=scenario.local(scenario.goal),
+            config=scenario.supervisor,
+            gains=scenario.gains,
+            v_max=sc.v_max,
+            polygon_sides=sc.polygon_sides,
+            speed_model=sc.speed_model,
+            no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
+        )
+        self.agent = Agent(
+            role,
+            estimate=self._estimate,
+            command=self._command,
+            send=self._send,
+            supervisor=sup,
+            merger=merger,
+            target=scenario.local(scenario.target),
+        )
+        self.safety = SafetyMonitor(self.config.safety, scenario.geo_origin)
+        self.lowlevel: LowLevelController | None = None
+        if self.mode is not CommandMode.SETPOINT:
+            self.lowlevel = LowLevelController(
+                qboat_params(), LowLevelConfig(), name=f"{role}.lowlevel"
+            )
+        self.epoch = math.nan
+        self.t = 0.0
+        self.t_start = math.nan
+        nan = math.nan
+        self._est = StateEstimate(0.0, nan, nan, nan, nan, nan, nan, math.inf, math.inf, True)
+        self._cmd = (0.0, 0.0)
+        self._next_setpoint = 0.0
+        self._signal: str | None = None
+        self._stopped = False
+        self._stop_t = math.nan
+        self._done_t = math.nan
+        self.events: list[dict[str, Any]] = []
+        self.own_track: list[tuple[float, ...]] = []
+        self.peer_track: list[tuple[float, ...]] = []
+        self.peer_stops: list[dict[str, Any]] = []
+        self._last_peer_stop: int | None = None
+        self.wall_s = 0.0
+
+    # ------------------------------------------------------------ agent hooks
+    def _estimate(self) -> StateEstimate:
+        return self._est
+
+    def _command(self, t: float, vx: float, vy: float) -> bool:
+        if self._stopped:
+            vx = vy = 0.0
+        self._cmd = (vx, vy)
+        if self._stopped:
+            return True
+        if self.mode is CommandMode.SETPOINT:
+            self.driver.send_velocity(vx, vy, self._heading())
+            self._next_setpoint = t + 1.0 / self.config.driver.setpoint_rate_hz
+        elif self.lowlevel is not None:
+            self.lowlevel.set_command(t, vx, vy)
+        return True
+
+    def _send(self, t: float, msg: PeerMessage) -> None:
+        code = 0
+        if self.safety.tripped is not None:
+            code = _STOP_NUMBERS.get(self.safety.tripped.kind, 5)
+        elif self._signal is not None:
+            code = _STOP_NUMBERS["operator stop"]
+        self.link.send(t, msg, stop_code=code)
+
+    def _heading(self) -> float:
+        psi = self._est.psi
+        return psi if math.isfinite(psi) else 0.0
+
+    # ------------------------------------------------------------------- run
+    def _event(self, kind: str, **data: Any) -> None:
+        row = {"t": round(self.t, 3), "kind": kind, **data}
+        self.events.append(row)
+        log.info("%s t=%.1f %s %s", self.role, self.t, kind, data)
+
+    def _on_signal(self, signum: int, frame: FrameType | None) -> None:
+        self._signal = signal.Signals(signum).name if signum > 0 else str(signum)
+
+    def run(self) -> NodeResult:
+        """Run the mission; always stops the boat before returning."""
+        old: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old[sig] = signal.signal(sig, self._on_signal)
+        wall0 = time.monotonic()
+        status = 0
+        reason = "not started"
+        try:
+            self._start()
+            reason = self._loop()
+        except DriverError as exc:
+            status = 1
+            reason = str(exc)
+            self._event("driver error", detail=str(exc))
+        finally:
+            self._shutdown()
+            for signum, handler in old.items():
+                signal.signal(signum, handler)
+        self.wall_s = time.monotonic() - wall0
+        return self._result(status, reason)
+
+    def _start(self) -> None:
+        dc = self.config.driver
+        self.driver.open(dc.connect_timeout_s)
+        self.epoch = self.driver.now()
+        self.link.epoch = self.epoch
+        self.t = 0.0
+        self._refresh()
+        deadline = time.monotonic() + dc.connect_timeout_s
+        while not self.driver.state().has_position:
+            if self._signal is not None or time.monotonic() > deadline:
+                raise DriverError("connect", "no position and attitude telemetry")
+            self._wait(self.t + 0.1)
+        self._event("connected", driver=self.driver.name, mode=self.driver.state().mode)
+        if dc.arm:
+            self.driver.set_mode(self.mode.autopilot_mode)
+            self.driver.arm(True)
+            self._event("armed", mode=self.mode.autopilot_mode)
+        self.t_start = self.t
+
+    def _wait(self, until: float) -> None:
+        now = self.driver.wait(self.epoch + until, 0.05, also=(self.link.fileno(),))
+        self.t = max(self.t, now - self.epoch)
+        self._refresh()
+
+    def _refresh(self) -> None:
+        self._est = estimate_from_state(
+            self.driver.state(), self.scenario.geo_origin, self.t, self.epoch
+        )
+
+    def _loop(self) -> str:
+        mc = self.scenario.mission
+        periods = {
+            "tick": 1.0 / mc.merger_rate_hz,
+            "tx": 1.0 / self.scenario.link.rate_hz,
+            "ll": 1.0 / mc.control_rate_hz,
+            "rec": 1.0 / mc.control_rate_hz,
+        }
+        t0 = self.t
+        due = dict.fromkeys(periods, t0)
+        self._next_setpoint = t0
+        agent = self.agent
+        while True:
+            wake = min(*due.values(), self._next_setpoint)
+            self._wait(wake)
+            t = self.t
+            agent.receive(self.link.receive(t), t)
+            self._peer_stop()
+            event = self.safety.check(t, self.driver.health(), self._est)
+            if event is not None:
+                self._trip(event)
+            for name, period in periods.items():
+                if t + 1e-9 < due[name]:
+                    continue
+                due[name] += period
+                if due[name] <= t:  # late (loaded machine): skip to the next slot
+                    due[name] = t + period
+                self._layer(name, t)
+            if self.mode is CommandMode.SETPOINT and t + 1e-9 >= self._next_setpoint:
+                self._next_setpoint = t + 1.0 / self.config.driver.setpoint_rate_hz
+                if not self._stopped:
+                    self.driver.send_velocity(*self._cmd, self._heading())
+            reason = self._finished(t, t0, mc.duration_s)
+            if reason:
+                return reason
+
+    def _layer(self, name: str, t: float) -> None:
+        if name == "tick":
+            self.agent.tick(t)
+        elif name == "tx":
+            self.agent.broadcast(t)
+        elif name == "ll":
+            if self.lowlevel is not None and not self._stopped:
+                out = self.lowlevel.update(t, self._est)
+                self.driver.send_actuators(out)
+        elif name == "rec":
+            self._record(t)
+        else:
+            raise ValueError(name)
+
+    def _record(self, t: float) -> None:
+        peer = self.agent.tracker.latest
+        e = self._est
+        if peer is None or not math.isfinite(e.x):
+            return
+        out = self.lowlevel.output if self.lowlevel is not None else STOP
+        self.own_track.append((t, e.x, e.y, e.psi, *_body(e.vx, e.vy, e.psi), e.r, *out))
+        age = max(t - peer.stamp, 0.0)
+        px = peer.position[0] + peer.velocity[0] * min(age, 2.0)
+        py = peer.position[1] + peer.velocity[1] * min(age, 2.0)
+        nan = math.nan
+        self.peer_track.append(
+            (t, px, py, peer.heading, *_body(*peer.velocity, peer.heading), nan, nan, nan, nan)
+        )
+
+    def _peer_stop(self) -> None:
+        stop = self.link.receiver.last_stop
+        if stop is not None and stop.stop_code != self._last_peer_stop:
+            self._last_peer_stop = stop.stop_code
+            row = {"t": round(self.t, 3), "peer": stop.sender, "reason": stop.stop_reason}
+            self.peer_stops.append(row)
+            self._event("peer stopped", reason=stop.stop_reason)
+
+    def _trip(self, event: SafetyEvent) -> None:
+        self._event("safety stop", reason=event.reason)
+        self._halt()
+
+    def _halt(self) -> None:
+        if self._stopped:
+            return
+        self._stopped = True
+        self._stop_t = self.t
+        self._cmd = (0.0, 0.0)
+        self.driver.stop()
+
+    def _finished(self, t: float, t0: float, duration: float) -> str:
+        agent = self.agent
+        if self._signal is not None:
+            return f"operator stop ({self._signal})"
+        if self.safety.tripped is not None:
+            if t - self._stop_t >= self.config.safety.stop_linger_s:
+                return f"safety stop: {self.safety.tripped.reason}"
+            return ""
+        if agent.supervisor.phase is Phase.DONE:
+            if math.isnan(self._done_t):
+                self._done_t = t
+            peer = agent.tracker.latest
+            if t - self._done_t >= DONE_LINGER_S:
+                both = peer is not None and peer.phase is Phase.DONE
+                return "both vessels done" if both else "own mission done"
+            return ""
+        if not math.isnan(agent.hold_since) and t - agent.hold_since >= HOLD_ABORT_S:
+            why = agent.supervisor.transitions[-1][2]
+            return f"{self.role} lost its peer ({why}) and held position for {HOLD_ABORT_S:.0f} s"
+        if t - t0 >= duration:
+            return "time limit reached"
+        return ""
+
+    def _shutdown(self) -> None:
+        try:
+            if self._signal is not None and math.isfinite(self.epoch):
+                self.agent.broadcast(self.t)  # flagged: tells the peer why we go silent
+            if not self._stopped:
+                self._halt()
+            if self.config.driver.disarm_on_exit and self.config.driver.arm:
+                try:
+                    self.driver.arm(False)
+                except DriverError as exc:
+                    log.warning("%s: disarm failed: %s", self.role, exc)
+        finally:
+            self.driver.close()
+            self.link.close()
+            self._event("stopped", mode=self.driver.state().mode)
+
+    # ---------------------------------------------------------------- result
+    def _truth(self) -> dict[str, Any]:
+        cols = 10
+        own = np.array(self.own_track) if self.own_track else np.zeros((0, cols))
+        peer = np.array(self.peer_track) if self.peer_track else np.zeros((0, cols))
+        other = "starboard" if self.role == "port" else "port"
+        return {self.role: own, other: peer}
+
+    def _result(self, status: int, reason: str) -> NodeResult:
+        agent = self.agent
+        transitions = [
+            {"t": round(t, 3), "vessel": self.role, "state": ph.name, "reason": why}
+            for t, ph, why in agent.supervisor.transitions
+        ]
+        truth = self._truth()
+        mission: MissionResult | None = None
+        duration = self.t - (self.t_start if math.isfinite(self.t_start) else 0.0)
+        node_info = {
+            "role": self.role,
+            "driver": self.driver.name,
+            "command": self.mode.value,
+            "epoch_unix": self.epoch,
+            "t_start": self.t_start,
+            "t_end": self.t,
+            "status": status,
+            "link": self.link.stats.as_dict(),
+            "safety": None if self.safety.tripped is None else self.safety.tripped.reason,
+            "peer_stops": self.peer_stops,
+            "health": _health_dict(self.driver),
+        }
+        if all(len(a) > 1 for a in truth.values()):
+            summary = summarize(
+                self.scenario,
+                self.controller,
+                self.solver,
+                {self.role: agent},
+                truth,
+                transitions,
+                reason,
+                self.t,
+                self.wall_s,
+                self.scenario.local(self.scenario.goal),
+                0,
+            )
+            summary["node"] = node_info
+            mission = MissionResult(self.scenario, summary, agent.ticks, truth, transitions)
+        record = {
+            **node_info,
+            "stop_reason": reason,
+            "duration_s": duration,
+            "wall_s": self.wall_s,
+            "controller": self.controller,
+            "solver": self.solver,
+            "events": self.events,
+            "transitions": transitions,
+            "ticks": agent.ticks,
+            "merge_us": agent.merge_us,
+            "own_track": self.own_track,
+            "peer_track": self.peer_track,
+        }
+        return NodeResult(self.role, status, reason, mission, record)
+
+
+def _body(vx: float, vy: float, psi: float) -> tuple[float, float]:
+    """World velocity -> body (surge u, sway v) [m/s]."""
+    c, s = math.cos(psi), math.sin(psi)
+    return c * vx + s * vy, -s * vx + c * vy
+
+
+def _health_dict(driver: Driver) -> dict[str, Any]:
+    h = driver.health()
+    return {
+        "connected": h.connected,
+        "link_age_s": h.link_age_s,
+        "clock_rate": h.clock_rate,
+        "gps_lost_s": h.gps_lost_s,
+        "messages": h.messages,
+        "rejected": h.rejected,
+        "notes": list(h.notes),
+    }
+
+
+def write_node_outputs(result: NodeResult, out: Path) -> list[Path]:
+    """Write ``node.json`` and, when there is a track, the simulator-style outputs."""
+    from hqp_caging.report import write_outputs
+
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    path = out / "node.json"
+    path.write_text(json.dumps(result.record, default=_jsonable) + "\n")
+    files.append(path)
+    mission = result.mission
+    if mission is not None:
+        if result.role == "port":
+            files.extend(write_outputs(mission, out))
+        else:
+            # The figures draw the port vessel's plan; a starboard node has only its own.
+            from hqp_caging.mcaplog import write_mcap
+            from hqp_caging.report import write_timeseries
+
+            own_plan = [{**r, "vessel": "port"} for r in mission.ticks]
+            own_tr = [{**r, "vessel": "port"} for r in mission.transitions]
+            files.extend(write_outputs(replace(mission, ticks=own_plan, transitions=own_tr), out))
+            write_timeseries(mission, out / "timeseries.csv")
+            write_mcap(mission, out / "log.mcap")
+    return files
+
+
+def _jsonable(x: object) -> object:
+    if isinstance(x, np.floating | np.integer | np.bool_):
+        return x.item()
+    if isinstance(x, Phase):
+        return x.name
+    raise TypeError(type(x).__name__)

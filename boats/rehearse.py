@@ -1,0 +1,419 @@
+"""Software-in-the-loop rehearsal: vehicle simulator + two boat nodes, three processes, UDP.
+
+:func:`rehearse` starts
+
+1. ``python -m boats.vehicle_sim`` (both boats as MAVLink 2 vehicles on
+   ephemeral UDP ports of 127.0.0.1, signed, clock held until both nodes are
+   connected, then ``speedup`` times the wall clock);
+2. two ``hqp-caging boat`` nodes (``--driver mavlink:udpout:127.0.0.1:PORT``),
+   talking to each other over the authenticated UDP link on two more
+   loopback ports;
+
+waits until both nodes have ended (or kills one at a given vehicle time, for
+the failure rehearsal), stops the simulator, and merges the results into a
+:class:`~hqp_caging.mission.MissionResult`: the simulator's true states, the
+nodes' merger ticks and phase transitions on the simulator's time axis
+(node time + node epoch - simulator epoch). The same
+:func:`hqp_caging.mission.summarize` and
+:func:`hqp_caging.report.write_outputs` as ``hqp-caging run`` then write
+``summary.json``, ``timeseries.csv``, the figures and ``log.mcap``, with a
+``rehearsal`` block added to the summary (processes, exit codes, link and
+MAVLink counters, safety stops, autopilot messages, achieved speed-up).
+
+The processes' own outputs stay in ``out/vehicles``, ``out/port``,
+``out/starboard`` (and their logs in ``out/*.log``); the keys in ``out/keys``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import queue
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any, TextIO, cast
+
+import numpy as np
+
+from boats.keys import generate_key
+from hqp_caging.agent import Agent
+from hqp_caging.errors import ConfigError
+from hqp_caging.mission import MissionResult, summarize
+from hqp_caging.scenario import Scenario, default_scenario, load_scenario
+
+__all__ = ["RehearsalResult", "free_udp_port", "parse_kill", "rehearse"]
+
+ROLES = ("port", "starboard")
+
+
+@dataclass
+class RehearsalResult:
+    """What a rehearsal produced.
+
+    Attributes:
+        summary: ``summary.json`` content.
+        mission: the merged :class:`MissionResult`.
+        files: files written.
+        exit_codes: each process's exit status (negative: killed by that signal).
+
+    """
+
+    summary: dict[str, Any]
+    mission: MissionResult
+    files: list[Path]
+    exit_codes: dict[str, int | None]
+
+
+class _NodeRecord:
+    """Stands in for an :class:`Agent` in :func:`summarize` (ticks and merge times)."""
+
+    def __init__(self, ticks: list[dict[str, Any]], merge_us: list[float]) -> None:
+        self.ticks = ticks
+        self.merge_us = merge_us
+
+
+def parse_kill(text: str) -> tuple[str, float]:
+    """``ROLE@T`` -> (role, T [s]).
+
+    Raises:
+        ConfigError: if malformed.
+
+    """
+    role, _, t = text.partition("@")
+    try:
+        value = float(t)
+    except ValueError:
+        value = math.nan
+    if role not in ROLES or not value >= 0.0:
+        raise ConfigError("--kill", text, "expected ROLE@T, e.g. starboard@60")
+    return role, value
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port that was free a moment ago (bind to 0, read it, close)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+class _StatusReader(threading.Thread):
+    """Reads the vehicle simulator's JSON status lines."""
+
+    def __init__(self, stream: IO[str], log: TextIO) -> None:
+        super().__init__(daemon=True, name="vehicle-status")
+        self.stream = stream
+        self.log = log
+        self.lines: queue.Queue[dict[str, Any]] = queue.Queue()
+        self.t = 0.0
+        self.ready: dict[str, Any] | None = None
+
+    def run(self) -> None:
+        for line in self.stream:
+            self.log.write(line)
+            try:
+                data = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if data.get("event") == "clock":
+                self.t = float(data["t"])
+            elif data.get("event") == "ready":
+                self.ready = data
+            self.lines.put(data)
+
+
+def _terminate(proc: subprocess.Popen[Any], grace_s: float = 10.0) -> int | None:
+    """SIGTERM, then SIGKILL after ``grace_s``; returns the exit status."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5.0)
+    return proc.returncode
+
+
+def _load_json(path: Path) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def rehearse(
+    scenario_path: Path | None,
+    out: Path,
+    *,
+    speedup: float = 10.0,
+    controller: str | None = None,
+    solver: str | None = None,
+    command: str = "setpoint",
+    seed: int = 0,
+    kill: tuple[str, float] | None = None,
+    gps_outages: Sequence[str] = (),
+    silences: Sequence[str] = (),
+    timeout_s: float | None = None,
+    progress: TextIO | None = None,
+    python: str = sys.executable,
+) -> RehearsalResult:
+    """Run the three-process rehearsal (see the module docstring).
+
+    Args:
+        scenario_path: scenario TOML (None: the built-in one).
+        out: output directory.
+        speedup: vehicle clock speed-up.
+        controller: ``"nsb"`` or ``"hqp"`` (default: the scenario's).
+        solver: HQP backend (default: the scenario's).
+        command: the nodes' command path.
+        seed: simulator seed.
+        kill: (role, vehicle time [s]) at which that node gets SIGKILL.
+        gps_outages: ``ROLE:T0:T1`` faults for the simulator.
+        silences: ``ROLE:T0[:T1]`` autopilot-link cuts for the simulator.
+        timeout_s: wall-clock bound [s] (default: from the scenario's duration).
+        progress: stream for progress lines.
+        python: interpreter for the child processes.
+
+    Raises:
+        ConfigError: invalid arguments, or the simulator did not start.
+
+    """
+    scenario = load_scenario(scenario_path) if scenario_path else default_scenario()
+    if not (math.isfinite(speedup) and speedup > 0.0):
+        raise ConfigError("--speedup", speedup, "must be a finite number > 0")
+    out.mkdir(parents=True, exist_ok=True)
+    keys = out / "keys"
+    keys.mkdir(exist_ok=True)
+    link_key, signing_key = keys / "link.key", keys / "signing.key"
+    generate_key(link_key)
+    generate_key(signing_key)
+    scen_args = [str(scenario_path)] if scenario_path else []
+    env = dict(os.environ)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    wall0 = time.monotonic()
+
+    def say(text: str) -> None:
+        if progress is not None:
+            progress.write(f"[{time.monotonic() - wall0:6.1f} s] {text}\n")
+            progress.flush()
+
+    vlog = (out / "vehicles.log").open("w")
+    vcmd = [
+        python,
+        "-m",
+        "boats.vehicle_sim",
+        *scen_args,
+        "--speedup",
+        repr(speedup),
+        "--wait-clients",
+        "--signing-key",
+        str(signing_key),
+        "--seed",
+        str(seed),
+        "--out",
+        str(out / "vehicles"),
+    ]
+    for f in gps_outages:
+        vcmd += ["--gps-outage", f]
+    for f in silences:
+        vcmd += ["--silence", f]
+    vsim = subprocess.Popen(vcmd, stdout=subprocess.PIPE, stderr=vlog, text=True, env=env)
+    nodes: dict[str, subprocess.Popen[Any]] = {}
+    logs: list[IO[str]] = [vlog]
+    exit_codes: dict[str, int | None] = {}
+    killed: dict[str, float] = {}
+    try:
+        assert vsim.stdout is not None
+        reader = _StatusReader(vsim.stdout, vlog)
+        reader.start()
+        t_ready = time.monotonic() + 60.0
+        while reader.ready is None:
+            if vsim.poll() is not None or time.monotonic() > t_ready:
+                raise ConfigError("vehicle_sim", vsim.returncode, "did not start (vehicles.log)")
+            time.sleep(0.05)
+        ready = reader.ready
+        say(f"vehicle simulator up: {ready['ports']}")
+        link_ports = {role: free_udp_port() for role in ROLES}
+        for role in ROLES:
+            other = "starboard" if role == "port" else "port"
+            ncmd = [
+                python,
+                "-m",
+                "hqp_caging",
+                "boat",
+                *scen_args,
+                "--role",
+                role,
+                "--driver",
+                f"mavlink:udpout:127.0.0.1:{ready['ports'][role]}",
+                "--listen",
+                f"127.0.0.1:{link_ports[role]}",
+                "--peer",
+                f"127.0.0.1:{link_ports[other]}",
+                "--key",
+                str(link_key),
+                "--signing-key",
+                str(signing_key),
+                "--command",
+                command,
+                "--out",
+                str(out / role),
+            ]
+            if controller:
+                ncmd += ["--controller", controller]
+            if solver:
+                ncmd += ["--solver", solver]
+            nlog = (out / f"{role}.log").open("w")
+            logs.append(nlog)
+            nodes[role] = subprocess.Popen(ncmd, stdout=nlog, stderr=subprocess.STDOUT, env=env)
+        say("nodes started")
+        limit = timeout_s
+        if limit is None:
+            limit = 90.0 + 1.5 * (scenario.mission.duration_s + 60.0) / speedup
+        deadline = time.monotonic() + limit
+        next_note = 0.0
+        while any(p.poll() is None for p in nodes.values()):
+            if kill is not None and kill[0] not in killed and reader.t >= kill[1]:
+                nodes[kill[0]].kill()
+                killed[kill[0]] = reader.t
+                say(f"killed the {kill[0]} node at vehicle time {reader.t:.1f} s")
+            if time.monotonic() > deadline:
+                say("wall-clock limit reached: stopping the nodes")
+                break
+            if reader.t >= next_note:
+                say(f"vehicle time {reader.t:.0f} s")
+                next_note += 30.0
+            time.sleep(0.05)
+        for role, proc in nodes.items():
+            exit_codes[role] = _terminate(proc)
+    finally:
+        for proc in nodes.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(5.0)
+        exit_codes["vehicle_sim"] = _terminate(vsim)
+        for fh in logs:
+            fh.close()
+    wall = time.monotonic() - wall0
+    say(f"all processes ended: {exit_codes}")
+    result = _merge(
+        scenario, out, controller, solver, seed, wall, exit_codes, killed, speedup, command
+    )
+    from hqp_caging.report import write_outputs
+
+    files = write_outputs(result, out)
+    return RehearsalResult(result.summary, result, files, exit_codes)
+
+
+def _merge(
+    scenario: Scenario,
+    out: Path,
+    controller: str | None,
+    solver: str | None,
+    seed: int,
+    wall: float,
+    exit_codes: dict[str, int | None],
+    killed: dict[str, float],
+    speedup: float,
+    command: str,
+) -> MissionResult:
+    vinfo = _load_json(out / "vehicles" / "vehicles.json") or {}
+    unix0 = float(vinfo.get("unix0", 0.0))
+    with np.load(out / "vehicles" / "vehicles.npz") as npz:
+        truth = {role: np.asarray(npz[role]) for role in ROLES}
+    records: dict[str, _NodeRecord] = {}
+    transitions: list[dict[str, Any]] = []
+    ticks: list[dict[str, Any]] = []
+    reasons: dict[str, str] = {}
+    t_end = 0.0
+    nodes: dict[str, Any] = {}
+    kind = controller or scenario.controller.kind
+    backend = solver or scenario.controller.solver
+    for role in ROLES:
+        rec = _load_json(out / role / "node.json")
+        if rec is None:
+            reasons[role] = (
+                f"killed at vehicle time {killed[role]:.1f} s"
+                if role in killed
+                else ("no node record")
+            )
+            records[role] = _NodeRecord([], [])
+            t_end = max(t_end, killed.get(role, 0.0))
+            nodes[role] = {"exit_code": exit_codes.get(role), "record": False}
+            continue
+        shift = float(rec["epoch_unix"]) - unix0
+        rows = [{**r, "t": float(r["t"]) + shift} for r in rec["ticks"]]
+        ticks.extend(rows)
+        transitions.extend(
+            {**tr, "t": round(float(tr["t"]) + shift, 3)} for tr in rec["transitions"]
+        )
+        records[role] = _NodeRecord(rows, [float(x) for x in rec["merge_us"]])
+        reasons[role] = str(rec["stop_reason"])
+        t_end = max(t_end, float(rec["t_end"]) + shift)
+        kind = str(rec.get("controller", kind))
+        backend = str(rec.get("solver", backend))
+        nodes[role] = {
+            "exit_code": exit_codes.get(role),
+            "stop_reason": rec["stop_reason"],
+            "clock_shift_s": shift,
+            "link": rec["link"],
+            "safety": rec["safety"],
+            "peer_stops": rec["peer_stops"],
+            "health": rec["health"],
+            "events": rec["events"],
+        }
+    ticks.sort(key=lambda r: (r["t"], r["vessel"]))
+    transitions.sort(key=lambda r: (r["t"], r["vessel"]))
+    if t_end <= 0.0:
+        t_end = float(vinfo.get("t_end", 0.0))
+    for role in ROLES:
+        arr = truth[role]
+        truth[role] = arr[arr[:, 0] <= t_end + 1e-9] if len(arr) else arr
+    values = set(reasons.values())
+    stop_reason = (
+        "both vessels done"
+        if values == {"both vessels done"}
+        else "; ".join(f"{role}: {why}" for role, why in reasons.items())
+    )
+    summary = summarize(
+        scenario,
+        kind,
+        backend,
+        cast(dict[str, Agent], records),
+        truth,
+        transitions,
+        stop_reason,
+        t_end,
+        wall,
+        scenario.local(scenario.goal),
+        seed,
+    )
+    ends = {
+        role: {
+            "speed_mps": float(np.hypot(arr[-1, 4], arr[-1, 5])) if len(arr) else math.nan,
+            "mode": None,
+        }
+        for role, arr in truth.items()
+    }
+    summary["rehearsal"] = {
+        "processes": ["vehicle_sim", "port", "starboard"],
+        "network": "UDP on 127.0.0.1 only",
+        "command": command,
+        "speedup": speedup,
+        "achieved_speedup": vinfo.get("achieved_speedup"),
+        "exit_codes": exit_codes,
+        "killed": killed,
+        "nodes": nodes,
+        "final_speed_mps": {role: e["speed_mps"] for role, e in ends.items()},
+        "vehicle_events": vinfo.get("events", []),
+        "mavlink": vinfo.get("endpoints", {}),
+    }
+    return MissionResult(scenario, summary, ticks, truth, transitions)
