@@ -70,6 +70,8 @@ log = logging.getLogger(__name__)
 
 #: After DONE, keep telling the peer for this long [s, vehicle time].
 DONE_LINGER_S = 2.0
+#: Time comparisons on the vehicle clock (Unix seconds in float64 resolve ~0.2 us) [s].
+TIME_EPS = 1e-6
 _STOP_NUMBERS = {v: k for k, v in STOP_CODES.items()}
 
 
@@ -241,9 +243,9 @@ class Node:
         self.t = 0.0
         self._refresh()
         deadline = time.monotonic() + dc.connect_timeout_s
-        while not self.driver.state().has_position:
+        while self._est.stale:  # position, attitude and a 3D fix (the autopilot's EKF is ready)
             if self._signal is not None or time.monotonic() > deadline:
-                raise DriverError("connect", "no position and attitude telemetry")
+                raise DriverError("connect", "no usable position (3D fix) and attitude telemetry")
             self._wait(self.t + 0.1)
         self._event("connected", driver=self.driver.name, mode=self.driver.state().mode)
         if dc.arm:
@@ -284,13 +286,13 @@ class Node:
             if event is not None:
                 self._trip(event)
             for name, period in periods.items():
-                if t + 1e-9 < due[name]:
+                if t + TIME_EPS < due[name]:
                     continue
                 due[name] += period
                 if due[name] <= t:  # late (loaded machine): skip to the next slot
                     due[name] = t + period
                 self._layer(name, t)
-            if self.mode is CommandMode.SETPOINT and t + 1e-9 >= self._next_setpoint:
+            if self.mode is CommandMode.SETPOINT and t + TIME_EPS >= self._next_setpoint:
                 self._next_setpoint = t + 1.0 / self.config.driver.setpoint_rate_hz
                 if not self._stopped:
                     self.driver.send_velocity(*self._cmd, self._heading())

@@ -100,13 +100,13 @@ class SimDriver(Driver):
         target = until - self.fleet.unix0
         deadline = time.monotonic() + max_wall_s
         while True:
-            if math.isinf(self.speedup):
-                self.fleet.advance_to(target)
+            if math.isinf(self.speedup):  # one step at a time: the companion heartbeat goes on
+                self.fleet.advance_to(min(target, self._t() + self.fleet.dt))
             else:
                 self.fleet.advance_to(min(target, self.fleet.paced_time(self.speedup)))
             self._heard()
             now = time.monotonic()
-            if self._t() + self.fleet.dt > target + 1e-9 or now >= deadline:
+            if self._t() + self.fleet.dt > target + 1e-6 or now >= deadline:
                 return self.now()
             step_wall = self.fleet.dt / self.speedup if math.isfinite(self.speedup) else 0.0
             pause = max(0.0, min(deadline - now, step_wall))

@@ -373,7 +373,7 @@ class VehicleFleet:
         """Advance by whole steps while the next step ends at or before ``t`` [s]."""
         with self.lock:
             end = t - self.t
-            steps = math.floor(end / self.dt + 1e-9)
+            steps = math.floor(end / self.dt + 1e-5)  # Unix-time rounding
             if steps > 0:
                 self.sim.run(steps * self.dt)
 

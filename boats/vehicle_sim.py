@@ -271,14 +271,18 @@ class MavlinkEndpoint:
         else:
             self.stats["unsupported_request"] += 1
 
+    def flush_texts(self) -> None:
+        """Send the queued status texts (dropped when nobody listens)."""
+        if not self.muted and self.clients:
+            for st in self.vehicle.outbox:
+                self.mav.statustext_send(st.severity, st.text.encode()[:50])
+        self.vehicle.outbox.clear()
+
     def emit_due(self, t: float) -> None:
         """Send the telemetry due at simulation time ``t`` [s], and queued status texts."""
+        self.flush_texts()
         if self.muted or not self.clients:
-            self.vehicle.outbox.clear()
             return
-        for st in self.vehicle.outbox:
-            self.mav.statustext_send(st.severity, st.text.encode()[:50])
-        self.vehicle.outbox.clear()
         for msg_id, interval in self.intervals.items():
             if interval <= 0.0:
                 continue
@@ -346,11 +350,13 @@ class MavlinkEndpoint:
                 ap.gcs_heartbeat(t)
         elif kind == "COMMAND_LONG":
             result = self._command_long(msg, t)
+            self.flush_texts()  # the reason first, as ArduPilot's pre-arm messages
             self.mav.command_ack_send(
                 msg.command, result, target_system=src_sys, target_component=src_comp
             )
         elif kind == "SET_MODE":
             ok, _ = ap.set_mode(t, int(msg.custom_mode))
+            self.flush_texts()
             res = m.MAV_RESULT_ACCEPTED if ok else m.MAV_RESULT_FAILED
             self.mav.command_ack_send(m.MAVLINK_MSG_ID_SET_MODE, res, 0, 0, src_sys, src_comp)
         elif kind == "SET_POSITION_TARGET_GLOBAL_INT":

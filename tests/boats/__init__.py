@@ -1,0 +1,1 @@
+"""Tests of the boat-side code (drivers, link, node, rehearsal)."""

@@ -1,0 +1,214 @@
+"""The MAVLink driver against the MAVLink vehicle simulator (UDP on 127.0.0.1, ephemeral ports).
+
+Each test runs its own :class:`VehicleSimulator` in a thread at 20x and stops it
+afterwards; timeouts are generous for a loaded 2-core machine.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+from boats.config import DriverConfig
+from boats.driver import CommandMode
+from boats.errors import DriverError
+from boats.mavlink_driver import MavlinkDriver
+from boats.safety import SafetyConfig, SafetyMonitor
+from boats.vehicle import BOOT_OFFSETS_S
+from boats.vehicle_sim import Fault, VehicleSimulator
+from hqp_caging.geo import ECHO_PARK_LAKE
+from hqp_caging.scenario import default_scenario
+from hqp_caging.sim.actuators import ActuatorCommand
+
+pytest.importorskip("pymavlink")
+
+SPEEDUP = 20.0
+Factory = Callable[..., VehicleSimulator]
+
+
+@pytest.fixture
+def make_sim() -> Iterator[Factory]:
+    sims: list[tuple[VehicleSimulator, threading.Thread]] = []
+    drivers: list[MavlinkDriver] = []
+
+    def make(**kw: Any) -> VehicleSimulator:
+        vs = VehicleSimulator(default_scenario(), speedup=kw.pop("speedup", SPEEDUP), **kw)
+        sims.append((vs, vs.start_thread()))
+        return vs
+
+    make.drivers = drivers  # type: ignore[attr-defined]
+    yield make
+    for d in drivers:
+        d.close()
+    for vs, th in sims:
+        vs.stop()
+        th.join(10.0)
+        vs.close()
+
+
+def connect(make: Factory, vs: VehicleSimulator, role: str = "port", **kw: Any) -> MavlinkDriver:
+    host, port = vs.addresses[role]
+    cfg = kw.pop("config", DriverConfig())
+    d = MavlinkDriver(f"udpout:{host}:{port}", cfg, **kw)
+    make.drivers.append(d)  # type: ignore[attr-defined]
+    d.open(20.0)
+    return d
+
+
+def run_for(d: MavlinkDriver, seconds: float, each: Callable[[], None] | None = None) -> None:
+    """Let ``seconds`` of vehicle time pass (wall bound 10x that / speed-up + 10 s)."""
+    t_end = d.now() + seconds
+    wall_end = time.monotonic() + 10.0 * seconds / SPEEDUP + 10.0
+    while d.now() < t_end and time.monotonic() < wall_end:
+        if each is not None:
+            each()
+        d.wait(min(d.now() + 0.25, t_end), 0.1)
+
+
+def test_connect_streams_and_clock(make_sim: Factory) -> None:
+    """Heartbeat, requested telemetry rates, and one Unix vehicle clock at the speed-up."""
+    vs = make_sim()
+    port = connect(make_sim, vs, "port")
+    stbd = connect(make_sim, vs, "starboard")
+    assert port.target_system == 1 and stbd.target_system == 2
+    n0 = dict(port.counts)
+    run_for(port, 10.0)
+    rate = {k: (port.counts[k] - n0.get(k, 0)) / 10.0 for k in port.counts}
+    assert rate["GLOBAL_POSITION_INT"] == pytest.approx(10.0, rel=0.2)  # requested 10 Hz
+    assert rate["ATTITUDE"] == pytest.approx(10.0, rel=0.2)
+    assert rate["SYSTEM_TIME"] == pytest.approx(1.0, abs=0.25)
+    assert rate["HEARTBEAT"] == pytest.approx(1.0, abs=0.25)
+    assert port.health().clock_rate == pytest.approx(SPEEDUP, rel=0.2)
+    # different boot times, one GPS time: the drivers map each boot clock onto it
+    stbd.wait(stbd.now() + 0.5, 0.5)
+    assert port.clock.offset is not None and stbd.clock.offset is not None
+    boot_gap = BOOT_OFFSETS_S["starboard"] - BOOT_OFFSETS_S["port"]
+    assert port.clock.offset - stbd.clock.offset == pytest.approx(boot_gap, abs=0.01)
+    for d in (port, stbd):
+        assert d.now() == pytest.approx(vs.fleet.unix0 + vs.fleet.t, abs=2.0)
+    st = port.state()
+    assert st.gps_fix == 3 and st.mode == "MANUAL" and not st.armed
+    x, y = ECHO_PARK_LAKE.to_local(st.lat, st.lon)
+    assert (x, y) == pytest.approx((-5.0, 0.0), abs=3.0)  # the scenario's port start
+
+
+def test_arm_mode_setpoint_following_and_stop(make_sim: Factory) -> None:
+    """Arming, GUIDED, a velocity setpoint is followed (course and speed), stop -> HOLD."""
+    vs = make_sim(faults=[Fault("gps_outage", "port", 0.0, 3.0)])
+    d = connect(make_sim, vs)
+    with pytest.raises(DriverError, match="GPS"):
+        d.arm(True)  # pre-arm check during the outage
+    run_for(d, 4.0)
+    d.set_mode("GUIDED")
+    d.arm(True)
+    assert d.state().armed and d.state().mode == "GUIDED"
+    run_for(d, 40.0, lambda: d.send_velocity(0.8, 0.8, 0.0))  # north-east, 1.13 m/s
+    st = d.state()
+    assert math.degrees(math.atan2(st.v_east, st.v_north)) == pytest.approx(45.0, abs=12.0)
+    assert math.hypot(st.v_north, st.v_east) == pytest.approx(1.13, abs=0.2)
+    assert vs.endpoints["port"].stats["setpoints"] > 100
+    d.stop()
+    assert d.state().mode == "HOLD"
+    assert vs.fleet.vehicles["port"].output == ActuatorCommand(0.0, 0.0, 0.0)
+    d.arm(False)
+    assert not d.state().armed
+
+
+def test_setpoint_timeout_stops_the_boat(make_sim: Factory) -> None:
+    """Without a fresh setpoint for 3 s the vehicle stops its motors (guided timeout)."""
+    vs = make_sim()
+    d = connect(make_sim, vs)
+    run_for(d, 2.0)
+    d.set_mode("GUIDED")
+    d.arm(True)
+    run_for(d, 10.0, lambda: d.send_velocity(0.0, 1.0, 0.0))
+    assert vs.fleet.vehicles["port"].output.port > 0.1
+    run_for(d, 5.0)
+    assert vs.fleet.vehicles["port"].output == ActuatorCommand(0.0, 0.0, 0.0)
+    assert any("timeout" in n for n in d.notes)
+
+
+@pytest.mark.parametrize("mode", [CommandMode.MANUAL_CONTROL, CommandMode.RC_OVERRIDE])
+def test_throttle_steering_paths(make_sim: Factory, mode: CommandMode) -> None:
+    """MANUAL_CONTROL and RC_CHANNELS_OVERRIDE drive the motors through Rover's mixer."""
+    vs = make_sim()
+    d = connect(make_sim, vs, config=DriverConfig(command=mode.value))
+    run_for(d, 2.0)
+    d.set_mode("MANUAL")
+    d.arm(True)
+    turn = ActuatorCommand(0.9, 0.5, 0.0)  # port motor stronger: turn to starboard
+    run_for(d, 15.0, lambda: d.send_actuators(turn))
+    out = vs.fleet.vehicles["port"].output
+    assert (out.port, out.starboard) == pytest.approx((0.9, 0.5), abs=0.01)
+    assert d.state().groundspeed > 0.4
+    assert d.state().yaw_rate_ned > 0.0  # clockwise
+    d.stop()
+    assert d.state().mode == "HOLD"
+
+
+def test_stream_loss_is_detected(make_sim: Factory) -> None:
+    """A cut autopilot link: the clock keeps running, the link age grows, safety trips."""
+    vs = make_sim(faults=[Fault("silence", "port", 5.0)])
+    d = connect(make_sim, vs)
+    mon = SafetyMonitor(SafetyConfig(link_timeout_s=2.0), ECHO_PARK_LAKE)
+    run_for(d, 3.0)
+    assert d.health().link_age_s < 1.0
+    event = None
+    wall_end = time.monotonic() + 20.0
+    while event is None and time.monotonic() < wall_end:
+        d.wait(d.now() + 0.25, 0.05)
+        est_ok = _estimate(d)
+        event = mon.check(d.now(), d.health(), est_ok)
+    assert event is not None and event.kind == "autopilot link lost"
+    t_silent = vs.fleet.unix0 + 5.0
+    assert d.now() - t_silent == pytest.approx(2.0, abs=1.0)  # detected about 2 s after the cut
+    with pytest.raises(DriverError):
+        d.set_mode("HOLD", timeout_s=1.0)
+
+
+def test_gps_loss_is_reported(make_sim: Factory) -> None:
+    """During a GPS outage the fix type drops, its age grows and the estimate goes stale."""
+    vs = make_sim(faults=[Fault("gps_outage", "port", 4.0, 30.0)])
+    d = connect(make_sim, vs)
+    run_for(d, 2.0)
+    assert d.health().gps_lost_s == 0.0 and not _estimate(d).stale
+    run_for(d, 6.0)
+    assert d.state().gps_fix < 3
+    assert d.health().gps_lost_s > 2.5
+    assert _estimate(d).stale
+
+
+def test_signing(make_sim: Factory) -> None:
+    """With a signing key, only a driver with the same key gets in; others are counted."""
+    key = os.urandom(32)
+    vs = make_sim(signing_key=key)
+    host, port = vs.addresses["port"]
+    bad = MavlinkDriver(f"udpout:{host}:{port}", signing_key=os.urandom(32))
+    make_sim.drivers.append(bad)  # type: ignore[attr-defined]
+    with pytest.raises(DriverError, match="heartbeat"):
+        bad.open(2.0)
+    host, port = vs.addresses["starboard"]
+    unsigned = MavlinkDriver(f"udpout:{host}:{port}")
+    make_sim.drivers.append(unsigned)  # type: ignore[attr-defined]
+    with pytest.raises(DriverError, match="heartbeat"):
+        unsigned.open(2.0)
+    assert vs.endpoints["port"].stats["bad_signature"] > 0
+    assert vs.endpoints["starboard"].stats["bad_signature"] > 0
+    assert not vs.endpoints["port"].clients  # nobody unauthenticated gets telemetry
+    good = connect(make_sim, vs, "port", signing_key=key)
+    run_for(good, 2.0)
+    good.set_mode("GUIDED")
+    assert good.state().mode == "GUIDED" and good.rejected == 0
+
+
+def _estimate(d: MavlinkDriver) -> Any:
+    from boats.driver import estimate_from_state
+
+    epoch = d.now()
+    return estimate_from_state(d.state(), ECHO_PARK_LAKE, 0.0, epoch)
