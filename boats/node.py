@@ -40,6 +40,8 @@ import math
 import signal
 import threading
 import time
+import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import FrameType
@@ -249,10 +251,28 @@ class Node:
             self._wait(self.t + 0.1)
         self._event("connected", driver=self.driver.name, mode=self.driver.state().mode)
         if dc.arm:
-            self.driver.set_mode(self.mode.autopilot_mode)
-            self.driver.arm(True)
-            self._event("armed", mode=self.mode.autopilot_mode)
+            mode = self.mode.autopilot_mode
+            self._retry("set_mode", lambda: self.driver.set_mode(mode), deadline)
+            self._retry("arm", lambda: self.driver.arm(True), deadline)
+            self._event("armed", mode=mode)
         self.t_start = self.t
+
+    def _retry(self, what: str, action: Callable[[], None], deadline: float) -> None:
+        """Try ``action`` once a vehicle second until it succeeds (pre-arm checks take time).
+
+        Raises:
+            DriverError: still refused at ``deadline`` (wall clock) or on a signal.
+
+        """
+        while True:
+            try:
+                action()
+                return
+            except DriverError as exc:
+                if self._signal is not None or time.monotonic() > deadline:
+                    raise
+                self._event(f"{what} refused", reason=str(exc))
+                self._wait(self.t + 1.0)
 
     def _wait(self, until: float) -> None:
         now = self.driver.wait(self.epoch + until, 0.05, also=(self.link.fileno(),))
@@ -472,27 +492,31 @@ def _health_dict(driver: Driver) -> dict[str, Any]:
 
 def write_node_outputs(result: NodeResult, out: Path) -> list[Path]:
     """Write ``node.json`` and, when there is a track, the simulator-style outputs."""
-    from hqp_caging.report import write_outputs
-
     out.mkdir(parents=True, exist_ok=True)
     files = []
     path = out / "node.json"
     path.write_text(json.dumps(result.record, default=_jsonable) + "\n")
     files.append(path)
     mission = result.mission
-    if mission is not None:
-        if result.role == "port":
-            files.extend(write_outputs(mission, out))
-        else:
-            # The figures draw the port vessel's plan; a starboard node has only its own.
-            from hqp_caging.mcaplog import write_mcap
-            from hqp_caging.report import write_timeseries
+    with warnings.catch_warnings():  # a run without phase switches has no legend entries
+        warnings.filterwarnings("ignore", "No artists with labels", UserWarning)
+        if mission is not None:
+            files.extend(_write_mission(result.role, mission, out))
+    return files
 
-            own_plan = [{**r, "vessel": "port"} for r in mission.ticks]
-            own_tr = [{**r, "vessel": "port"} for r in mission.transitions]
-            files.extend(write_outputs(replace(mission, ticks=own_plan, transitions=own_tr), out))
-            write_timeseries(mission, out / "timeseries.csv")
-            write_mcap(mission, out / "log.mcap")
+
+def _write_mission(role: str, mission: MissionResult, out: Path) -> list[Path]:
+    from hqp_caging.mcaplog import write_mcap
+    from hqp_caging.report import write_outputs, write_timeseries
+
+    if role == "port":
+        return write_outputs(mission, out)
+    # The figures draw the port vessel's plan; a starboard node has only its own.
+    own_plan = [{**r, "vessel": "port"} for r in mission.ticks]
+    own_tr = [{**r, "vessel": "port"} for r in mission.transitions]
+    files = write_outputs(replace(mission, ticks=own_plan, transitions=own_tr), out)
+    write_timeseries(mission, out / "timeseries.csv")
+    write_mcap(mission, out / "log.mcap")
     return files
 
 

@@ -96,20 +96,27 @@ class SimDriver(Driver):
         return self.fleet.unix0 + self._t()
 
     def wait(self, until: float, max_wall_s: float, also: Sequence[int] = ()) -> float:
-        """Advance the fleet toward ``until`` [s, Unix], paced, for at most ``max_wall_s``."""
+        """Step the fleet until its clock reaches ``until`` [s, Unix], paced.
+
+        The clock moves in whole steps, so it may pass ``until`` by less than
+        one step. Returns early after ``max_wall_s`` [s] or when a descriptor of
+        ``also`` is readable.
+        """
         target = until - self.fleet.unix0
         deadline = time.monotonic() + max_wall_s
+        dt = self.fleet.dt
         while True:
-            if math.isinf(self.speedup):  # one step at a time: the companion heartbeat goes on
-                self.fleet.advance_to(min(target, self._t() + self.fleet.dt))
-            else:
-                self.fleet.advance_to(min(target, self.fleet.paced_time(self.speedup)))
-            self._heard()
+            t = self._t()
             now = time.monotonic()
-            if self._t() + self.fleet.dt > target + 1e-6 or now >= deadline:
+            if t >= target - 1e-6 or now >= deadline:
                 return self.now()
-            step_wall = self.fleet.dt / self.speedup if math.isfinite(self.speedup) else 0.0
-            pause = max(0.0, min(deadline - now, step_wall))
+            nxt = t + dt
+            if math.isinf(self.speedup) or self.fleet.paced_time(self.speedup) >= nxt - 1e-9:
+                self.fleet.advance_to(nxt)  # one step at a time: the heartbeat goes on
+                self._heard()
+                continue
+            pause = (nxt - self.fleet.paced_time(self.speedup)) / self.speedup
+            pause = max(0.0, min(deadline - now, pause))
             if also:
                 ready, _, _ = select.select(list(also), [], [], pause)
                 if ready:

@@ -128,6 +128,7 @@ class Autopilot(LowLevelController):
         self.t_manual = -math.inf
         self.t_gcs = -math.inf
         self.t_target = -math.inf
+        self.last_fix_t = -math.inf
         self.events: list[StatusText] = []
         self.outbox: list[StatusText] = []
         self._timeout_reported = False
@@ -237,6 +238,8 @@ class Autopilot(LowLevelController):
 
     def update(self, t: float, estimate: EstimateLike) -> ActuatorCommand:
         """The 10 Hz control layer: actuators at ``t`` [s] by mode (see the module docstring)."""
+        if self.gps_fix(t) >= GPS_FIX_3D:
+            self.last_fix_t = t
         self._failsafes(t)
         if not self.armed:
             return self._stop(t, Mode.STOP_ZERO)
@@ -278,7 +281,7 @@ class Autopilot(LowLevelController):
             yaw_rate_ned=-est.r,
             attitude_time_s=stamp,
             gps_fix=fix,
-            gps_fix_time_s=stamp if fix >= GPS_FIX_3D else -math.inf,
+            gps_fix_time_s=unix0 + (t if fix >= GPS_FIX_3D else self.last_fix_t),
             groundspeed=math.hypot(est.vx, est.vy),
             throttle_pct=self.throttle_pct(),
             armed=self.armed,

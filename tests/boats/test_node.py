@@ -1,0 +1,163 @@
+"""The on-board node on the in-process sim driver: safety stops, peer stop flags, signals."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from boats.config import BoatConfig, DriverConfig
+from boats.driver import CommandMode
+from boats.keys import generate_key, link_key
+from boats.link import PeerLink
+from boats.mavlink_driver import MavlinkDriver
+from boats.node import Node, NodeResult, write_node_outputs
+from boats.rehearse import free_udp_port
+from boats.safety import SafetyConfig
+from boats.sim_driver import SimDriver
+from boats.vehicle import VehicleFleet
+from hqp_caging.scenario import default_scenario
+
+KEY = link_key(b"n" * 32)
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def make_node(
+    fleet: VehicleFleet,
+    role: str,
+    listen: int,
+    peer: int,
+    config: BoatConfig | None = None,
+    speedup: float = math.inf,
+) -> Node:
+    scn = fleet.scenario
+    cfg = config or BoatConfig()
+    drv = SimDriver(fleet, role, CommandMode(cfg.driver.command), speedup)
+    link = PeerLink(role, ("127.0.0.1", listen), ("127.0.0.1", peer), KEY, scn.geo_origin)
+    return Node(role, scn, drv, link, cfg, controller="nsb")
+
+
+def test_gps_loss_stops_and_reports() -> None:
+    """A GPS outage longer than gps_loss_s stops the boat (HOLD, disarmed) with its reason."""
+    fleet = VehicleFleet(default_scenario(), roles=("port",))
+    fleet.gps_outage("port", 6.0, 1e9)
+    node = make_node(fleet, "port", 0, free_udp_port())
+    result = node.run()
+    assert result.status == 0
+    assert result.stop_reason.startswith("safety stop: GPS fix lost")
+    ap = fleet.vehicles["port"]
+    assert ap.mode == "HOLD" and not ap.armed
+    stop = next(e for e in result.record["events"] if e["kind"] == "safety stop")
+    assert stop["t"] == pytest.approx(6.0 + 3.0, abs=1.0)  # gps_loss_s = 3 s after the fix ended
+    assert result.record["safety"].startswith("GPS fix lost")
+
+
+def test_autopilot_link_loss_stops() -> None:
+    """Silence from the autopilot for link_timeout_s is a safety stop."""
+    fleet = VehicleFleet(default_scenario(), roles=("port",))
+    node = make_node(fleet, "port", 0, free_udp_port())
+    assert isinstance(node.driver, SimDriver)
+    node.driver.cut_after = 5.0
+    result = node.run()
+    assert result.stop_reason.startswith("safety stop: autopilot link lost")
+
+
+@pytest.mark.filterwarnings("ignore:No artists with labels")
+def test_two_nodes_leave_geofence(tmp_path: Path) -> None:
+    """Two nodes (threads, one fleet, UDP link): leaving the fence stops; the peer learns why."""
+    fence = SafetyConfig(fence_radius_m=15.0, stop_linger_s=3.0)
+    cfg = BoatConfig(safety=fence)
+    fleet = VehicleFleet(default_scenario())
+    p1, p2 = free_udp_port(), free_udp_port()
+    nodes = {
+        "port": make_node(fleet, "port", p1, p2, cfg, speedup=40.0),
+        "starboard": make_node(fleet, "starboard", p2, p1, cfg, speedup=40.0),
+    }
+    results: dict[str, NodeResult] = {}
+    threads = [
+        threading.Thread(target=lambda r=r, n=n: results.__setitem__(r, n.run()), daemon=True)
+        for r, n in nodes.items()
+    ]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join(60.0)
+    assert set(results) == {"port", "starboard"}
+    reasons = [r.stop_reason for r in results.values()]
+    assert any(r.startswith("safety stop: geofence") for r in reasons), reasons
+    first = min(results.values(), key=lambda r: r.record["t_end"])
+    assert first.record["link"]["accepted"] > 10  # they flew in formation first
+    phases = {tr["state"] for r in results.values() for tr in r.record["transitions"]}
+    assert "APPROACH" in phases
+    last = max(results.values(), key=lambda r: r.record["t_end"])
+    assert last.record["peer_stops"][0]["reason"] == "geofence"  # the peer's stop flag arrived
+    for ap in fleet.vehicles.values():
+        assert ap.mode == "HOLD" and not ap.armed
+    files = write_node_outputs(results["starboard"], tmp_path)
+    names = {f.name for f in files}
+    assert {"node.json", "summary.json", "timeseries.csv", "paths.png", "log.mcap"} <= names
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["node"]["role"] == "starboard" and summary["success"] is False
+
+
+def test_no_vehicle_fails_cleanly() -> None:
+    """No autopilot at the URL: the node ends with status 1 and says so."""
+    drv = MavlinkDriver(f"udpout:127.0.0.1:{free_udp_port()}", DriverConfig(connect_timeout_s=1.0))
+    scn = default_scenario()
+    link = PeerLink("port", ("127.0.0.1", 0), ("127.0.0.1", 9), KEY, scn.geo_origin)
+    cfg = BoatConfig(driver=DriverConfig(connect_timeout_s=1.0))
+    result = Node("port", scn, drv, link, cfg).run()
+    assert result.status == 1 and "no heartbeat" in result.stop_reason
+
+
+def test_sigterm_stops_boat_and_exits_cleanly(tmp_path: Path) -> None:
+    """``hqp-caging boat`` on SIGTERM commands a stop, writes its outputs and exits 0."""
+    key = tmp_path / "link.key"
+    generate_key(key)
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+    cmd = [
+        sys.executable,
+        "-m",
+        "hqp_caging",
+        "boat",
+        "--role",
+        "port",
+        "--driver",
+        "sim:speedup=5",
+        "--listen",
+        "127.0.0.1:0",
+        "--peer",
+        f"127.0.0.1:{free_udp_port()}",
+        "--key",
+        str(key),
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env
+    )
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        assert line.startswith("hqp-caging boat: port"), line
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        rest, _ = proc.communicate(timeout=60.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, rest
+    assert "operator stop (SIGTERM)" in rest
+    rec = json.loads((out / "node.json").read_text())
+    assert rec["stop_reason"] == "operator stop (SIGTERM)"
+    assert rec["events"][-1] == {**rec["events"][-1], "kind": "stopped", "mode": "HOLD"}
