@@ -50,6 +50,8 @@ __all__ = [
 
 #: GPS_FIX_TYPE_3D_FIX: the least fix the node treats as a position.
 GPS_FIX_3D = 3
+#: Largest latency compensation of the own telemetry [s].
+EXTRAPOLATION_S = 0.5
 
 
 class CommandMode(enum.Enum):
@@ -228,8 +230,16 @@ def estimate_from_state(
     t: float,
     epoch: float,
     stale_after_s: float = 2.0,
+    max_extrapolation_s: float = EXTRAPOLATION_S,
 ) -> StateEstimate:
     """The node's own :class:`StateEstimate` (local ENU) from the autopilot's telemetry.
+
+    The telemetry is older than ``t`` (the autopilot's estimate of its last
+    update, then the link): position and heading are moved forward to ``t``
+    with the reported velocity and yaw rate, by at most
+    ``max_extrapolation_s``. Without this, a 0.1 s lag alone slowed the
+    simulator's approach phase by about a quarter
+    (``experiments/rehearsal_latency.py``).
 
     Args:
         state: latest telemetry.
@@ -238,6 +248,7 @@ def estimate_from_state(
         epoch: Unix time of node time 0 [s].
         stale_after_s: the estimate is stale when the last position with a 3D
             fix, or the last attitude, is older than this [s].
+        max_extrapolation_s: largest latency compensation [s].
 
     Returns:
         The estimate; ``position_age`` counts from the last position sample
@@ -250,15 +261,18 @@ def estimate_from_state(
         return StateEstimate(t, nan, nan, nan, nan, nan, nan, math.inf, math.inf, True)
     x, y = origin.to_local(state.lat, state.lon)
     vx, vy = ned_to_enu_velocity(state.v_north, state.v_east)
-    psi = ned_yaw_to_enu(state.yaw_ned)
+    r = -state.yaw_rate_ned
     now = epoch + t
+    lag = min(max(now - state.position_time_s, 0.0), max_extrapolation_s)
+    if math.isfinite(vx) and math.isfinite(vy):
+        x, y = x + vx * lag, y + vy * lag
+    lag = min(max(now - state.attitude_time_s, 0.0), max_extrapolation_s)
+    psi = ned_yaw_to_enu(state.yaw_ned + state.yaw_rate_ned * lag)
     fix_t = min(state.position_time_s, state.gps_fix_time_s)
     position_age = max(now - fix_t, 0.0)
     heading_age = max(now - state.attitude_time_s, 0.0)
     stale = position_age > stale_after_s or heading_age > stale_after_s
-    return StateEstimate(
-        t, x, y, psi, vx, vy, -state.yaw_rate_ned, position_age, heading_age, stale
-    )
+    return StateEstimate(t, x, y, psi, vx, vy, r, position_age, heading_age, stale)
 
 
 def throttle_steering(cmd: ActuatorCommand, rudder_max: float) -> tuple[float, float]:

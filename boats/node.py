@@ -286,14 +286,14 @@ class Node:
 
     def _loop(self) -> str:
         mc = self.scenario.mission
-        periods = {
-            "tick": 1.0 / mc.merger_rate_hz,
+        periods = {  # in the simulator's priority order: peer, mission, control
             "tx": 1.0 / self.scenario.link.rate_hz,
+            "tick": 1.0 / mc.merger_rate_hz,
             "ll": 1.0 / mc.control_rate_hz,
             "rec": 1.0 / mc.control_rate_hz,
         }
         t0 = self.t
-        due = dict.fromkeys(periods, t0)
+        due = {name: self._grid(t0, period) for name, period in periods.items()}
         self._next_setpoint = t0
         agent = self.agent
         while True:
@@ -310,7 +310,7 @@ class Node:
                     continue
                 due[name] += period
                 if due[name] <= t:  # late (loaded machine): skip to the next slot
-                    due[name] = t + period
+                    due[name] = self._grid(t + TIME_EPS, period)
                 self._layer(name, t)
             if self.mode is CommandMode.SETPOINT and t + TIME_EPS >= self._next_setpoint:
                 self._next_setpoint = t + 1.0 / self.config.driver.setpoint_rate_hz
@@ -319,6 +319,15 @@ class Node:
             reason = self._finished(t, t0, mc.duration_s)
             if reason:
                 return reason
+
+    def _grid(self, t: float, period: float) -> float:
+        """First node time >= ``t`` on the ``period`` grid of the vehicle clock [s].
+
+        Both boats share the (GPS) vehicle clock, so aligning every layer to
+        it makes the two nodes tick together, as the simulator's agents do,
+        whenever each of them was started.
+        """
+        return math.ceil((self.epoch + t - TIME_EPS) / period) * period - self.epoch
 
     def _layer(self, name: str, t: float) -> None:
         if name == "tick":

@@ -114,6 +114,7 @@ class _StatusReader(threading.Thread):
         self.lines: queue.Queue[dict[str, Any]] = queue.Queue()
         self.t = 0.0
         self.ready: dict[str, Any] | None = None
+        self.started_wall = math.nan
 
     def run(self) -> None:
         for line in self.stream:
@@ -126,6 +127,8 @@ class _StatusReader(threading.Thread):
                 self.t = float(data["t"])
             elif data.get("event") == "ready":
                 self.ready = data
+            elif data.get("event") == "started":
+                self.started_wall = time.monotonic()
             self.lines.put(data)
 
 
@@ -230,6 +233,8 @@ def rehearse(
     logs: list[IO[str]] = [vlog]
     exit_codes: dict[str, int | None] = {}
     killed: dict[str, float] = {}
+    timing: dict[str, float] = {}
+    reader: _StatusReader | None = None
     try:
         assert vsim.stdout is not None
         reader = _StatusReader(vsim.stdout, vlog)
@@ -281,6 +286,14 @@ def rehearse(
         deadline = time.monotonic() + limit
         next_note = 0.0
         while any(p.poll() is None for p in nodes.values()):
+            ended = all(
+                p.poll() is not None or (out / role / "node.json").exists()
+                for role, p in nodes.items()
+            )
+            if ended and vsim.poll() is None:  # missions over, nodes writing their outputs
+                timing["missions_ended"] = time.monotonic() - wall0
+                exit_codes["vehicle_sim"] = _terminate(vsim)
+                say("missions ended: vehicle simulator stopped")
             if kill is not None and kill[0] not in killed and reader.t >= kill[1]:
                 nodes[kill[0]].kill()
                 killed[kill[0]] = reader.t
@@ -299,14 +312,19 @@ def rehearse(
             if proc.poll() is None:
                 proc.kill()
                 proc.wait(5.0)
-        exit_codes["vehicle_sim"] = _terminate(vsim)
+        if "vehicle_sim" not in exit_codes or vsim.poll() is None:
+            exit_codes["vehicle_sim"] = _terminate(vsim)
         for fh in logs:
             fh.close()
     wall = time.monotonic() - wall0
+    timing["processes_ended"] = wall
+    if reader is not None and math.isfinite(reader.started_wall):
+        timing["clock_started"] = reader.started_wall - wall0
     say(f"all processes ended: {exit_codes}")
     result = _merge(
         scenario, out, controller, solver, seed, wall, exit_codes, killed, speedup, command
     )
+    result.summary["rehearsal"]["wall_times_s"] = {k: round(v, 2) for k, v in timing.items()}
     from hqp_caging.report import write_outputs
 
     files = write_outputs(result, out)

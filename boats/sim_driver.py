@@ -80,7 +80,6 @@ class SimDriver(Driver):
         #: Vehicle time after which the driver hears nothing (link-loss tests) [s, sim].
         self.cut_after: float | None = None
         self._frozen: VehicleState | None = None
-        self._last_rx = 0.0
 
     # ------------------------------------------------------------------ clock
     def _t(self) -> float:
@@ -106,6 +105,7 @@ class SimDriver(Driver):
         deadline = time.monotonic() + max_wall_s
         dt = self.fleet.dt
         while True:
+            self._heard()
             t = self._t()
             now = time.monotonic()
             if t >= target - 1e-6 or now >= deadline:
@@ -113,7 +113,6 @@ class SimDriver(Driver):
             nxt = t + dt
             if math.isinf(self.speedup) or self.fleet.paced_time(self.speedup) >= nxt - 1e-9:
                 self.fleet.advance_to(nxt)  # one step at a time: the heartbeat goes on
-                self._heard()
                 continue
             pause = (nxt - self.fleet.paced_time(self.speedup)) / self.speedup
             pause = max(0.0, min(deadline - now, pause))
@@ -125,10 +124,10 @@ class SimDriver(Driver):
                 time.sleep(pause)
 
     def _heard(self) -> None:
+        """Companion heartbeat to the vehicle (unless the link is cut)."""
         t = self._t()
         if self.cut_after is None or t < self.cut_after:
             self.vehicle.gcs_heartbeat(t)
-            self._last_rx = t
 
     # -------------------------------------------------------------- telemetry
     def state(self) -> VehicleState:
@@ -146,7 +145,7 @@ class SimDriver(Driver):
         lost = 0.0 if st.gps_fix >= 3 else max(self.now() - st.gps_fix_time_s, 0.0)
         return Health(
             connected=self.connected,
-            link_age_s=max(t - self._last_rx, 0.0),
+            link_age_s=0.0 if self.cut_after is None else max(t - self.cut_after, 0.0),
             clock_rate=self.speedup,
             gps_lost_s=lost,
             notes=tuple(e.text for e in self.vehicle.events[-3:]),

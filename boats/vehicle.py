@@ -264,12 +264,19 @@ class Autopilot(LowLevelController):
         return 50.0 * (self.output.port + self.output.starboard)
 
     def vehicle_state(self, t: float, unix0: float, origin: GeoOrigin) -> VehicleState:
-        """Telemetry at ``t`` [s] in MAVLink conventions (from the autopilot's estimate)."""
+        """Telemetry at ``t`` [s] in MAVLink conventions (from the autopilot's estimate).
+
+        The estimator updates at 10 Hz; like ArduPilot's EKF output predictor,
+        the reported state is its last update moved forward to ``t`` with its
+        velocity and yaw rate (at most 0.5 s), and is stamped ``t``.
+        """
         est = self.boat.estimate
-        lat, lon = origin.to_geodetic(est.x, est.y)
+        lag = min(max(t - est.t, 0.0), 0.5)
+        x, y, psi = est.x + est.vx * lag, est.y + est.vy * lag, est.psi + est.r * lag
+        lat, lon = origin.to_geodetic(x, y)
         v_north, v_east = enu_to_ned_velocity(est.vx, est.vy)
         fix = self.gps_fix(t)
-        stamp = unix0 + est.t
+        stamp = unix0 + t
         return VehicleState(
             time_s=unix0 + t,
             lat=lat,
@@ -277,7 +284,7 @@ class Autopilot(LowLevelController):
             v_north=v_north,
             v_east=v_east,
             position_time_s=stamp,
-            yaw_ned=enu_yaw_to_ned(est.psi),
+            yaw_ned=enu_yaw_to_ned(psi),
             yaw_rate_ned=-est.r,
             attitude_time_s=stamp,
             gps_fix=fix,

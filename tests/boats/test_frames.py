@@ -68,7 +68,10 @@ def test_rover_modes() -> None:
 
 
 def test_estimate_from_telemetry() -> None:
-    """A boat 10 m north of the origin heading east at 1 m/s gives x=0, y=10, psi=0, vx=1."""
+    """A boat 10 m north of the origin heading east at 1 m/s gives x=0, y=10, psi=0, vx=1.
+
+    The telemetry is moved forward to the estimate's time (latency compensation).
+    """
     lat, lon = ECHO_PARK_LAKE.to_geodetic(0.0, 10.0)
     st_ = VehicleState(
         time_s=1000.0,
@@ -83,10 +86,15 @@ def test_estimate_from_telemetry() -> None:
         gps_fix=3,
         gps_fix_time_s=999.5,
     )
-    est = estimate_from_state(st_, ECHO_PARK_LAKE, t=10.0, epoch=990.0)
+    est = estimate_from_state(st_, ECHO_PARK_LAKE, t=10.0, epoch=990.0, max_extrapolation_s=0.0)
     assert est.x == pytest.approx(0.0, abs=1e-6)
     assert est.y == pytest.approx(10.0, abs=1e-6)
     assert est.psi == pytest.approx(0.0, abs=1e-12)
+    moved = estimate_from_state(st_, ECHO_PARK_LAKE, t=10.0, epoch=990.0)
+    assert moved.x == pytest.approx(0.1, abs=1e-6)  # 0.1 s old at 1 m/s east
+    assert moved.psi == pytest.approx(-0.1 * 0.05, abs=1e-9)  # 0.05 s of turning clockwise
+    capped = estimate_from_state(st_, ECHO_PARK_LAKE, t=15.0, epoch=990.0)
+    assert capped.x == pytest.approx(0.5, abs=1e-6)  # at most 0.5 s
     assert (est.vx, est.vy) == (1.0, 0.0)
     assert est.r == -0.1  # ENU: clockwise is negative
     assert est.position_age == pytest.approx(0.5)  # counted from the last 3D fix

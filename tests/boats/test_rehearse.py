@@ -1,0 +1,83 @@
+"""Software in the loop: the MAVLink vehicle simulator and two boat nodes as three processes.
+
+They talk only over UDP on 127.0.0.1 (ephemeral ports); every process is
+stopped at the end, whatever happens (see :func:`boats.rehearse.rehearse`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from boats.rehearse import parse_kill, rehearse
+from hqp_caging.errors import ConfigError
+from hqp_caging.report import FIGURES
+
+pytest.importorskip("pymavlink")
+
+
+def _all_zero(counts: dict[str, int]) -> bool:
+    return all(v == 0 for v in counts.values())
+
+
+@pytest.mark.filterwarnings("ignore:No artists with labels")
+def test_rehearsal_delivers(tmp_path: Path) -> None:
+    """The default mission over MAVLink and the UDP link: captured, delivered, all exit 0."""
+    res = rehearse(None, tmp_path, speedup=10.0, timeout_s=300.0)
+    s = res.summary
+    assert res.exit_codes == {"vehicle_sim": 0, "port": 0, "starboard": 0}
+    assert s["captured"] and s["delivered"], s["stop_reason"]
+    assert s["stop_reason"] == "both vessels done"
+    assert s["final_goal_distance_m"] <= 3.0
+    assert s["max_speed_mps"] <= 1.5 + 1e-9
+    r = s["rehearsal"]
+    assert r["network"] == "UDP on 127.0.0.1 only"
+    for role in ("port", "starboard"):
+        node = r["nodes"][role]
+        assert node["link"]["accepted"] > 100 and _all_zero(node["link"]["rejected"])
+        assert node["safety"] is None
+        assert node["health"]["rejected"] == 0  # every MAVLink message was validly signed
+        assert r["mavlink"][role]["address"][0] == "127.0.0.1"
+        assert r["mavlink"][role]["stats"].get("bad_signature", 0) == 0
+    assert r["achieved_speedup"] == pytest.approx(10.0, rel=0.2)
+    written = {f.name for f in res.files}
+    assert {"summary.json", "timeseries.csv", "log.mcap", *FIGURES} <= written
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["delivered"] is True and on_disk["controller"] == "hqp"
+    for role in ("port", "starboard"):  # each node logged like the simulator
+        assert (tmp_path / role / "summary.json").exists()
+        assert (tmp_path / role / "log.mcap").exists()
+
+
+@pytest.mark.filterwarnings("ignore:No artists with labels")
+def test_killed_node_makes_the_peer_hold_and_stop(tmp_path: Path) -> None:
+    """SIGKILL the starboard node: the port node holds, stops its boat; both boats stop; reported."""
+    res = rehearse(None, tmp_path, speedup=20.0, kill=("starboard", 30.0), timeout_s=240.0)
+    s = res.summary
+    assert res.exit_codes["starboard"] == -9 and res.exit_codes["port"] == 0
+    assert s["success"] is False
+    assert "starboard: killed at vehicle time" in s["stop_reason"]
+    assert "port lost its peer" in s["stop_reason"]
+    assert "held position for 30 s" in s["stop_reason"]
+    killed_at = s["rehearsal"]["killed"]["starboard"]
+    hold = [tr for tr in s["transitions"] if tr["vessel"] == "port" and tr["state"] == "HOLD"]
+    assert hold and killed_at < hold[0]["t"] < killed_at + 10.0  # peer_timeout_s = 5 s
+    events = s["rehearsal"]["vehicle_events"]
+    stbd = [e["text"] for e in events if e["vehicle"] == "starboard" and e["t"] > killed_at]
+    assert any("Guided: target timeout" in x for x in stbd)  # its autopilot stopped it
+    port = [e["text"] for e in events if e["vehicle"] == "port"]
+    assert "Mode HOLD" in port and "Disarming motors" in port  # the node stopped its boat
+    with np.load(tmp_path / "vehicles" / "vehicles.npz") as npz:
+        for role in ("port", "starboard"):
+            end = npz[role][-1]
+            assert abs(end[7]) < 0.05 and abs(end[8]) < 0.05  # both motors off
+
+
+def test_parse_kill() -> None:
+    """``ROLE@T`` parses; anything else names the option."""
+    assert parse_kill("port@12.5") == ("port", 12.5)
+    with pytest.raises(ConfigError, match="--kill"):
+        parse_kill("bow@3")
