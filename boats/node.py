@@ -254,6 +254,7 @@ class Node:
             mode = self.mode.autopilot_mode
             self._retry("set_mode", lambda: self.driver.set_mode(mode), deadline)
             self._retry("arm", lambda: self.driver.arm(True), deadline)
+            self._wait(self.t)  # the clock ran while the autopilot answered
             self._event("armed", mode=mode)
         self.t_start = self.t
 
@@ -407,7 +408,8 @@ class Node:
                 self.agent.broadcast(self.t)  # flagged: tells the peer why we go silent
             if not self._stopped:
                 self._halt()
-            if self.config.driver.disarm_on_exit and self.config.driver.arm:
+            link_up = self.driver.health().link_age_s < self.config.safety.link_timeout_s
+            if self.config.driver.disarm_on_exit and self.config.driver.arm and link_up:
                 try:
                     self.driver.arm(False)
                 except DriverError as exc:

@@ -132,6 +132,16 @@ class _StatusReader(threading.Thread):
             self.lines.put(data)
 
 
+def _die_with_parent() -> None:
+    """In the child (Linux): get SIGTERM when the rehearsal process dies, so none is left over."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
 def _terminate(proc: subprocess.Popen[Any], grace_s: float = 10.0) -> int | None:
     """SIGTERM, then SIGKILL after ``grace_s``; returns the exit status."""
     if proc.poll() is None:
@@ -228,7 +238,9 @@ def rehearse(
         vcmd += ["--gps-outage", f]
     for f in silences:
         vcmd += ["--silence", f]
-    vsim = subprocess.Popen(vcmd, stdout=subprocess.PIPE, stderr=vlog, text=True, env=env)
+    vsim = subprocess.Popen(
+        vcmd, stdout=subprocess.PIPE, stderr=vlog, text=True, env=env, preexec_fn=_die_with_parent
+    )
     nodes: dict[str, subprocess.Popen[Any]] = {}
     logs: list[IO[str]] = [vlog]
     exit_codes: dict[str, int | None] = {}
@@ -278,7 +290,9 @@ def rehearse(
                 ncmd += ["--solver", solver]
             nlog = (out / f"{role}.log").open("w")
             logs.append(nlog)
-            nodes[role] = subprocess.Popen(ncmd, stdout=nlog, stderr=subprocess.STDOUT, env=env)
+            nodes[role] = subprocess.Popen(
+                ncmd, stdout=nlog, stderr=subprocess.STDOUT, env=env, preexec_fn=_die_with_parent
+            )
         say("nodes started")
         limit = timeout_s
         if limit is None:
@@ -414,11 +428,8 @@ def _merge(
         scenario.local(scenario.goal),
         seed,
     )
-    ends = {
-        role: {
-            "speed_mps": float(np.hypot(arr[-1, 4], arr[-1, 5])) if len(arr) else math.nan,
-            "mode": None,
-        }
+    final_speed = {
+        role: float(np.hypot(arr[-1, 4], arr[-1, 5])) if len(arr) else math.nan
         for role, arr in truth.items()
     }
     summary["rehearsal"] = {
@@ -430,7 +441,7 @@ def _merge(
         "exit_codes": exit_codes,
         "killed": killed,
         "nodes": nodes,
-        "final_speed_mps": {role: e["speed_mps"] for role, e in ends.items()},
+        "final_speed_mps": final_speed,
         "vehicle_events": vinfo.get("events", []),
         "mavlink": vinfo.get("endpoints", {}),
     }

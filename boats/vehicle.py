@@ -23,9 +23,9 @@ The :class:`Autopilot` models what the node relies on in ArduPilot Rover
   (Rover's fixed guided timeout);
 * RC override timeout (``RC_OVERRIDE_TIME``, 3 s): without fresh manual
   input the throttle failsafe switches to ``HOLD``;
-* GCS failsafe (``FS_GCS_ENABLE``, ``FS_GCS_TIMEOUT`` = 5 s): once a
-  companion/GCS heartbeat has been heard, losing it for 5 s while armed in
-  ``GUIDED`` or ``MANUAL`` switches to ``HOLD``.
+* GCS failsafe (Rover ``FS_GCS_ENABLE`` = 1, ``FS_TIMEOUT`` = 5 s,
+  ``FS_ACTION`` = 2 Hold): once a companion/GCS heartbeat has been heard,
+  losing it for 5 s while armed in ``GUIDED`` or ``MANUAL`` switches to ``HOLD``.
 
 The autopilot's state estimate is the project's estimator (GPS 2 Hz, compass,
 IMU): it plays the EKF, and the telemetry reports it. Every status text is
@@ -71,8 +71,8 @@ class AutopilotConfig:
     Attributes:
         guided_timeout_s: GUIDED velocity target lifetime [s] (Rover: 3 s, fixed).
         override_timeout_s: manual-input lifetime [s] (``RC_OVERRIDE_TIME``).
-        gcs_timeout_s: companion heartbeat timeout [s] (``FS_GCS_TIMEOUT``).
-        gcs_failsafe: enable the GCS failsafe (``FS_GCS_ENABLE``).
+        gcs_timeout_s: companion heartbeat timeout [s] (Rover ``FS_TIMEOUT``).
+        gcs_failsafe: enable the GCS failsafe (``FS_GCS_ENABLE``, action Hold).
         speed_max: largest GUIDED speed [m/s] (``WP_SPEED``).
 
     """
