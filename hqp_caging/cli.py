@@ -87,6 +87,18 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_boat(args: argparse.Namespace) -> int:
+    from boats.commands import boat_main
+
+    return boat_main(args)
+
+
+def _cmd_rehearse(args: argparse.Namespace) -> int:
+    from boats.commands import rehearse_main
+
+    return rehearse_main(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``hqp-caging``."""
     parser = argparse.ArgumentParser(
@@ -126,6 +138,14 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("--metrics", default=None, help="metrics for the box plots, comma-separated")
     cmp.add_argument("--no-figures", action="store_true", help="write the report without figures")
     cmp.set_defaults(func=_cmd_compare)
+    from boats.commands import add_boat_arguments, add_rehearse_arguments
+
+    boat = sub.add_parser("boat", help="run one boat's on-board node (sim or MAVLink vehicle)")
+    add_boat_arguments(boat)
+    boat.set_defaults(func=_cmd_boat)
+    rehearse = sub.add_parser("rehearse", help="vehicle simulator + two boat nodes over UDP")
+    add_rehearse_arguments(rehearse)
+    rehearse.set_defaults(func=_cmd_rehearse)
     return parser
 
 
