@@ -141,6 +141,12 @@ def rehearse_main(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     controller = args.controller or scenario.controller.kind
     out = args.out or Path("runs") / f"rehearse-{scenario.name}-{controller}"
+    if scenario.rope.enabled:
+        print(
+            "note: the MAVLink vehicle simulator has no rope or object yet: the rehearsal flies "
+            "the paper's rope-less mission (success = barycenter delivered)",
+            flush=True,
+        )
     print(
         f"hqp-caging rehearse: {scenario.name}, {controller}, speed-up {args.speedup:g}, "
         f"{args.command}",
