@@ -19,14 +19,7 @@ from pathlib import Path
 
 from hqp_caging.mission import run_mission
 from hqp_caging.report import _clean, write_figures
-from hqp_caging.scenario import Scenario, default_scenario, parse_scenario
-
-
-def without_rope(scn: Scenario) -> Scenario:
-    d = scn.model_dump()
-    d["origin"] = {"lat": d["origin"][0], "lon": d["origin"][1]}
-    d["rope"]["enabled"] = False
-    return parse_scenario(d, scn.name)
+from hqp_caging.scenario import default_scenario
 
 
 def main() -> int:
@@ -35,7 +28,7 @@ def main() -> int:
     ap.add_argument("--out", type=Path, default=Path("docs/figures"))
     args = ap.parse_args()
     base = default_scenario()
-    for setting, scn in (("paper", without_rope(base)), ("rope", base)):
+    for setting, scn in (("paper", base.without_rope()), ("rope", base)):
         for controller in ("nsb", "hqp"):
             res = run_mission(scn, controller=controller, seed=args.seed, progress=None)
             out = args.out / setting / controller

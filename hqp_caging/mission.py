@@ -20,6 +20,7 @@ import math
 import statistics
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from typing import Any, TextIO
@@ -45,7 +46,18 @@ from hqp_caging.sim.sensors import CompassConfig, GpsConfig
 from hqp_caging.sim.simulation import Boat, Simulation
 from hqp_caging.supervisor import Phase, Supervisor, twisted
 
-__all__ = ["Agent", "MissionResult", "run_mission"]
+__all__ = [
+    "Agent",
+    "MissionResult",
+    "ObjectRig",
+    "build_merger",
+    "build_supervisor",
+    "lowlevel_config",
+    "mission_seeds",
+    "object_outcome",
+    "run_mission",
+    "scenario_environment",
+]
 
 log = logging.getLogger(__name__)
 
@@ -77,13 +89,50 @@ class MissionResult:
     transitions: list[dict[str, Any]]
 
 
-def _merger(scn: Scenario, controller: str, solver: str) -> NSBMerger | HQPMerger:
+def build_merger(controller: str, solver: str) -> NSBMerger | HQPMerger:
+    """The merger ``controller`` (``"nsb"`` or ``"hqp"`` with backend ``solver``)."""
     if controller == "nsb":
         return NSBMerger()
     return HQPMerger(backend=solver)
 
 
-def _environment(scn: Scenario, seed: int) -> Environment:
+def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
+    """Vessel ``role``'s supervisor for ``scenario`` (the simulator and the boats share it)."""
+    sc = scenario.controller
+    return Supervisor(
+        role=role,  # type: ignore[arg-type]
+        goal=scenario.local(scenario.goal),
+        config=scenario.supervisor,
+        gains=scenario.gains,
+        v_max=sc.v_max,
+        polygon_sides=sc.polygon_sides,
+        speed_model=sc.speed_model,
+        no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
+        caging=scenario.rope.enabled,
+        rope_length_m=scenario.rope.length_m,
+    )
+
+
+def lowlevel_config(scenario: Scenario) -> LowLevelConfig:
+    """The low-level loop's configuration for ``scenario``.
+
+    A boat asked to creep (below ``mission.stop_speed_mps``) idles instead of
+    pirouetting on the spot: an under-actuated hull that spins in place wraps
+    the rope around itself.
+    """
+    return LowLevelConfig(stop_speed=scenario.mission.stop_speed_mps)
+
+
+def mission_seeds(
+    seed: int,
+) -> tuple[np.random.SeedSequence, np.random.SeedSequence, np.random.SeedSequence]:
+    """The (simulator, link, target) seed sequences of a run with ``seed``."""
+    sim_seed, link_seed, target_seed = np.random.SeedSequence(seed).spawn(3)
+    return sim_seed, link_seed, target_seed
+
+
+def scenario_environment(scn: Scenario, seed: int) -> Environment:
+    """The scenario's current and wind, seeded by ``seed`` (as every run of it)."""
     env = scn.environment
     ss = np.random.SeedSequence([seed, 101])
     cseed, wseed = ss.spawn(2)
@@ -134,11 +183,10 @@ def run_mission(
     kind = controller or scenario.controller.kind
     backend = solver or scenario.controller.solver
     mc = scenario.mission
-    ss = np.random.SeedSequence(seed)
-    sim_seed, link_seed, target_seed = ss.spawn(3)
+    sim_seed, link_seed, target_seed = mission_seeds(seed)
     sim = Simulation(
         dt=mc.dt,
-        environment=_environment(scenario, seed),
+        environment=scenario_environment(scenario, seed),
         seed=int(sim_seed.generate_state(1)[0]),
         control_rate_hz=mc.control_rate_hz,
         estimator_rate_hz=mc.control_rate_hz,
@@ -154,37 +202,27 @@ def run_mission(
     )
     goal = scenario.local(scenario.goal)
     target = scenario.local(scenario.target)
-    sc = scenario.controller
-    # A boat asked to creep (< stop_speed) idles instead of pirouetting on the spot:
-    # an under-actuated hull that spins in place wraps the rope around itself.
-    lowlevel_cfg = LowLevelConfig(stop_speed=mc.stop_speed_mps)
+    lowlevel_cfg = lowlevel_config(scenario)
     agents: dict[str, Agent] = {}
     for role, pose in (("port", scenario.port), ("starboard", scenario.starboard)):
         x, y = scenario.local(pose)
         yaw = compass_deg_to_yaw(pose.heading_deg)
         boat = sim.add_boat(role, (x, y, yaw), gps=gps, compass=compass, controller=lowlevel_cfg)
-        sup = Supervisor(
-            role=role,  # type: ignore[arg-type]
-            goal=goal,
-            config=scenario.supervisor,
-            gains=scenario.gains,
-            v_max=sc.v_max,
-            polygon_sides=sc.polygon_sides,
-            speed_model=sc.speed_model,
-            no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
-            caging=scenario.rope.enabled,
-            rope_length_m=scenario.rope.length_m,
-        )
         agents[role] = Agent(
             role,
             estimate=partial(_estimate, boat),
             command=boat.command,
             send=link.send,
-            supervisor=sup,
-            merger=_merger(scenario, kind, backend),
+            supervisor=build_supervisor(scenario, role),
+            merger=build_merger(kind, backend),
             target=target,
         )
-    rig = _Rig(scenario, sim, agents, target, target_seed) if scenario.rope.enabled else None
+
+    def hear(x: float, y: float, t: float) -> None:  # both vessels hear the target
+        for agent in agents.values():
+            agent.receive_target(x, y, t)
+
+    rig = ObjectRig(scenario, sim, target, target_seed, hear) if scenario.rope.enabled else None
     for role, agent in agents.items():
         rx = partial(_receive, agent, link)
         sim.add_layer(f"{role}.link_rx", 10.0, rx, priority=Priority.PEER, record=False)
@@ -247,22 +285,33 @@ def run_mission(
     return MissionResult(scenario, summary, ticks, truth, transitions)
 
 
-class _Rig:
+class ObjectRig:
     """Rope, floating object, active target and capture monitor of one run.
 
     Layers: the rope's record (10 Hz) and nodes (1 Hz), the target's reports
-    (its rate; both agents hear them), the capture monitor (1 Hz, on the true
-    geometry, for the summary), and the rope feed-forward (at the control
+    (its rate, delivered through ``on_report(x, y, t)`` [m, m, s] to whoever
+    listens: both agents in :func:`run_mission`, the MAVLink vehicles in the
+    rehearsal), the capture monitor (1 Hz, on the true geometry, for the
+    summary), and, with ``feedforward``, the rope feed-forward (at the control
     rate, before the low-level loop: each boat's stern load cell reading).
+
+    Args:
+        scenario: the scenario (rope, target, goal).
+        sim: the simulation holding the boats ``port`` and ``starboard``.
+        target: the object's initial position [m, local ENU].
+        seed: seed of the target's report noise.
+        on_report: receives each target report (None: nobody listens).
+        feedforward: apply the load-cell feed-forward (default: the scenario's).
     """
 
     def __init__(
         self,
         scenario: Scenario,
         sim: Simulation,
-        agents: dict[str, Agent],
         target: tuple[float, float],
         seed: np.random.SeedSequence,
+        on_report: Callable[[float, float, float], None] | None = None,
+        feedforward: bool | None = None,
     ) -> None:
         rs, tg = scenario.rope, scenario.target
         self.obj = ObjectConfig(radius=tg.radius_m, mass=tg.mass_kg)
@@ -277,11 +326,12 @@ class _Rig:
             sim.world, "port", "starboard", cfg, obj=self.obj, object_position=target
         ).install()
         self.sim = sim
-        self.agents = agents
+        self.on_report = on_report
         self.monitor = CaptureMonitor(CaptureConfig())
         self.events: list[dict[str, Any]] = []
         self.active = tg.active
         self.goal_radius = scenario.goal.radius_m
+        self.feedforward = rs.feedforward if feedforward is None else feedforward
         sim.add_layer("rope", 10.0, self.rope.record, columns=RopeCoupling.columns, sampling=True)
         sim.add_layer(
             "rope.nodes",
@@ -305,9 +355,9 @@ class _Rig:
             )
             sim.add_layer("target.rx", 10.0, self._poll, priority=Priority.PEER, record=False)
         sim.add_layer("capture", 1.0, self._capture, record=False)
-        if rs.feedforward:
+        if self.feedforward:
             index = {v.name: k for k, v in enumerate(sim.world.vessels)}
-            for role in agents:
+            for role in ("port", "starboard"):
                 sim.add_layer(
                     f"{role}.rope_ff",
                     scenario.mission.control_rate_hz,
@@ -320,52 +370,94 @@ class _Rig:
         return self.rope.object_position
 
     def _poll(self, t: float) -> None:
-        """Deliver the target's reports that have arrived (both vessels hear them)."""
+        """Deliver the target's reports that have arrived."""
         fix = self.beacon.poll(t)
-        if fix is not None:
-            for agent in self.agents.values():
-                agent.receive_target(fix.x, fix.y, t)
+        if fix is not None and self.on_report is not None:
+            self.on_report(fix.x, fix.y, t)
 
     def _capture(self, t: float) -> None:
         ev = self.monitor.update_geometry(
             t, self.rope.object_position, self.obj.radius, self.rope.nodes
         )
-        if ev is not None:
-            self.events.append({"t": round(t, 3), "event": str(ev)})
+        if ev is not None:  # e.g. {"t": 92.0, "event": "captured", "since": 90.0, "depth_m": 1.22}
+            self.events.append(
+                {
+                    "t": round(ev.t, 3),
+                    "event": ev.state.value,
+                    "since": round(ev.since, 3),
+                    "depth_m": round(ev.depth, 3),
+                }
+            )
 
     def _feedforward(self, role: str, k: int, t: float) -> None:
         boat = self.sim.boats[role]
         x_, _, n_ = self.rope.body_wrench(k, boat.vessel.state[2])
         boat.controller.set_feedforward(x_, n_)
 
+    def record(self) -> dict[str, Any]:
+        """What the monitor saw (``captured``, ``lost``, ``events``, ``max_rope_tension_n``)."""
+        return {
+            "captured": bool(self.monitor.captured),
+            "lost": bool(self.monitor.lost),
+            "events": list(self.events),
+            "max_rope_tension_n": float(self.rope.peak_tension),
+        }
+
     def summarize(
         self, summary: dict[str, Any], transitions: list[dict[str, Any]], goal: tuple[float, float]
     ) -> None:
-        """Object outcome: captured, delivered (within the goal radius at release), lost."""
-        rope = self.sim.series("rope").array()
-        t = rope[:, 0]
-        cols = RopeCoupling.columns
-        ox, oy = rope[:, cols.index("object_x")], rope[:, cols.index("object_y")]
-        dist_end = float(math.hypot(ox[-1] - goal[0], oy[-1] - goal[1]))
-        release = [tr["t"] for tr in transitions if tr["state"] == "RELEASE"]
-        if release:
-            k = min(int(np.searchsorted(t, min(release))), len(t) - 1)
-            dist = float(math.hypot(ox[k] - goal[0], oy[k] - goal[1]))
-        else:
-            dist = dist_end
-        captured = bool(self.monitor.captured)
-        lost = bool(self.monitor.lost)
-        delivered = captured and bool(release) and dist <= self.goal_radius
+        """Add the object outcome to ``summary`` (see :func:`object_outcome`)."""
         summary.update(
-            captured=captured,
-            delivered=delivered,
-            lost=lost,
-            success=bool(delivered and not lost),
-            object_goal_distance_m=dist,
-            object_final_goal_distance_m=dist_end,
-            max_rope_tension_n=float(self.rope.peak_tension),
-            capture_events=self.events,
+            object_outcome(
+                self.sim.series("rope").array(), self.record(), transitions, goal, self.goal_radius
+            )
         )
+
+
+def object_outcome(
+    rope: FloatArray,
+    record: dict[str, Any],
+    transitions: list[dict[str, Any]],
+    goal: tuple[float, float],
+    goal_radius: float,
+) -> dict[str, Any]:
+    """Object outcome: captured, delivered (within the goal radius at release), lost.
+
+    Args:
+        rope: the rope's record (columns :attr:`RopeCoupling.columns`).
+        record: :meth:`ObjectRig.record`.
+        transitions: the phase transitions ``[{t, vessel, state, reason}]``.
+        goal: goal position [m].
+        goal_radius: goal radius [m].
+
+    Returns:
+        the summary keys ``captured``, ``delivered``, ``lost``, ``success``,
+        ``object_goal_distance_m`` (at the first RELEASE, else at the end),
+        ``object_final_goal_distance_m``, ``max_rope_tension_n``, ``capture_events``.
+    """
+    t = rope[:, 0]
+    cols = RopeCoupling.columns
+    ox, oy = rope[:, cols.index("object_x")], rope[:, cols.index("object_y")]
+    dist_end = float(math.hypot(ox[-1] - goal[0], oy[-1] - goal[1])) if len(t) else math.nan
+    release = [tr["t"] for tr in transitions if tr["state"] == "RELEASE"]
+    if release and len(t):
+        k = min(int(np.searchsorted(t, min(release))), len(t) - 1)
+        dist = float(math.hypot(ox[k] - goal[0], oy[k] - goal[1]))
+    else:
+        dist = dist_end
+    captured = bool(record["captured"])
+    lost = bool(record["lost"])
+    delivered = captured and bool(release) and dist <= goal_radius
+    return {
+        "captured": captured,
+        "delivered": delivered,
+        "lost": lost,
+        "success": bool(delivered and not lost),
+        "object_goal_distance_m": dist,
+        "object_final_goal_distance_m": dist_end,
+        "max_rope_tension_n": float(record["max_rope_tension_n"]),
+        "capture_events": list(record["events"]),
+    }
 
 
 def _estimate(boat: Boat) -> StateEstimate:

@@ -256,6 +256,10 @@ class Scenario(_Model):
         """A point of this scenario in the local frame [m]."""
         return point.local(self.geo_origin)
 
+    def without_rope(self) -> Scenario:
+        """The same scenario with the rope and object off (the paper's rope-less mission)."""
+        return self.model_copy(update={"rope": self.rope.model_copy(update={"enabled": False})})
+
 
 def _field_of(err: ValidationError) -> tuple[str, str, object]:
     first = err.errors()[0]

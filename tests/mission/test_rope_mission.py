@@ -8,7 +8,7 @@ import pytest
 
 from hqp_caging.lowlevel import TELEMETRY_COLUMNS, LowLevelController
 from hqp_caging.mission import run_mission
-from hqp_caging.scenario import default_scenario, parse_scenario
+from hqp_caging.scenario import default_scenario
 from hqp_caging.sim.estimator import StateEstimate
 from hqp_caging.sim.params import derive_params
 from hqp_caging.supervisor import Belief, Phase, Supervisor, VesselInfo
@@ -32,10 +32,7 @@ def test_default_mission_captures_and_delivers_the_object(controller: str) -> No
 
 def test_without_rope_the_barycenter_is_delivered() -> None:
     """[rope] enabled = false: the paper's rehearsal, success = barycenter delivered."""
-    d = default_scenario().model_dump()
-    d["origin"] = {"lat": d["origin"][0], "lon": d["origin"][1]}
-    d["rope"]["enabled"] = False
-    res = run_mission(parse_scenario(d, "no-rope"), controller="hqp", seed=0, progress=None)
+    res = run_mission(default_scenario().without_rope(), controller="hqp", seed=0, progress=None)
     assert res.summary["success"]
     assert "rope" not in res.truth
     assert "max_rope_tension_n" not in res.summary
