@@ -42,6 +42,7 @@ __all__ = [
     "CommandMode",
     "Driver",
     "Health",
+    "TargetReport",
     "VehicleState",
     "estimate_from_state",
     "mix_throttle_steering",
@@ -112,6 +113,27 @@ class VehicleState:
 
 
 @dataclass(frozen=True)
+class TargetReport:
+    """A report of the floating object's position (MAVLink ``FOLLOW_TARGET``).
+
+    The object carries a GPS puck (the paper's "known position"); a tracker,
+    the ground station or, in the rehearsal, the vehicle simulator relays its
+    fixes to each boat as FOLLOW_TARGET messages.
+
+    Attributes:
+        seq: reports received so far (1 for the first); a new number is a new report.
+        time_s: vehicle clock when it was received [s, Unix].
+        lat: latitude [deg].
+        lon: longitude [deg].
+    """
+
+    seq: int
+    time_s: float
+    lat: float
+    lon: float
+
+
+@dataclass(frozen=True)
 class Health:
     """What the driver knows of its connection.
 
@@ -176,6 +198,10 @@ class Driver(ABC):
     @abstractmethod
     def health(self) -> Health:
         """Connection health."""
+
+    def target(self) -> TargetReport | None:
+        """Latest report of the object's position (None: none yet, or no target source)."""
+        return None
 
     @abstractmethod
     def set_mode(self, mode: str, timeout_s: float = 5.0) -> None:

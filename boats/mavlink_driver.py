@@ -36,6 +36,11 @@ Commands:
 * rc_override: ``RC_CHANNELS_OVERRIDE`` on channel 1 (steering) and 3
   (throttle), 1000-2000 us, others ignored (RCMAP defaults).
 
+Target: ``FOLLOW_TARGET`` messages (from the autopilot, a tracker or the
+vehicle simulator, any system id on the link) with a position
+(``est_capabilities`` bit 0) are the floating object's fixes
+(:meth:`MavlinkDriver.target`), stamped with the vehicle clock on receipt.
+
 MAVLink 2 signing: with a key, outgoing messages are signed and incoming
 ones must carry a valid signature (unsigned or badly signed ones are dropped
 and counted in :attr:`Health.rejected`).
@@ -62,6 +67,7 @@ from boats.driver import (
     CommandMode,
     Driver,
     Health,
+    TargetReport,
     VehicleState,
     throttle_steering,
 )
@@ -203,6 +209,7 @@ class MavlinkDriver(Driver):
             "mode": "UNKNOWN",
         }
         self._acks: dict[int, int] = {}
+        self._target: TargetReport | None = None
         self.notes: collections.deque[str] = collections.deque(maxlen=20)
         self.messages = 0
         self.rejected = 0
@@ -355,7 +362,12 @@ class MavlinkDriver(Driver):
             self.target_system = msg.get_srcSystem()
             self.target_component = msg.get_srcComponent()
             self._connected = True
-        if not self._connected or not self._from_autopilot(msg):
+        if not self._connected:
+            return
+        if kind == "FOLLOW_TARGET":  # from the autopilot or a tracker on the same (signed) link
+            self._on_target(msg)
+            return
+        if not self._from_autopilot(msg):
             return
         wall = time.monotonic()
         self._wall_rx = wall
@@ -391,6 +403,20 @@ class MavlinkDriver(Driver):
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
             self.notes.append(text.rstrip("\x00"))
             log.info("autopilot: %s", text)
+
+    def _on_target(self, msg: Any) -> None:
+        """FOLLOW_TARGET: keep the position if it carries one (``est_capabilities`` bit 0)."""
+        lat, lon = e7_to_deg(msg.lat), e7_to_deg(msg.lon)
+        if not (msg.est_capabilities & 1 and -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            self.counts["FOLLOW_TARGET_ignored"] += 1
+            return
+        self.counts["FOLLOW_TARGET"] += 1
+        seq = self._target.seq + 1 if self._target is not None else 1
+        self._target = TargetReport(seq, self.clock.now(time.monotonic()), lat, lon)
+
+    def target(self) -> TargetReport | None:
+        """Latest FOLLOW_TARGET position report."""
+        return self._target
 
     def _heartbeat(self, force: bool = False) -> None:
         """Our heartbeat: 1 Hz in vehicle time and at least 1 Hz in wall time."""

@@ -22,7 +22,14 @@ import select
 import time
 from collections.abc import Sequence
 
-from boats.driver import CommandMode, Driver, Health, VehicleState, throttle_steering
+from boats.driver import (
+    CommandMode,
+    Driver,
+    Health,
+    TargetReport,
+    VehicleState,
+    throttle_steering,
+)
 from boats.errors import DriverError
 from boats.frames import enu_to_ned_velocity, enu_yaw_to_ned, rover_mode_number
 from boats.vehicle import VehicleFleet
@@ -148,6 +155,15 @@ class SimDriver(Driver):
             gps_lost_s=lost,
             notes=tuple(e.text for e in self.vehicle.events[-3:]),
         )
+
+    def target(self) -> TargetReport | None:
+        """The fleet's latest object report (None without a rope, or after a link cut)."""
+        rep = self.fleet.target_report
+        if rep is None or self._cut():
+            return None
+        seq, t, x, y = rep
+        lat, lon = self.fleet.origin.to_geodetic(x, y)
+        return TargetReport(seq, self.fleet.unix0 + t, lat, lon)
 
     def _cut(self) -> bool:
         return self.cut_after is not None and self._t() >= self.cut_after

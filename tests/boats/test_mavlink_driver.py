@@ -29,6 +29,8 @@ from hqp_caging.sim.actuators import ActuatorCommand
 pytest.importorskip("pymavlink")
 
 SPEEDUP = 20.0
+#: The hulls alone (setpoint-following figures are for a free boat; the rope has its own test).
+ROPELESS = default_scenario().without_rope()
 Factory = Callable[..., VehicleSimulator]
 
 
@@ -38,7 +40,8 @@ def make_sim() -> Iterator[Factory]:
     drivers: list[MavlinkDriver] = []
 
     def make(**kw: Any) -> VehicleSimulator:
-        vs = VehicleSimulator(default_scenario(), speedup=kw.pop("speedup", SPEEDUP), **kw)
+        scn = kw.pop("scenario", ROPELESS)
+        vs = VehicleSimulator(scn, speedup=kw.pop("speedup", SPEEDUP), **kw)
         sims.append((vs, vs.start_thread()))
         return vs
 
@@ -212,3 +215,21 @@ def _estimate(d: MavlinkDriver) -> Any:
 
     epoch = d.now()
     return estimate_from_state(d.state(), ECHO_PARK_LAKE, 0.0, epoch)
+
+
+def test_object_reports_arrive_as_follow_target(make_sim: Factory) -> None:
+    """With the rope, the object's 1 Hz GPS-puck fixes reach the driver as FOLLOW_TARGET."""
+    vs = make_sim(scenario=default_scenario())
+    assert vs.fleet.rig is not None  # rope and object in the vehicle simulator
+    d = connect(make_sim, vs)
+    assert d.target() is None or d.target().seq <= 2  # type: ignore[union-attr]
+    run_for(d, 12.0)
+    rep = d.target()
+    assert rep is not None and 9 <= rep.seq <= 14  # 1 Hz, in vehicle time
+    x, y = vs.fleet.origin.to_local(rep.lat, rep.lon)
+    ox, oy = vs.fleet.rig.rope.object_position
+    sigma = vs.scenario.target.noise_m
+    assert math.hypot(x - ox, y - oy) < 5.0 * sigma  # noisy fix of the true object
+    assert 0.0 <= d.now() - rep.time_s < 2.0  # stamped on receipt, vehicle clock
+    assert d.counts["FOLLOW_TARGET"] == rep.seq
+    assert vs.endpoints["port"].stats["follow_target"] >= rep.seq
