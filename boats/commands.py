@@ -143,8 +143,8 @@ def rehearse_main(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"rehearse-{scenario.name}-{controller}"
     if scenario.rope.enabled:
         print(
-            "note: the MAVLink vehicle simulator has no rope or object yet: the rehearsal flies "
-            "the paper's rope-less mission (success = barycenter delivered)",
+            "rope and object simulated by the vehicle simulator; the nodes hear the object's "
+            "fixes as MAVLink FOLLOW_TARGET; no load-cell feed-forward (autopilot loop)",
             flush=True,
         )
     print(
@@ -172,6 +172,12 @@ def rehearse_main(args: argparse.Namespace) -> int:
         f"crossed={s['crossed']} duration={s['duration_s']:.0f} s "
         f"goal distance={s['final_goal_distance_m']:.2f} m ({s['stop_reason']})"
     )
+    if "object_goal_distance_m" in s:
+        print(
+            f"object: lost={s['lost']} goal distance at release "
+            f"{s['object_goal_distance_m']:.2f} m, peak rope tension "
+            f"{s['max_rope_tension_n']:.0f} N"
+        )
     r = s["rehearsal"]
     print(
         f"wall {s['wall_s']:.1f} s, vehicle clock {r['achieved_speedup']:.1f}x, "

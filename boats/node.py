@@ -11,6 +11,7 @@ layer                   rate (vehicle time)           what
 ======================  ============================  ==========================
 own estimate            every loop iteration          autopilot telemetry -> ENU
 peer receive            every iteration (select)      authenticated datagrams
+object report           every iteration               FOLLOW_TARGET fixes (driver)
 safety                  every iteration               link, GPS fix, geofence
 supervisor + merger     ``mission.merger_rate_hz``    :meth:`Agent.tick`
 peer send               ``link.rate_hz``              :meth:`Agent.broadcast`
@@ -55,16 +56,21 @@ from boats.errors import DriverError
 from boats.link import STOP_CODES, PeerLink
 from boats.safety import SafetyEvent, SafetyMonitor
 from hqp_caging.agent import Agent
-from hqp_caging.hqp import HQPMerger
-from hqp_caging.lowlevel import LowLevelConfig, LowLevelController
-from hqp_caging.mission import HOLD_ABORT_S, MissionResult, summarize
-from hqp_caging.nsb import NSBMerger
+from hqp_caging.lowlevel import LowLevelController
+from hqp_caging.mission import (
+    HOLD_ABORT_S,
+    MissionResult,
+    build_merger,
+    build_supervisor,
+    lowlevel_config,
+    summarize,
+)
 from hqp_caging.peer import PeerMessage
 from hqp_caging.scenario import Scenario
 from hqp_caging.sim.actuators import STOP
 from hqp_caging.sim.estimator import StateEstimate
 from hqp_caging.sim.params import qboat_params
-from hqp_caging.supervisor import Phase, Supervisor
+from hqp_caging.supervisor import Phase
 
 __all__ = ["DONE_LINGER_S", "Node", "NodeResult", "write_node_outputs"]
 
@@ -128,34 +134,24 @@ class Node:
         sc = scenario.controller
         self.controller = controller or sc.kind
         self.solver = solver or sc.solver
-        merger: NSBMerger | HQPMerger = (
-            NSBMerger() if self.controller == "nsb" else HQPMerger(backend=self.solver)
-        )
-        sup = Supervisor(
-            role=role,  # type: ignore[arg-type]
-            goal=scenario.local(scenario.goal),
-            config=scenario.supervisor,
-            gains=scenario.gains,
-            v_max=sc.v_max,
-            polygon_sides=sc.polygon_sides,
-            speed_model=sc.speed_model,
-            no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
-        )
         self.agent = Agent(
             role,
             estimate=self._estimate,
             command=self._command,
             send=self._send,
-            supervisor=sup,
-            merger=merger,
+            supervisor=build_supervisor(scenario, role),
+            merger=build_merger(self.controller, self.solver),
             target=scenario.local(scenario.target),
         )
         self.safety = SafetyMonitor(self.config.safety, scenario.geo_origin)
         self.lowlevel: LowLevelController | None = None
+        self.stop_speed = scenario.mission.stop_speed_mps
         if self.mode is not CommandMode.SETPOINT:
             self.lowlevel = LowLevelController(
-                qboat_params(), LowLevelConfig(), name=f"{role}.lowlevel"
+                qboat_params(), lowlevel_config(scenario), name=f"{role}.lowlevel"
             )
+        self._target_seq = 0
+        self.target_reports = 0
         self.epoch = math.nan
         self.t = 0.0
         self.t_start = math.nan
@@ -185,7 +181,9 @@ class Node:
         if self._stopped:
             return True
         if self.mode is CommandMode.SETPOINT:
-            self.driver.send_velocity(vx, vy, self._heading())
+            if math.hypot(vx, vy) < self.stop_speed:  # creep: idle, as the own loop does
+                self._cmd = (0.0, 0.0)
+            self.driver.send_velocity(*self._cmd, self._heading())
             self._next_setpoint = t + 1.0 / self.config.driver.setpoint_rate_hz
         elif self.lowlevel is not None:
             self.lowlevel.set_command(t, vx, vy)
@@ -299,6 +297,7 @@ class Node:
             self._wait(wake)
             t = self.t
             agent.receive(self.link.receive(t), t)
+            self._target()
             self._peer_stop()
             event = self.safety.check(t, self.driver.health(), self._est)
             if event is not None:
@@ -355,6 +354,16 @@ class Node:
         self.peer_track.append(
             (t, px, py, peer.heading, *_body(*peer.velocity, peer.heading), nan, nan, nan, nan)
         )
+
+    def _target(self) -> None:
+        """Hand a new report of the object's position (driver: FOLLOW_TARGET) to the agent."""
+        rep = self.driver.target()
+        if rep is None or rep.seq == self._target_seq:
+            return
+        self._target_seq = rep.seq
+        self.target_reports += 1
+        x, y = self.scenario.geo_origin.to_local(rep.lat, rep.lon)
+        self.agent.receive_target(x, y, rep.time_s - self.epoch)
 
     def _peer_stop(self) -> None:
         stop = self.link.receiver.last_stop
@@ -444,6 +453,7 @@ class Node:
             "link": self.link.stats.as_dict(),
             "safety": None if self.safety.tripped is None else self.safety.tripped.reason,
             "peer_stops": self.peer_stops,
+            "target_reports": self.target_reports,
             "health": _health_dict(self.driver),
         }
         if all(len(a) > 1 for a in truth.values()):

@@ -46,7 +46,7 @@ import numpy as np
 from boats.keys import generate_key
 from hqp_caging.agent import Agent
 from hqp_caging.errors import ConfigError
-from hqp_caging.mission import MissionResult, summarize
+from hqp_caging.mission import MissionResult, object_outcome, summarize
 from hqp_caging.scenario import Scenario, default_scenario, load_scenario
 
 __all__ = ["RehearsalResult", "free_udp_port", "parse_kill", "rehearse"]
@@ -358,6 +358,9 @@ def _merge(
     unix0 = float(vinfo.get("unix0", 0.0))
     with np.load(out / "vehicles" / "vehicles.npz") as npz:
         truth = {role: np.asarray(npz[role]) for role in ROLES}
+        for name in ("rope", "rope_nodes"):
+            if name in npz.files:
+                truth[name] = np.asarray(npz[name])
     records: dict[str, _NodeRecord] = {}
     transitions: list[dict[str, Any]] = []
     ticks: list[dict[str, Any]] = []
@@ -396,6 +399,7 @@ def _merge(
             "link": rec["link"],
             "safety": rec["safety"],
             "peer_stops": rec["peer_stops"],
+            "target_reports": rec.get("target_reports", 0),
             "health": rec["health"],
             "events": rec["events"],
         }
@@ -403,9 +407,8 @@ def _merge(
     transitions.sort(key=lambda r: (r["t"], r["vessel"]))
     if t_end <= 0.0:
         t_end = float(vinfo.get("t_end", 0.0))
-    for role in ROLES:
-        arr = truth[role]
-        truth[role] = arr[arr[:, 0] <= t_end + 1e-9] if len(arr) else arr
+    for name, arr in truth.items():
+        truth[name] = arr[arr[:, 0] <= t_end + 1e-9] if len(arr) else arr
     values = set(reasons.values())
     stop_reason = (
         "both vessels done"
@@ -425,9 +428,17 @@ def _merge(
         scenario.local(scenario.goal),
         seed,
     )
+    obj = vinfo.get("object")
+    if isinstance(obj, dict) and "rope" in truth:
+        goal = scenario.local(scenario.goal)
+        summary.update(
+            object_outcome(truth["rope"], obj, transitions, goal, scenario.goal.radius_m)
+        )
     final_speed = {
-        role: float(np.hypot(arr[-1, 4], arr[-1, 5])) if len(arr) else math.nan
-        for role, arr in truth.items()
+        role: float(np.hypot(truth[role][-1, 4], truth[role][-1, 5]))
+        if len(truth[role])
+        else math.nan
+        for role in ROLES
     }
     summary["rehearsal"] = {
         "processes": ["vehicle_sim", "port", "starboard"],
@@ -439,6 +450,12 @@ def _merge(
         "killed": killed,
         "nodes": nodes,
         "final_speed_mps": final_speed,
+        "rope": (
+            "rope and object simulated; object reports relayed as FOLLOW_TARGET; "
+            "no load-cell feed-forward (the autopilot closes the loop)"
+            if "rope" in truth
+            else "no rope"
+        ),
         "vehicle_events": vinfo.get("events", []),
         "mavlink": vinfo.get("endpoints", {}),
     }

@@ -41,17 +41,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
-import numpy as np
-
 from boats.driver import GPS_FIX_3D, VehicleState, mix_throttle_steering
 from boats.frames import ROVER_MODE_NAMES, enu_to_ned_velocity, enu_yaw_to_ned
 from hqp_caging._types import FloatArray
 from hqp_caging.geo import GeoOrigin
 from hqp_caging.geometry import compass_deg_to_yaw
 from hqp_caging.lowlevel import EstimateLike, LowLevelConfig, LowLevelController, Mode
+from hqp_caging.mission import ObjectRig, mission_seeds, scenario_environment
 from hqp_caging.scenario import Scenario
 from hqp_caging.sim.actuators import ActuatorCommand
-from hqp_caging.sim.environment import Environment, GustyWind, VaryingCurrent
 from hqp_caging.sim.sensors import CompassConfig, GpsConfig
 from hqp_caging.sim.simulation import Boat, Simulation
 
@@ -293,18 +291,14 @@ class Autopilot(LowLevelController):
         )
 
 
-def _environment(scn: Scenario, seed: int) -> Environment:
-    """The scenario's current and wind, seeded as in :func:`hqp_caging.mission.run_mission`."""
-    env = scn.environment
-    ss = np.random.SeedSequence([seed, 101])
-    cseed, wseed = ss.spawn(2)
-    current = VaryingCurrent(*env.current, sigma=env.current_variation, seed=cseed)
-    wind = GustyWind(*env.wind, gust_sigma=env.wind_gust_std, seed=wseed)
-    return Environment(current=current, wind=wind)
-
-
 class VehicleFleet:
     """The boats of a scenario, simulated together, each with an :class:`Autopilot`.
+
+    With the scenario's rope (``[rope] enabled``, both boats) the fleet also
+    simulates the rope and the floating object (:class:`~hqp_caging.mission.ObjectRig`,
+    seeded as ``run_mission``'s), and the object's GPS-puck reports become
+    :attr:`target_report` (relayed to the nodes as MAVLink FOLLOW_TARGET). The
+    rope feed-forward is off: an ArduPilot autopilot has no load-cell input.
 
     Args:
         scenario: the scenario (start poses, environment, sensors).
@@ -326,10 +320,10 @@ class VehicleFleet:
         self.origin = scenario.geo_origin
         self.unix0 = float(math.floor(time.time())) if unix0 is None else unix0
         mc = scenario.mission
-        sim_seed, _ = np.random.SeedSequence(seed).spawn(2)
+        sim_seed, _, target_seed = mission_seeds(seed)
         self.sim = Simulation(
             dt=mc.dt,
-            environment=_environment(scenario, seed),
+            environment=scenario_environment(scenario, seed),
             seed=int(sim_seed.generate_state(1)[0]),
             control_rate_hz=mc.control_rate_hz,
             estimator_rate_hz=mc.control_rate_hz,
@@ -351,9 +345,25 @@ class VehicleFleet:
             ap = Autopilot(boat, SYSIDS[role], autopilot)
             boat.controller = ap
             self.vehicles[role] = ap
+        #: Latest object report ``(seq, t [s, sim], x [m], y [m])`` (None: none yet).
+        self.target_report: tuple[int, float, float, float] | None = None
+        self.rig: ObjectRig | None = None
+        if scenario.rope.enabled and set(roles) == {"port", "starboard"}:
+            self.rig = ObjectRig(
+                scenario,
+                self.sim,
+                scenario.local(scenario.target),
+                target_seed,
+                self._on_target,
+                feedforward=False,
+            )
         self.lock = threading.RLock()
         self._wall0: float | None = None
         self._t_wall0 = 0.0
+
+    def _on_target(self, x: float, y: float, t: float) -> None:
+        seq = self.target_report[0] + 1 if self.target_report is not None else 1
+        self.target_report = (seq, t, x, y)
 
     @property
     def t(self) -> float:
@@ -403,6 +413,15 @@ class VehicleFleet:
     def truth(self, role: str) -> FloatArray:
         """True states of vehicle ``role`` (columns ``TRUTH_COLUMNS``)."""
         return self.sim.series(f"{role}.truth").array()
+
+    def object_series(self) -> dict[str, FloatArray]:
+        """The rope's record and node snapshots (``"rope"``, ``"rope_nodes"``; empty without)."""
+        if self.rig is None:
+            return {}
+        return {
+            "rope": self.sim.series("rope").array(),
+            "rope_nodes": self.sim.series("rope.nodes").array(),
+        }
 
     def events(self) -> list[dict[str, Any]]:
         """Every status text of every vehicle, in time order."""

@@ -17,6 +17,9 @@ its own UDP port (system id 1 for port, 2 for starboard, component 1):
   MANUAL_CONTROL, RC_CHANNELS_OVERRIDE, each acknowledged as ArduPilot does;
   STATUSTEXT for refusals and failsafes (the :class:`~boats.vehicle.Autopilot`
   model);
+* with the scenario's rope: rope and floating object couple the two hulls,
+  and each report of the object's GPS puck (``[target]`` rate, noise and
+  latency) goes to both nodes as FOLLOW_TARGET (position only);
 * MAVLink 2 signing with ``--signing-key``: telemetry is signed and unsigned
   or badly signed input is dropped (and counted);
 * clients: a vehicle answers every address that sent it a valid message in
@@ -162,6 +165,7 @@ class MavlinkEndpoint:
             },
         }
         self.next_due: dict[int, float] = {}
+        self.target_sent = 0
         self.muted = False
         self.stats: Counter[str] = Counter()
 
@@ -293,6 +297,31 @@ class MavlinkEndpoint:
                     log.warning("%s: cannot encode message %d: %s", self.role, msg_id, exc)
                 due += interval
                 self.next_due[msg_id] = due if due > t else t + interval
+        self.send_target()
+
+    def send_target(self) -> None:
+        """Relay a new report of the floating object as FOLLOW_TARGET (position only)."""
+        report = self.fleet.target_report
+        if report is None or report[0] <= self.target_sent:
+            return
+        seq, t_fix, x, y = report
+        self.target_sent = seq
+        lat, lon = self.fleet.origin.to_geodetic(x, y)
+        sigma2 = self.fleet.scenario.target.noise_m**2
+        self.mav.follow_target_send(
+            self.fleet.boot_ms(self.role, t_fix) & 0xFFFFFFFF,
+            1,  # est_capabilities: position
+            deg_to_e7(lat),
+            deg_to_e7(lon),
+            0.0,
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0],
+            [sigma2, sigma2, 0.0],
+            0,
+        )
+        self.stats["follow_target"] += 1
 
     # ---------------------------------------------------------------- input
     def _parser(self, addr: tuple[str, int]) -> Any:
@@ -588,6 +617,7 @@ class VehicleSimulator:
             "speedup": self.speedup,
             "achieved_speedup": t / self.wall_run if self.wall_run > 0 else math.nan,
             "events": self.fleet.events(),
+            "object": self.fleet.rig.record() if self.fleet.rig is not None else None,
             "endpoints": {
                 role: {"address": list(ep.address), "stats": dict(ep.stats)}
                 for role, ep in self.endpoints.items()
@@ -595,10 +625,11 @@ class VehicleSimulator:
         }
 
     def write_outputs(self, out: Path) -> list[Path]:
-        """Write ``vehicles.npz`` (true states) and ``vehicles.json``."""
+        """Write ``vehicles.npz`` (true states, rope record) and ``vehicles.json``."""
         out.mkdir(parents=True, exist_ok=True)
         npz = out / "vehicles.npz"
         arrays: dict[str, Any] = {role: self.fleet.truth(role) for role in self.fleet.vehicles}
+        arrays.update(self.fleet.object_series())
         np.savez(npz, **arrays)
         js = out / "vehicles.json"
         js.write_text(json.dumps(self.outputs(), indent=2) + "\n")

@@ -46,7 +46,7 @@ duration_s = 250.0
 
 @pytest.mark.filterwarnings("ignore:No artists with labels")
 def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
-    """The default mission over MAVLink and the UDP link: both nodes in step, capture, clean exit.
+    """The default mission (rope, object) over MAVLink and UDP: nodes in step, capture, clean exit.
 
     Whether the formation also delivers without crossing varies from run to
     run with the timing (see README, Running on boats); the plumbing must not.
@@ -75,6 +75,12 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
         assert r["mavlink"][role]["address"][0] == "127.0.0.1"
         assert r["mavlink"][role]["stats"].get("bad_signature", 0) == 0
     assert r["achieved_speedup"] == pytest.approx(20.0, rel=0.25)
+    # rope and object in the vehicle simulator; the object's fixes reach both nodes
+    assert "rope" in res.mission.truth and "rope_nodes" in res.mission.truth
+    assert s["max_rope_tension_n"] > 0.0 and "object_goal_distance_m" in s
+    assert any(e["event"] == "captured" for e in s["capture_events"]), s["capture_events"]
+    for role in ("port", "starboard"):
+        assert r["nodes"][role]["target_reports"] >= 0.8 * s["duration_s"]  # 1 Hz reports
     written = {f.name for f in res.files}
     assert {"summary.json", "timeseries.csv", "log.mcap", *FIGURES} <= written
     on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
