@@ -6,7 +6,8 @@ from any direction, 30 % message loss with 0.5 s latency (generator
 and prints the success table for both controllers.
 
 Usage: ``PYTHONPATH=. python experiments/campaign_robustness.py [--count N]
-[--seeds N] [--scheduler tcp://host:8786] [--fresh]``
+[--seeds N] [--scheduler tcp://host:8786] [--fresh] [--no-rope]``. The
+scenarios have the rope and the object unless ``--no-rope``.
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
     ap.add_argument("--out", type=Path, default=Path("out/campaign_robustness"))
     ap.add_argument("--fresh", action="store_true", help="discard earlier results")
+    ap.add_argument(
+        "--no-rope", action="store_true", help="without rope and object (the paper's rehearsal)"
+    )
     args = ap.parse_args(argv)
     outcome = compare(
         CompareOptions(
@@ -38,7 +42,9 @@ def main(argv: list[str] | None = None) -> int:
             scheduler=args.scheduler,
             out=args.out,
             fresh=args.fresh,
-            title="Robustness campaign (issue 4 set)",
+            rope=False if args.no_rope else None,
+            title="Robustness campaign (issue 4 set)"
+            + (", without rope and object" if args.no_rope else ", rope and object"),
         ),
         progress=sys.stderr,
         log=None,
@@ -46,7 +52,8 @@ def main(argv: list[str] | None = None) -> int:
     st = outcome.summary
     print(
         f"robustness set: {outcome.table['scenario_hash'].nunique()} scenarios, "
-        f"{args.seeds} seed(s), 30 % loss, 0.5 s latency, current <= 0.2 m/s"
+        f"{args.seeds} seed(s), 30 % loss, 0.5 s latency, current <= 0.2 m/s, "
+        + ("without rope and object" if args.no_rope else "rope and object")
     )
     print()
     print(

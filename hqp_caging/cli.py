@@ -73,6 +73,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         count=args.count,
         generator_seed=args.generator_seed,
         duration_s=args.duration,
+        rope=args.rope,
         scheduler=args.scheduler,
         scheduler_timeout_s=args.scheduler_timeout,
         workers=args.workers,
@@ -128,6 +129,14 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("--count", type=int, default=None, help="scenarios to generate")
     cmp.add_argument("--generator-seed", type=int, default=0, help="seed of the generated set")
     cmp.add_argument("--duration", type=float, default=None, help="mission duration override [s]")
+    cmp.add_argument(
+        "--no-rope",
+        dest="rope",
+        action="store_const",
+        const=False,
+        default=None,
+        help="run every scenario without rope and object (the paper's rehearsal)",
+    )
     cmp.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
     cmp.add_argument("--scheduler-timeout", type=float, default=10.0, help="connect timeout [s]")
     cmp.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")

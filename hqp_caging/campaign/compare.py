@@ -63,6 +63,8 @@ class CompareOptions:
         count: scenarios to generate (default per generator).
         generator_seed: seed of the generated set.
         duration_s: override of ``mission.duration_s`` for every scenario [s].
+        rope: override of ``rope.enabled`` for every scenario (None: as given;
+            False: the paper's rehearsal without rope and object).
         scheduler: Dask scheduler address; None: the local pool.
         scheduler_timeout_s: time to wait for the scheduler [s].
         workers: local pool size (default: every core).
@@ -84,6 +86,7 @@ class CompareOptions:
     count: int | None = None
     generator_seed: int = 0
     duration_s: float | None = None
+    rope: bool | None = None
     scheduler: str | None = None
     scheduler_timeout_s: float = 10.0
     workers: int | None = None
@@ -139,7 +142,9 @@ def _solvers(names: Sequence[str], controllers: Sequence[str]) -> list[str]:
 def _scenarios(opts: CompareOptions) -> list[tuple[Scenario, str]]:
     overrides: dict[str, Any] = {}
     if opts.duration_s is not None:
-        overrides = {"mission": {"duration_s": opts.duration_s}}
+        overrides["mission"] = {"duration_s": opts.duration_s}
+    if opts.rope is not None:
+        overrides["rope"] = {"enabled": opts.rope}
     out: list[tuple[Scenario, str]] = []
     for entry in opts.scenarios:
         p = Path(entry)

@@ -110,3 +110,17 @@ def test_bad_generator_requests_name_the_option(name: str, count: int, field: st
     with pytest.raises(ConfigError) as err:
         generate(name, count)
     assert err.value.field == field
+
+
+def test_compare_overrides_reach_every_scenario() -> None:
+    """``--duration`` and ``--no-rope`` set the fields of every generated scenario."""
+    from hqp_caging.campaign.compare import CompareOptions, _scenarios
+
+    base = _scenarios(CompareOptions(generator="robustness", count=3))
+    assert all(scn.rope.enabled for scn, _ in base)  # the rope is on by default
+    opts = CompareOptions(generator="robustness", count=3, duration_s=50.0, rope=False)
+    scns = [scn for scn, _ in _scenarios(opts)]
+    assert len(scns) == 3
+    assert all(not s.rope.enabled and s.mission.duration_s == 50.0 for s in scns)
+    # the geometry is the same set, only the overridden fields differ
+    assert [s.target for s in scns] == [s.target for s, _ in base]
