@@ -8,6 +8,7 @@ command-line front end can print one line and exit with status 2.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 __all__ = [
@@ -16,6 +17,9 @@ __all__ = [
     "SolverError",
     "StateError",
     "UnknownBackendError",
+    "require_finite",
+    "require_nonnegative",
+    "require_positive",
 ]
 
 
@@ -37,6 +41,29 @@ class ConfigError(HqpCagingError, ValueError):
         self.value = value
         self.reason = reason
         super().__init__(f"{field}: {reason} (got {value!r})")
+
+
+def require_finite(field: str, value: object) -> float:
+    """``value`` as a float, or :class:`ConfigError` naming ``field`` unless it is finite."""
+    if not (isinstance(value, (int, float)) and math.isfinite(value)):
+        raise ConfigError(field, value, "must be a finite number")
+    return float(value)
+
+
+def require_positive(field: str, value: object) -> float:
+    """``value`` as a float, or :class:`ConfigError` naming ``field`` unless finite and > 0."""
+    v = require_finite(field, value)
+    if v <= 0.0:
+        raise ConfigError(field, value, "must be > 0")
+    return v
+
+
+def require_nonnegative(field: str, value: object) -> float:
+    """``value`` as a float, or :class:`ConfigError` naming ``field`` unless finite and >= 0."""
+    v = require_finite(field, value)
+    if v < 0.0:
+        raise ConfigError(field, value, "must be >= 0")
+    return v
 
 
 class UnknownBackendError(ConfigError):

@@ -24,6 +24,9 @@ from typing import Protocol
 import numpy as np
 
 from hqp_caging.errors import ConfigError
+from hqp_caging.errors import require_finite as _finite
+from hqp_caging.errors import require_nonnegative as _nonnegative
+from hqp_caging.errors import require_positive as _positive
 from hqp_caging.sim.noise import NoiseStream, make_rng
 
 __all__ = [
@@ -42,24 +45,6 @@ __all__ = [
 #: Fields held over one step at one hull: current (vx, vy) [m/s], its rate of change
 #: (dvx/dt, dvy/dt) [m/s^2], wind (vx, vy) [m/s], current present, wind present.
 HullEnv = tuple[float, float, float, float, float, float, bool, bool]
-
-
-def _finite(field: str, value: float) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value)):
-        raise ConfigError(field, value, "must be a finite number")
-    return float(value)
-
-
-def _positive(field: str, value: float) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-        raise ConfigError(field, value, "must be a finite number > 0")
-    return float(value)
-
-
-def _nonnegative(field: str, value: float) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0.0):
-        raise ConfigError(field, value, "must be a finite number >= 0")
-    return float(value)
 
 
 def wind_velocity_from(speed: float, from_compass_deg: float) -> tuple[float, float]:

@@ -54,6 +54,9 @@ from typing import NamedTuple
 import numpy as np
 
 from hqp_caging.errors import ConfigError
+from hqp_caging.errors import require_finite as _finite
+from hqp_caging.errors import require_nonnegative as _nonnegative
+from hqp_caging.errors import require_positive as _positive
 from hqp_caging.sim.noise import NoiseStream, make_rng
 from hqp_caging.sim.params import HullFigures, VesselParams
 from hqp_caging.sim.vessel import point_force_to_body
@@ -72,26 +75,6 @@ __all__ = [
 ]
 
 _NAN = math.nan
-
-
-def _finite(field: str, value: object) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value)):
-        raise ConfigError(field, value, "must be a finite number")
-    return float(value)
-
-
-def _positive(field: str, value: object) -> float:
-    v = _finite(field, value)
-    if v <= 0.0:
-        raise ConfigError(field, value, "must be > 0")
-    return v
-
-
-def _nonnegative(field: str, value: object) -> float:
-    v = _finite(field, value)
-    if v < 0.0:
-        raise ConfigError(field, value, "must be >= 0")
-    return v
 
 
 @dataclass(frozen=True)

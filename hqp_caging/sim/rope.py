@@ -129,6 +129,9 @@ from scipy.linalg import lapack
 
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError, StateError
+from hqp_caging.errors import require_finite as _finite
+from hqp_caging.errors import require_nonnegative as _nonnegative
+from hqp_caging.errors import require_positive as _positive
 from hqp_caging.sim.floating_object import (
     HullShape,
     ObjectConfig,
@@ -157,26 +160,6 @@ EndState = tuple[float, float, float, float]
 HullLoad = tuple[float, float, float, float]
 #: Complex array: 2-D vectors x + i y.
 ComplexArray = npt.NDArray[np.complex128]
-
-
-def _finite(field: str, value: object) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value)):
-        raise ConfigError(field, value, "must be a finite number")
-    return float(value)
-
-
-def _positive(field: str, value: object) -> float:
-    v = _finite(field, value)
-    if v <= 0.0:
-        raise ConfigError(field, value, "must be > 0")
-    return v
-
-
-def _nonnegative(field: str, value: object) -> float:
-    v = _finite(field, value)
-    if v < 0.0:
-        raise ConfigError(field, value, "must be >= 0")
-    return v
 
 
 def _int_at_least(field: str, value: object, low: int) -> int:
