@@ -415,6 +415,7 @@ def _merge(
         if values == {"both vessels done"}
         else "; ".join(f"{role}: {why}" for role, why in reasons.items())
     )
+    goal = scenario.local(scenario.goal)
     summary = summarize(
         scenario,
         kind,
@@ -425,12 +426,11 @@ def _merge(
         stop_reason,
         t_end,
         wall,
-        scenario.local(scenario.goal),
+        goal,
         seed,
     )
     obj = vinfo.get("object")
     if isinstance(obj, dict) and "rope" in truth:
-        goal = scenario.local(scenario.goal)
         summary.update(
             object_outcome(truth["rope"], obj, transitions, goal, scenario.goal.radius_m)
         )

@@ -416,12 +416,7 @@ class VehicleFleet:
 
     def object_series(self) -> dict[str, FloatArray]:
         """The rope's record and node snapshots (``"rope"``, ``"rope_nodes"``; empty without)."""
-        if self.rig is None:
-            return {}
-        return {
-            "rope": self.sim.series("rope").array(),
-            "rope_nodes": self.sim.series("rope.nodes").array(),
-        }
+        return {} if self.rig is None else self.rig.series()
 
     def events(self) -> list[dict[str, Any]]:
         """Every status text of every vehicle, in time order."""

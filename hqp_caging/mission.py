@@ -265,8 +265,7 @@ def run_mission(
     for role in agents:  # low-level telemetry (columns: hqp_caging.lowlevel.TELEMETRY_COLUMNS)
         truth[f"{role}.lowlevel"] = sim.series(f"{role}.lowlevel").array()
     if rig is not None:
-        truth["rope"] = sim.series("rope").array()
-        truth["rope_nodes"] = sim.series("rope.nodes").array()
+        truth.update(rig.series())
     transitions = sorted(
         (
             {"t": round(t, 3), "vessel": role, "state": ph.name, "reason": why}
@@ -393,6 +392,13 @@ class ObjectRig:
         boat = self.sim.boats[role]
         x_, _, n_ = self.rope.body_wrench(k, boat.vessel.state[2])
         boat.controller.set_feedforward(x_, n_)
+
+    def series(self) -> dict[str, FloatArray]:
+        """The rope's record (``"rope"``, :attr:`RopeCoupling.columns`) and node snapshots."""
+        return {
+            "rope": self.sim.series("rope").array(),
+            "rope_nodes": self.sim.series("rope.nodes").array(),
+        }
 
     def record(self) -> dict[str, Any]:
         """What the monitor saw (``captured``, ``lost``, ``events``, ``max_rope_tension_n``)."""
