@@ -69,6 +69,7 @@ from hqp_caging.peer import PeerMessage
 from hqp_caging.scenario import Scenario
 from hqp_caging.sim.actuators import STOP
 from hqp_caging.sim.estimator import StateEstimate
+from hqp_caging.sim.jit import settle_heap
 from hqp_caging.sim.params import qboat_params
 from hqp_caging.supervisor import Phase
 
@@ -253,6 +254,7 @@ class Node:
             self._wait(self.t)  # the clock ran while the autopilot answered
             self._event("armed", mode=mode)
         self.t_start = self.t
+        settle_heap()  # no full-GC pause over the import-time objects in the control loop
 
     def _retry(self, what: str, action: Callable[[], None], deadline: float) -> None:
         """Try ``action`` once a vehicle second until it succeeds (pre-arm checks take time).

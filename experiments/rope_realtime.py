@@ -14,7 +14,7 @@ time) for wall-clock and for the process's CPU time (the honest per-core
 figure on a shared machine), best and median of several repeats, and what
 happened physically (capture, peak tension, contact share, active-set
 iterations per step). ``--no-rope`` gives the same stack without the rope; ``--attach`` compares
-``rope.install()`` (per-hull force hooks, the world keeps its fast RK4
+``rope.install()`` (held loads on the hulls, the world keeps its fast RK4
 path) with ``sim.add_coupling(rope)`` (the world's joint integration).
 
 Usage::
@@ -74,7 +74,7 @@ def build(segments: int | None, seed: int = 0, substeps: int = 1, hooks: bool = 
             object_position=(5.0, 12.0),
         )
         if hooks:
-            rope.install()  # same forces, keeps the world's fast per-hull RK4
+            rope.install()  # same forces, keeps the world's fast (compiled) per-hull RK4
         else:
             sim.add_coupling(rope)
         r = rope
@@ -138,9 +138,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--no-rope", action="store_true", help="the same stack without the rope")
     parser.add_argument(
         "--attach",
-        choices=("hooks", "coupling", "both"),
+        choices=("install", "coupling", "both"),
         default="both",
-        help="RopeCoupling.install() (per-hull hooks) or sim.add_coupling(rope)",
+        help="RopeCoupling.install() (held loads) or sim.add_coupling(rope)",
     )
     args = parser.parse_args(argv)
     print(
@@ -148,7 +148,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         f"RK4 dt = 0.1 s, {args.duration:.0f} s simulated, {args.repeats} repeats"
     )
     segs: list[int | None] = [None] if args.no_rope else list(args.segments)
-    modes = [True, False] if args.attach == "both" else [args.attach == "hooks"]
+    modes = [True, False] if args.attach == "both" else [args.attach == "install"]
     configs = [(seg, hooks) for seg in segs for hooks in (modes if seg is not None else [True])]
     print(
         f"{'rope':>24s} {'RT wall best':>13s} {'median':>8s} {'RT CPU best':>12s} {'median':>8s}"
@@ -156,7 +156,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     )
     for seg, hooks in configs:
         walls, cpus, run = measure(seg, args.duration, args.repeats, args.substeps, hooks)
-        how = "hooks" if hooks else "coupling"
+        how = "install" if hooks else "coupling"
         label = "none" if seg is None else f"{seg} segments, {how}"
         extra = ""
         if run.rope is not None:

@@ -55,8 +55,12 @@ real stiffness and is integrated *implicitly*, inside the coupling:
   are damped out, not resolved; the slow, drag-dominated shape dynamics that
   matter for caging are kept (drag damps the shape at ~1-100 /s anyway).
   The matrix is block tridiagonal (2 x 2 blocks, bandwidth 3) and solved by
-  banded Cholesky (LAPACK dpbsv); the object adds a bordered row eliminated
-  by a Schur complement. Everything is vectorised over the nodes.
+  banded Cholesky; the object adds a bordered row eliminated by a Schur
+  complement. The whole step (assembly, active set, solve, contacts) is one
+  compiled loop over the nodes (:mod:`hqp_caging.sim._rope_kernel`, numba):
+  the same algorithm written as numpy array operations (about 80 calls on
+  21-element arrays per step, each dominated by call overhead) gave the same
+  trajectories to 1e-11 over 3000 steps in contact and was 6x slower.
 * **tension-only and contact switching** is solved within the step, not
   lagged: which segments are taut and which contacts push is found by an
   active-set iteration on the predicted end-of-step forces (a segment is
@@ -125,20 +129,20 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import lapack
 
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError, StateError
 from hqp_caging.errors import require_finite as _finite
 from hqp_caging.errors import require_nonnegative as _nonnegative
 from hqp_caging.errors import require_positive as _positive
+from hqp_caging.sim._rope_kernel import rope_substep, warm_up
 from hqp_caging.sim.floating_object import (
     HullShape,
     ObjectConfig,
     hull_contact,
     object_drag,
 )
-from hqp_caging.sim.vessel import ExternalForce
+from hqp_caging.sim.vessel import Vessel
 from hqp_caging.sim.world import World
 
 __all__ = [
@@ -151,8 +155,8 @@ __all__ = [
     "rope_layout",
 ]
 
-_dpbsv = lapack.dpbsv
-_EPS_LEN = 1e-9
+#: No hull contact candidates: (0, 5) rows of (gap, nx, ny, vx, vy).
+_NO_HULLS = np.zeros((0, 5))
 
 #: Kinematics of one rope end or body point: (x, y, vx, vy) [m, m/s], world frame.
 EndState = tuple[float, float, float, float]
@@ -350,45 +354,6 @@ class RopeLoads(NamedTuple):
     hulls: list[list[HullLoad]]
 
 
-class _Contact:
-    """One object contact candidate inside a step (a rope segment or a hull).
-
-    Rope contacts act on nodes ``a`` and ``b`` with weights ``wa``, ``wb``; hull
-    contacts (``hull`` >= 0) on a hull surface point moving at ``vel``.
-    """
-
-    __slots__ = ("a", "b", "gap", "hull", "jv0", "n", "on", "px", "py", "vel", "wa", "wb")
-
-    def __init__(
-        self,
-        gap: float,
-        n: complex,
-        a: int = -1,
-        b: int = -1,
-        wa: float = 0.0,
-        wb: float = 0.0,
-        hull: int = -1,
-        vel: complex = 0j,
-        px: float = 0.0,
-        py: float = 0.0,
-    ) -> None:
-        self.gap = gap
-        self.n = n
-        self.a, self.b, self.wa, self.wb = a, b, wa, wb
-        self.hull, self.vel, self.px, self.py = hull, vel, px, py
-        self.on = False
-        self.jv0 = 0.0  # separation rate at the start of the step
-
-    def rate(self, vo: complex, w: ComplexArray) -> float:
-        """Normal separation rate n . (v_object - v_contact point) [m/s]."""
-        if self.hull >= 0:
-            rel = vo - self.vel
-        else:
-            rel = vo - (self.wa * complex(w[self.a]) + self.wb * complex(w[self.b]))
-        n = self.n
-        return n.real * rel.real + n.imag * rel.imag
-
-
 class RopeModel:
     """The rope (and optionally the floating object) with prescribed end kinematics.
 
@@ -451,29 +416,36 @@ class RopeModel:
         self._k = cfg.axial_stiffness / self._l0
         self._c = cfg.axial_damping / self._l0
         self._m_int = cfg.node_mass
-        self._cn_l = cfg.normal_drag * self._l0  # drag of an interior node (length l0)
-        self._ct_l = cfg.tangential_drag * self._l0
         self._w0 = cfg.drag_floor_speed
         self._reach = 0.0 if obj is None else obj.radius + 0.5 * cfg.diameter
-        self._nd = nd = 2 * (n - 1)
-        # work arrays; see _substep. The band matrix (LAPACK lower storage, 4 x nd,
-        # Fortran order) is the C-contiguous (N - 1, 2, 4) buffer ``band``: entry
-        # (r, 2 j + k) of the band is band[j, k, r], written by one matmul from the
-        # (N - 1, 6) block array x6 (node block iso, dev.re, dev.im; then the
-        # off-diagonal segment block, sign flipped).
-        self._drag2 = np.array([cfg.tangential_drag, cfg.normal_drag]) * self._l0
-        self._half_sum_diff = np.array([[0.5, 0.5], [0.5, -0.5]])
-        self._seg = np.zeros((n, 3))
-        self._drag3 = np.zeros((n - 1, 3))
-        self._x6 = np.zeros((n - 1, 6))
-        self._dpad = np.zeros(n + 1, dtype=np.complex128)
-        buf = np.zeros((n - 1, 2, 4))
-        self._band = buf.reshape(n - 1, 8)
-        self._ab = buf.reshape(nd, 4).T
-        self._to_band = _band_map()
+        # kernel parameters and work arrays (hqp_caging.sim._rope_kernel.rope_substep)
+        self._rope_par = np.array(
+            [
+                self._k,
+                self._c,
+                self._l0,
+                self._m_int,
+                cfg.tangential_drag * self._l0,  # drag of an interior node (length l0)
+                cfg.normal_drag * self._l0,
+                self._w0,
+                float(cfg.max_iterations),
+            ]
+        )
+        self._obj_par = np.zeros(10)
+        if obj is not None:
+            self._obj_par[[0, 2, 3, 4]] = (
+                self._reach,
+                obj.effective_mass,
+                obj.contact_stiffness,
+                obj.damping,
+            )
+        self._obj_state = np.zeros(2, dtype=np.complex128)
+        self._cur = np.zeros(n + 1, dtype=np.complex128)
+        self._stats = np.zeros(9)
+        warm_up()
         # state kept between steps
         self._tension: FloatArray = np.zeros(n)
-        self._sides: dict[int, float] = {}
+        self._side: FloatArray = np.zeros(n)  # object side per segment: +1 left, -1 right, 0
         self.peak_tension = 0.0
         self.contact_force = 0.0
         self.hull_contact_force = 0.0
@@ -608,333 +580,84 @@ class RopeModel:
         wind: tuple[float, float],
         hulls: Sequence[tuple[Sequence[float], HullShape]],
     ) -> RopeLoads:
+        """One implicit step: set the ends, gather the object's loads, run the kernel."""
         n = self.n
         Z, W = self._z, self._w
         Z[0] = complex(end0[0], end0[1])
         W[0] = complex(end0[2], end0[3])
         Z[n] = complex(end1[0], end1[1])
         W[n] = complex(end1[2], end1[3])
-        k, c, l0 = self._k, self._c, self._l0
-        hh = h * h
-        # ---- segments: geometry and the unmasked implicit blocks (iso, dev) per segment
-        d = Z[1:] - Z[:-1]
-        ln = np.abs(d)
-        np.maximum(ln, _EPS_LEN, out=ln)
-        e = d / ln
-        ec = e.conjugate()
-        dv = W[1:] - W[:-1]
-        edot = (dv * ec).real  # strain rate x l0 [m/s]
-        tel = k * (ln - l0)  # elastic tension if taut (< 0: slack) [N]
-        g = np.maximum(tel, 0.0) / ln  # geometric stiffness T / l [N/m]
-        kg = k - g
-        a1h = (0.5 * hh) * kg + (0.5 * h * c)  # half the e e^T coefficient
-        a2 = hh * g
-        seg = self._seg  # (N, 3): iso, dev.re, dev.im of h^2 K + h C per segment
-        np.add(a2, a1h, out=seg[:, 0])
-        seg[:, 1:] = (a1h * (e * e)).view(np.float64).reshape(n, 2)
-        t0 = tel + c * edot
-        q = (h * (t0 + h * kg * edot)) * e + a2 * dv  # h (F + h K v) of a segment on node a
-        # ---- drag at the interior nodes, split along the local tangent
-        tn = e[:-1] + e[1:]
-        tl = np.abs(tn)
-        np.maximum(tl, _EPS_LEN, out=tl)
-        tn /= tl
-        wr = (W[1:-1] - (cur if isinstance(cur, complex) else cur[1:-1])) * tn.conjugate()
-        pair = wr.view(np.float64).reshape(n - 1, 2)  # (w . t, t x w): along, across
-        apair = np.abs(pair)
-        fd = (self._drag2 * (apair + self._w0) * pair).view(np.complex128).ravel() * tn
-        jac = self._drag2 * (2.0 * apair + self._w0)  # (a_t, a_n): d|f|/d|w| along, across
-        sd = jac @ self._half_sum_diff * h  # (h (a_t + a_n) / 2, h (a_t - a_n) / 2)
-        x6 = self._x6  # (N - 1, 6): node block (iso, dev) then off-diagonal segment block
-        drag3 = self._drag3
-        np.add(sd[:, 0], self._m_int, out=drag3[:, 0])
-        drag3[:, 1:] = (sd[:, 1] * (tn * tn)).view(np.float64).reshape(n - 1, 2)
-        b0 = -h * fd
-        # ---- object and its contact candidates
+        curv = self._cur
+        if isinstance(cur, complex):
+            curv.fill(cur)
+            ocur = cur
+        else:
+            curv[:] = cur
+            ocur = complex(cur.mean())
         obj = self.obj
-        contacts: list[_Contact] = []
-        zo, wo = self._zo, self._wo
-        kc = cc = sc = 0.0
-        aoo = (1.0, 0.0, 1.0)
-        bo0 = 0j
+        cand = _NO_HULLS
+        where: list[tuple[int, float, float]] = []
+        ostate = self._obj_state
         if obj is not None:
-            ocur = cur if isinstance(cur, complex) else complex(cur.mean())
+            zo, wo = self._zo, self._wo
             ofx, ofy, odxx, odxy, odyy = object_drag(
                 obj, wo.real, wo.imag, (ocur.real, ocur.imag), wind
             )
-            mo = obj.effective_mass
-            aoo = (mo + h * odxx, h * odxy, mo + h * odyy)
-            bo0 = complex(h * ofx, h * ofy)
-            vmax = float(np.abs(W).max()) + abs(wo)
-            margin = self.config.contact_margin + 1.5 * h * vmax
-            contacts = self._object_contacts(zo, ln, margin)
+            margin = self.config.contact_margin + 1.5 * h * (float(np.abs(W).max()) + abs(wo))
+            rows = []
             for i, (st, shape) in enumerate(hulls):
                 far = shape.half_core + shape.radius + obj.radius + margin
                 if abs(zo - complex(st[0], st[1])) > far:
                     continue
                 hc = hull_contact(zo.real, zo.imag, obj.radius, st, shape)
                 if hc.gap < margin:
-                    contacts.append(
-                        _Contact(
-                            hc.gap,
-                            complex(hc.nx, hc.ny),
-                            hull=i,
-                            vel=complex(hc.vx, hc.vy),
-                            px=hc.px,
-                            py=hc.py,
-                        )
-                    )
-            kc, cc = obj.contact_stiffness, obj.damping
-            sc = hh * kc + h * cc
-            for ct in contacts:
-                ct.jv0 = jv = ct.rate(wo, W)
-                ct.on = -kc * ct.gap - (cc + h * kc) * jv > 0.0  # predicted force now
-        # ---- active-set iteration on taut segments and pushing contacts
-        nd = self._nd
-        hkc = h * k + c
-        act = t0 > 0.0
-        used = act
-        dvi: ComplexArray = np.zeros(n - 1, dtype=np.complex128)
-        dpad = self._dpad
-        dvo = 0j
-        tnew = t0
-        lam = [0.0] * len(contacts)
-        used_on = [False] * len(contacts)
-        converged = False
-        iters = 0
-        band = self._band
-        ab = self._ab
-        while iters < self.config.max_iterations:
-            iters += 1
-            segm = seg * act[:, None]
-            np.add(segm[:-1], segm[1:], out=x6[:, :3])
-            x6[:, :3] += drag3
-            x6[:-1, 3:] = segm[1:-1]
-            qm = q * act
-            b = b0 + (qm[1:] - qm[:-1])  # complex: x + i y per interior node
-            cpl: dict[int, list[float]] = {}  # rope DOF -> its row of A_ro (2 columns)
-            a_oo = list(aoo)
-            b_o = bo0
-            for ct in contacts:
-                if not ct.on:
-                    continue
-                nrm = ct.n
-                nx, ny = nrm.real, nrm.imag
-                rc = h * (-kc * ct.gap - (cc + h * kc) * ct.jv0)
-                snx, sny = sc * nx, sc * ny
-                a_oo[0] += snx * nx
-                a_oo[1] += snx * ny
-                a_oo[2] += sny * ny
-                b_o += rc * nrm
-                if ct.hull >= 0:
-                    continue
-                s_i = 0.5 * sc
-                s_d = s_i * nrm * nrm
-                for node, wgt in ((ct.a, ct.wa), (ct.b, ct.wb)):
-                    j = node - 1
-                    if 0 <= j < n - 1 and wgt != 0.0:
-                        w2 = wgt * wgt
-                        x6[j, 0] += w2 * s_i
-                        x6[j, 1] += w2 * s_d.real
-                        x6[j, 2] += w2 * s_d.imag
-                        b[j] -= wgt * rc * nrm
-                        rx = cpl.setdefault(2 * j, [0.0, 0.0])
-                        ry = cpl.setdefault(2 * j + 1, [0.0, 0.0])
-                        rx[0] -= wgt * snx * nx
-                        rx[1] -= wgt * snx * ny
-                        ry[0] -= wgt * snx * ny
-                        ry[1] -= wgt * sny * ny
-                j = ct.a - 1
-                if j >= 0 and ct.b <= n - 1:
-                    # off-diagonal block + wa wb s n n^T (x6 holds it with a minus sign)
-                    ww = ct.wa * ct.wb
-                    x6[j, 3] -= ww * s_i
-                    x6[j, 4] -= ww * s_d.real
-                    x6[j, 5] -= ww * s_d.imag
-            np.matmul(x6, self._to_band, out=band)
-            if not cpl:
-                _, sol, info = _dpbsv(
-                    ab, b.view(np.float64)[:, None], lower=1, overwrite_ab=1, overwrite_b=1
-                )
-                flat = sol[:, 0]
-                if obj is not None:
-                    det = a_oo[0] * a_oo[2] - a_oo[1] * a_oo[1]
-                    dvo = complex(
-                        (a_oo[2] * b_o.real - a_oo[1] * b_o.imag) / det,
-                        (a_oo[0] * b_o.imag - a_oo[1] * b_o.real) / det,
-                    )
-            else:
-                # bordered system: A_rr [y, Z] = [b_r, A_ro], then the object's 2 x 2
-                # Schur complement S = A_oo - A_ro^T Z from the few coupled rows
-                rhs = np.zeros((nd, 3), order="F")
-                rhs[:, 0] = b.view(np.float64)
-                for dof, (c0, c1) in cpl.items():
-                    rhs[dof, 1] = c0
-                    rhs[dof, 2] = c1
-                _, sol, info = _dpbsv(ab, rhs, lower=1, overwrite_ab=1, overwrite_b=1)
-                s00, s01, s11 = a_oo
-                r0, r1 = b_o.real, b_o.imag
-                for dof, (c0, c1) in cpl.items():
-                    y, z0, z1 = sol[dof].tolist()
-                    s00 -= c0 * z0
-                    s01 -= c0 * z1
-                    s11 -= c1 * z1
-                    r0 -= c0 * y
-                    r1 -= c1 * y
-                det = s00 * s11 - s01 * s01
-                dox = (s11 * r0 - s01 * r1) / det
-                doy = (s00 * r1 - s01 * r0) / det
-                flat = sol @ np.array([1.0, -dox, -doy])
-                dvo = complex(dox, doy)
-            if info != 0:
-                raise StateError("rope", info, "implicit rope matrix is not positive definite")
-            dvi = np.ascontiguousarray(flat).view(np.complex128)
-            # predicted end-of-step tensions and contact forces -> active sets
-            dpad[1:-1] = dvi
-            tnew = tel + hkc * (edot + ((dpad[1:] - dpad[:-1]) * ec).real)
-            new_act = tnew > 0.0
-            used = act
-            changed = bool((new_act != act).any())
-            act = new_act
-            if contacts:
-                won = wo + dvo
-                wn_ = W.copy()
-                wn_[1:-1] += dvi
-                for i, ct in enumerate(contacts):
-                    jv = ct.rate(won, wn_)
-                    lam[i] = -kc * (ct.gap + h * jv) - cc * jv
-                    used_on[i] = ct.on
-                    on = lam[i] > 0.0
-                    if on != ct.on:
-                        ct.on = on
-                        changed = True
-            if not changed:
-                converged = True
-                break
-        self.iterations += iters
+                    rows.append((hc.gap, hc.nx, hc.ny, hc.vx, hc.vy))
+                    where.append((i, hc.px, hc.py))
+            if rows:
+                cand = np.array(rows)
+            op = self._obj_par
+            op[1] = margin
+            op[5:] = (ofx, ofy, odxx, odxy, odyy)
+            ostate[0] = zo
+            ostate[1] = wo
+        hull_force = np.zeros(len(where))
+        stats = self._stats
+        info = rope_substep(
+            h,
+            Z,
+            W,
+            curv,
+            self._rope_par,
+            self._tension,
+            self._side,
+            obj is not None,
+            self._obj_par,
+            ostate,
+            cand,
+            hull_force,
+            stats,
+        )
+        if info != 0:
+            raise StateError("rope", info, "implicit rope matrix is not positive definite")
+        f0x, f0y, f1x, f1y, iters, converged, csum, hsum, tmax = stats.tolist()
+        self.iterations += int(iters)
         if not converged:
             self.unconverged += 1
-        # ---- commit the step with the forces of the last solve
-        W[1:-1] += dvi
-        Z += h * W
-        ten = np.maximum(tnew, 0.0) * used
-        self._tension = ten
-        tmax = float(ten.max())
         if tmax > self.peak_tension:
             self.peak_tension = tmax
-        e0, e1 = complex(e[0]), complex(e[-1])
-        f0 = float(ten[0]) * e0 + self._end_drag(complex(W[0]), e0, cur, 0)
-        f1 = -float(ten[-1]) * e1 + self._end_drag(complex(W[n]), e1, cur, n)
         hull_loads: list[list[HullLoad]] = [[] for _ in hulls]
-        csum = hsum = 0.0
         if obj is not None:
-            wo += dvo
-            self._wo = wo
-            self._zo = zo + h * wo
-            for i, ct in enumerate(contacts):
-                f = lam[i]
-                if not (used_on[i] and f > 0.0):
-                    continue
-                fn_ = f * ct.n
-                if ct.hull >= 0:
-                    hull_loads[ct.hull].append((-fn_.real, -fn_.imag, ct.px, ct.py))
-                    hsum += f
-                    continue
-                csum += f
-                if ct.a == 0:
-                    f0 -= ct.wa * fn_
-                if ct.b == n:
-                    f1 -= ct.wb * fn_
+            self._zo = complex(ostate[0])
+            self._wo = complex(ostate[1])
+            for (i, px, py), f, (_, nx, ny, _, _) in zip(
+                where, hull_force.tolist(), rows, strict=True
+            ):
+                if f > 0.0:
+                    hull_loads[i].append((-f * nx, -f * ny, px, py))
         self.contact_force = csum
         self.hull_contact_force = hsum
         self.steps += 1
-        return RopeLoads((f0.real, f0.imag), (f1.real, f1.imag), hull_loads)
-
-    def _end_drag(self, w: complex, t: complex, cur: complex | ComplexArray, j: int) -> complex:
-        """Drag on the half segment at end node ``j`` (carried by the hull) [N]."""
-        cj = cur if isinstance(cur, complex) else complex(cur[j])
-        wr = (w - cj) * t.conjugate()
-        w0 = self._w0
-        ft = 0.5 * self._ct_l * (abs(wr.real) + w0) * wr.real
-        fn = 0.5 * self._cn_l * (abs(wr.imag) + w0) * wr.imag
-        return -complex(ft, fn) * t
-
-    def _object_contacts(self, zo: complex, ln: FloatArray, margin: float) -> list[_Contact]:
-        """Rope-object contact candidates (gap < margin), with the side memory updated.
-
-        Only the few segments with a node within reach are examined (in scalars).
-        """
-        reach = self._reach
-        z = self._z
-        dn = np.abs(zo - z)
-        lim = 0.5 * float(ln.max()) + reach + margin
-        near = np.flatnonzero(dn < lim).tolist()
-        side = self._sides
-        if not near:
-            side.clear()
-            return []
-        n = self.n
-        segs = sorted({s for j in near for s in (j - 1, j) if 0 <= s < n})
-        for s in list(side):
-            if s not in segs:
-                del side[s]
-        out: list[_Contact] = []
-        covered: set[int] = set()
-        zl = z.tolist()
-        for s in segs:
-            a = zl[s]
-            dseg = zl[s + 1] - a
-            lseg = abs(dseg)
-            if lseg < _EPS_LEN:
-                continue
-            u = dseg / lseg
-            rs = (zo - a) * u.conjugate()
-            t = rs.real / lseg
-            sig = rs.imag  # signed distance, > 0 on the left of a -> b
-            if 0.0 < t < 1.0:
-                sd = side.get(s, 0.0)
-                if abs(sig) > reach or sd == 0.0:
-                    sd = 1.0 if sig >= 0.0 else -1.0
-                    side[s] = sd
-                gap = sd * sig - reach
-                if gap < margin:
-                    out.append(_Contact(gap, 1j * sd * u, a=s, b=s + 1, wa=1.0 - t, wb=t))
-                    covered.add(s)
-            elif abs(sig) > reach + margin:
-                side.pop(s, None)
-        # node contacts where no adjacent segment has an interior contact
-        for j in near:
-            if (j - 1) in covered or j in covered:
-                continue
-            dist = float(dn[j])
-            gap = dist - reach
-            if gap >= margin or dist < 1e-12:
-                continue
-            nrm = (zo - zl[j]) / dist
-            if j < n:
-                out.append(_Contact(gap, nrm, a=j, b=j + 1, wa=1.0, wb=0.0))
-            else:
-                out.append(_Contact(gap, nrm, a=j - 1, b=j, wa=0.0, wb=1.0))
-        return out
-
-
-def _band_map() -> FloatArray:
-    """(6, 8) map from a node's block row (x6) to its 8 entries of LAPACK lower band storage.
-
-    Input: D = (iso, dev.re, dev.im) of the node's diagonal block, S = the same of
-    the off-diagonal block to the next node with a flipped sign. Output column
-    4 k + r is band row r at column 2 j + k (x: k = 0, y: k = 1):
-    r = 0: diagonal (Dxx, Dyy); r = 1: (Dxy, Oxy); r = 2: (Oxx, Oyy); r = 3: (Oyx, 0).
-    """
-    m = np.zeros((6, 8))
-    m[0, 0], m[1, 0] = 1.0, 1.0  # Dxx = iso + dev.re
-    m[2, 1] = 1.0  # Dxy
-    m[3, 2], m[4, 2] = -1.0, -1.0  # Oxx
-    m[5, 3] = -1.0  # Oyx
-    m[0, 4], m[1, 4] = 1.0, -1.0  # Dyy = iso - dev.re
-    m[5, 5] = -1.0  # Oxy
-    m[3, 6], m[4, 6] = -1.0, 1.0  # Oyy
-    return m
+        return RopeLoads((f0x, f0y), (f1x, f1y), hull_loads)
 
 
 def _advance_hull(state: Sequence[float], tau: float) -> list[float]:
@@ -962,7 +685,7 @@ class RopeCoupling:
     the step (module docstring: predictor coupling, stable for
     K h^2 / m_hull < 2). Attach it after the boats are added, either with
     ``sim.add_coupling(rope)`` or, faster and with the same forces, with
-    ``rope.install()`` (per-hull force hooks, see :meth:`install`).
+    ``rope.install()`` (held loads on the hulls, see :meth:`install`).
 
     Read-out between steps: :attr:`nodes` (node 0 at the port stern),
     :attr:`tensions`, :attr:`max_tension`, :attr:`peak_tension`,
@@ -989,7 +712,7 @@ class RopeCoupling:
             object position.
 
     Add every boat to the world before creating the rope (the object can touch
-    any hull of the world; hooks are installed on all of them).
+    any hull of the world; all of them get its held load).
     """
 
     n_states = 0
@@ -1063,7 +786,6 @@ class RopeCoupling:
         self._shapes = [HullShape.of(v.params) for v in world.vessels]
         self._held: list[tuple[int, float, float, float, float]] | None = None
         self._installed = False
-        self._hook_step = -1
         self._per_vessel: list[tuple[float, float, float, float]] = []
 
     @staticmethod
@@ -1163,7 +885,7 @@ class RopeCoupling:
         A = sum (p_i x F_i), B = sum (p_i . F_i) (computed once per step).
         """
         if self._installed:
-            raise StateError("rope", "coupling", "installed as hooks; do not also add_coupling")
+            raise StateError("rope", "coupling", "installed (held loads); do not also add_coupling")
         held = self._held
         if held is None:
             held = self._held = self._hold(self._step(t, vessel_states))
@@ -1197,7 +919,7 @@ class RopeCoupling:
         """End of the world step: the held forces are spent."""
         self._held = None
 
-    # ------------------------------------------------------------------ hooks
+    # ------------------------------------------------------------ held loads
     def body_wrench(self, vessel: int, psi: float) -> tuple[float, float, float]:
         """Rope (and object) load on ``vessel`` over the last step, in its body frame.
 
@@ -1217,13 +939,17 @@ class RopeCoupling:
         return (c * fx + s * fy, c * fy - s * fx, c * a - s * b)
 
     def install(self) -> RopeCoupling:
-        """Attach the rope through per-hull force hooks instead of ``add_coupling``.
+        """Attach the rope as a load held on the hulls instead of ``add_coupling``.
 
         The same physics and the same forces (the coupling has no integrator
-        states, so nothing needs the world's joint integration), but the world
-        keeps its fast single-hull RK4 path: about 50 us per step less. Call it
-        after all boats are added, instead of (never together with)
-        ``sim.add_coupling(rope)``. A hook already on a vessel is kept and added.
+        states, so nothing needs the world's joint integration): at the start of
+        every world step, before any hull moves, the rope takes its implicit step
+        from the start-of-step states and sets each hull's
+        :attr:`~hqp_caging.sim.vessel.Vessel.held_load`, which the hull's RK4
+        rotates with each stage's heading. The world keeps its fast per-hull
+        (compiled) RK4. Call it after all boats are added, instead of (never
+        together with) ``sim.add_coupling(rope)``. Hooks already on a vessel
+        are kept; their force adds to the rope's.
 
         Raises:
             ConfigError: if the rope is already a coupling of the world or installed.
@@ -1233,35 +959,16 @@ class RopeCoupling:
             raise ConfigError("rope", "install", "already attached to the world")
         self._installed = True
         self._per_vessel = [(0.0, 0.0, 0.0, 0.0)] * len(world.vessels)
-        for k, v in enumerate(world.vessels):
-            v.external_force = self._hook(k, v.external_force)
+        world.add_pre_step(self._pre_step)
         return self
 
-    def _hook(self, k: int, previous: ExternalForce | None) -> ExternalForce:
-        world = self.world
-
-        def hook(
-            t: float, eta: tuple[float, float, float], nu: tuple[float, float, float]
-        ) -> tuple[float, float, float]:
-            # the first hook of a world step runs before any hull has moved: every
-            # vessel's ``state`` is still the start-of-step state
-            if self._hook_step != world.steps:
-                self._hook_step = world.steps
-                per = [(0.0, 0.0, 0.0, 0.0)] * len(world.vessels)
-                held = self._hold(self._step(t, [v.state for v in world.vessels]))
-                for kk, fx, fy, a, b in held:
-                    per[kk] = (fx, fy, a, b)
-                self._per_vessel = per
-            fx, fy, a, b = self._per_vessel[k]
-            c = math.cos(eta[2])
-            s = math.sin(eta[2])
-            x_, y_, n_ = c * fx + s * fy, c * fy - s * fx, c * a - s * b
-            if previous is not None:
-                px, py, pn = previous(t, eta, nu)
-                return x_ + px, y_ + py, n_ + pn
-            return x_, y_, n_
-
-        return hook
+    def _pre_step(self, t0: float, vessels: Sequence[Vessel]) -> None:
+        per = [(0.0, 0.0, 0.0, 0.0)] * len(vessels)
+        for k, fx, fy, a, b in self._hold(self._step(t0, [v.state for v in vessels])):
+            per[k] = (fx, fy, a, b)
+        self._per_vessel = per
+        for v, load in zip(vessels, per, strict=True):
+            v.held_load = load
 
     def _step(self, t: float, vessel_states: Sequence[Sequence[float]]) -> list[list[HullLoad]]:
         px, py = self._px, self._py

@@ -28,11 +28,22 @@ at both ends, so :meth:`Vessel.dense` and :meth:`Vessel.imu_truth` give the
 state at any time inside the last step (cubic Hermite): sensors faster than
 the dynamics step sample from there.
 
-External forces (the rope, a tow line, a collision) enter in two ways: a
-per-vessel hook ``external_force(t, eta, nu) -> (X, Y, N)`` evaluated at
-every integrator stage, or a :class:`hqp_caging.sim.world.Coupling` that sees
-all vessels at once. :func:`point_force_to_body` turns a world-frame force at
-a body point (e.g. the stern, (-L/2, 0)) into the body wrench.
+External forces (the rope, a tow line, a collision) enter in three ways: a
+*held load* (:attr:`Vessel.held_load`), a world-frame force system set before
+a step and held over it (its body wrench is rotated with each stage's
+heading; this is how the rope acts, see
+:meth:`hqp_caging.sim.rope.RopeCoupling.install`); a per-vessel hook
+``external_force(t, eta, nu) -> (X, Y, N)`` evaluated at every integrator
+stage; or a :class:`hqp_caging.sim.world.Coupling` that sees all vessels at
+once. :func:`point_force_to_body` turns a world-frame force at a body point
+(e.g. the stern, (-L/2, 0)) into the body wrench.
+
+Speed: :func:`hull_rhs` is the single definition of the physics, in plain
+floats. A hull without a hook is stepped by :func:`rk4_hull`, the classical
+RK4 of that same function compiled by numba (about 1.3 us per step instead of
+~10 us interpreted); a hull with a hook goes through the registry's generic
+RK4 (:func:`hqp_caging.sim.integrators.rk4_step`) with the interpreted
+:func:`hull_rhs`. A test checks that both give the same state to 1e-12.
 """
 
 from __future__ import annotations
@@ -41,19 +52,25 @@ import logging
 import math
 from collections.abc import Callable, Sequence
 
+from numba import njit
+
 from hqp_caging.errors import ConfigError
 from hqp_caging.geometry import wrap_angle
 from hqp_caging.sim.actuators import ActuatorCommand, rudder_angle_after
 from hqp_caging.sim.environment import Environment, HullEnv
+from hqp_caging.sim.integrators import rk4_step
+from hqp_caging.sim.jit import warm_up_once
 from hqp_caging.sim.params import VesselParams, qboat_params
 
 __all__ = [
     "ExternalForce",
+    "HeldLoad",
     "HullCoefficients",
     "Vessel",
     "hull_coefficients",
     "hull_rhs",
     "point_force_to_body",
+    "rk4_hull",
 ]
 
 logger = logging.getLogger(__name__)
@@ -63,6 +80,13 @@ logger = logging.getLogger(__name__)
 ExternalForce = Callable[
     [float, tuple[float, float, float], tuple[float, float, float]], tuple[float, float, float]
 ]
+
+#: World-frame force system held on a hull over a step: (Fx [N], Fy [N], A [N m], B [N m])
+#: with Fx + i Fy the sum of the forces F_i at body points p_i, A = sum p_i x F_i and
+#: B = sum p_i . F_i; at heading psi its body wrench is X + i Y = e^(-i psi) (Fx + i Fy),
+#: N = cos(psi) A - sin(psi) B.
+HeldLoad = tuple[float, float, float, float]
+NO_LOAD: HeldLoad = (0.0, 0.0, 0.0, 0.0)
 
 _TWO_PI = 2.0 * math.pi
 #: Step fractions at or above this are the step's end (times rebuilt from integer ticks
@@ -97,8 +121,8 @@ HullCoefficients = tuple[float, ...]
 
 
 def hull_coefficients(p: VesselParams) -> HullCoefficients:
-    """Pack the coefficients :func:`hull_rhs` reads, in its order."""
-    return (
+    """Pack the coefficients :func:`hull_rhs` reads, in its order (all floats)."""
+    coef = (
         p.mass,
         1.0 / p.m11,
         1.0 / p.m22,
@@ -126,6 +150,7 @@ def hull_coefficients(p: VesselParams) -> HullCoefficients:
         0.5 * p.rho_air * p.wind_cy * p.wind_lateral_area,
         p.rho_air * p.wind_cn * p.wind_lateral_area * p.length,
     )
+    return tuple(float(c) for c in coef)
 
 
 def hull_rhs(
@@ -228,6 +253,145 @@ def hull_rhs(
     return c * u - sn * v, sn * u + c * v, r, x_f * i11, y_f * i22, n_f * i33
 
 
+_hull_rhs_compiled = njit(cache=True)(hull_rhs)
+
+
+@njit(cache=True)
+def rk4_hull(  # pragma: no cover - compiled
+    coef: HullCoefficients,
+    env: HullEnv,
+    x: float,
+    y: float,
+    psi: float,
+    u: float,
+    v: float,
+    r: float,
+    a0: tuple[float, float, float],
+    a1: tuple[float, float, float],
+    a2: tuple[float, float, float],
+    h: float,
+    load: HeldLoad,
+) -> tuple[
+    tuple[float, float, float, float, float, float],
+    tuple[float, float, float, float, float, float],
+    tuple[float, float, float, float, float, float],
+]:
+    """One classical RK4 step of :func:`hull_rhs` for a hull under a held load (compiled).
+
+    Args:
+        coef: :func:`hull_coefficients` of the hull.
+        env: current and wind held over the step.
+        x: east [m].
+        y: north [m].
+        psi: yaw [rad].
+        u: surge velocity [m/s].
+        v: sway velocity [m/s].
+        r: yaw rate [rad/s].
+        a0: (thrust_port [N], thrust_starboard [N], rudder [rad]) at the step's start.
+        a1: the same half-way through the step.
+        a2: the same at the step's end.
+        h: step [s].
+        load: :data:`HeldLoad`, rotated into the body frame at every stage.
+
+    Returns:
+        (new state, slope at the start, slope at the end), each (x, y, psi, u, v, r)
+        or its time derivative; psi is not wrapped here.
+    """
+    fx, fy, la, lb = load
+    h2 = 0.5 * h
+    c, s = math.cos(psi), math.sin(psi)
+    k1 = _hull_rhs_compiled(
+        coef,
+        env,
+        psi,
+        u,
+        v,
+        r,
+        a0[0],
+        a0[1],
+        a0[2],
+        c * fx + s * fy,
+        c * fy - s * fx,
+        c * la - s * lb,
+    )
+    p2, u2, v2, r2 = psi + h2 * k1[2], u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5]
+    c, s = math.cos(p2), math.sin(p2)
+    k2 = _hull_rhs_compiled(
+        coef,
+        env,
+        p2,
+        u2,
+        v2,
+        r2,
+        a1[0],
+        a1[1],
+        a1[2],
+        c * fx + s * fy,
+        c * fy - s * fx,
+        c * la - s * lb,
+    )
+    p3, u3, v3, r3 = psi + h2 * k2[2], u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5]
+    c, s = math.cos(p3), math.sin(p3)
+    k3 = _hull_rhs_compiled(
+        coef,
+        env,
+        p3,
+        u3,
+        v3,
+        r3,
+        a1[0],
+        a1[1],
+        a1[2],
+        c * fx + s * fy,
+        c * fy - s * fx,
+        c * la - s * lb,
+    )
+    p4, u4, v4, r4 = psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5]
+    c, s = math.cos(p4), math.sin(p4)
+    k4 = _hull_rhs_compiled(
+        coef,
+        env,
+        p4,
+        u4,
+        v4,
+        r4,
+        a2[0],
+        a2[1],
+        a2[2],
+        c * fx + s * fy,
+        c * fy - s * fx,
+        c * la - s * lb,
+    )
+    h6 = h / 6.0
+    x_new = (
+        x + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
+        y + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
+        psi + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
+        u + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
+        v + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
+        r + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
+    )
+    return x_new, k1, k4
+
+
+def warm_up() -> None:
+    """Load (after a fresh install: compile) :func:`rk4_hull` now (see :mod:`.jit`)."""
+    coef = hull_coefficients(qboat_params())
+    env = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, False)
+    act = (0.0, 0.0, 0.0)
+    warm_up_once(
+        "rk4_hull",
+        lambda: rk4_hull(coef, env, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, act, act, act, 0.1, NO_LOAD),
+    )
+
+
+def held_wrench(load: HeldLoad, psi: float) -> tuple[float, float, float]:
+    """Body wrench (X [N], Y [N], N [N m]) of a :data:`HeldLoad` at heading ``psi`` [rad]."""
+    fx, fy, la, lb = load
+    c, s = math.cos(psi), math.sin(psi)
+    return c * fx + s * fy, c * fy - s * fx, c * la - s * lb
+
+
 def _check_pose(field: str, values: Sequence[float]) -> tuple[float, float, float]:
     if len(values) != 3 or not all(
         isinstance(v, (int, float)) and math.isfinite(v) for v in values
@@ -278,6 +442,9 @@ class Vessel:
         self.motor_starboard = 0.0
         self.rudder = 0.0
         self.command = ActuatorCommand(0.0, 0.0, 0.0)
+        warm_up()
+        #: World-frame load held over the next step (set by a coupling before it).
+        self.held_load: HeldLoad = NO_LOAD
         self.state: list[float] = [0.0] * 6
         self.reset(eta, nu)
 
@@ -456,22 +623,23 @@ class Vessel:
             self._decay_full = self._decay_half * self._decay_half
 
     def rates(self, t: float, s: Sequence[float]) -> list[float]:
-        """Right-hand side [eta_dot, nu_dot] at time ``t`` [s] and state ``s``, with the hook.
+        """Right-hand side [eta_dot, nu_dot] at ``t`` [s] and state ``s``, held load and hook.
 
         Valid inside the step prepared by :meth:`begin_step`.
         """
         hook = self.external_force
-        if hook is None:
-            return self.rates_with(t, s, 0.0, 0.0, 0.0)
-        ext = hook(t, (s[0], s[1], s[2]), (s[3], s[4], s[5]))
-        return self.rates_with(t, s, ext[0], ext[1], ext[2])
+        xe, ye, ne = held_wrench(self.held_load, s[2])
+        if hook is not None:
+            ext = hook(t, (s[0], s[1], s[2]), (s[3], s[4], s[5]))
+            xe, ye, ne = xe + ext[0], ye + ext[1], ne + ext[2]
+        return self.rates_with(t, s, xe, ye, ne)
 
     def rates_with(
         self, t: float, s: Sequence[float], x_ext: float, y_ext: float, n_ext: float
     ) -> list[float]:
         """Right-hand side with an explicit body-frame external wrench (X, Y, N) [N, N, N m].
 
-        The per-vessel hook is not called here (couplings call this directly).
+        Neither the hook nor the held load is added here (couplings call this directly).
         """
         t_p, t_s, delta = self._actuators_at(t - self._t0)
         return list(
@@ -481,44 +649,20 @@ class Vessel:
         )
 
     def step_rk4(self, h: float) -> None:
-        """One classical RK4 step of length ``h`` [s], inlined for a single hull.
+        """One classical RK4 step of ``h`` [s] of this hull alone (after :meth:`begin_step`).
 
-        Same arithmetic as ``rk4_step(self.rates, t0, self.state, h)`` followed by
-        :meth:`end_step` (a test checks that both agree), without the generic
-        list operations: the simulator's hot path. Call after :meth:`begin_step`.
+        Without a hook: the compiled :func:`rk4_hull` with the :attr:`held_load`
+        (the simulator's hot path); with a hook: the registry's generic RK4 on
+        :meth:`rates`. Both are the same arithmetic on the same :func:`hull_rhs`.
         """
-        coef = self._coef
-        env = self._env
-        t0 = self._t0
-        hook = self.external_force
+        if self.external_force is not None:
+            self.end_step(*rk4_step(self.rates, self._t0, self.state, h))
+            return
         a0, a1, a2 = self._actuator_stages(h)
         x, y, psi, u, v, r = self.state
-        h2 = 0.5 * h
-        xe = ye = ne = 0.0
-        if hook is not None:
-            xe, ye, ne = hook(t0, (x, y, psi), (u, v, r))
-        k1 = hull_rhs(coef, env, psi, u, v, r, a0[0], a0[1], a0[2], xe, ye, ne)
-        p2, u2, v2, r2 = psi + h2 * k1[2], u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5]
-        if hook is not None:
-            xe, ye, ne = hook(t0 + h2, (x + h2 * k1[0], y + h2 * k1[1], p2), (u2, v2, r2))
-        k2 = hull_rhs(coef, env, p2, u2, v2, r2, a1[0], a1[1], a1[2], xe, ye, ne)
-        p3, u3, v3, r3 = psi + h2 * k2[2], u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5]
-        if hook is not None:
-            xe, ye, ne = hook(t0 + h2, (x + h2 * k2[0], y + h2 * k2[1], p3), (u3, v3, r3))
-        k3 = hull_rhs(coef, env, p3, u3, v3, r3, a1[0], a1[1], a1[2], xe, ye, ne)
-        p4, u4, v4, r4 = psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5]
-        if hook is not None:
-            xe, ye, ne = hook(t0 + h, (x + h * k3[0], y + h * k3[1], p4), (u4, v4, r4))
-        k4 = hull_rhs(coef, env, p4, u4, v4, r4, a2[0], a2[1], a2[2], xe, ye, ne)
-        h6 = h / 6.0
-        x_new = [
-            x + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-            y + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-            psi + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-            u + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
-            v + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
-            r + h6 * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5]),
-        ]
+        x_new, k1, k4 = rk4_hull(
+            self._coef, self._env, x, y, psi, u, v, r, a0, a1, a2, h, self.held_load
+        )
         self.end_step(x_new, k1, k4)
 
     def end_step(

@@ -14,18 +14,19 @@ Time is counted in whole steps (t = t_start + k dt), so it does not drift.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import Protocol
 
 from hqp_caging.errors import ConfigError
 from hqp_caging.sim.environment import Environment
 from hqp_caging.sim.integrators import Integrator, get_integrator
-from hqp_caging.sim.vessel import Vessel, point_force_to_body
+from hqp_caging.sim.vessel import NO_LOAD, Vessel, held_wrench, point_force_to_body
 
 __all__ = [
     "DEFAULT_DT",
     "Coupling",
     "ElasticTether",
+    "PreStep",
     "World",
     "check_time_step",
 ]
@@ -51,6 +52,12 @@ def check_time_step(dt: float, field: str = "dt") -> float:
     if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
         raise ConfigError(field, dt, "must be a finite time step > 0 [s]")
     return float(dt)
+
+
+#: ``pre_step(t0, vessels)``: called at the start of every world step, before any hull
+#: moves (t0 [s], the vessels with their start-of-step states); it may set each
+#: vessel's :attr:`~hqp_caging.sim.vessel.Vessel.held_load` for the step.
+PreStep = Callable[[float, Sequence[Vessel]], None]
 
 
 class Coupling(Protocol):
@@ -215,6 +222,7 @@ class World:
         self.vessels: list[Vessel] = []
         self.couplings: list[Coupling] = []
         self._coupling_states: list[list[float]] = []
+        self._pre_steps: list[PreStep] = []
         for vessel in vessels:
             self.add_vessel(vessel)
         for coupling in couplings:
@@ -236,6 +244,14 @@ class World:
         self.couplings.append(coupling)
         self._coupling_states.append(list(coupling.initial_state()))
         return coupling
+
+    def add_pre_step(self, fn: PreStep) -> None:
+        """Call ``fn(t0, vessels)`` at the start of every step, in the order added.
+
+        For interactions stepped outside the integrator that act on the hulls as
+        a load held over the step (the rope: :meth:`RopeCoupling.install`).
+        """
+        self._pre_steps.append(fn)
 
     def vessel(self, name: str) -> Vessel:
         """The vessel called ``name``.
@@ -260,6 +276,8 @@ class World:
         step = self.integrator.step
         for v in self.vessels:
             v.begin_step(t0, h, env)
+        for fn in self._pre_steps:
+            fn(t0, self.vessels)
         if not self.couplings:
             if self.integrator.name == "rk4":
                 for v in self.vessels:
@@ -303,6 +321,11 @@ class World:
             off += k
         out: list[float] = []
         for v, s, w in zip(vessels, states, wrenches, strict=True):
+            if v.held_load is not NO_LOAD:
+                e = held_wrench(v.held_load, s[2])
+                w[0] += e[0]
+                w[1] += e[1]
+                w[2] += e[2]
             hook = v.external_force
             if hook is not None:
                 e = hook(t, (s[0], s[1], s[2]), (s[3], s[4], s[5]))

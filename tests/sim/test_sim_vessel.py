@@ -247,28 +247,43 @@ def test_lower_order_integrators_converge_more_slowly() -> None:
     assert err["rk4"] < 1e-3 < err["heun"]
 
 
-def test_inlined_rk4_matches_the_generic_rk4() -> None:
-    """The hot-path RK4 of a hull gives the same state as the registry's generic RK4."""
+def test_compiled_rk4_matches_the_generic_rk4() -> None:
+    """The compiled hot-path RK4 (held load) gives the generic RK4's state (interpreted physics).
+
+    Hull ``a`` carries a world-frame load held over each step (what the rope sets) and
+    is stepped by the compiled kernel; hull ``b`` gets the same load as a hook
+    (rotated with each stage's heading) and is stepped by the registry's generic
+    RK4 on the interpreted :func:`hull_rhs`, in current and wind, with the
+    actuators moving.
+    """
     env = Environment(current=ConstantCurrent(0.2, -0.1), wind=ConstantWind(3.0, 1.0))
+    a = Vessel("a", eta=(1.0, 2.0, 3.0), nu=(0.8, 0.1, 0.2))
+    load = [0.0, 0.0, 0.0, 0.0]
 
     def hook(
         t: float, eta: tuple[float, float, float], nu: tuple[float, float, float]
     ) -> tuple[float, float, float]:
-        return 0.3 * math.sin(t), 0.1 * eta[0], -0.05 * nu[2]
+        c, s = math.cos(eta[2]), math.sin(eta[2])
+        fx, fy, la, lb = load
+        return c * fx + s * fy, c * fy - s * fx, c * la - s * lb
 
-    a = Vessel("a", eta=(1.0, 2.0, 3.0), nu=(0.8, 0.1, 0.2), external_force=hook)
     b = Vessel("b", eta=(1.0, 2.0, 3.0), nu=(0.8, 0.1, 0.2), external_force=hook)
-    for v in (a, b):
-        v.set_actuators(0.7, -0.4, 0.3)
     t = 0.0
-    for _ in range(50):
+    for k in range(50):
+        cmd = (0.7, -0.4, 0.3) if k < 25 else (-0.5, 1.0, -0.2)
+        for v in (a, b):
+            v.set_actuators(*cmd)
+        load[:] = (3.0 * math.sin(t), -2.0, 0.5 * math.cos(t), 1.5)
+        a.held_load = (load[0], load[1], load[2], load[3])
         a.begin_step(t, 0.1, env)
         a.step_rk4(0.1)
         b.begin_step(t, 0.1, env)
         b.end_step(*rk4_step(b.rates, t, b.state, 0.1))
         t += 0.1
+    assert math.hypot(a.state[0] - 1.0, a.state[1] - 2.0) > 1.0  # it went somewhere
     assert a.state == pytest.approx(b.state, abs=1e-12)
     assert a.rudder == pytest.approx(b.rudder, abs=1e-15)
+    assert a.step_data()[4] == pytest.approx(b.step_data()[4], abs=1e-12)  # start slopes
 
 
 def test_dense_output_interpolates_inside_a_step() -> None:
