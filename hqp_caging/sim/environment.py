@@ -266,8 +266,8 @@ class Environment:
         self._cache: HullEnv = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, False)
 
     def _pack(self, t: float, x: float, y: float) -> HullEnv:
-        cx, cy, dcx, dcy = (float(a) for a in self.current.sample(t, x, y))
-        wx, wy = (float(a) for a in self.wind.sample(t, x, y))
+        cx, cy, dcx, dcy = self.current.sample(t, x, y)
+        wx, wy = self.wind.sample(t, x, y)
         return (
             cx,
             cy,

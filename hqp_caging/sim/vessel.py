@@ -374,14 +374,103 @@ def rk4_hull(  # pragma: no cover - compiled
     return x_new, k1, k4
 
 
+_rudder_compiled = njit(cache=True)(rudder_angle_after)
+
+
+@njit(cache=True)
+def actuator_stages(  # pragma: no cover - compiled
+    n_p: float,
+    n_s: float,
+    d0: float,
+    command: tuple[float, float, float],
+    act: tuple[float, float, float, float, float, float],
+    h: float,
+) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
+    """(thrust_port [N], thrust_starboard [N], rudder [rad]) at 0, h/2 and h into a step.
+
+    The closed-form actuator evolution of :mod:`hqp_caging.sim.actuators` at the
+    RK4 stage times (compiled; :meth:`Vessel._actuators_at` is the same for any time).
+
+    Args:
+        n_p: port motor speed at the step's start [-].
+        n_s: starboard motor speed at the step's start [-].
+        d0: rudder angle at the step's start [rad].
+        command: held (port, starboard, rudder) command [-, -, rad].
+        act: (T_fwd [N], T_rev [N], exp(-h / (2 tau_m)), exp(-h / tau_m), rudder rate
+            [rad/s], rudder time constant [s]).
+        h: step [s].
+    """
+    cp, cs, cd = command
+    tf, tr, eh, ef, rate, tau = act
+    p1 = cp + (n_p - cp) * eh
+    s1 = cs + (n_s - cs) * eh
+    p2 = cp + (n_p - cp) * ef
+    s2 = cs + (n_s - cs) * ef
+    if cd == d0:
+        d1 = d0
+        d2 = d0
+    else:
+        d1 = _rudder_compiled(d0, cd, rate, tau, 0.5 * h)
+        d2 = _rudder_compiled(d0, cd, rate, tau, h)
+    return (
+        (
+            (tf if n_p >= 0.0 else tr) * n_p * abs(n_p),
+            (tf if n_s >= 0.0 else tr) * n_s * abs(n_s),
+            d0,
+        ),
+        ((tf if p1 >= 0.0 else tr) * p1 * abs(p1), (tf if s1 >= 0.0 else tr) * s1 * abs(s1), d1),
+        ((tf if p2 >= 0.0 else tr) * p2 * abs(p2), (tf if s2 >= 0.0 else tr) * s2 * abs(s2), d2),
+    )
+
+
+@njit(cache=True)
+def step_hull(  # pragma: no cover - compiled
+    coef: HullCoefficients,
+    env: HullEnv,
+    state: tuple[float, float, float, float, float, float],
+    actuators: tuple[float, float, float],
+    command: tuple[float, float, float],
+    act: tuple[float, float, float, float, float, float],
+    h: float,
+    load: HeldLoad,
+) -> tuple[
+    tuple[float, float, float, float, float, float],
+    tuple[float, float, float, float, float, float],
+    tuple[float, float, float, float, float, float],
+]:
+    """:func:`actuator_stages` then :func:`rk4_hull`, in one compiled call.
+
+    Args:
+        coef: :func:`hull_coefficients` of the hull.
+        env: current and wind held over the step.
+        state: (x, y, psi, u, v, r) at the step's start.
+        actuators: (port motor, starboard motor, rudder [rad]) at the step's start.
+        command: held (port, starboard, rudder) command.
+        act: see :func:`actuator_stages`.
+        h: step [s].
+        load: :data:`HeldLoad`.
+    """
+    a0, a1, a2 = actuator_stages(actuators[0], actuators[1], actuators[2], command, act, h)
+    x, y, psi, u, v, r = state
+    return rk4_hull(coef, env, x, y, psi, u, v, r, a0, a1, a2, h, load)
+
+
 def warm_up() -> None:
     """Load (after a fresh install: compile) :func:`rk4_hull` now (see :mod:`.jit`)."""
     coef = hull_coefficients(qboat_params())
     env = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, False)
-    act = (0.0, 0.0, 0.0)
+    zero = (0.0, 0.0, 0.0)
+    par = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     warm_up_once(
         "rk4_hull",
-        lambda: rk4_hull(coef, env, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, act, act, act, 0.1, NO_LOAD),
+        lambda: rk4_hull(coef, env, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, zero, zero, zero, 0.1, NO_LOAD),
+    )
+    warm_up_once(
+        "step_hull",
+        lambda: step_hull(
+            coef, env, state, zero, ActuatorCommand(0.0, 0.0, 0.1), par, 0.1, NO_LOAD
+        ),
     )
 
 
@@ -437,6 +526,7 @@ class Vessel:
         self._decay_h = -1.0
         self._decay_half = 1.0
         self._decay_full = 1.0
+        self._act = (0.0, 0.0, 1.0, 1.0, 0.0, 0.0)
         # actuator states and held commands
         self.motor_port = 0.0
         self.motor_starboard = 0.0
@@ -571,44 +661,6 @@ class Vessel:
         cache[tau] = act
         return act
 
-    def _actuator_stages(
-        self, h: float
-    ) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
-        """(thrust_port, thrust_starboard, rudder) at 0, h/2 and h into the step (RK4 stages)."""
-        if h != self._decay_h:
-            return self._actuators_at(0.0), self._actuators_at(0.5 * h), self._actuators_at(h)
-        cp, cs, cd = self.command
-        n_p, n_s, d0 = self.motor_port, self.motor_starboard, self.rudder
-        tf, tr = self._t_fwd, self._t_rev
-        eh, ef = self._decay_half, self._decay_full
-        p1 = cp + (n_p - cp) * eh
-        s1 = cs + (n_s - cs) * eh
-        p2 = cp + (n_p - cp) * ef
-        s2 = cs + (n_s - cs) * ef
-        if cd == d0:
-            d1 = d2 = d0
-        else:
-            rate, tau = self._delta_rate, self._delta_tau
-            d1 = rudder_angle_after(d0, cd, rate, tau, 0.5 * h)
-            d2 = rudder_angle_after(d0, cd, rate, tau, h)
-        return (
-            (
-                (tf if n_p >= 0.0 else tr) * n_p * abs(n_p),
-                (tf if n_s >= 0.0 else tr) * n_s * abs(n_s),
-                d0,
-            ),
-            (
-                (tf if p1 >= 0.0 else tr) * p1 * abs(p1),
-                (tf if s1 >= 0.0 else tr) * s1 * abs(s1),
-                d1,
-            ),
-            (
-                (tf if p2 >= 0.0 else tr) * p2 * abs(p2),
-                (tf if s2 >= 0.0 else tr) * s2 * abs(s2),
-                d2,
-            ),
-        )
-
     # ------------------------------------------------------------- dynamics
     def begin_step(self, t0: float, h: float, environment: Environment) -> None:
         """Prepare a step from ``t0`` of length ``h`` [s]: sample current and wind here and now."""
@@ -621,6 +673,14 @@ class Vessel:
             self._decay_h = h
             self._decay_half = math.exp(-0.5 * h * self._inv_tau_m)
             self._decay_full = self._decay_half * self._decay_half
+            self._act = (
+                float(self._t_fwd),
+                float(self._t_rev),
+                self._decay_half,
+                self._decay_full,
+                float(self._delta_rate),
+                float(self._delta_tau),
+            )
 
     def rates(self, t: float, s: Sequence[float]) -> list[float]:
         """Right-hand side [eta_dot, nu_dot] at ``t`` [s] and state ``s``, held load and hook.
@@ -658,11 +718,24 @@ class Vessel:
         if self.external_force is not None:
             self.end_step(*rk4_step(self.rates, self._t0, self.state, h))
             return
-        a0, a1, a2 = self._actuator_stages(h)
-        x, y, psi, u, v, r = self.state
-        x_new, k1, k4 = rk4_hull(
-            self._coef, self._env, x, y, psi, u, v, r, a0, a1, a2, h, self.held_load
-        )
+        if h == self._decay_h:
+            s = self.state
+            x_new, k1, k4 = step_hull(
+                self._coef,
+                self._env,
+                (s[0], s[1], s[2], s[3], s[4], s[5]),
+                (self.motor_port, self.motor_starboard, self.rudder),
+                self.command,
+                self._act,
+                h,
+                self.held_load,
+            )
+        else:
+            a0, a1, a2 = self._actuators_at(0.0), self._actuators_at(0.5 * h), self._actuators_at(h)
+            x, y, psi, u, v, r = self.state
+            x_new, k1, k4 = rk4_hull(
+                self._coef, self._env, x, y, psi, u, v, r, a0, a1, a2, h, self.held_load
+            )
         self.end_step(x_new, k1, k4)
 
     def end_step(
