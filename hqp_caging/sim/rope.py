@@ -108,12 +108,13 @@ a 20 m rope pushed through its chord by a current. The mechanical energy of a
 rope between fixed points never grows (kinetic + elastic, checked every step
 over 600 s, with and without drag and damping).
 
-Cost (2-core machine shared with other jobs, N = 20): 85-120 us per step for
-the rope alone, 150-200 us with the object in contact. The mission stack (two
-boats with sensors and low-level loops, rope, object, capture monitor, active
-target) runs 600 s at 241x real time (CPU, median of 3; 246x best) with
-``rope.install()`` and 195x with ``sim.add_coupling(rope)``; 654x without the
-rope, same load (experiments/rope_realtime.py).
+Cost (2-core machine, N = 20, object in contact): about 7 us per step in the
+compiled kernel, 31 us with its Python wrapper (object drag, hull contact
+candidates). The mission stack (two boats with sensors and low-level loops,
+rope, object, capture monitor, active target) runs 600 s at 623x real time
+(median of 3; 673x best) with ``rope.install()`` and 580x with
+``sim.add_coupling(rope)``; 1274x without the rope
+(experiments/rope_realtime.py).
 
 Frames: world ENU (x east, y north) [m]; forces in the world frame [N] unless
 stated; the hull wrench is body-frame (X, Y, N) as everywhere in the simulator.
@@ -580,7 +581,15 @@ class RopeModel:
         wind: tuple[float, float],
         hulls: Sequence[tuple[Sequence[float], HullShape]],
     ) -> RopeLoads:
-        """One implicit step: set the ends, gather the object's loads, run the kernel."""
+        """One implicit step: set the ends, gather the object's loads, run the kernel.
+
+        Raises:
+            StateError: for a non-finite end state, or if the step produced
+                non-finite forces (the state is then not usable).
+        """
+        for field, end in (("rope.end0", end0), ("rope.end1", end1)):
+            if not all(math.isfinite(a) for a in end):
+                raise StateError(field, end, "rope end state must be finite")
         n = self.n
         Z, W = self._z, self._w
         Z[0] = complex(end0[0], end0[1])
@@ -640,6 +649,8 @@ class RopeModel:
         if info != 0:
             raise StateError("rope", info, "implicit rope matrix is not positive definite")
         f0x, f0y, f1x, f1y, iters, converged, csum, hsum, tmax = stats.tolist()
+        if not math.isfinite(f0x + f0y + f1x + f1y + tmax):
+            raise StateError("rope", (f0x, f0y, f1x, f1y), "the rope step gave non-finite forces")
         self.iterations += int(iters)
         if not converged:
             self.unconverged += 1

@@ -39,9 +39,10 @@ once. :func:`point_force_to_body` turns a world-frame force at a body point
 (e.g. the stern, (-L/2, 0)) into the body wrench.
 
 Speed: :func:`hull_rhs` is the single definition of the physics, in plain
-floats. A hull without a hook is stepped by :func:`rk4_hull`, the classical
-RK4 of that same function compiled by numba (about 1.3 us per step instead of
-~10 us interpreted); a hull with a hook goes through the registry's generic
+floats. A hull without a hook is stepped by :func:`step_hull`: the closed-form
+actuator stages and the classical RK4 (:func:`rk4_hull`) of that same function,
+compiled by numba (about 1.5 us per step instead of ~12 us interpreted); a hull
+with a hook goes through the registry's generic
 RK4 (:func:`hqp_caging.sim.integrators.rk4_step`) with the interpreted
 :func:`hull_rhs`. A test checks that both give the same state to 1e-12.
 """
@@ -257,6 +258,24 @@ _hull_rhs_compiled = njit(cache=True)(hull_rhs)
 
 
 @njit(cache=True)
+def _stage(  # pragma: no cover - compiled
+    coef: HullCoefficients,
+    env: HullEnv,
+    psi: float,
+    u: float,
+    v: float,
+    r: float,
+    a: tuple[float, float, float],
+    load: HeldLoad,
+) -> tuple[float, float, float, float, float, float]:
+    """:func:`hull_rhs` at one RK4 stage, the held load rotated to the stage heading."""
+    fx, fy, la, lb = load
+    c, s = math.cos(psi), math.sin(psi)
+    x_e, y_e, n_e = c * fx + s * fy, c * fy - s * fx, c * la - s * lb
+    return _hull_rhs_compiled(coef, env, psi, u, v, r, a[0], a[1], a[2], x_e, y_e, n_e)
+
+
+@njit(cache=True)
 def rk4_hull(  # pragma: no cover - compiled
     coef: HullCoefficients,
     env: HullEnv,
@@ -297,71 +316,15 @@ def rk4_hull(  # pragma: no cover - compiled
         (new state, slope at the start, slope at the end), each (x, y, psi, u, v, r)
         or its time derivative; psi is not wrapped here.
     """
-    fx, fy, la, lb = load
     h2 = 0.5 * h
-    c, s = math.cos(psi), math.sin(psi)
-    k1 = _hull_rhs_compiled(
-        coef,
-        env,
-        psi,
-        u,
-        v,
-        r,
-        a0[0],
-        a0[1],
-        a0[2],
-        c * fx + s * fy,
-        c * fy - s * fx,
-        c * la - s * lb,
+    k1 = _stage(coef, env, psi, u, v, r, a0, load)
+    k2 = _stage(
+        coef, env, psi + h2 * k1[2], u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5], a1, load
     )
-    p2, u2, v2, r2 = psi + h2 * k1[2], u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5]
-    c, s = math.cos(p2), math.sin(p2)
-    k2 = _hull_rhs_compiled(
-        coef,
-        env,
-        p2,
-        u2,
-        v2,
-        r2,
-        a1[0],
-        a1[1],
-        a1[2],
-        c * fx + s * fy,
-        c * fy - s * fx,
-        c * la - s * lb,
+    k3 = _stage(
+        coef, env, psi + h2 * k2[2], u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5], a1, load
     )
-    p3, u3, v3, r3 = psi + h2 * k2[2], u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5]
-    c, s = math.cos(p3), math.sin(p3)
-    k3 = _hull_rhs_compiled(
-        coef,
-        env,
-        p3,
-        u3,
-        v3,
-        r3,
-        a1[0],
-        a1[1],
-        a1[2],
-        c * fx + s * fy,
-        c * fy - s * fx,
-        c * la - s * lb,
-    )
-    p4, u4, v4, r4 = psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5]
-    c, s = math.cos(p4), math.sin(p4)
-    k4 = _hull_rhs_compiled(
-        coef,
-        env,
-        p4,
-        u4,
-        v4,
-        r4,
-        a2[0],
-        a2[1],
-        a2[2],
-        c * fx + s * fy,
-        c * fy - s * fx,
-        c * la - s * lb,
-    )
+    k4 = _stage(coef, env, psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5], a2, load)
     h6 = h / 6.0
     x_new = (
         x + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
