@@ -175,6 +175,8 @@ class SupervisorConfig(_Model):
     lost_ticks: int = Field(default=10, ge=1)
     lost_margin_m: float = Field(default=2.0, ge=0.0)
     release_open_speed_mps: float = Field(default=0.4, ge=0.0)
+    transport_stall_s: float = Field(default=90.0, gt=0.0)
+    transport_stall_progress_m: float = Field(default=1.0, gt=0.0)
 
     @model_validator(mode="after")
     def _ordered(self) -> SupervisorConfig:

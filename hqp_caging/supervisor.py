@@ -16,7 +16,11 @@ priority list, the desired values and the hard limits of that phase
 * ``TRANSPORT``: barycenter to the goal, no backward motion (the paper's rule;
   by default HQP keeps the no-backward bound in APPROACH and OVERTAKE too,
   see ``no_backward_phases``: it makes the formation wheel forward through
-  large turns instead of reversing one boat, which fouls a rope);
+  large turns instead of reversing one boat, which fouls a rope). With an
+  object, the object is steered to the goal; if it comes no closer (by
+  ``transport_stall_progress_m``) for ``transport_stall_s`` while within half
+  a rope length of the goal, a *new pass* starts: OVERTAKE as a new attempt,
+  its run measured from the barycenter, then TRANSPORT again;
 * ``RELEASE``: stop for ``release_hold_s``, then ``DONE``.
 
 A vessel switches on its own thresholds *or* when its peer reports a later
@@ -216,6 +220,11 @@ class Supervisor:
     overtake_ref: tuple[float, float] = (math.nan, math.nan)
     caged_ticks: int = 0
     uncaged_ticks: int = 0
+    #: TRANSPORT with an object: closest the object has come to the goal [m] and when [s].
+    best_gap: float = math.inf
+    best_gap_t: float = math.nan
+    #: A new pass (OVERTAKE entered from TRANSPORT): barycenter where the run started [m].
+    pass_start: tuple[float, float] | None = None
 
     # ----------------------------------------------------------------- helpers
     def _stack(self, b: Belief) -> FloatArray:
@@ -410,9 +419,12 @@ class Supervisor:
             assert self.target0 is not None
             ux, uy = _unit(self.advance_dir)
             ref = b.target if self.caging else self.target0
+            if self.pass_start is not None:  # a new pass: measured from where the run began
+                ref = self.pass_start
             past = (bary[0] - ref[0]) * ux + (bary[1] - ref[1]) * uy
             if past > c.overtake_past_m and (not self.caging or self.caged_ticks >= 2):
-                why = f"barycenter {past:.1f} m past target" + (
+                what = "target" if self.pass_start is None else "the new pass's start"
+                why = f"barycenter {past:.1f} m past {what}" + (
                     ", target caged" if self.caging else ""
                 )
                 reason = self._enter(b, p, Phase.TRANSPORT, why)
@@ -431,6 +443,23 @@ class Supervisor:
                 # The formation cannot reverse: once the goal is behind it, coming
                 # closer means a full circle; release now.
                 reason = self._enter(b, p, Phase.RELEASE, "goal passed within release margin")
+            elif self.caging:
+                if gap < self.best_gap - c.transport_stall_progress_m:
+                    self.best_gap, self.best_gap_t = gap, b.t
+                elif (
+                    b.t - self.best_gap_t >= c.transport_stall_s and gap < 0.5 * self.rope_length_m
+                ):
+                    # The object hangs in the rope's bight while the formation, unable
+                    # to hover or back up, circles the goal: run straight on for a new
+                    # pass (OVERTAKE from here, announced to the peer as a new attempt).
+                    self.attempt += 1
+                    reason = self._enter(
+                        b,
+                        p,
+                        Phase.OVERTAKE,
+                        f"transport stalled: object {gap:.1f} m from the goal, no progress "
+                        f"in {c.transport_stall_s:.0f} s: new pass",
+                    )
         elif self.phase is Phase.RELEASE and b.t - self.release_t >= c.release_hold_s:
             reason = self._enter(b, p, Phase.DONE, "released")
 
@@ -449,6 +478,16 @@ class Supervisor:
             self.advance_dir = wrap_angle(math.atan2(float(d[1]), float(d[0])) + math.pi / 2.0)
             base = b.target if self.caging else self.target0
             self.overtake_ref = base if base is not None else b.target
+        if phase is Phase.OVERTAKE:
+            # from TRANSPORT (own stall or the peer's new pass): the object is already
+            # in the U, so the run is measured from the barycenter, not the object
+            if self.phase is Phase.TRANSPORT:
+                self.pass_start = (0.5 * (p[0] + p[2]), 0.5 * (p[1] + p[3]))
+            else:
+                self.pass_start = None
+        if phase is Phase.TRANSPORT:
+            self.best_gap, self.best_gap_t = math.inf, b.t
+            self.pass_start = None
         if phase is Phase.RELEASE:
             self.release_t = b.t
             self.hold_point = (0.5 * (p[0] + p[2]), 0.5 * (p[1] + p[3]))

@@ -104,6 +104,65 @@ def test_loss_during_transport_sends_both_back_to_approach() -> None:
     assert phase(sup) == Phase.OVERTAKE
 
 
+def test_stalled_transport_makes_a_new_pass_and_resumes() -> None:
+    """The object hanging 7 m from the goal for transport_stall_s: a new pass (OVERTAKE,
+    new attempt, the run measured from the barycenter), then TRANSPORT again once the
+    formation has run overtake_past_m with the object still caged. Far from the goal
+    (>= half a rope length), or while the object still approaches it, no new pass."""
+    sup = Supervisor(role="port", goal=(0.0, 60.0), caging=True)
+    sup.step(belief(0.0, (-5.0, 0.0), (5.0, 0.0), (0.0, 30.0), peer_phase=Phase.INIT))
+    sup.step(belief(1.0, (-5.0, 28.0), (5.0, 28.0), (0.0, 30.0)))
+    for k in range(3):
+        sup.step(belief(2.0 + k, (-5.0, 36.0), (5.0, 36.0), (0.0, 30.0)))
+    assert phase(sup) == Phase.TRANSPORT
+    stall = sup.config.transport_stall_s
+    # progress: the object comes 1 m closer every 10 s -> no new pass
+    for k in range(int(stall / 10.0) + 3):
+        y = 30.0 + 1.2 * k
+        sup.step(belief(10.0 + 10.0 * k, (-5.0, y + 6.0), (5.0, y + 6.0), (0.0, y)))
+    assert phase(sup) == Phase.TRANSPORT
+    # stuck 7 m short of the goal (the boats hover near it, the object in the bight)
+    t = 200.0
+    while t < 200.0 + stall + 1.0 and phase(sup) == Phase.TRANSPORT:
+        sup.step(belief(t, (-5.0, 59.0), (5.0, 59.0), (0.0, 53.0), peer_phase=Phase.TRANSPORT))
+        t += 1.0
+    assert phase(sup) == Phase.OVERTAKE
+    assert t - 200.0 == pytest.approx(stall, abs=1.5)
+    assert sup.attempt == 1
+    assert "new pass" in sup.transitions[-1][2]
+    # the object is 6 m behind the barycenter already; the run counts from where it began
+    sup.step(
+        belief(
+            t + 1.0, (-5.0, 61.0), (5.0, 61.0), (0.0, 55.0), peer_phase=Phase.OVERTAKE, attempt=1
+        )
+    )
+    assert phase(sup) == Phase.OVERTAKE
+    for k in range(3):
+        sup.step(
+            belief(
+                t + 2.0 + k,
+                (-5.0, 65.0),
+                (5.0, 65.0),
+                (0.0, 54.0),
+                peer_phase=Phase.OVERTAKE,
+                attempt=1,
+            )
+        )
+    assert phase(sup) == Phase.TRANSPORT
+    assert "new pass" in sup.transitions[-1][2]
+    # far from the goal no new pass, however long the stall
+    far = Supervisor(role="port", goal=(0.0, 100.0), caging=True)
+    far.step(belief(0.0, (-5.0, 0.0), (5.0, 0.0), (0.0, 30.0), peer_phase=Phase.INIT))
+    far.step(belief(1.0, (-5.0, 28.0), (5.0, 28.0), (0.0, 30.0)))
+    for k in range(3):
+        far.step(belief(2.0 + k, (-5.0, 36.0), (5.0, 36.0), (0.0, 30.0)))
+    for k in range(int(2 * stall)):
+        far.step(
+            belief(10.0 + k, (-5.0, 50.0), (5.0, 50.0), (0.0, 44.0), peer_phase=Phase.TRANSPORT)
+        )
+    assert phase(far) == Phase.TRANSPORT
+
+
 def test_feedforward_adds_the_measured_pull_to_the_thrust() -> None:
     """A rope pulling 3 N astern raises the common-mode thrust demand by 3 N; a yaw moment
     is taken off the heading loop's demand; NaN is rejected and clears it."""
