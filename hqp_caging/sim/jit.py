@@ -5,8 +5,9 @@ Two kernels are compiled with numba (``cache=True``): the hull's RK4 step
 (:func:`hqp_caging.sim._rope_kernel.rope_substep`). numba compiles a kernel on
 its first call and keeps the machine code in ``__pycache__`` next to the
 source; a later process loads it (0.1-0.3 s), a fresh install compiles it
-(a few seconds). :func:`warm_up_once` makes that first call at set-up time, when
-a vessel or a rope is built, so that it never lands inside a simulated step.
+(about 10 s for all of them on this machine). :func:`warm_up_once` makes
+that first call at set-up time, when a vessel or a rope is built, so that it
+never lands inside a simulated step.
 
 It then freezes the garbage collector's view of every object alive at that
 point (:func:`gc.freeze`): importing numba leaves ~80 000 long-lived
