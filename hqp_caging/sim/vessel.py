@@ -256,6 +256,11 @@ def hull_rhs(
 
 _hull_rhs_compiled = njit(cache=True)(hull_rhs)
 
+#: (x, y, psi, u, v, r) or its time derivative.
+State6 = tuple[float, float, float, float, float, float]
+#: One hull step: (new state, slope at the start, slope at the end).
+HullStep = tuple[State6, State6, State6]
+
 
 @njit(cache=True)
 def _stage(  # pragma: no cover - compiled
@@ -267,7 +272,7 @@ def _stage(  # pragma: no cover - compiled
     r: float,
     a: tuple[float, float, float],
     load: HeldLoad,
-) -> tuple[float, float, float, float, float, float]:
+) -> State6:
     """:func:`hull_rhs` at one RK4 stage, the held load rotated to the stage heading."""
     fx, fy, la, lb = load
     c, s = math.cos(psi), math.sin(psi)
@@ -290,11 +295,7 @@ def rk4_hull(  # pragma: no cover - compiled
     a2: tuple[float, float, float],
     h: float,
     load: HeldLoad,
-) -> tuple[
-    tuple[float, float, float, float, float, float],
-    tuple[float, float, float, float, float, float],
-    tuple[float, float, float, float, float, float],
-]:
+) -> HullStep:
     """One classical RK4 step of :func:`hull_rhs` for a hull under a held load (compiled).
 
     Args:
@@ -390,17 +391,13 @@ def actuator_stages(  # pragma: no cover - compiled
 def step_hull(  # pragma: no cover - compiled
     coef: HullCoefficients,
     env: HullEnv,
-    state: tuple[float, float, float, float, float, float],
+    state: State6,
     actuators: tuple[float, float, float],
     command: tuple[float, float, float],
     act: tuple[float, float, float, float, float, float],
     h: float,
     load: HeldLoad,
-) -> tuple[
-    tuple[float, float, float, float, float, float],
-    tuple[float, float, float, float, float, float],
-    tuple[float, float, float, float, float, float],
-]:
+) -> HullStep:
     """:func:`actuator_stages` then :func:`rk4_hull`, in one compiled call.
 
     Args:
