@@ -530,27 +530,29 @@ def _end_drag(  # pragma: no cover - compiled
 
 def warm_up() -> None:
     """Load (after a fresh install: compile) :func:`rope_substep` now (see :mod:`.jit`)."""
+    warm_up_once("rope_substep", _first_step)
+
+
+def _first_step() -> None:
+    """One :func:`rope_substep` call with the argument types ``RopeModel`` uses."""
     z = np.array([0.0, 1.0, 2.0], dtype=np.complex128)
     w = np.zeros(3, dtype=np.complex128)
     par = np.array([1.0e4, 200.0, 1.0, 0.06, 0.0, 0.1, 0.02, 2.0])
     obj = np.array([0.3, 0.05, 5.0, 2000.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     state = np.array([1.0 + 5.0j, 0j])
     hulls = np.array([[1.0, 0.0, 1.0, 0.0, 0.0]])
-    warm_up_once(
-        "rope_substep",
-        lambda: rope_substep(
-            0.1,
-            z,
-            w,
-            w.copy(),
-            par,
-            np.zeros(2),
-            np.zeros(2),
-            True,
-            obj,
-            state,
-            hulls,
-            np.zeros(1),
-            np.zeros(9),
-        ),
+    rope_substep(
+        0.1,
+        z,
+        w,
+        w.copy(),
+        par,
+        np.zeros(2),
+        np.zeros(2),
+        True,
+        obj,
+        state,
+        hulls,
+        np.zeros(1),
+        np.zeros(9),
     )

@@ -143,7 +143,7 @@ from hqp_caging.sim.floating_object import (
     hull_contact,
     object_drag,
 )
-from hqp_caging.sim.vessel import Vessel
+from hqp_caging.sim.vessel import NO_LOAD, Vessel, held_wrench
 from hqp_caging.sim.world import World
 
 __all__ = [
@@ -797,7 +797,6 @@ class RopeCoupling:
         self._shapes = [HullShape.of(v.params) for v in world.vessels]
         self._held: list[tuple[int, float, float, float, float]] | None = None
         self._installed = False
-        self._per_vessel: list[tuple[float, float, float, float]] = []
 
     @staticmethod
     def _index(world: World, who: str | int, field: str) -> int:
@@ -943,11 +942,9 @@ class RopeCoupling:
             read, as the force and moment on the hull (zeros before the first
             step or when not installed).
         """
-        if not self._per_vessel:
+        if not self._installed:
             return (0.0, 0.0, 0.0)
-        fx, fy, a, b = self._per_vessel[vessel]
-        c, s = math.cos(psi), math.sin(psi)
-        return (c * fx + s * fy, c * fy - s * fx, c * a - s * b)
+        return held_wrench(self.world.vessels[vessel].held_load, psi)
 
     def install(self) -> RopeCoupling:
         """Attach the rope as a load held on the hulls instead of ``add_coupling``.
@@ -969,17 +966,14 @@ class RopeCoupling:
         if any(c is self for c in world.couplings) or self._installed:
             raise ConfigError("rope", "install", "already attached to the world")
         self._installed = True
-        self._per_vessel = [(0.0, 0.0, 0.0, 0.0)] * len(world.vessels)
         world.add_pre_step(self._pre_step)
         return self
 
     def _pre_step(self, t0: float, vessels: Sequence[Vessel]) -> None:
-        per = [(0.0, 0.0, 0.0, 0.0)] * len(vessels)
+        for v in vessels:
+            v.held_load = NO_LOAD
         for k, fx, fy, a, b in self._hold(self._step(t0, [v.state for v in vessels])):
-            per[k] = (fx, fy, a, b)
-        self._per_vessel = per
-        for v, load in zip(vessels, per, strict=True):
-            v.held_load = load
+            vessels[k].held_load = (fx, fy, a, b)
 
     def _step(self, t: float, vessel_states: Sequence[Sequence[float]]) -> list[list[HullLoad]]:
         px, py = self._px, self._py

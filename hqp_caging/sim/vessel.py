@@ -41,7 +41,7 @@ once. :func:`point_force_to_body` turns a world-frame force at a body point
 Speed: :func:`hull_rhs` is the single definition of the physics, in plain
 floats. A hull without a hook is stepped by :func:`step_hull`: the closed-form
 actuator stages and the classical RK4 (:func:`rk4_hull`) of that same function,
-compiled by numba (about 1.5 us per step instead of ~12 us interpreted); a hull
+compiled by numba (4.1 us per step with the bookkeeping, 21 us interpreted); a hull
 with a hook goes through the registry's generic
 RK4 (:func:`hqp_caging.sim.integrators.rk4_step`) with the interpreted
 :func:`hull_rhs`. A test checks that both give the same state to 1e-12.
@@ -416,22 +416,19 @@ def step_hull(  # pragma: no cover - compiled
 
 
 def warm_up() -> None:
-    """Load (after a fresh install: compile) :func:`rk4_hull` now (see :mod:`.jit`)."""
+    """Load (after a fresh install: compile) :func:`step_hull` now (see :mod:`.jit`)."""
+    warm_up_once("step_hull", _first_step)
+
+
+def _first_step() -> None:
+    """One :func:`step_hull` (and so :func:`rk4_hull`) call with the simulator's argument types."""
     coef = hull_coefficients(qboat_params())
     env = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, False, False)
     zero = (0.0, 0.0, 0.0)
-    par = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
     state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    warm_up_once(
-        "rk4_hull",
-        lambda: rk4_hull(coef, env, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, zero, zero, zero, 0.1, NO_LOAD),
-    )
-    warm_up_once(
-        "step_hull",
-        lambda: step_hull(
-            coef, env, state, zero, ActuatorCommand(0.0, 0.0, 0.1), par, 0.1, NO_LOAD
-        ),
-    )
+    par = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    step_hull(coef, env, state, zero, ActuatorCommand(0.0, 0.0, 0.1), par, 0.1, NO_LOAD)
+    rk4_hull(coef, env, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, zero, zero, zero, 0.1, NO_LOAD)
 
 
 def held_wrench(load: HeldLoad, psi: float) -> tuple[float, float, float]:
