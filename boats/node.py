@@ -72,6 +72,7 @@ from hqp_caging.sim.estimator import StateEstimate
 from hqp_caging.sim.jit import settle_heap
 from hqp_caging.sim.params import qboat_params
 from hqp_caging.supervisor import Phase
+from hqp_caging.tracking import TargetTracker
 
 __all__ = ["DONE_LINGER_S", "Node", "NodeResult", "write_node_outputs"]
 
@@ -143,6 +144,7 @@ class Node:
             supervisor=build_supervisor(scenario, role),
             merger=build_merger(self.controller, self.solver),
             target=scenario.local(scenario.target),
+            target_tracker=TargetTracker(noise_m=scenario.target.noise_m),
         )
         self.safety = SafetyMonitor(self.config.safety, scenario.geo_origin)
         self.lowlevel: LowLevelController | None = None

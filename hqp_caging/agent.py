@@ -26,6 +26,7 @@ from hqp_caging.nsb import NSBMerger
 from hqp_caging.peer import PeerMessage, PeerTracker
 from hqp_caging.sim.estimator import StateEstimate
 from hqp_caging.supervisor import Belief, Phase, Plan, Supervisor, VesselInfo
+from hqp_caging.tracking import TargetTracker
 
 __all__ = ["SEQUENCE", "Agent"]
 
@@ -46,7 +47,9 @@ class Agent:
         send: sends a message to the peer ``(t, msg)``.
         supervisor: the vessel's state machine.
         merger: NSB or HQP.
-        target: the target's known position [m].
+        target: the target's known position [m] (its initial position; with an
+            active target, the tracker's estimate once a report has come in).
+        target_tracker: filter of the active target's reports.
     """
 
     role: str
@@ -61,8 +64,7 @@ class Agent:
     ticks: list[dict[str, Any]] = field(default_factory=list)
     merge_us: list[float] = field(default_factory=list)
     last_phase: Phase = Phase.INIT
-    target_t: float = math.nan
-    target_tau_s: float = 2.0
+    target_tracker: TargetTracker = field(default_factory=TargetTracker)
     last_attempt: int = 0
     last_result: MergeResult | None = None
     hold_since: float = math.nan
@@ -85,21 +87,13 @@ class Agent:
         )
 
     def receive_target(self, x: float, y: float, t: float) -> None:
-        """Take a report of the active target's position [m] received at ``t`` [s].
+        """Take a report of the active target's position [m] measured at ``t`` [s].
 
-        Reports are smoothed with a first-order filter (time constant
-        :attr:`target_tau_s`): the object drifts slowly, its GPS puck is noisy.
-        Non-finite reports are ignored.
+        Reports go through :attr:`target_tracker` (a constant-velocity Kalman
+        filter: the puck is noisy and reports once a second, and the towed object
+        moves). Non-finite and out-of-order reports are ignored.
         """
-        if not (math.isfinite(x) and math.isfinite(y)):
-            return
-        if math.isnan(self.target_t):
-            self.target = (x, y)
-        else:
-            a = 1.0 - math.exp(-max(t - self.target_t, 0.0) / self.target_tau_s)
-            tx, ty = self.target
-            self.target = (tx + a * (x - tx), ty + a * (y - ty))
-        self.target_t = t
+        self.target_tracker.update(x, y, t)
 
     def broadcast(self, t: float) -> None:
         """Periodic broadcast of the own state at ``t`` [s]."""
@@ -120,6 +114,12 @@ class Agent:
         ):
             self.tick(t)
 
+    def target_position(self, t: float) -> tuple[float, float]:
+        """The target's position at ``t`` [s] [m]: tracked, or its known initial position."""
+        if self.target_tracker.has_fix:
+            return self.target_tracker.position(t)
+        return self.target
+
     # --------------------------------------------------------------- control
     def belief(self, t: float, est: StateEstimate) -> Belief:
         """What this vessel knows at ``t`` [s]."""
@@ -135,7 +135,8 @@ class Agent:
             own=own,
             peer=self.tracker.info(t),
             peer_silent_s=self.tracker.silent_for(t),
-            target=self.target,
+            target=self.target_position(t),
+            target_velocity=self.target_tracker.velocity,
         )
 
     def tick(self, t: float) -> None:

@@ -45,6 +45,7 @@ from hqp_caging.sim.scheduler import Priority
 from hqp_caging.sim.sensors import CompassConfig, GpsConfig
 from hqp_caging.sim.simulation import Boat, Simulation
 from hqp_caging.supervisor import Phase, Supervisor, twisted
+from hqp_caging.tracking import TargetTracker
 
 __all__ = [
     "Agent",
@@ -110,6 +111,7 @@ def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
         no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
         caging=scenario.rope.enabled,
         rope_length_m=scenario.rope.length_m,
+        stern_offset_m=-RopeConfig().attachment[0],
     )
 
 
@@ -216,6 +218,7 @@ def run_mission(
             supervisor=build_supervisor(scenario, role),
             merger=build_merger(kind, backend),
             target=target,
+            target_tracker=TargetTracker(noise_m=scenario.target.noise_m),
         )
 
     def hear(x: float, y: float, t: float) -> None:  # both vessels hear the target
@@ -372,7 +375,7 @@ class ObjectRig:
         """Deliver the target's reports that have arrived."""
         fix = self.beacon.poll(t)
         if fix is not None and self.on_report is not None:
-            self.on_report(fix.x, fix.y, t)
+            self.on_report(fix.x, fix.y, fix.t)  # the puck stamps its fixes
 
     def _capture(self, t: float) -> None:
         ev = self.monitor.update_geometry(

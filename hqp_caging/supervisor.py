@@ -112,8 +112,10 @@ class Belief:
         own: own estimate (``ready`` False while the estimator is stale).
         peer: last message from the peer, or None if none has arrived yet.
         peer_silent_s: time since the last peer message [s] (inf if never).
-        target: target position [m]: its initial position, or its latest report.
+        target: target position [m]: its initial position, or its tracked reports.
         caged: the active target's report (None for a passive target).
+        target_velocity: the target's estimated velocity over ground [m/s]
+            (zero for a passive target).
     """
 
     t: float
@@ -122,6 +124,7 @@ class Belief:
     peer_silent_s: float
     target: tuple[float, float]
     caged: bool | None = None
+    target_velocity: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -215,6 +218,8 @@ class Supervisor:
     #: A rope and an object: capture is judged and the object steered to the goal.
     caging: bool = False
     rope_length_m: float = 20.0
+    #: Distance of the rope's attachment behind each vessel's position [m] (stern).
+    stern_offset_m: float = 1.05
     #: Capture attempt, increased at each recapture; the peers follow the later one.
     attempt: int = 0
     overtake_ref: tuple[float, float] = (math.nan, math.nan)
@@ -223,6 +228,10 @@ class Supervisor:
     #: TRANSPORT with an object: closest the object has come to the goal [m] and when [s].
     best_gap: float = math.inf
     best_gap_t: float = math.nan
+    #: Closest the object has come to the goal within the release radius [m].
+    near_best: float = math.inf
+    #: TRANSPORT with an object: (t [s], object-goal distance [m]) over the dwell window.
+    gap_window: list[tuple[float, float]] = field(default_factory=list)
     #: A new pass (OVERTAKE entered from TRANSPORT): barycenter where the run started [m].
     pass_start: tuple[float, float] | None = None
 
@@ -240,18 +249,19 @@ class Supervisor:
         peer = b.peer.heading if b.peer is not None else b.own.heading
         return (b.own.heading, peer) if self.role == "port" else (peer, b.own.heading)
 
-    def _reference(self, t: float, target_angle: float, current: float) -> tuple[float, float]:
+    def _reference(
+        self, t: float, target_angle: float, current: float, rate_max: float
+    ) -> tuple[float, float]:
         """Orientation reference and its rate [rad, rad/s].
 
-        The reference turns toward ``target_angle`` at most at
-        ``orientation_rate_rad_s`` and never leads the formation's current
+        The reference turns toward ``target_angle`` at most at ``rate_max``
+        [rad/s] and never leads the formation's current
         angle by more than ``orientation_lead_rad`` (anti-windup: the
         under-actuated boats turn slowly, and a reference that runs away makes
         the orientation task ask for large relative velocities, i.e. backward
         motion of one boat).
         """
         c = self.config
-        rate_max = c.orientation_rate_rad_s
         if math.isnan(self.angle_ref):
             self.angle_ref, self.angle_ref_t = current, t
         dt = max(t - self.angle_ref_t, 0.0)
@@ -286,6 +296,81 @@ class Supervisor:
         lateral = rx * ux + ry * uy
         depth = 0.75 * self.rope_length_m
         return min(-0.5 - along, along + depth, 0.5 * r - abs(lateral))
+
+    def _escape_margin(
+        self, p: FloatArray, headings: tuple[float, float], target: tuple[float, float]
+    ) -> float:
+        """How far the object (its report) is out of the rope's reach [m]; positive outside.
+
+        The object can leave the cage only across the segment joining the sterns
+        (it cannot pass through the rope), and a caged object lies within the
+        ellipse whose foci are the sterns and whose major axis is the rope length
+        (the rope runs from one stern around the object to the other). The margin
+        is the larger of the object's distance in front of the stern line and its
+        distance outside that ellipse (half the excess of the focal sum). Unlike
+        :meth:`_cage_margin` it does not assume the U stays within the vessels'
+        span, which it does not in turns, when the bight swings outward.
+        """
+        off = self.stern_offset_m
+        spx = float(p[0]) - off * math.cos(headings[0])
+        spy = float(p[1]) - off * math.sin(headings[0])
+        ssx = float(p[2]) - off * math.cos(headings[1])
+        ssy = float(p[3]) - off * math.sin(headings[1])
+        dx, dy = ssx - spx, ssy - spy
+        r = math.hypot(dx, dy)
+        front = -math.inf
+        if r > 1e-6:
+            ax, ay = -dy / r, dx / r  # advancing direction: port -> starboard rotated +90 deg
+            front = (target[0] - 0.5 * (spx + ssx)) * ax + (target[1] - 0.5 * (spy + ssy)) * ay
+        focal = math.hypot(target[0] - spx, target[1] - spy) + math.hypot(
+            target[0] - ssx, target[1] - ssy
+        )
+        return max(front, 0.5 * (focal - self.rope_length_m))
+
+    def _release_gain(
+        self, point: tuple[float, float], velocity: tuple[float, float], horizon_s: float = 3.0
+    ) -> float:
+        """How much closer to the goal [m] ``point`` gets moving on at ``velocity`` [m/s].
+
+        Over at most ``horizon_s`` [s]; zero if it is moving away or barely moving.
+        """
+        gx, gy = self.goal[0] - point[0], self.goal[1] - point[1]
+        vx, vy = velocity
+        speed2 = vx * vx + vy * vy
+        closing = gx * vx + gy * vy
+        if speed2 < 0.05**2 or closing <= 0.0:
+            return 0.0
+        h = min(closing / speed2, horizon_s)
+        return math.hypot(gx, gy) - math.hypot(gx - vx * h, gy - vy * h)
+
+    def _receding(self, point: tuple[float, float], velocity: tuple[float, float]) -> bool:
+        """True when ``point`` moves (faster than 5 cm/s) away from the goal."""
+        vx, vy = velocity
+        closing = (self.goal[0] - point[0]) * vx + (self.goal[1] - point[1]) * vy
+        return vx * vx + vy * vy >= 0.05**2 and closing <= 0.0
+
+    def _dwelt(self, t: float, gap: float) -> bool:
+        """True when the object has hovered near the goal for ``release_dwell_s``.
+
+        Near: every estimate of the window within ``release_radius_m + 1.5`` m
+        of the goal and their mean within ``release_radius_m +
+        release_pass_margin_m`` (averaging a window of reports beats the
+        puck's noise). The formation cannot hover, so an object held there is
+        as close as this pass will bring it.
+        """
+        c = self.config
+        self.gap_window.append((t, gap))
+        while self.gap_window and self.gap_window[0][0] < t - c.release_dwell_s:
+            self.gap_window.pop(0)
+        if gap >= c.release_radius_m + 1.5:
+            self.gap_window.clear()
+            return False
+        if not self.gap_window or t - self.gap_window[0][0] < c.release_dwell_s - 1e-6:
+            return False
+        if any(g >= c.release_radius_m + 1.5 for _, g in self.gap_window):
+            return False
+        mean = sum(g for _, g in self.gap_window) / len(self.gap_window)
+        return mean < c.release_radius_m + c.release_pass_margin_m
 
     def _passed(self, p: FloatArray, point: tuple[float, float]) -> bool:
         """True when the goal is behind ``point`` along the formation's advancing direction."""
@@ -405,13 +490,18 @@ class Supervisor:
             reason = self._switch(b.t, self.resume, "formation untwisted")
 
         # ---- own thresholds ----
-        # Capture needs the object inside; loss needs it clearly outside (2 m) for a
-        # while: a false loss makes the formation leave the object behind.
+        # Capture needs the object inside the U as the vessels see it; loss needs
+        # it clearly (2 m) out of the rope's reach for a while: a false loss makes
+        # the formation leave the object behind.
         margin = self._cage_margin(p, b.target) if self.caging else math.inf
+        escape = self._escape_margin(p, headings, b.target) if self.caging else -math.inf
         self.caged_ticks = self.caged_ticks + 1 if margin > 0.0 else 0
-        self.uncaged_ticks = self.uncaged_ticks + 1 if margin < -c.lost_margin_m else 0
+        self.uncaged_ticks = self.uncaged_ticks + 1 if escape > c.lost_margin_m else 0
         if self.phase is Phase.APPROACH:
-            if math.dist(bary, b.target) < c.approach_threshold_m:
+            if self.caging and self.caged_ticks >= c.caged_confirm_ticks:
+                # e.g. after a false loss, or an object that drifted into the U
+                reason = self._enter(b, p, Phase.OVERTAKE, "target already inside the U")
+            elif math.dist(bary, b.target) < c.approach_threshold_m:
                 reason = self._enter(b, p, Phase.OVERTAKE, "barycenter within threshold of target")
             elif self._passed_between(p, b.target):
                 reason = self._enter(b, p, Phase.OVERTAKE, "target passed between the vessels")
@@ -434,14 +524,29 @@ class Supervisor:
             # With an object, steer the object (the reported target) to the goal.
             point = b.target if self.caging else bary
             gap = math.dist(point, self.goal)
+            if gap < c.release_radius_m:
+                self.near_best = min(self.near_best, gap)
             if self.caging and self.uncaged_ticks >= c.lost_ticks:
                 reason = self._retry(b, p, "target lost during transport: recapture")
-            elif gap < c.release_radius_m:
+            elif gap < c.release_radius_m and (
+                not self.caging
+                or gap > self.near_best + 0.2
+                or self._release_gain(point, b.target_velocity) < 0.3
+            ):
+                # With an object: not while it is still closing on the goal (released
+                # near its closest approach, the estimate's error has more room).
                 what = "object" if self.caging else "barycenter"
                 reason = self._enter(b, p, Phase.RELEASE, f"{what} within release radius")
-            elif gap < c.release_radius_m + c.release_pass_margin_m and self._passed(p, point):
-                # The formation cannot reverse: once the goal is behind it, coming
-                # closer means a full circle; release now.
+            elif self.caging and self._dwelt(b.t, gap):
+                reason = self._enter(
+                    b, p, Phase.RELEASE, f"object held near the goal for {c.release_dwell_s:.0f} s"
+                )
+            elif gap < c.release_radius_m + c.release_pass_margin_m and (
+                self._passed(p, point) or (self.caging and self._receding(point, b.target_velocity))
+            ):
+                # The formation cannot reverse: once the goal is behind it (or the
+                # object moves away from it), coming closer means a full circle;
+                # release now.
                 reason = self._enter(b, p, Phase.RELEASE, "goal passed within release margin")
             elif self.caging:
                 if gap < self.best_gap - c.transport_stall_progress_m:
@@ -487,6 +592,8 @@ class Supervisor:
                 self.pass_start = None
         if phase is Phase.TRANSPORT:
             self.best_gap, self.best_gap_t = math.inf, b.t
+            self.near_best = math.inf
+            self.gap_window = []
             self.pass_start = None
         if phase is Phase.RELEASE:
             self.release_t = b.t
@@ -563,12 +670,14 @@ class Supervisor:
             # close to the goal the bearing is noise: keep the reference
             near = math.hypot(dx, dy) <= 2.0 * c.approach_threshold_m
             aim = self.angle_ref if near and not math.isnan(self.angle_ref) else math.atan2(dy, dx)
-        angle, rate = self._reference(b.t, aim, current)
+        turn = wrap_angle(aim - current)
+        wheel = phase in (Phase.APPROACH, Phase.TRANSPORT) and abs(turn) > c.turn_first_rad
+        rate_max = c.turn_first_rate_rad_s if wheel else c.orientation_rate_rad_s
+        angle, rate = self._reference(b.t, aim, current, rate_max)
         safety = self._safety_tasks(p, angle)
         orientation = OrientationTask(desired=angle, gain=g.orientation, desired_rate=rate)
         bary_goal = goal
-        turn = wrap_angle(aim - current)
-        if phase in (Phase.APPROACH, Phase.TRANSPORT) and abs(turn) > c.turn_first_rad:
+        if wheel:
             # Turn first: a large turn done on the spot would make the boats reverse
             # (and the rope foul), and a fast barycenter would orbit the goal; aim the
             # barycenter at a point close ahead, turn_first_rad off the formation's
