@@ -43,8 +43,8 @@ class TargetTracker:
             at most this long [s] (a silent puck is not dead-reckoned away).
 
     Raises:
-        ConfigError: a parameter is not finite or not > 0 (``noise_m`` may be 0
-            only in the sense of "very small": it is floored at 1 mm).
+        ConfigError: a parameter is not finite, or not > 0 (``noise_m`` >= 0; a
+            zero is floored at 1 mm, which keeps the filter well posed).
     """
 
     noise_m: float = 1.0

@@ -45,13 +45,16 @@ def belief(
     target: tuple[float, float],
     peer_phase: Phase = Phase.APPROACH,
     attempt: int = 0,
+    target_velocity: tuple[float, float] = (0.0, 0.0),
+    heading: float = NORTH,
 ) -> Belief:
     return Belief(
         t=t,
-        own=VesselInfo(port, (0.0, 0.0), NORTH),
-        peer=VesselInfo(stbd, (0.0, 0.0), NORTH, phase=peer_phase, attempt=attempt),
+        own=VesselInfo(port, (0.0, 0.0), heading),
+        peer=VesselInfo(stbd, (0.0, 0.0), heading, phase=peer_phase, attempt=attempt),
         peer_silent_s=0.1,
         target=target,
+        target_velocity=target_velocity,
     )
 
 
@@ -102,6 +105,91 @@ def test_loss_during_transport_sends_both_back_to_approach() -> None:
         belief(31.0, (-5.0, 40.0), (5.0, 40.0), (30.0, 30.0), peer_phase=Phase.OVERTAKE, attempt=1)
     )
     assert phase(sup) == Phase.OVERTAKE
+
+
+def transporting(goal: tuple[float, float] = (0.0, 100.0)) -> Supervisor:
+    """A caging supervisor in TRANSPORT, boats at y = 36 (x = -5, 5), object at (0, 30)."""
+    sup = Supervisor(role="port", goal=goal, caging=True)
+    sup.step(belief(0.0, (-5.0, 0.0), (5.0, 0.0), (0.0, 30.0), peer_phase=Phase.INIT))
+    sup.step(belief(1.0, (-5.0, 28.0), (5.0, 28.0), (0.0, 30.0)))
+    for k in range(3):
+        sup.step(belief(2.0 + k, (-5.0, 36.0), (5.0, 36.0), (0.0, 30.0)))
+    assert phase(sup) == Phase.TRANSPORT
+    return sup
+
+
+def test_loss_is_judged_on_the_rope_reach_not_on_the_vessels_span() -> None:
+    """Boats 10 m apart at y = 40 (sterns at y = 38.95), rope 20 m. In a turn the bight
+    swings out: an object 3 m outside the starboard vessel's side and 5 m back is 3 m
+    outside their span (lost by the span test) but within the rope's reach (focal sum
+    18.6 m < 20 m): not lost, however long. Beyond the reach (13 m back: focal sum
+    26.5 m) or 3 m in front of the sterns: lost after lost_ticks."""
+    sup = transporting()
+    for k in range(3 * sup.config.lost_ticks):
+        sup.step(belief(10.0 + k, (-5.0, 40.0), (5.0, 40.0), (8.0, 35.0)))
+    assert phase(sup) == Phase.TRANSPORT
+    assert sup.uncaged_ticks == 0
+    for target in ((3.0, 27.0), (0.0, 42.0)):
+        lost = transporting()
+        for k in range(lost.config.lost_ticks):
+            lost.step(belief(10.0 + k, (-5.0, 40.0), (5.0, 40.0), target))
+        assert phase(lost) == Phase.APPROACH, target
+        assert "recapture" in lost.transitions[-1][2]
+
+
+def test_an_object_already_inside_the_u_ends_the_approach() -> None:
+    """After a (false) loss the object may still hang in the rope, several metres behind
+    the boats: APPROACH, which would chase it forever, hands over to OVERTAKE once the
+    report is inside the U for caged_confirm_ticks, and OVERTAKE at once to TRANSPORT."""
+    sup = caging_supervisor()
+    n = sup.config.caged_confirm_ticks
+    for k in range(n - 1):
+        sup.step(belief(1.0 + k, (-5.0, 16.0), (5.0, 16.0), (0.0, 8.0)))
+    assert phase(sup) == Phase.APPROACH
+    sup.step(belief(float(n), (-5.0, 16.0), (5.0, 16.0), (0.0, 8.0)))
+    assert phase(sup) == Phase.OVERTAKE
+    assert sup.transitions[-1][2] == "target already inside the U"
+    sup.step(belief(n + 1.0, (-5.0, 16.5), (5.0, 16.5), (0.0, 8.5)))
+    assert phase(sup) == Phase.TRANSPORT
+
+
+def test_release_waits_for_the_closest_approach() -> None:
+    """Object 1.9 m from the goal but still closing on it at 0.5 m/s (it will pass 0.3 m
+    from it): no release; once it no longer gains 0.3 m in 3 s: release. An object that
+    recedes from the goal within the pass margin is released too."""
+    goal = (0.0, 60.0)
+    sup = transporting(goal)
+    sup.step(belief(10.0, (-5.0, 64.0), (5.0, 64.0), (0.3, 58.1), target_velocity=(0.0, 0.5)))
+    assert phase(sup) == Phase.TRANSPORT
+    sup.step(belief(11.0, (-5.0, 64.5), (5.0, 64.5), (0.3, 58.6), target_velocity=(0.0, 0.5)))
+    assert phase(sup) == Phase.TRANSPORT
+    sup.step(belief(12.0, (-5.0, 65.5), (5.0, 65.5), (0.3, 59.9), target_velocity=(0.0, 0.5)))
+    assert phase(sup) == Phase.RELEASE
+    assert sup.transitions[-1][2] == "object within release radius"
+    # 2.2 m out, closing, then receding (the goal not yet behind the formation):
+    # inside release_radius_m + release_pass_margin_m = 2.25 m, released as it recedes
+    rec = transporting(goal)
+    rec.step(belief(10.0, (-5.0, 64.0), (5.0, 64.0), (2.2, 59.9), target_velocity=(-0.3, 0.0)))
+    assert phase(rec) == Phase.TRANSPORT
+    rec.step(belief(11.0, (-5.0, 64.0), (5.0, 64.0), (2.2, 59.95), target_velocity=(0.3, 0.0)))
+    assert phase(rec) == Phase.RELEASE
+    assert rec.transitions[-1][2] == "goal passed within release margin"
+
+
+def test_an_object_held_near_the_goal_is_released_after_the_dwell() -> None:
+    """The formation cannot hover: an object whose reports hang 2.05-2.35 m from the goal
+    (mean 2.2 m < 2.25 m), not moving, is released after release_dwell_s, not before."""
+    goal = (0.0, 60.0)
+    sup = transporting(goal)
+    dwell = sup.config.release_dwell_s
+    t = 10.0
+    while phase(sup) == Phase.TRANSPORT and t < 10.0 + 2 * dwell:
+        r = 2.2 + (0.15 if int(t) % 2 else -0.15)
+        sup.step(belief(t, (-5.0, 64.0), (5.0, 64.0), (r * 0.6, 60.0 - r * 0.8)))
+        t += 1.0
+    assert phase(sup) == Phase.RELEASE
+    assert t - 11.0 == pytest.approx(dwell, abs=1.01)
+    assert "held near the goal" in sup.transitions[-1][2]
 
 
 def test_stalled_transport_makes_a_new_pass_and_resumes() -> None:

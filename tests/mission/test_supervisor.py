@@ -154,3 +154,28 @@ def test_large_turn_aims_the_barycenter_ahead_first() -> None:
     assert plan.barycenter_goal == (0.0, -40.0)  # the mission goal, for the figures
     assert bary.desired[1] > 0.0  # the task's goal: a point close ahead
     assert math.dist(bary.desired, (0.0, 0.0)) <= SupervisorConfig().turn_lead_m + 1e-9
+
+
+def test_the_turn_first_wheel_turns_faster_than_the_formation_otherwise() -> None:
+    """A turn above turn_first_rad (target behind) feeds the orientation task the rate
+    turn_first_rate_rad_s: slowed to the short lead, the formation can turn faster without
+    a boat backing up, and a shorter wheel does not orbit the goal. A small turn keeps
+    orientation_rate_rad_s."""
+    cfg = SupervisorConfig()
+    assert cfg.turn_first_rate_rad_s > cfg.orientation_rate_rad_s
+
+    def rate(target: tuple[float, float]) -> float:
+        sup = Supervisor(role="port", goal=GOAL, config=cfg)
+        sup.step(belief(0.0))
+        b = Belief(
+            1.0,
+            VesselInfo((-5.0, 0.0), (0, 0), NORTH),
+            VesselInfo((5.0, 0.0), (0, 0), NORTH, phase=Phase.APPROACH),
+            0.1,
+            target,
+        )
+        task = next(t for t in sup.step(b).tasks if isinstance(t, OrientationTask))
+        return abs(task.desired_rate[0])
+
+    assert rate((-30.0, -30.0)) == pytest.approx(cfg.turn_first_rate_rad_s)
+    assert rate((10.0, 40.0)) == pytest.approx(cfg.orientation_rate_rad_s)

@@ -1,0 +1,73 @@
+"""The active target's tracker: a constant-velocity Kalman filter of noisy, late fixes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hqp_caging.errors import ConfigError
+from hqp_caging.tracking import TargetTracker
+
+
+def test_noise_free_fixes_of_a_steady_target_are_followed_without_lag() -> None:
+    """Fixes of a target at 0.5 m/s (1 Hz, stamped at their measurement time): after a few
+    fixes the position asked for half a second later is where the target is by then."""
+    trk = TargetTracker(noise_m=0.0)
+    vx, vy = 0.3, 0.4
+    for k in range(10):
+        assert trk.update(2.0 + vx * k, -1.0 + vy * k, float(k))
+    x, y = trk.position(9.5)
+    assert x == pytest.approx(2.0 + vx * 9.5, abs=1e-3)
+    assert y == pytest.approx(-1.0 + vy * 9.5, abs=1e-3)
+    assert trk.velocity == pytest.approx((vx, vy), abs=1e-3)
+
+
+def test_noisy_fixes_of_a_towed_object_have_no_lag_and_less_noise_than_a_fix() -> None:
+    """1 m per-axis noise, 1 Hz, target at 0.5 m/s: at 1 Hz ticks, 0.3 s after each fix,
+    the along-track bias stays under 0.15 m (a first-order smoother of 2 s lags by
+    0.5 * 2 = 1 m) and the RMS error is well under the 1.41 m of a single fix."""
+    rng = np.random.default_rng(7)
+    trk = TargetTracker(noise_m=1.0)
+    along, err = [], []
+    for k in range(600):
+        t = float(k)
+        tx, ty = 0.5 * t, 0.0
+        trk.update(tx + rng.normal(0.0, 1.0), ty + rng.normal(0.0, 1.0), t)
+        if k >= 30:
+            x, y = trk.position(t + 0.3)
+            along.append(x - 0.5 * (t + 0.3))
+            err.append(math.hypot(x - 0.5 * (t + 0.3), y))
+    assert abs(float(np.mean(along))) < 0.15
+    assert float(np.sqrt(np.mean(np.square(err)))) < 0.8
+
+
+def test_stale_bad_and_out_of_order_fixes_are_ignored() -> None:
+    """NaN/inf and fixes not newer than the last are refused; the state is unchanged; a
+    silent puck is extrapolated at most max_extrapolation_s."""
+    trk = TargetTracker(noise_m=0.0, max_extrapolation_s=2.0)
+    assert not trk.has_fix
+    for k in range(5):
+        trk.update(float(k), 0.0, float(k))
+    before = trk.position(4.0)
+    assert not trk.update(math.nan, 0.0, 5.0)
+    assert not trk.update(0.0, math.inf, 5.0)
+    assert not trk.update(100.0, 100.0, 3.0)  # older than the last fix
+    assert not trk.update(100.0, 100.0, 4.0)  # same stamp
+    assert trk.position(4.0) == before
+    assert trk.position(60.0)[0] == pytest.approx(6.0, abs=1e-3)  # 4 m + 1 m/s * 2 s
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("noise_m", -1.0),
+        ("accel_psd", 0.0),
+        ("initial_speed_std", math.nan),
+        ("max_extrapolation_s", -2.0),
+    ],
+)
+def test_bad_parameters_are_refused_naming_the_field(field: str, value: float) -> None:
+    with pytest.raises(ConfigError, match=field):
+        TargetTracker(**{field: value})
