@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -69,5 +70,6 @@ def test_stale_bad_and_out_of_order_fixes_are_ignored() -> None:
     ],
 )
 def test_bad_parameters_are_refused_naming_the_field(field: str, value: float) -> None:
+    kwargs: dict[str, Any] = {field: value}
     with pytest.raises(ConfigError, match=field):
-        TargetTracker(**{field: value})
+        TargetTracker(**kwargs)
