@@ -11,7 +11,8 @@ Part 2 (``--part campaign``): a seeded set of sweep scenarios with the rope
 link loss), NSB and HQP, compensation on and off; prints the success table
 (delivered and never lost) and writes ``out/rope_study/campaign.csv``.
 
-Usage: ``python experiments/rope_study.py [--part tracking|campaign|both] [--count N]``
+Usage: ``python experiments/rope_study.py [--part tracking|campaign|both] [--count N]
+[--generator-seed S]``
 """
 
 from __future__ import annotations
@@ -136,8 +137,10 @@ def _run(args: tuple[Scenario, str, bool]) -> dict[str, Any]:
     }
 
 
-def part_campaign(count: int, jobs: int) -> None:
-    scenarios = generate("sweep", count, 0, overrides={"mission": {"duration_s": 900.0}})
+def part_campaign(count: int, jobs: int, generator_seed: int = 0) -> None:
+    scenarios = generate(
+        "sweep", count, generator_seed, overrides={"mission": {"duration_s": 900.0}}
+    )
     work = [(s, c, ff) for ff in (True, False) for c in ("hqp", "nsb") for s in scenarios]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=jobs) as pool:
@@ -150,8 +153,8 @@ def part_campaign(count: int, jobs: int) -> None:
         w.writeheader()
         w.writerows(rows)
     print(
-        f"rope campaign: {count} sweep scenarios x 2 controllers x compensation on/off, "
-        f"{wall:.0f} s wall ({jobs} jobs)"
+        f"rope campaign: {count} sweep scenarios (generator seed {generator_seed}) x 2 "
+        f"controllers x compensation on/off, {wall:.0f} s wall ({jobs} jobs)"
     )
     print(
         "| controller | feed-forward | success | lost (never recaptured) | runs with a "
@@ -170,6 +173,13 @@ def part_campaign(count: int, jobs: int) -> None:
                 f"| {c} | {'on' if ff else 'off'} | {ok}/{len(rs)} | {lost} | {rec} | "
                 f"{dur:.0f} | {rtf:.0f}x |"
             )
+    failed = [r for r in rows if r["controller"] == "hqp" and r["feedforward"] and not r["success"]]
+    for r in failed:
+        print(
+            f"HQP (feed-forward on) failed: {r['scenario']}: object "
+            f"{r['object_goal_distance_m']} m from the goal at {r['duration_s']:.0f} s"
+            + (" (time limit)" if r["duration_s"] >= 900.0 else " (released outside the radius)")
+        )
     print(f"wrote {out / 'campaign.csv'}")
 
 
@@ -179,11 +189,12 @@ def main() -> int:
     ap.add_argument("--count", type=int, default=50)
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--generator-seed", type=int, default=0, help="seed of the sweep generator")
     args = ap.parse_args()
     if args.part in ("tracking", "both"):
         part_tracking(args.seeds)
     if args.part in ("campaign", "both"):
-        part_campaign(args.count, args.jobs)
+        part_campaign(args.count, args.jobs, args.generator_seed)
     return 0
 
 
