@@ -194,12 +194,21 @@ def rehearse(
         python: interpreter for the child processes.
 
     Raises:
-        ConfigError: invalid arguments, or the simulator did not start.
+        ConfigError: invalid arguments, the simulator did not start, or it
+            recorded nothing (the nodes never connected).
     """
     scenario = load_scenario(scenario_path) if scenario_path else default_scenario()
     if not (math.isfinite(speedup) and speedup > 0.0):
         raise ConfigError("--speedup", speedup, "must be a finite number > 0")
     out.mkdir(parents=True, exist_ok=True)
+    # A previous rehearsal's records in the same directory would read as this
+    # run's nodes having finished (and stop the vehicle simulator at once).
+    for stale in (
+        *(out / role / "node.json" for role in ROLES),
+        out / "vehicles" / "vehicles.json",
+        out / "vehicles" / "vehicles.npz",
+    ):
+        stale.unlink(missing_ok=True)
     keys = out / "keys"
     keys.mkdir(exist_ok=True)
     link_key, signing_key = keys / "link.key", keys / "signing.key"
@@ -415,6 +424,13 @@ def _merge(
         if values == {"both vessels done"}
         else "; ".join(f"{role}: {why}" for role, why in reasons.items())
     )
+    if any(len(truth[role]) == 0 for role in ROLES):
+        raise ConfigError(
+            "vehicle_sim",
+            exit_codes,
+            "recorded no vehicle states (the nodes never connected: see "
+            f"{out / 'port.log'}, {out / 'starboard.log'} and {out / 'vehicles.log'})",
+        )
     goal = scenario.local(scenario.goal)
     summary = summarize(
         scenario,

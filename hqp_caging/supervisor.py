@@ -20,8 +20,16 @@ priority list, the desired values and the hard limits of that phase
   object, the object is steered to the goal; if it comes no closer (by
   ``transport_stall_progress_m``) for ``transport_stall_s`` while within half
   a rope length of the goal, a *new pass* starts: OVERTAKE as a new attempt,
-  its run measured from the barycenter, then TRANSPORT again;
-* ``RELEASE``: stop for ``release_hold_s``, then ``DONE``.
+  its run measured from the barycenter, then TRANSPORT again. TRANSPORT
+  ends in RELEASE when the object (barycenter without one) is within
+  ``release_radius_m`` and no longer closing on the goal, within
+  ``release_radius_m + release_pass_margin_m`` once the goal has passed
+  behind the formation or the object recedes from it, or after
+  ``release_dwell_s`` with the object hovering near it. An object judged
+  ``lost_margin_m`` out of the rope's reach (:meth:`Supervisor._escape_margin`)
+  for ``lost_ticks`` sends both back to APPROACH (a recapture);
+* ``RELEASE``: stop for ``release_hold_s`` (with an object: open the
+  formation), then ``DONE``.
 
 A vessel switches on its own thresholds *or* when its peer reports a later
 phase, so that both vessels switch together although they measure slightly

@@ -46,13 +46,18 @@ duration_s = 250.0
 
 @pytest.mark.filterwarnings("ignore:No artists with labels")
 def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
-    """The default mission (rope, object) over MAVLink and UDP: nodes in step, capture, clean exit.
+    """The default mission (rope, object) over MAVLink and UDP: nodes in step, capture, clean exit,
+    into a directory that holds a previous run's node records.
 
     Whether the formation also delivers without crossing varies from run to
     run with the timing (see README, Running on boats); the plumbing must not.
     """
     scenario = tmp_path / "echo.toml"
     scenario.write_text(SCENARIO)
+    # a previous rehearsal's records in the same directory must not read as this run's
+    for role in ("port", "starboard"):
+        (tmp_path / "out" / role).mkdir(parents=True)
+        (tmp_path / "out" / role / "node.json").write_text('{"stale": true}')
     res = rehearse(scenario, tmp_path / "out", speedup=20.0, timeout_s=240.0)
     s = res.summary
     assert res.exit_codes == {"vehicle_sim": 0, "port": 0, "starboard": 0}
