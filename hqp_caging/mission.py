@@ -111,7 +111,7 @@ def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
         no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
         caging=scenario.rope.enabled,
         rope_length_m=scenario.rope.length_m,
-        stern_offset_m=-RopeConfig().attachment[0],
+        stern_offset_m=-RopeConfig.attachment[0],  # the rig uses the default attachment
     )
 
 

@@ -335,6 +335,19 @@ class Supervisor:
         )
         return max(front, 0.5 * (focal - self.rope_length_m))
 
+    def _closing(
+        self, point: tuple[float, float], velocity: tuple[float, float]
+    ) -> tuple[float, float] | None:
+        """(closing, speed^2) of ``point`` on the goal, or None below 5 cm/s.
+
+        ``closing`` [m^2/s] is (goal - point) . velocity: positive when it approaches.
+        """
+        vx, vy = velocity
+        speed2 = vx * vx + vy * vy
+        if speed2 < 0.05**2:
+            return None
+        return (self.goal[0] - point[0]) * vx + (self.goal[1] - point[1]) * vy, speed2
+
     def _release_gain(
         self, point: tuple[float, float], velocity: tuple[float, float], horizon_s: float = 3.0
     ) -> float:
@@ -342,20 +355,17 @@ class Supervisor:
 
         Over at most ``horizon_s`` [s]; zero if it is moving away or barely moving.
         """
-        gx, gy = self.goal[0] - point[0], self.goal[1] - point[1]
-        vx, vy = velocity
-        speed2 = vx * vx + vy * vy
-        closing = gx * vx + gy * vy
-        if speed2 < 0.05**2 or closing <= 0.0:
+        motion = self._closing(point, velocity)
+        if motion is None or motion[0] <= 0.0:
             return 0.0
-        h = min(closing / speed2, horizon_s)
-        return math.hypot(gx, gy) - math.hypot(gx - vx * h, gy - vy * h)
+        h = min(motion[0] / motion[1], horizon_s)
+        gx, gy = self.goal[0] - point[0], self.goal[1] - point[1]
+        return math.hypot(gx, gy) - math.hypot(gx - velocity[0] * h, gy - velocity[1] * h)
 
     def _receding(self, point: tuple[float, float], velocity: tuple[float, float]) -> bool:
         """True when ``point`` moves (faster than 5 cm/s) away from the goal."""
-        vx, vy = velocity
-        closing = (self.goal[0] - point[0]) * vx + (self.goal[1] - point[1]) * vy
-        return vx * vx + vy * vy >= 0.05**2 and closing <= 0.0
+        motion = self._closing(point, velocity)
+        return motion is not None and motion[0] <= 0.0
 
     def _dwelt(self, t: float, gap: float) -> bool:
         """True when the object has hovered near the goal for ``release_dwell_s``.
@@ -373,9 +383,7 @@ class Supervisor:
         if gap >= c.release_radius_m + 1.5:
             self.gap_window.clear()
             return False
-        if not self.gap_window or t - self.gap_window[0][0] < c.release_dwell_s - 1e-6:
-            return False
-        if any(g >= c.release_radius_m + 1.5 for _, g in self.gap_window):
+        if t - self.gap_window[0][0] < c.release_dwell_s - 1e-6:
             return False
         mean = sum(g for _, g in self.gap_window) / len(self.gap_window)
         return mean < c.release_radius_m + c.release_pass_margin_m
