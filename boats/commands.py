@@ -1,6 +1,6 @@
 """``hqp-caging boat`` and ``hqp-caging rehearse``: argument definitions and entry points.
 
-Kept apart from :mod:`hqp_caging.cli` so that the main command line imports
+Kept apart from :mod:`hqp_caging.app.cli` so that the main command line imports
 nothing of the boat side until one of these commands runs.
 """
 
@@ -70,8 +70,8 @@ def boat_main(args: argparse.Namespace) -> int:
     from boats.keys import link_key, load_key
     from boats.link import PeerLink, parse_address
     from boats.node import Node, write_node_outputs
+    from hqp_caging.app.scenario import default_scenario, load_scenario
     from hqp_caging.errors import ConfigError
-    from hqp_caging.scenario import default_scenario, load_scenario
 
     if args.verbose:
         logging.getLogger().setLevel(logging.INFO)
@@ -136,7 +136,7 @@ def boat_main(args: argparse.Namespace) -> int:
 def rehearse_main(args: argparse.Namespace) -> int:
     """Run a rehearsal; returns 0 when it ran (its success is in ``summary.json``)."""
     from boats.rehearse import parse_kill, rehearse
-    from hqp_caging.scenario import default_scenario, load_scenario
+    from hqp_caging.app.scenario import default_scenario, load_scenario
 
     scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
     controller = args.controller or scenario.controller.kind

@@ -20,7 +20,7 @@ Commands. Two ways, chosen in the configuration (:class:`CommandMode`):
 * ``setpoint``: a velocity and heading setpoint (GUIDED), the autopilot closes
   the heading and speed loops;
 * ``manual_control`` / ``rc_override``: the project's own low-level loop
-  (:class:`~hqp_caging.lowlevel.LowLevelController`) computes thrusters and
+  (:class:`~hqp_caging.control.lowlevel.LowLevelController`) computes thrusters and
   rudder; the driver sends throttle and steering (:func:`throttle_steering`),
   the way ArduPilot Rover's skid-steering mixer takes them (MANUAL mode).
 """
@@ -34,9 +34,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from boats.frames import ned_to_enu_velocity, ned_yaw_to_enu
-from hqp_caging.geo import GeoOrigin
-from hqp_caging.sim.actuators import ActuatorCommand
-from hqp_caging.sim.estimator import StateEstimate
+from hqp_caging.interfaces.actuation import ActuatorCommand
+from hqp_caging.interfaces.estimate import StateEstimate
+from hqp_caging.interfaces.geodesy import GeoOrigin
 
 __all__ = [
     "CommandMode",

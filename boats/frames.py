@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from hqp_caging.errors import ConfigError
-from hqp_caging.geometry import wrap_angle
+from hqp_caging.interfaces.geometry import wrap_angle
 
 __all__ = [
     "ROVER_MODES",

@@ -11,7 +11,7 @@ offset  size  type       field
 2       1     uint8      version = 2
 3       1     uint8      kind = 1 (vessel state)
 4       1     uint8      sender: 0 = port, 1 = starboard
-5       1     uint8      supervisor phase (:class:`hqp_caging.supervisor.Phase` value)
+5       1     uint8      supervisor phase (:class:`hqp_caging.mission.supervisor.Phase` value)
 6       1     uint8      flags: bit 0 ready, bit 1 safety stop (boat stopped, do not follow),
                          bits 2-7 capture attempt mod 64 (version 2)
 7       1     uint8      stop code (:data:`STOP_CODES`), 0 when no stop
@@ -28,7 +28,7 @@ offset  size  type       field
 
 Positions, velocities and headings are in the MAVLink conventions (geodetic,
 NED, compass), so the two boats need not share a local origin; the receiver
-converts to its local ENU frame with its own :class:`~hqp_caging.geo.GeoOrigin`.
+converts to its local ENU frame with its own :class:`~hqp_caging.interfaces.geodesy.GeoOrigin`.
 The link key is derived from the shared key file (:func:`boats.keys.link_key`).
 
 A receiver (:class:`LinkReceiver`) checks, in this order, and drops and counts
@@ -54,7 +54,7 @@ supervisor, which holds after ``peer_timeout_s`` exactly as when the peer is
 lost, and the node logs the peer's stop code.
 
 Loss, latency and reordering are otherwise left to
-:class:`~hqp_caging.peer.PeerTracker`, as in the simulator.
+:class:`~hqp_caging.mission.peer.PeerTracker`, as in the simulator.
 """
 
 from __future__ import annotations
@@ -73,10 +73,10 @@ from dataclasses import dataclass, field
 from boats.errors import PacketError
 from boats.frames import deg_to_e7, e7_to_deg, enu_to_ned_velocity, ned_to_enu_velocity
 from hqp_caging.errors import ConfigError
-from hqp_caging.geo import GeoOrigin
-from hqp_caging.geometry import compass_deg_to_yaw, yaw_to_compass_deg
-from hqp_caging.peer import PeerMessage
-from hqp_caging.supervisor import Phase
+from hqp_caging.interfaces.geodesy import GeoOrigin
+from hqp_caging.interfaces.geometry import compass_deg_to_yaw, yaw_to_compass_deg
+from hqp_caging.interfaces.peer import PeerMessage
+from hqp_caging.interfaces.phase import Phase
 
 __all__ = [
     "MAGIC",

@@ -80,7 +80,7 @@ from boats.frames import (
     rover_mode_number,
 )
 from hqp_caging.errors import ConfigError
-from hqp_caging.sim.actuators import ActuatorCommand
+from hqp_caging.interfaces.actuation import ActuatorCommand
 
 __all__ = ["TYPE_MASK_VELOCITY_YAW", "MavlinkDriver", "VehicleClock"]
 

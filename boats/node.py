@@ -1,7 +1,7 @@
 """The on-board node: one boat's supervisor, merger and low-level loop on the vehicle clock.
 
 A :class:`Node` wires the project's driver-agnostic
-:class:`~hqp_caging.agent.Agent` (supervisor + merger + peer tracker) to a
+:class:`~hqp_caging.mission.agent.Agent` (supervisor + merger + peer tracker) to a
 :class:`~boats.driver.Driver` and a :class:`~boats.link.PeerLink`, and runs
 its layers at their rates in *vehicle* time, like the simulator's scheduler
 (paper Figure 7):
@@ -22,19 +22,20 @@ record                  ``mission.control_rate_hz``   own and peer track
 
 Start: connect, wait for telemetry and the vehicle clock, switch to GUIDED
 (setpoint path) or MANUAL (own low-level loop) and arm. End: both vessels
-done, a hold of :data:`hqp_caging.mission.HOLD_ABORT_S` (peer lost), a safety
+done, a hold of :data:`hqp_caging.app.builders.HOLD_ABORT_S` (peer lost), a safety
 stop (after ``safety.stop_linger_s``), the scenario's duration, or SIGINT /
 SIGTERM. In every case the boat is stopped (zero command, HOLD, disarm) before
 the node exits, and the reason is in ``summary.json`` (``stop_reason``).
 
 Outputs in ``--out``: ``summary.json``, ``timeseries.csv``, the four figures
-and ``log.mcap`` as :func:`hqp_caging.report.write_outputs` writes them, from
+and ``log.mcap`` as :func:`hqp_caging.app.report.write_outputs` writes them, from
 this node's belief (own telemetry and the peer's messages, not ground truth),
 and ``node.json`` (everything, for :mod:`boats.rehearse`).
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import logging
 import math
@@ -55,24 +56,17 @@ from boats.driver import CommandMode, Driver, estimate_from_state
 from boats.errors import DriverError
 from boats.link import STOP_CODES, PeerLink
 from boats.safety import SafetyEvent, SafetyMonitor
-from hqp_caging.agent import Agent
-from hqp_caging.lowlevel import LowLevelController
-from hqp_caging.mission import (
-    HOLD_ABORT_S,
-    MissionResult,
-    build_merger,
-    build_supervisor,
-    lowlevel_config,
-    summarize,
-)
-from hqp_caging.peer import PeerMessage
-from hqp_caging.scenario import Scenario
-from hqp_caging.sim.actuators import STOP
-from hqp_caging.sim.estimator import StateEstimate
-from hqp_caging.sim.jit import settle_heap
-from hqp_caging.sim.params import qboat_params
-from hqp_caging.supervisor import Phase
-from hqp_caging.tracking import TargetTracker
+from hqp_caging.app.builders import HOLD_ABORT_S, build_merger, build_supervisor, lowlevel_config
+from hqp_caging.app.results import MissionResult, summarize
+from hqp_caging.app.scenario import Scenario
+from hqp_caging.control.lowlevel import LowLevelController
+from hqp_caging.interfaces.actuation import STOP
+from hqp_caging.interfaces.estimate import StateEstimate
+from hqp_caging.interfaces.hull import qboat_params
+from hqp_caging.interfaces.peer import PeerMessage
+from hqp_caging.interfaces.phase import Phase
+from hqp_caging.mission.agent import Agent
+from hqp_caging.mission.tracking import TargetTracker
 
 __all__ = ["DONE_LINGER_S", "Node", "NodeResult", "write_node_outputs"]
 
@@ -256,7 +250,7 @@ class Node:
             self._wait(self.t)  # the clock ran while the autopilot answered
             self._event("armed", mode=mode)
         self.t_start = self.t
-        settle_heap()  # no full-GC pause over the import-time objects in the control loop
+        gc.freeze()  # no full-GC pause over the import-time objects in the control loop
 
     def _retry(self, what: str, action: Callable[[], None], deadline: float) -> None:
         """Try ``action`` once a vehicle second until it succeeds (pre-arm checks take time).
@@ -528,8 +522,8 @@ def write_node_outputs(result: NodeResult, out: Path) -> list[Path]:
 
 
 def _write_mission(role: str, mission: MissionResult, out: Path) -> list[Path]:
-    from hqp_caging.mcaplog import write_mcap
-    from hqp_caging.report import write_outputs, write_timeseries
+    from hqp_caging.app.mcaplog import write_mcap
+    from hqp_caging.app.report import write_outputs, write_timeseries
 
     if role == "port":
         return write_outputs(mission, out)

@@ -11,11 +11,11 @@
 
 waits until both nodes have ended (or kills one at a given vehicle time, for
 the failure rehearsal), stops the simulator, and merges the results into a
-:class:`~hqp_caging.mission.MissionResult`: the simulator's true states, the
+:class:`~hqp_caging.app.runner.MissionResult`: the simulator's true states, the
 nodes' merger ticks and phase transitions on the simulator's time axis
 (node time + node epoch - simulator epoch). The same
-:func:`hqp_caging.mission.summarize` and
-:func:`hqp_caging.report.write_outputs` as ``hqp-caging run`` then write
+:func:`hqp_caging.app.runner.summarize` and
+:func:`hqp_caging.app.report.write_outputs` as ``hqp-caging run`` then write
 ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap``, with a
 ``rehearsal`` block added to the summary (processes, exit codes, link and
 MAVLink counters, safety stops, autopilot messages, achieved speed-up).
@@ -44,10 +44,11 @@ from typing import IO, Any, TextIO, cast
 import numpy as np
 
 from boats.keys import generate_key
-from hqp_caging.agent import Agent
+from hqp_caging.app.results import MissionResult, summarize
+from hqp_caging.app.runner import object_outcome
+from hqp_caging.app.scenario import Scenario, default_scenario, load_scenario
 from hqp_caging.errors import ConfigError
-from hqp_caging.mission import MissionResult, object_outcome, summarize
-from hqp_caging.scenario import Scenario, default_scenario, load_scenario
+from hqp_caging.mission.agent import Agent
 
 __all__ = ["RehearsalResult", "free_udp_port", "parse_kill", "rehearse"]
 
@@ -345,7 +346,7 @@ def rehearse(
         scenario, out, controller, solver, seed, wall, exit_codes, killed, speedup, command
     )
     result.summary["rehearsal"]["wall_times_s"] = {k: round(v, 2) for k, v in timing.items()}
-    from hqp_caging.report import write_outputs
+    from hqp_caging.app.report import write_outputs
 
     files = write_outputs(result, out)
     return RehearsalResult(result.summary, result, files, exit_codes)

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from boats.driver import Health
-from hqp_caging.geo import GeoOrigin
-from hqp_caging.sim.estimator import StateEstimate
+from hqp_caging.interfaces.estimate import StateEstimate
+from hqp_caging.interfaces.geodesy import GeoOrigin
 
 __all__ = ["SafetyConfig", "SafetyEvent", "SafetyMonitor", "inside_polygon"]
 

@@ -34,7 +34,7 @@ from boats.errors import DriverError
 from boats.frames import enu_to_ned_velocity, enu_yaw_to_ned, rover_mode_number
 from boats.vehicle import VehicleFleet
 from hqp_caging.errors import ConfigError
-from hqp_caging.sim.actuators import ActuatorCommand
+from hqp_caging.interfaces.actuation import ActuatorCommand
 
 __all__ = ["SimDriver", "parse_sim_url"]
 

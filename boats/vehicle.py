@@ -2,7 +2,7 @@
 
 :class:`VehicleFleet` builds the project's :class:`~hqp_caging.sim.Simulation`
 for the boats of a scenario (same environment, sensors and seeds as
-:func:`hqp_caging.mission.run_mission`), all in one world so that a rope or
+:func:`hqp_caging.app.runner.run_mission`), all in one world so that a rope or
 object coupling can join them, and puts an :class:`Autopilot` on each hull.
 Both the in-process :class:`~boats.sim_driver.SimDriver` and the MAVLink
 vehicle simulator (:mod:`boats.vehicle_sim`) drive these vehicles, so the two
@@ -16,7 +16,7 @@ The :class:`Autopilot` models what the node relies on in ArduPilot Rover
 * modes: ``MANUAL`` (throttle and steering inputs through the skid-steering
   mixer, :func:`~boats.driver.mix_throttle_steering`), ``GUIDED`` (velocity
   and heading targets; the autopilot closes the heading and speed loops,
-  modelled by the project's own :class:`~hqp_caging.lowlevel.LowLevelController`
+  modelled by the project's own :class:`~hqp_caging.control.lowlevel.LowLevelController`
   on the autopilot's state estimate), ``HOLD`` (motors stop, the boat drifts);
   any other Rover mode is accepted and behaves as ``HOLD``;
 * GUIDED target timeout: a velocity target older than 3 s stops the boat
@@ -44,12 +44,13 @@ from typing import Any
 from boats.driver import GPS_FIX_3D, VehicleState, mix_throttle_steering
 from boats.frames import ROVER_MODE_NAMES, enu_to_ned_velocity, enu_yaw_to_ned
 from hqp_caging._types import FloatArray
-from hqp_caging.geo import GeoOrigin
-from hqp_caging.geometry import compass_deg_to_yaw
-from hqp_caging.lowlevel import EstimateLike, LowLevelConfig, LowLevelController, Mode
-from hqp_caging.mission import ObjectRig, mission_seeds, scenario_environment
-from hqp_caging.scenario import Scenario
-from hqp_caging.sim.actuators import ActuatorCommand
+from hqp_caging.app.builders import mission_seeds
+from hqp_caging.app.runner import ObjectRig, scenario_environment
+from hqp_caging.app.scenario import Scenario
+from hqp_caging.control.lowlevel import EstimateLike, LowLevelConfig, LowLevelController, Mode
+from hqp_caging.interfaces.actuation import ActuatorCommand
+from hqp_caging.interfaces.geodesy import GeoOrigin
+from hqp_caging.interfaces.geometry import compass_deg_to_yaw
 from hqp_caging.sim.sensors import CompassConfig, GpsConfig
 from hqp_caging.sim.simulation import Boat, Simulation
 
@@ -295,7 +296,7 @@ class VehicleFleet:
     """The boats of a scenario, simulated together, each with an :class:`Autopilot`.
 
     With the scenario's rope (``[rope] enabled``, both boats) the fleet also
-    simulates the rope and the floating object (:class:`~hqp_caging.mission.ObjectRig`,
+    simulates the rope and the floating object (:class:`~hqp_caging.app.runner.ObjectRig`,
     seeded as ``run_mission``'s), and the object's GPS-puck reports become
     :attr:`target_report` (relayed to the nodes as MAVLink FOLLOW_TARGET). The
     rope feed-forward is off: an ArduPilot autopilot has no load-cell input.
@@ -340,7 +341,11 @@ class VehicleFleet:
             pose = scenario.port if role == "port" else scenario.starboard
             x, y = scenario.local(pose)
             boat = self.sim.add_boat(
-                role, (x, y, compass_deg_to_yaw(pose.heading_deg)), gps=gps, compass=compass
+                role,
+                (x, y, compass_deg_to_yaw(pose.heading_deg)),
+                gps=gps,
+                compass=compass,
+                controller=LowLevelController.factory(),
             )
             ap = Autopilot(boat, SYSIDS[role], autopilot)
             boat.controller = ap

@@ -69,8 +69,8 @@ import numpy as np
 from boats.frames import ROVER_MODES, deg_to_e7
 from boats.keys import load_key
 from boats.vehicle import SYSIDS, Autopilot, AutopilotConfig, VehicleFleet
+from hqp_caging.app.scenario import Scenario, default_scenario, load_scenario
 from hqp_caging.errors import ConfigError, HqpCagingError
-from hqp_caging.scenario import Scenario, default_scenario, load_scenario
 
 __all__ = ["Fault", "MavlinkEndpoint", "VehicleSimulator", "main"]
 

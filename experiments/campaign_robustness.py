@@ -16,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from hqp_caging.campaign.compare import CompareOptions, compare, parse_list
+from hqp_caging.app.campaign.compare import CompareOptions, compare, parse_list
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,9 +17,9 @@ import argparse
 import json
 from pathlib import Path
 
-from hqp_caging.mission import run_mission
-from hqp_caging.report import _clean, write_figures
-from hqp_caging.scenario import default_scenario
+from hqp_caging.app.report import _clean, write_figures
+from hqp_caging.app.runner import run_mission
+from hqp_caging.app.scenario import default_scenario
 
 
 def main() -> int:

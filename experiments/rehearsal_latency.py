@@ -3,7 +3,7 @@
 On a boat the node's own state arrives from the autopilot: the estimate of
 its last 10 Hz update, plus the link delay. The simulator's mission runner
 gives each agent the estimate of the same instant. This study runs the
-simulator's mission (``hqp_caging.mission.run_mission``) three ways, over
+simulator's mission (``hqp_caging.app.runner.run_mission``) three ways, over
 several seeds:
 
 * ``fresh``: as the simulator does;
@@ -13,7 +13,7 @@ several seeds:
   with its velocity and yaw rate, as :func:`boats.driver.estimate_from_state`
   does.
 
-It patches two private names of :mod:`hqp_caging.mission` for the duration of
+It patches two private names of :mod:`hqp_caging.app.runner` for the duration of
 the study (an experiment, not a library use).
 
 Run: ``PYTHONPATH=. python experiments/rehearsal_latency.py --seeds 6``
@@ -26,9 +26,9 @@ import math
 import statistics
 from typing import Any
 
-import hqp_caging.mission as mission
-from hqp_caging.scenario import default_scenario
-from hqp_caging.sim.estimator import StateEstimate
+import hqp_caging.app.runner as mission
+from hqp_caging.app.scenario import default_scenario
+from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.sim.simulation import Boat
 
 

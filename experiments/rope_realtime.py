@@ -35,8 +35,9 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from hqp_caging.capture import CaptureMonitor, cage_depth
+from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.sim import Environment, GustyWind, Priority, Simulation, VaryingCurrent
+from hqp_caging.sim.capture import CaptureMonitor, cage_depth
 from hqp_caging.sim.floating_object import ActiveTarget, ObjectConfig
 from hqp_caging.sim.rope import RopeConfig, RopeCoupling
 
@@ -58,8 +59,10 @@ def build(segments: int | None, seed: int = 0, substeps: int = 1, hooks: bool = 
         wind=GustyWind(1.5, -1.0, gust_sigma=0.5, seed=seed + 1),
     )
     sim = Simulation(dt=0.1, environment=env, seed=seed)
-    port = sim.add_boat("port", (0.0, 0.0, math.pi / 2))
-    stbd = sim.add_boat("starboard", (10.0, 0.0, math.pi / 2))
+    port = sim.add_boat("port", (0.0, 0.0, math.pi / 2), controller=LowLevelController.factory())
+    stbd = sim.add_boat(
+        "starboard", (10.0, 0.0, math.pi / 2), controller=LowLevelController.factory()
+    )
     rope: RopeCoupling | None = None
     obj = ObjectConfig()
     monitor = CaptureMonitor()

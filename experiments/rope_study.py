@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from hqp_caging.campaign.generators import generate
-from hqp_caging.lowlevel import TELEMETRY_COLUMNS
-from hqp_caging.mission import run_mission
-from hqp_caging.scenario import Scenario, parse_scenario
+from hqp_caging.app.campaign.generators import generate
+from hqp_caging.app.runner import run_mission
+from hqp_caging.app.scenario import Scenario, parse_scenario
+from hqp_caging.control.lowlevel import TELEMETRY_COLUMNS, LowLevelController
 from hqp_caging.sim import Priority, Simulation
 from hqp_caging.sim.floating_object import ObjectConfig
 from hqp_caging.sim.rope import RopeConfig, RopeCoupling
@@ -56,8 +56,10 @@ def maneuver(rope: bool, feedforward: bool, seed: int, speed: float = 0.6) -> di
     numbers are the low-level loop's own tracking with and without the rope.
     """
     sim = Simulation(dt=0.1, seed=seed)
-    port = sim.add_boat("port", (-5.0, 0.0, math.pi / 2))
-    stbd = sim.add_boat("starboard", (5.0, 0.0, math.pi / 2))
+    port = sim.add_boat("port", (-5.0, 0.0, math.pi / 2), controller=LowLevelController.factory())
+    stbd = sim.add_boat(
+        "starboard", (5.0, 0.0, math.pi / 2), controller=LowLevelController.factory()
+    )
     rig = None
     if rope:
         cfg = RopeConfig(diameter=0.006, mass_per_length=0.012)
@@ -72,7 +74,7 @@ def maneuver(rope: bool, feedforward: bool, seed: int, speed: float = 0.6) -> di
             b.command(t, speed * math.cos(course), speed * math.sin(course))
             if rig is not None and feedforward:
                 x_, _, n_ = rig.body_wrench(k, b.vessel.state[2])
-                b.controller.set_feedforward(x_, n_)
+                b.loop.set_feedforward(x_, n_)
 
     sim.add_layer("cmd", 10.0, command, priority=Priority.ESTIMATOR, record=False)
     sim.run(120.0)

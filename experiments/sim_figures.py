@@ -30,6 +30,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from hqp_caging._types import FloatArray
+from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.sim import Priority, Scheduler, Simulation, Vessel, World
 
 
@@ -55,7 +56,9 @@ def settling(t: FloatArray, err: FloatArray, band: float, t0: float) -> float:
 def _run_steps(perfect: bool) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Truth, estimator and low-level series of the step sequence."""
     sim = Simulation(seed=1)
-    boat = sim.add_boat("boat", (0.0, 0.0, 0.0), perfect_state=perfect)
+    boat = sim.add_boat(
+        "boat", (0.0, 0.0, 0.0), perfect_state=perfect, controller=LowLevelController.factory()
+    )
 
     def merger(t: float) -> tuple[float, float, float]:
         vx, vy = step_command(t)

@@ -26,6 +26,7 @@ import statistics
 import time
 from collections.abc import Sequence
 
+from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.sim import Environment, GustyWind, Priority, Simulation, VaryingCurrent
 
 
@@ -42,8 +43,18 @@ def build(
         )
     )
     sim = Simulation(dt=dt, environment=env, seed=seed, profile=profile)
-    port = sim.add_boat("port", (0.0, 0.0, math.pi / 2), perfect_state=perfect)
-    stbd = sim.add_boat("starboard", (10.0, 0.0, math.pi / 2), perfect_state=perfect)
+    port = sim.add_boat(
+        "port",
+        (0.0, 0.0, math.pi / 2),
+        perfect_state=perfect,
+        controller=LowLevelController.factory(),
+    )
+    stbd = sim.add_boat(
+        "starboard",
+        (10.0, 0.0, math.pi / 2),
+        perfect_state=perfect,
+        controller=LowLevelController.factory(),
+    )
 
     def merger(t: float) -> tuple[float, float, float, float, float]:
         # advance north, weave every 40 s, slow down and speed up

@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path
 
-from hqp_caging.bench import format_table, run_benchmark
+from hqp_caging.app.bench import format_table, run_benchmark
 
 
 def main() -> int:

@@ -3,7 +3,7 @@
 Records the true object track of ``--missions`` sweep missions with the rope
 (HQP, 900 s limit: approach, capture, transport, release), then replays
 synthetic active-target reports on each track (1 Hz, ``--noise`` per axis,
-0.3 s latency, seeded) through :class:`hqp_caging.tracking.TargetTracker` for
+0.3 s latency, seeded) through :class:`hqp_caging.mission.tracking.TargetTracker` for
 several process noises and through a first-order smoother (what the agents
 used before), and prints the position error at the 1 Hz merger ticks after the
 first 20 s: RMS, 95th percentile and maximum [m].
@@ -19,9 +19,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from hqp_caging.campaign.generators import generate
-from hqp_caging.mission import run_mission
-from hqp_caging.tracking import TargetTracker
+from hqp_caging.app.campaign.generators import generate
+from hqp_caging.app.runner import run_mission
+from hqp_caging.mission.tracking import TargetTracker
 
 Report = tuple[float, float, float, float]  # measurement time, x, y, arrival time
 Estimator = Callable[[list[Report], np.ndarray], np.ndarray]

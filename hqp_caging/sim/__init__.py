@@ -2,7 +2,7 @@
 
 One role per module:
 
-* :mod:`~hqp_caging.sim.params`: QBoat-I coefficients derived from the hull figures;
+* :mod:`~hqp_caging.interfaces.hull`: QBoat-I coefficients derived from the hull figures;
 * :mod:`~hqp_caging.sim.actuators`: thrusters (lag, saturation, weaker reverse) and rudder;
 * :mod:`~hqp_caging.sim.vessel`: Fossen 3-DOF model of one hull, dense output;
 * :mod:`~hqp_caging.sim.environment`: current and wind;
@@ -17,12 +17,10 @@ Conventions: world ENU (x east, y north) [m], yaw CCW from east [rad]; body x
 forward, y to port, r > 0 turns to port; Fossen names eta, nu, tau.
 """
 
-from hqp_caging.sim.actuators import (
-    STOP,
-    ActuatorCommand,
-    motor_command_for_thrust,
-    thrust_from_motor,
-)
+from hqp_caging.interfaces.actuation import STOP, ActuatorCommand
+from hqp_caging.interfaces.estimate import StateEstimate
+from hqp_caging.interfaces.hull import HullFigures, VesselParams, derive_params, qboat_params
+from hqp_caging.sim.actuators import motor_command_for_thrust, thrust_from_motor
 from hqp_caging.sim.environment import (
     ConstantCurrent,
     ConstantWind,
@@ -31,9 +29,8 @@ from hqp_caging.sim.environment import (
     VaryingCurrent,
     wind_velocity_from,
 )
-from hqp_caging.sim.estimator import Estimator, EstimatorConfig, PerfectEstimator, StateEstimate
+from hqp_caging.sim.estimator import Estimator, EstimatorConfig, PerfectEstimator
 from hqp_caging.sim.integrators import INTEGRATORS, Integrator, get_integrator
-from hqp_caging.sim.params import HullFigures, VesselParams, derive_params, qboat_params
 from hqp_caging.sim.scheduler import Priority, Scheduler, TimeSeries
 from hqp_caging.sim.sensors import Compass, CompassConfig, Gps, GpsConfig, Imu, ImuConfig
 from hqp_caging.sim.simulation import Boat, Simulation

@@ -23,7 +23,8 @@ integrator its order; the first-order phase removes the corner.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+
+from hqp_caging.interfaces.actuation import STOP, ActuatorCommand
 
 __all__ = [
     "STOP",
@@ -33,24 +34,6 @@ __all__ = [
     "rudder_angle_after",
     "thrust_from_motor",
 ]
-
-
-class ActuatorCommand(NamedTuple):
-    """What the low-level controller sends to one hull.
-
-    Attributes:
-        port: normalised motor command of the port thruster, in [-1, 1] [-].
-        starboard: normalised motor command of the starboard thruster, in [-1, 1] [-].
-        rudder: rudder angle command [rad], > 0 turns the bow to port.
-    """
-
-    port: float
-    starboard: float
-    rudder: float
-
-
-#: All actuators off, rudder centred.
-STOP = ActuatorCommand(0.0, 0.0, 0.0)
 
 
 def thrust_from_motor(n: float, thrust_forward: float, thrust_reverse: float) -> float:

@@ -36,15 +36,16 @@ import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
 
 from hqp_caging.errors import ConfigError, StateError
-from hqp_caging.geometry import compass_deg_to_yaw, wrap_angle
-from hqp_caging.sim.logutil import EpisodeLogger
+from hqp_caging.interfaces.estimate import ESTIMATE_COLUMNS, StateEstimate
+from hqp_caging.interfaces.geometry import compass_deg_to_yaw, wrap_angle
+from hqp_caging.logutil import EpisodeLogger
 from hqp_caging.sim.sensors import ImuSource
 from hqp_caging.sim.vessel import Vessel
 
 __all__ = [
+    "ESTIMATE_COLUMNS",
     "Estimator",
     "EstimatorConfig",
     "PerfectEstimator",
@@ -57,68 +58,6 @@ _INF = float("inf")
 _NAN = float("nan")
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
-
-
-class StateEstimate(NamedTuple):
-    """One vessel's estimated state.
-
-    Attributes:
-        t: time of the estimate [s].
-        x: east position [m].
-        y: north position [m].
-        psi: yaw [rad], ENU, wrapped to (-pi, pi].
-        vx: east velocity over ground [m/s].
-        vy: north velocity over ground [m/s].
-        r: yaw rate [rad/s].
-        position_age: time since the last GPS fix used was measured [s] (inf if none).
-        heading_age: time since the last compass reading used was measured [s] (inf if none).
-        stale: True if either age exceeds its timeout.
-    """
-
-    t: float
-    x: float
-    y: float
-    psi: float
-    vx: float
-    vy: float
-    r: float
-    position_age: float
-    heading_age: float
-    stale: bool
-
-    def row(self) -> tuple[float, ...]:
-        """The estimate as a row of floats (stale as 0/1).
-
-        A :class:`StateEstimate` is itself a tuple of numbers and can be recorded
-        as it is (``stale`` becomes 0/1 in the array).
-        """
-        return (
-            self.t,
-            self.x,
-            self.y,
-            self.psi,
-            self.vx,
-            self.vy,
-            self.r,
-            self.position_age,
-            self.heading_age,
-            1.0 if self.stale else 0.0,
-        )
-
-
-#: Column names of :meth:`StateEstimate.row`.
-ESTIMATE_COLUMNS = (
-    "t",
-    "x",
-    "y",
-    "psi",
-    "vx",
-    "vy",
-    "r",
-    "position_age",
-    "heading_age",
-    "stale",
-)
 
 
 @dataclass(frozen=True)

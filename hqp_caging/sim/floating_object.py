@@ -57,8 +57,8 @@ from hqp_caging.errors import ConfigError
 from hqp_caging.errors import require_finite as _finite
 from hqp_caging.errors import require_nonnegative as _nonnegative
 from hqp_caging.errors import require_positive as _positive
+from hqp_caging.interfaces.hull import HullFigures, VesselParams
 from hqp_caging.sim.noise import NoiseStream, make_rng
-from hqp_caging.sim.params import HullFigures, VesselParams
 from hqp_caging.sim.vessel import point_force_to_body
 from hqp_caging.sim.world import World
 
@@ -227,7 +227,7 @@ class HullShape:
     def of(cls, params: VesselParams, beam: float | None = None) -> HullShape:
         """The capsule of a hull of length ``params.length`` and beam B [m].
 
-        ``beam`` defaults to the QBoat-I's (:class:`~hqp_caging.sim.params.HullFigures`),
+        ``beam`` defaults to the QBoat-I's (:class:`~hqp_caging.interfaces.hull.HullFigures`),
         since the model coefficients do not carry it.
         """
         b = HullFigures().beam if beam is None else _positive("hull.beam", beam)

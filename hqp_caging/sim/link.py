@@ -4,7 +4,7 @@ Each direction is a queue of messages with a delivery time
 ``t_send + latency + |N(0, jitter)|``; a message is lost with probability
 ``loss``; a vessel configured as silent stops sending after
 ``silence_after_s``. Messages may arrive out of order; the receiver's
-:class:`~hqp_caging.peer.PeerTracker` drops stale ones. Seeded.
+:class:`~hqp_caging.mission.peer.PeerTracker` drops stale ones. Seeded.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from hqp_caging.errors import ConfigError
-from hqp_caging.peer import PeerMessage
+from hqp_caging.interfaces.peer import PeerMessage
 
 __all__ = ["SimLink"]
 

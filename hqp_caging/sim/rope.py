@@ -136,6 +136,7 @@ from hqp_caging.errors import ConfigError, StateError
 from hqp_caging.errors import require_finite as _finite
 from hqp_caging.errors import require_nonnegative as _nonnegative
 from hqp_caging.errors import require_positive as _positive
+from hqp_caging.interfaces.hull import STERN_ATTACHMENT
 from hqp_caging.sim._rope_kernel import rope_substep, warm_up
 from hqp_caging.sim.floating_object import (
     HullShape,
@@ -212,7 +213,7 @@ class RopeConfig:
     added_mass_coefficient: float = 1.0
     rho_water: float = 998.0
     drag_floor_speed: float = 0.02
-    attachment: tuple[float, float] = (-1.05, 0.0)
+    attachment: tuple[float, float] = STERN_ATTACHMENT
     contact_margin: float = 0.05
     substeps: int = 1
     max_iterations: int = 6

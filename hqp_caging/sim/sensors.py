@@ -35,7 +35,7 @@ import numpy as np
 
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError
-from hqp_caging.geometry import yaw_to_compass_deg
+from hqp_caging.interfaces.geometry import yaw_to_compass_deg
 from hqp_caging.sim.noise import NoiseStream
 from hqp_caging.sim.scheduler import TimeSeries
 from hqp_caging.sim.vessel import Vessel

@@ -33,10 +33,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
-import hqp_caging.lowlevel as lowlevel  # module import: lowlevel imports hqp_caging.sim too
+from hqp_caging.errors import ConfigError
+from hqp_caging.interfaces.estimate import StateEstimate
+from hqp_caging.interfaces.hull import VesselParams
+from hqp_caging.interfaces.loop import LoopFactory, VelocityLoop
 from hqp_caging.sim.environment import Environment
-from hqp_caging.sim.estimator import Estimator, EstimatorConfig, PerfectEstimator, StateEstimate
-from hqp_caging.sim.params import VesselParams
+from hqp_caging.sim.estimator import Estimator, EstimatorConfig, PerfectEstimator
 from hqp_caging.sim.scheduler import LayerFn, Priority, Row, Scheduler, TimeSeries
 from hqp_caging.sim.sensors import Compass, CompassConfig, Gps, GpsConfig, Imu, ImuConfig
 from hqp_caging.sim.vessel import ExternalForce, Vessel
@@ -69,7 +71,8 @@ class Boat:
         compass: compass, or None with a perfect estimator.
         imu: IMU, or None with a perfect estimator.
         estimator: the estimator whose :attr:`estimate` the controller uses.
-        controller: the low-level controller.
+        controller: the low-level velocity loop, or None for a hull without one
+            (its actuator command is then set directly with ``vessel.apply``).
     """
 
     def __init__(
@@ -77,7 +80,7 @@ class Boat:
         name: str,
         vessel: Vessel,
         estimator: Estimator | PerfectEstimator,
-        controller: lowlevel.LowLevelController,
+        controller: VelocityLoop | None,
         gps: Gps | None = None,
         compass: Compass | None = None,
         imu: Imu | None = None,
@@ -91,6 +94,17 @@ class Boat:
         self.imu = imu
 
     @property
+    def loop(self) -> VelocityLoop:
+        """The boat's velocity loop.
+
+        Raises:
+            ConfigError: if the boat was added without one.
+        """
+        if self.controller is None:
+            raise ConfigError(f"{self.name}.controller", None, "this boat has no velocity loop")
+        return self.controller
+
+    @property
     def estimate(self) -> StateEstimate:
         """Latest state estimate (``.stale`` says whether its data are too old)."""
         return self.estimator.estimate
@@ -100,8 +114,11 @@ class Boat:
 
         Returns:
             False if rejected (NaN/inf; logged, previous command held).
+
+        Raises:
+            ConfigError: if the boat was added without a velocity loop.
         """
-        return self.controller.set_command(t, vx, vy)
+        return self.loop.set_command(t, vx, vy)
 
     def estimator_layer(self, t: float) -> Row:
         """Scheduler layer: update the estimate at ``t`` [s]; the estimate is the row."""
@@ -109,8 +126,9 @@ class Boat:
 
     def lowlevel_layer(self, t: float) -> Row:
         """Scheduler layer: run the controller at ``t`` [s] and hold its output on the hull."""
-        self.vessel.apply(self.controller.update(t, self.estimator.estimate))
-        return self.controller.telemetry
+        loop = self.loop
+        self.vessel.apply(loop.update(t, self.estimator.estimate))
+        return loop.telemetry
 
     def truth_layer(self, t: float) -> Row:
         """Scheduler layer: the true state (dense output at ``t`` [s]) and actuator states."""
@@ -172,7 +190,7 @@ class Simulation:
         compass: CompassConfig | None = None,
         imu: ImuConfig | None = None,
         estimator: EstimatorConfig | None = None,
-        controller: lowlevel.LowLevelConfig | None = None,
+        controller: LoopFactory | None = None,
         perfect_state: bool = False,
         external_force: ExternalForce | None = None,
     ) -> Boat:
@@ -187,7 +205,10 @@ class Simulation:
             compass: compass configuration.
             imu: IMU configuration.
             estimator: estimator configuration.
-            controller: low-level controller configuration.
+            controller: builds the boat's low-level velocity loop from its hull
+                parameters (e.g. ``LowLevelController.factory(config)`` of
+                :mod:`hqp_caging.control.lowlevel`); None: no loop, the hull
+                keeps the actuator command given with ``boat.vessel.apply``.
             perfect_state: feed the controller the true state instead of sensors
                 and estimator (no sensor layers are registered).
             external_force: per-hull force hook ``(t, eta, nu) -> (X, Y, N)``.
@@ -197,7 +218,7 @@ class Simulation:
         """
         vessel = self.world.add_vessel(Vessel(name, params, eta, nu, external_force=external_force))
         seeds = self._seed.spawn(3)
-        ctrl = lowlevel.LowLevelController(vessel.params, controller, name=f"{name}.lowlevel")
+        ctrl = None if controller is None else controller(vessel.params, f"{name}.lowlevel")
         sched = self.scheduler
         boat: Boat
         if perfect_state:
@@ -240,13 +261,14 @@ class Simulation:
             columns=boat.estimator.columns,
             priority=Priority.ESTIMATOR,
         )
-        sched.add_layer(
-            f"{name}.lowlevel",
-            self.control_rate_hz,
-            boat.lowlevel_layer,
-            columns=lowlevel.TELEMETRY_COLUMNS,
-            priority=Priority.CONTROL,
-        )
+        if ctrl is not None:
+            sched.add_layer(
+                f"{name}.lowlevel",
+                self.control_rate_hz,
+                boat.lowlevel_layer,
+                columns=ctrl.columns,
+                priority=Priority.CONTROL,
+            )
         self.boats[name] = boat
         return boat
 

@@ -5,7 +5,7 @@ east; body frame x forward, y to port, z up, so r > 0 turns the bow to port.
 Fossen names: eta = (x, y, psi), nu = (u, v, r) [m/s, m/s, rad/s],
 tau = (X, Y, N) [N, N, N m] in the body frame.
 
-Model (coefficients in :class:`hqp_caging.sim.params.VesselParams`)::
+Model (coefficients in :class:`hqp_caging.interfaces.hull.VesselParams`)::
 
     eta_dot = R(psi) nu
     M nu_dot = tau_act + tau_wind + tau_ext - C_RB(nu) nu - C_A(nu_r) nu_r
@@ -56,12 +56,13 @@ from collections.abc import Callable, Sequence
 from numba import njit
 
 from hqp_caging.errors import ConfigError
-from hqp_caging.geometry import wrap_angle
-from hqp_caging.sim.actuators import ActuatorCommand, rudder_angle_after
+from hqp_caging.interfaces.actuation import ActuatorCommand
+from hqp_caging.interfaces.geometry import wrap_angle
+from hqp_caging.interfaces.hull import VesselParams, qboat_params
+from hqp_caging.sim.actuators import rudder_angle_after
 from hqp_caging.sim.environment import Environment, HullEnv
 from hqp_caging.sim.integrators import rk4_step
 from hqp_caging.sim.jit import warm_up_once
-from hqp_caging.sim.params import VesselParams, qboat_params
 
 __all__ = [
     "ExternalForce",

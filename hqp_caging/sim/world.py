@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Protocol
 
 from hqp_caging.errors import ConfigError
+from hqp_caging.interfaces.hull import STERN_ATTACHMENT
 from hqp_caging.sim.environment import Environment
 from hqp_caging.sim.integrators import Integrator, get_integrator
 from hqp_caging.sim.vessel import NO_LOAD, Vessel, held_wrench, point_force_to_body
@@ -108,7 +109,7 @@ class ElasticTether:
         rest_length: L0 [m].
         stiffness: k [N/m].
         damping: c [N s/m].
-        point_i: body point of the first vessel [m] (default: its stern at x = -1.05).
+        point_i: body point of the first vessel [m] (default: its stern, :data:`STERN_ATTACHMENT`).
         point_j: body point of the second vessel [m].
     """
 
@@ -121,8 +122,8 @@ class ElasticTether:
         rest_length: float,
         stiffness: float,
         damping: float = 0.0,
-        point_i: tuple[float, float] = (-1.05, 0.0),
-        point_j: tuple[float, float] = (-1.05, 0.0),
+        point_i: tuple[float, float] = STERN_ATTACHMENT,
+        point_j: tuple[float, float] = STERN_ATTACHMENT,
     ) -> None:
         if i == j:
             raise ConfigError("tether.j", j, "must differ from i")

@@ -24,8 +24,8 @@ from boats.frames import (
     rover_mode_number,
 )
 from hqp_caging.errors import ConfigError
-from hqp_caging.geo import ECHO_PARK_LAKE
-from hqp_caging.sim.actuators import ActuatorCommand
+from hqp_caging.interfaces.actuation import ActuatorCommand
+from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE
 
 angles = st.floats(-math.pi, math.pi, allow_nan=False)
 

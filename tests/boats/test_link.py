@@ -24,9 +24,10 @@ from boats.link import (
     parse_address,
 )
 from hqp_caging.errors import ConfigError
-from hqp_caging.geo import ECHO_PARK_LAKE
-from hqp_caging.peer import PeerMessage, PeerTracker
-from hqp_caging.supervisor import Phase
+from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE
+from hqp_caging.interfaces.peer import PeerMessage
+from hqp_caging.interfaces.phase import Phase
+from hqp_caging.mission.peer import PeerTracker
 
 KEY = link_key(b"k" * 32)
 NOW = 1_800_000_000.0

@@ -22,9 +22,9 @@ from boats.mavlink_driver import MavlinkDriver
 from boats.safety import SafetyConfig, SafetyMonitor
 from boats.vehicle import BOOT_OFFSETS_S
 from boats.vehicle_sim import Fault, VehicleSimulator
-from hqp_caging.geo import ECHO_PARK_LAKE
-from hqp_caging.scenario import default_scenario
-from hqp_caging.sim.actuators import ActuatorCommand
+from hqp_caging.app.scenario import default_scenario
+from hqp_caging.interfaces.actuation import ActuatorCommand
+from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE
 
 pytest.importorskip("pymavlink")
 

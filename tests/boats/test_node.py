@@ -24,7 +24,7 @@ from boats.rehearse import free_udp_port
 from boats.safety import SafetyConfig
 from boats.sim_driver import SimDriver
 from boats.vehicle import VehicleFleet
-from hqp_caging.scenario import default_scenario
+from hqp_caging.app.scenario import default_scenario
 
 KEY = link_key(b"n" * 32)
 ROOT = Path(__file__).resolve().parents[2]

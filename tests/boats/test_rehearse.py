@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from boats.rehearse import parse_kill, rehearse
+from hqp_caging.app.report import FIGURES
 from hqp_caging.errors import ConfigError
-from hqp_caging.report import FIGURES
 
 pytest.importorskip("pymavlink")
 

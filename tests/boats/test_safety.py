@@ -8,8 +8,8 @@ import pytest
 
 from boats.driver import Health
 from boats.safety import SafetyConfig, SafetyMonitor, inside_polygon
-from hqp_caging.geo import ECHO_PARK_LAKE
-from hqp_caging.sim.estimator import StateEstimate
+from hqp_caging.interfaces.estimate import StateEstimate
+from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE
 
 
 def est(x: float = 0.0, y: float = 0.0) -> StateEstimate:

@@ -11,9 +11,9 @@ from boats.errors import DriverError
 from boats.frames import rover_mode_number
 from boats.sim_driver import SimDriver, parse_sim_url
 from boats.vehicle import VehicleFleet
+from hqp_caging.app.scenario import default_scenario
 from hqp_caging.errors import ConfigError
-from hqp_caging.scenario import default_scenario
-from hqp_caging.sim.actuators import ActuatorCommand
+from hqp_caging.interfaces.actuation import ActuatorCommand
 
 
 @pytest.fixture

@@ -6,9 +6,16 @@ import math
 
 import pytest
 
-from hqp_caging.scenario import SupervisorConfig
-from hqp_caging.supervisor import Belief, Phase, Supervisor, VesselInfo, cross_value, twisted
-from hqp_caging.tasks import BarycenterTask, CollisionTask, CrossTask, DistanceTask, OrientationTask
+from hqp_caging.control.tasks import (
+    BarycenterTask,
+    CollisionTask,
+    CrossTask,
+    DistanceTask,
+    OrientationTask,
+)
+from hqp_caging.interfaces.phase import Phase
+from hqp_caging.mission.config import SupervisorConfig
+from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo, cross_value, twisted
 
 NORTH = math.pi / 2
 TARGET = (0.0, 40.0)

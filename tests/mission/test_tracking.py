@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hqp_caging.errors import ConfigError
-from hqp_caging.tracking import TargetTracker
+from hqp_caging.mission.tracking import TargetTracker
 
 
 def test_noise_free_fixes_of_a_steady_target_are_followed_without_lag() -> None:

@@ -8,7 +8,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from hqp_caging._types import FloatArray
-from hqp_caging.lowlevel import LowLevelConfig
+from hqp_caging.control.lowlevel import LowLevelConfig, LowLevelController
 from hqp_caging.sim import Environment, Simulation, Vessel, World
 from hqp_caging.sim.scheduler import Priority
 
@@ -49,7 +49,13 @@ def run_closed_loop(
 ) -> Simulation:
     """One boat with its low-level controller, fed ``command`` by a 1 Hz layer."""
     sim = Simulation(environment=environment, seed=seed)
-    boat = sim.add_boat("boat", eta, nu=nu, perfect_state=perfect_state, controller=controller)
+    boat = sim.add_boat(
+        "boat",
+        eta,
+        nu=nu,
+        perfect_state=perfect_state,
+        controller=LowLevelController.factory(controller),
+    )
 
     def merger(t: float) -> tuple[float, float, float]:
         vx, vy = command(t)

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import ConfigError
 from hqp_caging.sim import ConstantCurrent, ConstantWind, Environment, Simulation, Vessel, World
 from hqp_caging.sim.floating_object import (
@@ -97,7 +98,13 @@ def test_hull_contact_geometry_of_a_capsule() -> None:
 @pytest.mark.parametrize("offset", [0.0, 0.1, 0.5])
 def test_hull_pushes_the_object_at_1p5_and_never_through(offset: float) -> None:
     sim = Simulation(dt=DT, seed=0)
-    boat = sim.add_boat("pusher", (0.0, 0.0, 0.0), nu=(1.5, 0.0, 0.0), perfect_state=True)
+    boat = sim.add_boat(
+        "pusher",
+        (0.0, 0.0, 0.0),
+        nu=(1.5, 0.0, 0.0),
+        perfect_state=True,
+        controller=LowLevelController.factory(),
+    )
     obj = ObjectCoupling(sim.world, ObjectConfig(), (4.0, offset))
     sim.add_coupling(obj)
 

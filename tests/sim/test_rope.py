@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hqp_caging._types import FloatArray
+from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import ConfigError
 from hqp_caging.sim import Boat, ElasticTether, Simulation, Vessel, World
 from hqp_caging.sim.floating_object import ObjectConfig
@@ -303,8 +304,15 @@ def test_rope_coupling_validates_its_vessels_and_object() -> None:
 
 def test_boats_dragging_the_rope_through_the_water_run_stably() -> None:
     sim = Simulation(dt=DT, seed=1)
-    port = sim.add_boat("port", (0.0, 0.0, math.pi / 2), perfect_state=True)
-    stbd = sim.add_boat("starboard", (12.0, 0.0, math.pi / 2), perfect_state=True)
+    port = sim.add_boat(
+        "port", (0.0, 0.0, math.pi / 2), perfect_state=True, controller=LowLevelController.factory()
+    )
+    stbd = sim.add_boat(
+        "starboard",
+        (12.0, 0.0, math.pi / 2),
+        perfect_state=True,
+        controller=LowLevelController.factory(),
+    )
     rope = RopeCoupling(sim.world, "port", "starboard")
     sim.add_coupling(rope)
     sim.add_layer("rope", 1.0, rope.record, columns=RopeCoupling.columns, sampling=True)

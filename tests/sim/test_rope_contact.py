@@ -8,11 +8,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hqp_caging.capture import cage_depth
+from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import ConfigError, StateError
+from hqp_caging.interfaces.hull import qboat_params
 from hqp_caging.sim import Simulation
+from hqp_caging.sim.capture import cage_depth
 from hqp_caging.sim.floating_object import HullShape, ObjectConfig
-from hqp_caging.sim.params import qboat_params
 from hqp_caging.sim.rope import RopeConfig, RopeCoupling, RopeModel, rope_layout
 
 DT = 0.1
@@ -133,8 +134,15 @@ def test_object_bounces_off_a_hull_and_pushes_it() -> None:
 def test_two_boats_cage_the_object_and_carry_it() -> None:
     # boats 10 m apart steaming north at 0.5 m/s; the object 8 m ahead between them
     sim = Simulation(dt=DT, seed=3)
-    port = sim.add_boat("port", (0.0, 0.0, math.pi / 2), perfect_state=True)
-    stbd = sim.add_boat("starboard", (10.0, 0.0, math.pi / 2), perfect_state=True)
+    port = sim.add_boat(
+        "port", (0.0, 0.0, math.pi / 2), perfect_state=True, controller=LowLevelController.factory()
+    )
+    stbd = sim.add_boat(
+        "starboard",
+        (10.0, 0.0, math.pi / 2),
+        perfect_state=True,
+        controller=LowLevelController.factory(),
+    )
     obj = ObjectConfig()
     rope = RopeCoupling(
         sim.world, "port", "starboard", RopeConfig(), obj=obj, object_position=(5.0, 8.0)
@@ -159,8 +167,10 @@ def test_two_boats_cage_the_object_and_carry_it() -> None:
 
 def _caging_sim(hooks: bool) -> tuple[Simulation, RopeCoupling]:
     sim = Simulation(dt=DT, seed=5)
-    port = sim.add_boat("port", (0.0, 0.0, math.pi / 2))
-    stbd = sim.add_boat("starboard", (10.0, 0.0, math.pi / 2))
+    port = sim.add_boat("port", (0.0, 0.0, math.pi / 2), controller=LowLevelController.factory())
+    stbd = sim.add_boat(
+        "starboard", (10.0, 0.0, math.pi / 2), controller=LowLevelController.factory()
+    )
     rope = RopeCoupling(sim.world, obj=ObjectConfig(), object_position=(5.0, 6.0))
     if hooks:
         rope.install()
@@ -209,9 +219,18 @@ def test_install_keeps_an_existing_hook() -> None:
     for with_rope in (False, True):
         sim = Simulation(dt=DT, seed=0)
         a = sim.add_boat(
-            "port", (0.0, 0.0, 0.0), perfect_state=True, external_force=lambda *_: (3.0, 0.0, 0.0)
+            "port",
+            (0.0, 0.0, 0.0),
+            perfect_state=True,
+            external_force=lambda *_: (3.0, 0.0, 0.0),
+            controller=LowLevelController.factory(),
         )
-        sim.add_boat("starboard", (0.0, 10.0, 0.0), perfect_state=True)
+        sim.add_boat(
+            "starboard",
+            (0.0, 10.0, 0.0),
+            perfect_state=True,
+            controller=LowLevelController.factory(),
+        )
         if with_rope:
             RopeCoupling(sim.world).install()
         sim.run(5.0)
@@ -236,8 +255,15 @@ def test_a_non_uniform_current_is_sampled_at_every_node() -> None:
     env = Environment(current=_ShearCurrent())
     assert not env.uniform
     sim = Simulation(dt=DT, environment=env, seed=0)
-    sim.add_boat("port", (0.0, 0.0, math.pi / 2), perfect_state=True)
-    sim.add_boat("starboard", (10.0, 0.0, math.pi / 2), perfect_state=True)
+    sim.add_boat(
+        "port", (0.0, 0.0, math.pi / 2), perfect_state=True, controller=LowLevelController.factory()
+    )
+    sim.add_boat(
+        "starboard",
+        (10.0, 0.0, math.pi / 2),
+        perfect_state=True,
+        controller=LowLevelController.factory(),
+    )
     rope = RopeCoupling(sim.world).install()
     y0 = rope.nodes[:, 1].copy()
     sim.run(20.0)
@@ -252,8 +278,18 @@ def test_substeps_in_the_coupling_with_the_object_agree_with_one_step() -> None:
     results = []
     for sub in (1, 3):
         sim = Simulation(dt=DT, seed=2)
-        port = sim.add_boat("port", (0.0, 0.0, math.pi / 2), perfect_state=True)
-        stbd = sim.add_boat("starboard", (10.0, 0.0, math.pi / 2), perfect_state=True)
+        port = sim.add_boat(
+            "port",
+            (0.0, 0.0, math.pi / 2),
+            perfect_state=True,
+            controller=LowLevelController.factory(),
+        )
+        stbd = sim.add_boat(
+            "starboard",
+            (10.0, 0.0, math.pi / 2),
+            perfect_state=True,
+            controller=LowLevelController.factory(),
+        )
         rope = RopeCoupling(
             sim.world, config=RopeConfig(substeps=sub), obj=ObjectConfig(), object_position=(5, 6)
         ).install()

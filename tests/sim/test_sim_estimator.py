@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import ConfigError, StateError
 from hqp_caging.sim import Estimator, EstimatorConfig, GpsConfig, Simulation
 from hqp_caging.sim.sensors import ImuSample
@@ -58,7 +59,12 @@ def test_estimate_goes_stale_during_a_gps_outage_and_recovers() -> None:
     gps_timeout (2 s), keeps dead-reckoning meanwhile, and is fresh again after the outage.
     """
     sim = Simulation(seed=1)
-    boat = sim.add_boat("a", (0.0, 0.0, 0.0), gps=GpsConfig(outages=((20.0, 30.0),)))
+    boat = sim.add_boat(
+        "a",
+        (0.0, 0.0, 0.0),
+        gps=GpsConfig(outages=((20.0, 30.0),)),
+        controller=LowLevelController.factory(),
+    )
     boat.command(0.0, 1.0, 0.0)
 
     def keep_going(t: float) -> None:

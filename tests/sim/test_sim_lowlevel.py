@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from hqp_caging.control.lowlevel import LowLevelConfig, LowLevelController, Mode
 from hqp_caging.errors import ConfigError
-from hqp_caging.lowlevel import LowLevelConfig, LowLevelController, Mode
 from hqp_caging.sim import (
     STOP,
     ConstantCurrent,
@@ -239,7 +239,13 @@ def test_speed_integrator_does_not_wind_up() -> None:
     from hqp_caging.sim import Simulation
 
     sim = Simulation()
-    boat = sim.add_boat("boat", (0.0, 0.0, 0.0), perfect_state=True, external_force=tow)
+    boat = sim.add_boat(
+        "boat",
+        (0.0, 0.0, 0.0),
+        perfect_state=True,
+        external_force=tow,
+        controller=LowLevelController.factory(),
+    )
     sim.add_layer("m", 1.0, lambda t: (t,) if boat.command(t, 1.4, 0.0) else None)
     sim.run(120.0)
     tr = sim.series("boat.truth").array()

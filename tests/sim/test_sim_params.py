@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from hqp_caging.errors import ConfigError
+from hqp_caging.interfaces.hull import hull_resistance
 from hqp_caging.sim import HullFigures, derive_params, qboat_params
-from hqp_caging.sim.params import hull_resistance
 
 P = qboat_params()
 

@@ -9,6 +9,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import ConfigError
 from hqp_caging.sim import (
     Compass,
@@ -94,7 +95,7 @@ def test_sensors_are_reproducible_for_a_seed() -> None:
 
     def record(seed: int) -> tuple[np.ndarray, np.ndarray]:
         sim = Simulation(seed=seed)
-        boat = sim.add_boat("a", (0.0, 0.0, 0.0))
+        boat = sim.add_boat("a", (0.0, 0.0, 0.0), controller=LowLevelController.factory())
         boat.command(0.0, 1.0, 0.0)
         sim.run(10.0)
         return sim.series("a.gps").array(), sim.series("a.imu").array()

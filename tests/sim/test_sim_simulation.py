@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import ConfigError
 from hqp_caging.sim import ElasticTether, Priority, Simulation
 
@@ -18,8 +19,8 @@ def test_two_boats_follow_an_external_one_hertz_layer() -> None:
     boats; each boat's own layers run at their Figure 7 rates; both boats end heading north.
     """
     sim = Simulation(seed=3)
-    port = sim.add_boat("port", (0.0, 0.0, 0.0))
-    stbd = sim.add_boat("starboard", (10.0, 0.0, 0.0))
+    port = sim.add_boat("port", (0.0, 0.0, 0.0), controller=LowLevelController.factory())
+    stbd = sim.add_boat("starboard", (10.0, 0.0, 0.0), controller=LowLevelController.factory())
     seen: list[tuple[float, bool, bool]] = []
 
     def mission(t: float) -> tuple[float, float, float]:
@@ -48,7 +49,7 @@ def test_runs_are_reproducible() -> None:
 
     def run() -> tuple[np.ndarray, np.ndarray]:
         sim = Simulation(seed=11)
-        boat = sim.add_boat("a", (0.0, 0.0, 0.3))
+        boat = sim.add_boat("a", (0.0, 0.0, 0.3), controller=LowLevelController.factory())
         sim.add_layer("m", 1.0, lambda t: (t,) if boat.command(t, 1.0, 0.5) else None)
         sim.run(30.0)
         return sim.series("a.truth").array(), sim.series("a.estimator").array()
@@ -66,8 +67,12 @@ def test_boats_pulled_by_a_tether_through_the_simulation() -> None:
     motor command for 1 m/s alone would be about 0.68).
     """
     sim = Simulation()
-    lead = sim.add_boat("lead", (15.0, 0.0, 0.0), perfect_state=True)
-    towed = sim.add_boat("towed", (0.0, 0.0, 0.0), perfect_state=True)
+    lead = sim.add_boat(
+        "lead", (15.0, 0.0, 0.0), perfect_state=True, controller=LowLevelController.factory()
+    )
+    towed = sim.add_boat(
+        "towed", (0.0, 0.0, 0.0), perfect_state=True, controller=LowLevelController.factory()
+    )
     sim.add_coupling(ElasticTether(0, 1, rest_length=12.0, stiffness=300.0, damping=50.0))
     sim.add_layer(
         "m", 1.0, lambda t: (t,) if lead.command(t, 1.0, 0.0) and towed.command(t, 0, 0) else None
@@ -83,13 +88,13 @@ def test_boats_pulled_by_a_tether_through_the_simulation() -> None:
 def test_duplicate_boat_names_are_rejected() -> None:
     """Adding two boats with the same name raises ConfigError."""
     sim = Simulation()
-    sim.add_boat("a")
+    sim.add_boat("a", controller=LowLevelController.factory())
     with pytest.raises(ConfigError, match="duplicate"):
-        sim.add_boat("a")
+        sim.add_boat("a", controller=LowLevelController.factory())
 
 
 def test_control_rate_must_fit_the_dynamics_step() -> None:
     """A 3 Hz controller on a 0.1 s dynamics step is rejected naming the layer's rate."""
     sim = Simulation(control_rate_hz=3.0)
     with pytest.raises(ConfigError, match=r"lowlevel\.rate_hz"):
-        sim.add_boat("a")
+        sim.add_boat("a", controller=LowLevelController.factory())

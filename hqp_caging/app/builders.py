@@ -1,0 +1,96 @@
+"""Builders shared by the simulated mission and the real boats: scenario -> layers.
+
+Nothing here imports the simulator, so the on-board node (``boats.node``)
+builds its supervisor, merger and low-level loop exactly as the simulator's
+mission runner does, without loading it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from hqp_caging.app.scenario import Scenario
+from hqp_caging.control.lowlevel import LowLevelConfig
+from hqp_caging.control.merger import Merger
+from hqp_caging.errors import ConfigError
+from hqp_caging.interfaces.hull import STERN_ATTACHMENT
+from hqp_caging.interfaces.phase import Phase
+from hqp_caging.mission.supervisor import Supervisor
+
+__all__ = [
+    "HOLD_ABORT_S",
+    "MERGERS",
+    "build_merger",
+    "build_supervisor",
+    "lowlevel_config",
+    "mission_seeds",
+]
+
+#: A vessel holding (peer lost) for this long ends the mission [s].
+HOLD_ABORT_S = 30.0
+
+
+def _nsb(solver: str) -> Merger:
+    from hqp_caging.control.nsb import NSBMerger
+
+    return NSBMerger()
+
+
+def _hqp(solver: str) -> Merger:
+    from hqp_caging.control.hqp import HQPMerger
+
+    return HQPMerger(backend=solver)
+
+
+#: Merger factories by controller name; each takes the HQP backend name.
+MERGERS: dict[str, Callable[[str], Merger]] = {"nsb": _nsb, "hqp": _hqp}
+
+
+def build_merger(controller: str, solver: str) -> Merger:
+    """The merger ``controller`` (``"nsb"`` or ``"hqp"`` with backend ``solver``).
+
+    Raises:
+        ConfigError: for an unknown controller or solver.
+    """
+    factory = MERGERS.get(controller)
+    if factory is None:
+        raise ConfigError("controller.kind", controller, f"must be one of {sorted(MERGERS)}")
+    return factory(solver)
+
+
+def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
+    """Vessel ``role``'s supervisor for ``scenario`` (the simulator and the boats share it)."""
+    sc = scenario.controller
+    return Supervisor(
+        role=role,  # type: ignore[arg-type]
+        goal=scenario.local(scenario.goal),
+        config=scenario.supervisor,
+        gains=scenario.gains,
+        v_max=sc.v_max,
+        polygon_sides=sc.polygon_sides,
+        speed_model=sc.speed_model,
+        no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
+        caging=scenario.rope.enabled,
+        rope_length_m=scenario.rope.length_m,
+        stern_offset_m=-STERN_ATTACHMENT[0],
+    )
+
+
+def lowlevel_config(scenario: Scenario) -> LowLevelConfig:
+    """The low-level loop's configuration for ``scenario``.
+
+    A boat asked to creep (below ``mission.stop_speed_mps``) idles instead of
+    pirouetting on the spot: an under-actuated hull that spins in place wraps
+    the rope around itself.
+    """
+    return LowLevelConfig(stop_speed=scenario.mission.stop_speed_mps)
+
+
+def mission_seeds(
+    seed: int,
+) -> tuple[np.random.SeedSequence, np.random.SeedSequence, np.random.SeedSequence]:
+    """The (simulator, link, target) seed sequences of a run with ``seed``."""
+    sim_seed, link_seed, target_seed = np.random.SeedSequence(seed).spawn(3)
+    return sim_seed, link_seed, target_seed

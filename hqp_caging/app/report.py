@@ -1,0 +1,237 @@
+"""Mission outputs: summary.json, the per-tick time series, figures and the MCAP log.
+
+Figures reproduce the paper's Figures 8-11 from a :class:`MissionResult`:
+
+* ``paths.png``: both vessels' true paths, the target's initial position
+  (green) and the goal (blue), with the phase switches marked;
+* ``barycenter_error.png``: |sigma_b,d - sigma_b| [m] over time;
+* ``orientation_error.png``: wrap(sigma_o,d - sigma_o) [deg] over time;
+* ``distance.png``: inter-vessel distance [m] with the collision (8 m),
+  distance-task (14 m) and rope (20 m) lines.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.patches import Circle
+
+from hqp_caging._types import FloatArray
+from hqp_caging.app.results import MissionResult
+from hqp_caging.sim.rope import RopeCoupling
+
+__all__ = ["FIGURES", "mission_series", "write_outputs"]
+
+FIGURES = ("paths.png", "barycenter_error.png", "orientation_error.png", "distance.png")
+_ROPE_COLUMNS = RopeCoupling.columns[1:]
+_PHASE_COLORS = {
+    "OVERTAKE": "tab:orange",
+    "TRANSPORT": "tab:purple",
+    "RELEASE": "tab:blue",
+    "EMERGENCY": "tab:red",
+    "HOLD": "tab:gray",
+}
+
+
+def _json_default(x: object) -> object:
+    if isinstance(x, float | np.floating) and not math.isfinite(float(x)):
+        return None
+    if isinstance(x, np.floating | np.integer | np.bool_):
+        return x.item()
+    raise TypeError(type(x).__name__)
+
+
+def _clean(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def mission_series(result: MissionResult) -> dict[str, FloatArray]:
+    """Errors of the paper's figures on the true state, at the truth rate.
+
+    The desired barycenter and formation angle are the port vessel's plan,
+    held between its merger ticks.
+    """
+    port, stbd = result.truth["port"], result.truth["starboard"]
+    n = min(len(port), len(stbd))
+    port, stbd = port[:n], stbd[:n]
+    t = port[:, 0]
+    d = stbd[:, 1:3] - port[:, 1:3]
+    sep = np.hypot(d[:, 0], d[:, 1])
+    bary = 0.5 * (port[:, 1:3] + stbd[:, 1:3])
+    angle = np.arctan2(d[:, 1], d[:, 0]) + np.pi / 2
+    ticks = [r for r in result.ticks if r["vessel"] == "port"]
+    tt = np.array([r["t"] for r in ticks])
+    gx = np.array([r["goal_x"] for r in ticks])
+    gy = np.array([r["goal_y"] for r in ticks])
+    ga = np.array([r["goal_angle"] for r in ticks])
+    idx = np.clip(np.searchsorted(tt, t, side="right") - 1, 0, max(len(tt) - 1, 0))
+    if len(tt) == 0:
+        nan = np.full(n, np.nan)
+        return {"t": t, "distance": sep, "barycenter_error": nan, "orientation_error": nan}
+    bx, by, ba = gx[idx], gy[idx], ga[idx]
+    berr = np.hypot(bx - bary[:, 0], by - bary[:, 1])
+    oerr = np.degrees(np.angle(np.exp(1j * (ba - angle))))
+    return {
+        "t": t,
+        "distance": sep,
+        "barycenter_error": berr,
+        "orientation_error": oerr,
+        "bary_x": bary[:, 0],
+        "bary_y": bary[:, 1],
+    }
+
+
+def _mark_phases(ax: Any, transitions: Sequence[dict[str, Any]]) -> None:
+    seen: set[str] = set()
+    for tr in transitions:
+        if tr["vessel"] != "port" or tr["state"] not in _PHASE_COLORS:
+            continue
+        label = tr["state"] if tr["state"] not in seen else None
+        seen.add(tr["state"])
+        ax.axvline(tr["t"], color=_PHASE_COLORS[tr["state"]], ls=":", lw=1, label=label)
+
+
+def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Path]:
+    """Write the four figures into ``out``; returns their paths."""
+    series = mission_series(result)
+    scn = result.scenario
+    target = scn.local(scn.target)
+    goal = scn.local(scn.goal)
+    paths: list[Path] = []
+    tag = title or f"{result.summary['controller'].upper()} - {scn.name}"
+
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    for role, color in (("port", "tab:red"), ("starboard", "tab:green")):
+        arr = result.truth[role]
+        ax.plot(arr[:, 1], arr[:, 2], color=color, lw=1.4, label=f"{role} vessel")
+        ax.plot(arr[0, 1], arr[0, 2], "o", color=color, ms=4)
+    ax.plot(series["bary_x"], series["bary_y"], color="0.5", lw=0.8, ls="--", label="barycenter")
+    if "rope" in result.truth:
+        rope = result.truth["rope"]
+        cols = ("t", *_ROPE_COLUMNS)
+        ox, oy = rope[:, cols.index("object_x")], rope[:, cols.index("object_y")]
+        ax.plot(ox, oy, color="tab:orange", lw=1.4, label="object")
+        nodes = result.truth["rope_nodes"]
+        step = max(1, len(nodes) // 8)
+        for k, row in enumerate(nodes[::step]):
+            xy = row[1:].reshape(-1, 2)
+            ax.plot(
+                xy[:, 0],
+                xy[:, 1],
+                color="tab:brown",
+                lw=0.7,
+                alpha=0.6,
+                label="rope (snapshots)" if k == 0 else None,
+            )
+    ax.plot(*target, "o", color="green", ms=9, label="target (initial)")
+    ax.add_patch(Circle(goal, scn.goal.radius_m, color="blue", alpha=0.15))
+    ax.plot(*goal, "o", color="blue", ms=9, label="goal")
+    for tr in result.transitions:
+        if tr["vessel"] == "port" and tr["state"] in ("OVERTAKE", "TRANSPORT", "RELEASE"):
+            k = int(np.searchsorted(series["t"], tr["t"]))
+            k = min(k, len(series["t"]) - 1)
+            ax.plot(series["bary_x"][k], series["bary_y"][k], "x", color="k", ms=7)
+            ax.annotate(
+                tr["state"].lower(),
+                (series["bary_x"][k], series["bary_y"][k]),
+                fontsize=7,
+                xytext=(4, 4),
+                textcoords="offset points",
+            )
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x east [m]")
+    ax.set_ylabel("y north [m]")
+    ax.set_title(f"Paths (paper Fig. 8) - {tag}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    paths.append(_save(fig, out / "paths.png"))
+
+    for name, ylabel, fname, fig_no in (
+        ("barycenter_error", "barycenter error [m]", "barycenter_error.png", 9),
+        ("orientation_error", "orientation error [deg]", "orientation_error.png", 10),
+    ):
+        fig, ax = plt.subplots(figsize=(6.4, 3.2))
+        ax.plot(series["t"], series[name], color="k", lw=1.2)
+        _mark_phases(ax, result.transitions)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(
+            f"{ylabel.split(' [')[0].capitalize()} (paper Fig. {fig_no}) - {tag}", fontsize=10
+        )
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+        paths.append(_save(fig, out / fname))
+
+    sup = scn.supervisor
+    fig, ax = plt.subplots(figsize=(6.4, 3.2))
+    ax.plot(series["t"], series["distance"], color="k", lw=1.2, label="distance")
+    ax.axhline(
+        sup.distance_bound_m,
+        color="green",
+        lw=1,
+        label=f"distance task ({sup.distance_bound_m:g} m)",
+    )
+    ax.axhline(
+        sup.collision_bound_m, color="red", lw=1, label=f"collision ({sup.collision_bound_m:g} m)"
+    )
+    ax.axhline(
+        scn.rope.length_m, color="0.4", ls="--", lw=1, label=f"rope ({scn.rope.length_m:g} m)"
+    )
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("inter-vessel distance [m]")
+    ax.set_title(f"Distance (paper Fig. 11) - {tag}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="best")
+    paths.append(_save(fig, out / "distance.png"))
+    return paths
+
+
+def _save(fig: Any, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_timeseries(result: MissionResult, path: Path) -> Path:
+    """One CSV row per merger tick per vessel."""
+    rows = result.ticks
+    if not rows:
+        path.write_text("")
+        return path
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def write_outputs(result: MissionResult, out: Path) -> list[Path]:
+    """Write ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap`` into ``out``."""
+    from hqp_caging.app.mcaplog import write_mcap
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    summary = out / "summary.json"
+    summary.write_text(json.dumps(_clean(result.summary), indent=2, default=_json_default) + "\n")
+    written.append(summary)
+    written.append(write_timeseries(result, out / "timeseries.csv"))
+    written.extend(write_figures(result, out))
+    written.append(write_mcap(result, out / "log.mcap"))
+    return written

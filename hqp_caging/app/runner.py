@@ -1,0 +1,421 @@
+"""Run one caging mission end to end in the simulator and summarise it.
+
+Each vessel is an :class:`Agent`: its own supervisor, merger (NSB or HQP)
+and peer tracker, on top of the simulated boat (sensors, estimator, low-level
+controller, hull). The agents talk only through the simulated link. Layers
+(paper Figure 7): merger/supervisor at ``mission.merger_rate_hz`` (1 Hz), link
+receive at 10 Hz and send at ``link.rate_hz``, low-level control at 10 Hz,
+GPS 2 Hz, compass 5 Hz, IMU 100 Hz, dynamics at ``mission.dt``.
+
+A phase change (own threshold or peer report) triggers an immediate merge and
+an immediate message, so both vessels switch within about one link latency.
+Nothing in a tick raises: an invalid belief (NaN) or a failed merge gives the
+zero velocity with a logged reason.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time
+from collections.abc import Callable
+from functools import partial
+from typing import Any, TextIO
+
+import numpy as np
+
+from hqp_caging._types import FloatArray
+from hqp_caging.app.builders import (
+    HOLD_ABORT_S,
+    build_merger,
+    build_supervisor,
+    lowlevel_config,
+    mission_seeds,
+)
+from hqp_caging.app.results import MissionResult, summarize
+from hqp_caging.app.scenario import Scenario
+from hqp_caging.control.lowlevel import LowLevelController
+from hqp_caging.interfaces.estimate import StateEstimate
+from hqp_caging.interfaces.geometry import compass_deg_to_yaw
+from hqp_caging.interfaces.phase import Phase
+from hqp_caging.mission.agent import Agent
+from hqp_caging.mission.tracking import TargetTracker
+from hqp_caging.sim.capture import CaptureConfig, CaptureMonitor
+from hqp_caging.sim.environment import Environment, GustyWind, VaryingCurrent
+from hqp_caging.sim.floating_object import ActiveTarget, ActiveTargetConfig, ObjectConfig
+from hqp_caging.sim.link import SimLink
+from hqp_caging.sim.rope import RopeConfig, RopeCoupling
+from hqp_caging.sim.scheduler import Priority
+from hqp_caging.sim.sensors import CompassConfig, GpsConfig
+from hqp_caging.sim.simulation import Boat, Simulation
+
+__all__ = [
+    "Agent",
+    "MissionResult",
+    "ObjectRig",
+    "object_outcome",
+    "run_mission",
+    "scenario_environment",
+]
+
+log = logging.getLogger(__name__)
+
+
+def scenario_environment(scn: Scenario, seed: int) -> Environment:
+    """The scenario's current and wind, seeded by ``seed`` (as every run of it)."""
+    env = scn.environment
+    ss = np.random.SeedSequence([seed, 101])
+    cseed, wseed = ss.spawn(2)
+    current = VaryingCurrent(*env.current, sigma=env.current_variation, seed=cseed)
+    wind = GustyWind(*env.wind, gust_sigma=env.wind_gust_std, seed=wseed)
+    return Environment(current=current, wind=wind)
+
+
+class _Progress:
+    """A one-line progress bar on a terminal (nothing otherwise)."""
+
+    def __init__(self, total: float, stream: TextIO | None) -> None:
+        self.total = total
+        self.stream = stream if stream is not None and stream.isatty() else None
+        self.t0 = time.perf_counter()
+
+    def update(self, t: float, label: str) -> None:
+        if self.stream is None:
+            return
+        frac = min(t / self.total, 1.0)
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        wall = time.perf_counter() - self.t0
+        self.stream.write(f"\r[{bar}] {t:6.0f}/{self.total:.0f} s  {label:<22s} {wall:5.1f} s")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.stream is not None:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def run_mission(
+    scenario: Scenario,
+    controller: str | None = None,
+    solver: str | None = None,
+    seed: int = 0,
+    progress: TextIO | None = sys.stderr,
+) -> MissionResult:
+    """Run ``scenario`` and return its :class:`MissionResult`.
+
+    Args:
+        scenario: validated scenario.
+        controller: ``"nsb"`` or ``"hqp"`` (default: the scenario's).
+        solver: HQP backend name (default: the scenario's).
+        seed: seed of sensor noise, environment and link.
+        progress: terminal stream for the progress bar (None: silent).
+    """
+    kind = controller or scenario.controller.kind
+    backend = solver or scenario.controller.solver
+    mc = scenario.mission
+    sim_seed, link_seed, target_seed = mission_seeds(seed)
+    sim = Simulation(
+        dt=mc.dt,
+        environment=scenario_environment(scenario, seed),
+        seed=int(sim_seed.generate_state(1)[0]),
+        control_rate_hz=mc.control_rate_hz,
+        estimator_rate_hz=mc.control_rate_hz,
+    )
+    sens = scenario.sensors
+    gps = GpsConfig(
+        sigma=sens.gps_noise_m, latency=sens.gps_latency_s, dropout_probability=sens.gps_dropout
+    )
+    compass = CompassConfig(sigma_deg=sens.compass_noise_deg)
+    lk = scenario.link
+    link = SimLink(
+        lk.latency_s, lk.jitter_s, lk.loss, lk.silence_after_s, lk.silent_vessel, link_seed
+    )
+    goal = scenario.local(scenario.goal)
+    target = scenario.local(scenario.target)
+    lowlevel_cfg = lowlevel_config(scenario)
+    agents: dict[str, Agent] = {}
+    for role, pose in (("port", scenario.port), ("starboard", scenario.starboard)):
+        x, y = scenario.local(pose)
+        yaw = compass_deg_to_yaw(pose.heading_deg)
+        boat = sim.add_boat(
+            role,
+            (x, y, yaw),
+            gps=gps,
+            compass=compass,
+            controller=LowLevelController.factory(lowlevel_cfg),
+        )
+        agents[role] = Agent(
+            role,
+            estimate=partial(_estimate, boat),
+            command=boat.command,
+            send=link.send,
+            supervisor=build_supervisor(scenario, role),
+            merger=build_merger(kind, backend),
+            target=target,
+            target_tracker=TargetTracker(noise_m=scenario.target.noise_m),
+        )
+
+    def hear(x: float, y: float, t: float) -> None:  # both vessels hear the target
+        for agent in agents.values():
+            agent.receive_target(x, y, t)
+
+    rig = ObjectRig(scenario, sim, target, target_seed, hear) if scenario.rope.enabled else None
+    for role, agent in agents.items():
+        rx = partial(_receive, agent, link)
+        sim.add_layer(f"{role}.link_rx", 10.0, rx, priority=Priority.PEER, record=False)
+        sim.add_layer(
+            f"{role}.link_tx",
+            lk.rate_hz,
+            _no_row(agent.broadcast),
+            priority=Priority.PEER,
+            record=False,
+        )
+        sim.add_layer(
+            f"{role}.mission",
+            mc.merger_rate_hz,
+            _no_row(agent.tick),
+            priority=Priority.MISSION,
+            record=False,
+        )
+
+    bar = _Progress(mc.duration_s, progress)
+    wall0 = time.perf_counter()
+    stop_reason = "time limit reached"
+    while sim.t < mc.duration_s - 1e-9:
+        sim.run(min(1.0, mc.duration_s - sim.t))
+        phases = [a.supervisor.phase for a in agents.values()]
+        bar.update(sim.t, "/".join(p.name for p in phases))
+        if all(p is Phase.DONE for p in phases):
+            stop_reason = "both vessels done"
+            break
+        held = [a for a in agents.values() if not math.isnan(a.hold_since)]
+        if any(sim.t - a.hold_since >= HOLD_ABORT_S for a in held):
+            who = held[0]
+            stop_reason = (
+                f"{who.role} lost its peer ({who.supervisor.transitions[-1][2]}) and held "
+                f"position for {HOLD_ABORT_S:.0f} s"
+            )
+            break
+    bar.close()
+    wall = time.perf_counter() - wall0
+    truth = {role: sim.series(f"{role}.truth").array() for role in agents}
+    for (
+        role
+    ) in agents:  # low-level telemetry (columns: hqp_caging.control.lowlevel.TELEMETRY_COLUMNS)
+        truth[f"{role}.lowlevel"] = sim.series(f"{role}.lowlevel").array()
+    if rig is not None:
+        truth.update(rig.series())
+    transitions = sorted(
+        (
+            {"t": round(t, 3), "vessel": role, "state": ph.name, "reason": why}
+            for role, a in agents.items()
+            for t, ph, why in a.supervisor.transitions
+        ),
+        key=lambda r: (r["t"], r["vessel"]),
+    )
+    ticks = sorted((row for a in agents.values() for row in a.ticks), key=lambda r: r["t"])
+    summary = summarize(
+        scenario, kind, backend, agents, truth, transitions, stop_reason, sim.t, wall, goal, seed
+    )
+    summary["link"] = {"sent": link.sent, "lost": link.lost, "delivered": link.delivered}
+    if rig is not None:
+        rig.summarize(summary, transitions, goal)
+    return MissionResult(scenario, summary, ticks, truth, transitions)
+
+
+class ObjectRig:
+    """Rope, floating object, active target and capture monitor of one run.
+
+    Layers: the rope's record (10 Hz) and nodes (1 Hz), the target's reports
+    (its rate, delivered through ``on_report(x, y, t)`` [m, m, s] to whoever
+    listens: both agents in :func:`run_mission`, the MAVLink vehicles in the
+    rehearsal), the capture monitor (1 Hz, on the true geometry, for the
+    summary), and, with ``feedforward``, the rope feed-forward (at the control
+    rate, before the low-level loop: each boat's stern load cell reading).
+
+    Args:
+        scenario: the scenario (rope, target, goal).
+        sim: the simulation holding the boats ``port`` and ``starboard``.
+        target: the object's initial position [m, local ENU].
+        seed: seed of the target's report noise.
+        on_report: receives each target report (None: nobody listens).
+        feedforward: apply the load-cell feed-forward (default: the scenario's).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        sim: Simulation,
+        target: tuple[float, float],
+        seed: np.random.SeedSequence,
+        on_report: Callable[[float, float, float], None] | None = None,
+        feedforward: bool | None = None,
+    ) -> None:
+        rs, tg = scenario.rope, scenario.target
+        self.obj = ObjectConfig(radius=tg.radius_m, mass=tg.mass_kg)
+        cfg = RopeConfig(
+            length=rs.length_m,
+            segments=rs.segments,
+            diameter=rs.diameter_m,
+            mass_per_length=rs.mass_per_length_kg_m,
+            axial_stiffness=rs.axial_stiffness_n,
+        )
+        self.rope = RopeCoupling(
+            sim.world, "port", "starboard", cfg, obj=self.obj, object_position=target
+        ).install()
+        self.sim = sim
+        self.on_report = on_report
+        self.monitor = CaptureMonitor(CaptureConfig())
+        self.events: list[dict[str, Any]] = []
+        self.active = tg.active
+        self.goal_radius = scenario.goal.radius_m
+        self.feedforward = rs.feedforward if feedforward is None else feedforward
+        sim.add_layer("rope", 10.0, self.rope.record, columns=RopeCoupling.columns, sampling=True)
+        sim.add_layer(
+            "rope.nodes",
+            1.0,
+            self.rope.record_nodes,
+            columns=self.rope.node_columns(),
+            sampling=True,
+        )
+        self.beacon = ActiveTarget(
+            self._true_object,
+            ActiveTargetConfig(rate_hz=tg.report_rate_hz, sigma=tg.noise_m, latency=tg.latency_s),
+            seed=seed,
+        )
+        if self.active:
+            sim.add_layer(
+                "target",
+                tg.report_rate_hz,
+                self.beacon,
+                columns=ActiveTarget.columns,
+                sampling=True,
+            )
+            sim.add_layer("target.rx", 10.0, self._poll, priority=Priority.PEER, record=False)
+        sim.add_layer("capture", 1.0, self._capture, record=False)
+        if self.feedforward:
+            index = {v.name: k for k, v in enumerate(sim.world.vessels)}
+            for role in ("port", "starboard"):
+                sim.add_layer(
+                    f"{role}.rope_ff",
+                    scenario.mission.control_rate_hz,
+                    partial(self._feedforward, role, index[role]),
+                    priority=Priority.ESTIMATOR,
+                    record=False,
+                )
+
+    def _true_object(self) -> tuple[float, float]:
+        return self.rope.object_position
+
+    def _poll(self, t: float) -> None:
+        """Deliver the target's reports that have arrived."""
+        fix = self.beacon.poll(t)
+        if fix is not None and self.on_report is not None:
+            self.on_report(fix.x, fix.y, fix.t)  # the puck stamps its fixes
+
+    def _capture(self, t: float) -> None:
+        ev = self.monitor.update_geometry(
+            t, self.rope.object_position, self.obj.radius, self.rope.nodes
+        )
+        if ev is not None:  # e.g. {"t": 92.0, "event": "captured", "since": 90.0, "depth_m": 1.22}
+            self.events.append(
+                {
+                    "t": round(ev.t, 3),
+                    "event": ev.state.value,
+                    "since": round(ev.since, 3),
+                    "depth_m": round(ev.depth, 3),
+                }
+            )
+
+    def _feedforward(self, role: str, k: int, t: float) -> None:
+        boat = self.sim.boats[role]
+        x_, _, n_ = self.rope.body_wrench(k, boat.vessel.state[2])
+        boat.loop.set_feedforward(x_, n_)
+
+    def series(self) -> dict[str, FloatArray]:
+        """The rope's record (``"rope"``, :attr:`RopeCoupling.columns`) and node snapshots."""
+        return {
+            "rope": self.sim.series("rope").array(),
+            "rope_nodes": self.sim.series("rope.nodes").array(),
+        }
+
+    def record(self) -> dict[str, Any]:
+        """What the monitor saw (``captured``, ``lost``, ``events``, ``max_rope_tension_n``)."""
+        return {
+            "captured": bool(self.monitor.captured),
+            "lost": bool(self.monitor.lost),
+            "events": list(self.events),
+            "max_rope_tension_n": float(self.rope.peak_tension),
+        }
+
+    def summarize(
+        self, summary: dict[str, Any], transitions: list[dict[str, Any]], goal: tuple[float, float]
+    ) -> None:
+        """Add the object outcome to ``summary`` (see :func:`object_outcome`)."""
+        summary.update(
+            object_outcome(
+                self.sim.series("rope").array(), self.record(), transitions, goal, self.goal_radius
+            )
+        )
+
+
+def object_outcome(
+    rope: FloatArray,
+    record: dict[str, Any],
+    transitions: list[dict[str, Any]],
+    goal: tuple[float, float],
+    goal_radius: float,
+) -> dict[str, Any]:
+    """Object outcome: captured, delivered (within the goal radius at release), lost.
+
+    Args:
+        rope: the rope's record (columns :attr:`RopeCoupling.columns`).
+        record: :meth:`ObjectRig.record`.
+        transitions: the phase transitions ``[{t, vessel, state, reason}]``.
+        goal: goal position [m].
+        goal_radius: goal radius [m].
+
+    Returns:
+        the summary keys ``captured``, ``delivered``, ``lost``, ``success``,
+        ``object_goal_distance_m`` (at the first RELEASE, else at the end),
+        ``object_final_goal_distance_m``, ``max_rope_tension_n``, ``capture_events``.
+    """
+    t = rope[:, 0]
+    cols = RopeCoupling.columns
+    ox, oy = rope[:, cols.index("object_x")], rope[:, cols.index("object_y")]
+    dist_end = float(math.hypot(ox[-1] - goal[0], oy[-1] - goal[1])) if len(t) else math.nan
+    release = [tr["t"] for tr in transitions if tr["state"] == "RELEASE"]
+    if release and len(t):
+        k = min(int(np.searchsorted(t, min(release))), len(t) - 1)
+        dist = float(math.hypot(ox[k] - goal[0], oy[k] - goal[1]))
+    else:
+        dist = dist_end
+    captured = bool(record["captured"])
+    lost = bool(record["lost"])
+    delivered = captured and bool(release) and dist <= goal_radius
+    return {
+        "captured": captured,
+        "delivered": delivered,
+        "lost": lost,
+        "success": bool(delivered and not lost),
+        "object_goal_distance_m": dist,
+        "object_final_goal_distance_m": dist_end,
+        "max_rope_tension_n": float(record["max_rope_tension_n"]),
+        "capture_events": list(record["events"]),
+    }
+
+
+def _estimate(boat: Boat) -> StateEstimate:
+    return boat.estimate
+
+
+def _receive(agent: Agent, link: SimLink, t: float) -> None:
+    agent.receive(link.receive(agent.role, t), t)
+
+
+def _no_row(fn: Any) -> Any:
+    def layer(t: float) -> None:
+        fn(t)
+
+    return layer

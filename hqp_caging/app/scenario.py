@@ -1,0 +1,307 @@
+"""Scenario files: TOML schema, validation and the built-in Echo Park Lake scenario.
+
+A scenario places the two boats, the target and the goal, and sets the
+environment, the controller and the link. Positions are in the local frame
+(``x`` east, ``y`` north, metres from ``[origin]``) or geographic
+(``lat``, ``lon`` in degrees, as the paper passed GPS coordinates to the
+boats). Headings are compass headings: degrees clockwise from north.
+Velocities (``current``, ``wind``) are ``[east, north]`` in m/s.
+
+```toml
+[origin]      lat = 34.0728, lon = -118.2608     # optional; default Echo Park Lake
+[port]        x = -5.0, y = 0.0, heading_deg = 0.0
+[starboard]   x = 5.0,  y = 0.0, heading_deg = 0.0
+[target]      x = 10.0, y = 40.0                 # or lat = ..., lon = ...
+[goal]        x = 45.0, y = 60.0
+[environment] current = [0.05, 0.02]  wind = [1.5, -1.0]
+[controller]  kind = "hqp", solver = "daqp-hier"
+```
+
+Every table and key is validated: a missing key, a wrong type, NaN or inf,
+an unknown key, vessels on top of each other or an unknown solver raise
+:class:`~hqp_caging.errors.ConfigError` whose field is the dotted path
+(``port.x``), so the command line can print one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from hqp_caging.errors import ConfigError
+from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE, GeoOrigin
+from hqp_caging.mission.config import GainConfig, SupervisorConfig
+
+__all__ = [
+    "ControllerConfig",
+    "EnvironmentConfig",
+    "LinkConfig",
+    "MissionConfig",
+    "Point",
+    "Pose",
+    "RopeSection",
+    "Scenario",
+    "SensorConfig",
+    "SupervisorConfig",
+    "default_scenario",
+    "load_scenario",
+    "parse_scenario",
+]
+
+#: Vessels closer than this at the start are "on top of each other" [m].
+MIN_START_SEPARATION = 2.0
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class Point(_Model):
+    """A position: local (x, y) [m] or geographic (lat, lon) [deg], not both."""
+
+    x: float | None = None
+    y: float | None = None
+    lat: float | None = Field(default=None, ge=-90.0, le=90.0)
+    lon: float | None = Field(default=None, ge=-180.0, le=180.0)
+
+    @model_validator(mode="after")
+    def _one_form(self) -> Point:
+        given_local = (self.x is not None, self.y is not None)
+        given_geo = (self.lat is not None, self.lon is not None)
+        if not (
+            given_local in ((True, True), (False, False))
+            and given_geo in ((True, True), (False, False))
+            and any(given_local) != any(given_geo)
+        ):
+            raise ValueError("give either x and y [m] or lat and lon [deg]")
+        return self
+
+    def local(self, origin: GeoOrigin) -> tuple[float, float]:
+        """The point in the local frame [m]."""
+        if self.x is not None and self.y is not None:
+            return (self.x, self.y)
+        if self.lat is None or self.lon is None:  # excluded by the validator
+            raise ConfigError("point", self, "needs x and y or lat and lon")
+        return origin.to_local(self.lat, self.lon)
+
+
+class Pose(Point):
+    """A vessel's start: position and compass heading [deg, clockwise from north]."""
+
+    heading_deg: float = 0.0
+
+
+class Target(Point):
+    """The floating object: initial position, body and (for an active target) its reports.
+
+    Attributes:
+        radius_m: object radius [m].
+        mass_kg: object mass [kg].
+        active: the object broadcasts its own noisy GPS position (else the vessels
+            only know its initial position).
+        report_rate_hz: report rate of an active target [Hz].
+        noise_m: white position noise of the reports, per axis [m].
+        latency_s: delay of the reports [s].
+    """
+
+    radius_m: float = Field(default=0.4, gt=0.0)
+    mass_kg: float = Field(default=10.0, gt=0.0)
+    active: bool = True
+    report_rate_hz: float = Field(default=1.0, gt=0.0)
+    noise_m: float = Field(default=1.0, ge=0.0)
+    latency_s: float = Field(default=0.3, ge=0.0)
+
+
+class Goal(Point):
+    """The designated position and the delivery radius [m]."""
+
+    radius_m: float = Field(default=3.0, gt=0.0)
+
+
+class EnvironmentConfig(_Model):
+    """Water current and wind (ENU, m/s), both seeded."""
+
+    current: tuple[float, float] = (0.05, 0.02)
+    wind: tuple[float, float] = (1.5, -1.0)
+    current_variation: float = Field(default=0.02, ge=0.0)
+    wind_gust_std: float = Field(default=0.5, ge=0.0)
+
+
+class ControllerConfig(_Model):
+    """Task merger: ``kind`` nsb | hqp, HQP ``solver`` backend name, speed bound."""
+
+    kind: Literal["nsb", "hqp"] = "hqp"
+    solver: str = "daqp-hier"
+    v_max: float = Field(default=1.5, gt=0.0)
+    polygon_sides: int = Field(default=16, ge=3)
+    speed_model: Literal["polygon", "cone"] = "polygon"
+
+
+class LinkConfig(_Model):
+    """Boat-to-boat radio link: message rate [Hz], latency and jitter [s], loss [0, 1)."""
+
+    rate_hz: float = Field(default=2.0, gt=0.0)
+    latency_s: float = Field(default=0.1, ge=0.0)
+    jitter_s: float = Field(default=0.05, ge=0.0)
+    loss: float = Field(default=0.0, ge=0.0, lt=1.0)
+    silence_after_s: float | None = Field(default=None, ge=0.0)
+    silent_vessel: Literal["port", "starboard"] = "starboard"
+
+
+class SensorConfig(_Model):
+    """Sensor noise and timing (rates follow the paper's Figure 7)."""
+
+    gps_noise_m: float = Field(default=0.5, ge=0.0)
+    gps_latency_s: float = Field(default=0.1, ge=0.0)
+    gps_dropout: float = Field(default=0.0, ge=0.0, lt=1.0)
+    compass_noise_deg: float = Field(default=2.0, ge=0.0)
+
+
+class RopeSection(_Model):
+    """The floating rope between the sterns (see :class:`hqp_caging.sim.rope.RopeConfig`).
+
+    ``enabled = false`` runs the paper's rehearsal without rope and object:
+    success is then the barycenter delivered.
+    """
+
+    enabled: bool = True
+    length_m: float = Field(default=20.0, gt=0.0)
+    segments: int = Field(default=20, ge=2)
+    diameter_m: float = Field(default=0.006, gt=0.0)
+    mass_per_length_kg_m: float = Field(default=0.012, gt=0.0)
+    axial_stiffness_n: float = Field(default=1.0e4, gt=0.0)
+    feedforward: bool = True
+
+
+class MissionConfig(_Model):
+    """Run length [s], integrator step [s], layer rates [Hz]."""
+
+    duration_s: float = Field(default=600.0, gt=0.0)
+    dt: float = Field(default=0.1, gt=0.0, le=0.1)
+    merger_rate_hz: float = Field(default=1.0, gt=0.0)
+    control_rate_hz: float = Field(default=10.0, gt=0.0)
+    stop_speed_mps: float = Field(default=0.15, ge=0.0)
+
+
+class Scenario(_Model):
+    """A complete mission scenario (see the module docstring for the TOML form)."""
+
+    name: str = "scenario"
+    origin: tuple[float, float] = (ECHO_PARK_LAKE.lat, ECHO_PARK_LAKE.lon)
+    port: Pose
+    starboard: Pose
+    target: Target
+    goal: Goal
+    environment: EnvironmentConfig = EnvironmentConfig()
+    rope: RopeSection = RopeSection()
+    controller: ControllerConfig = ControllerConfig()
+    gains: GainConfig = GainConfig()
+    supervisor: SupervisorConfig = SupervisorConfig()
+    link: LinkConfig = LinkConfig()
+    sensors: SensorConfig = SensorConfig()
+    mission: MissionConfig = MissionConfig()
+
+    @property
+    def geo_origin(self) -> GeoOrigin:
+        """The origin of the local frame."""
+        return GeoOrigin(*self.origin)
+
+    def local(self, point: Point) -> tuple[float, float]:
+        """A point of this scenario in the local frame [m]."""
+        return point.local(self.geo_origin)
+
+    def without_rope(self) -> Scenario:
+        """The same scenario with the rope and object off (the paper's rope-less mission)."""
+        return self.model_copy(update={"rope": self.rope.model_copy(update={"enabled": False})})
+
+
+def _field_of(err: ValidationError) -> tuple[str, str, object]:
+    first = err.errors()[0]
+    loc = ".".join(str(x) for x in first["loc"] if not str(x).startswith("function-"))
+    msg = str(first["msg"]).removeprefix("Value error, ")
+    return loc or "scenario", msg, first.get("input")
+
+
+def _check(scn: Scenario) -> Scenario:
+    from hqp_caging.control.hqp.backends import available_backends
+
+    if scn.controller.kind == "hqp" and scn.controller.solver not in available_backends():
+        raise ConfigError(
+            "controller.solver",
+            scn.controller.solver,
+            "unknown solver backend; available: " + ", ".join(available_backends()),
+        )
+    if scn.controller.speed_model == "cone" and scn.controller.solver != "clarabel-cone":
+        raise ConfigError("controller.speed_model", "cone", "needs solver = 'clarabel-cone'")
+    px, py = scn.local(scn.port)
+    sx, sy = scn.local(scn.starboard)
+    if math.hypot(sx - px, sy - py) < MIN_START_SEPARATION:
+        raise ConfigError(
+            "starboard",
+            {"x": sx, "y": sy},
+            f"vessels on top of each other (closer than {MIN_START_SEPARATION} m to port)",
+        )
+    return scn
+
+
+def parse_scenario(data: dict[str, Any], name: str = "scenario") -> Scenario:
+    """Validate a scenario given as nested dictionaries (the parsed TOML).
+
+    Raises:
+        ConfigError: naming the first invalid field.
+    """
+    raw = dict(data)
+    origin = raw.pop("origin", None)
+    if origin is not None:
+        if not isinstance(origin, dict) or set(origin) != {"lat", "lon"}:
+            raise ConfigError("origin", origin, "needs exactly lat and lon [deg]")
+        raw["origin"] = (origin["lat"], origin["lon"])
+    raw.setdefault("name", name)
+    try:
+        scn = Scenario.model_validate(raw)
+    except ValidationError as exc:
+        field, msg, value = _field_of(exc)
+        raise ConfigError(field, value, msg) from None
+    return _check(scn)
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Raises:
+        ConfigError: unreadable file, invalid TOML or an invalid field.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ConfigError("scenario", str(p), f"cannot read file: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("scenario", str(p), f"invalid TOML: {exc}") from None
+    return parse_scenario(data, name=p.stem)
+
+
+def default_scenario() -> Scenario:
+    """The built-in Echo Park Lake scenario (paper section VI, Figures 8-11).
+
+    The boats start 10 m apart heading north; the target is 40 m ahead and
+    slightly east, so that the approach lasts about 40 s with the paper's
+    gains, and the goal lies 40 m further north-east, so the formation turns
+    before the transport. A light current (0.05 m/s) and wind (1.8 m/s) make
+    the boats drift, as in the paper's video.
+    """
+    return parse_scenario(
+        {
+            "port": {"x": -5.0, "y": 0.0, "heading_deg": 0.0},
+            "starboard": {"x": 5.0, "y": 0.0, "heading_deg": 0.0},
+            "target": {"x": 8.0, "y": 40.0},
+            "goal": {"x": 40.0, "y": 75.0},
+        },
+        name="echo-park-lake",
+    )

@@ -1,0 +1,46 @@
+"""HQP backends, registered by name (import registers them).
+
+``DEFAULT_BACKEND`` is the fastest backend that is verified against the
+reference; :func:`default_chain` lists the accurate installed backends in
+order of measured speed, used as the fallback chain.
+"""
+
+from hqp_caging.control.hqp.backends import (  # noqa: F401  (imported to register)
+    casadi_backend,
+    clarabel_cone,
+    daqp_hier,
+    qpsolvers_backend,
+)
+from hqp_caging.control.hqp.backends.registry import (
+    BackendSpec,
+    available_backends,
+    get_backend,
+    get_spec,
+    register_backend,
+    registered_backends,
+)
+
+__all__ = [
+    "DEFAULT_BACKEND",
+    "BackendSpec",
+    "available_backends",
+    "default_chain",
+    "get_backend",
+    "get_spec",
+    "register_backend",
+    "registered_backends",
+]
+
+#: First backend of the HQP merger.
+DEFAULT_BACKEND = "daqp-hier"
+#: Fallback order, fastest first (measured by ``hqp-caging bench``).
+#: OSQP is accurate when it converges but fails on ~15 % of the benchmark
+#: states at the tolerances that keep hard bounds to 1e-7, and is the slowest;
+#: it is registered but left out of the chain.
+_CHAIN_ORDER = ("daqp-hier", "quadprog", "daqp", "casadi", "piqp", "clarabel", "proxqp")
+
+
+def default_chain() -> list[str]:
+    """Accurate installed backends in fallback order."""
+    avail = set(available_backends())
+    return [b for b in _CHAIN_ORDER if b in avail and get_spec(b).accurate]

@@ -1,0 +1,149 @@
+"""Every installed qpsolvers backend, as a level solver with accurate settings.
+
+Settings come from measurements on this problem family (n <= 7, dense,
+DESIGN.md "measured pitfalls"): OSQP's default eps = 1e-3 breaks a hard speed
+bound by ~3e-4, so it runs with tight tolerances and polishing; ProxQP has
+returned a wrong x while reporting success at default settings, so it runs at
+eps_abs = 1e-9 with the duality-gap check; interior-point solvers get tight
+gap and feasibility tolerances. Solvers without an entry here are registered
+with their defaults and flagged as not verified.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
+from functools import partial
+from typing import Any
+
+import numpy as np
+import qpsolvers
+from scipy import sparse
+
+from hqp_caging._types import FloatArray
+from hqp_caging.control.hqp.backends.registry import BackendSpec, register_backend
+from hqp_caging.control.hqp.lexicographic import LexicographicSolver
+from hqp_caging.control.hqp.solver import HierarchySolver, LevelQP
+from hqp_caging.errors import SolverError
+
+__all__ = ["QPSOLVERS_SETTINGS", "QpsolversLevelSolver"]
+
+#: Per-solver keyword arguments passed to ``qpsolvers.solve_problem``.
+QPSOLVERS_SETTINGS: dict[str, dict[str, Any]] = {
+    "daqp": {"primal_tol": 1e-9, "dual_tol": 1e-9},
+    "quadprog": {},
+    "osqp": {
+        "eps_abs": 1e-7,
+        "eps_rel": 1e-7,
+        "polishing": True,
+        "verbose": False,
+        "raise_error": False,
+        "polish_refine_iter": 10,
+        "max_iter": 100000,
+    },
+    "proxqp": {
+        "eps_abs": 1e-8,
+        "eps_rel": 0.0,
+        "check_duality_gap": True,
+        "eps_duality_gap_abs": 1e-8,
+        "eps_duality_gap_rel": 0.0,
+        "backend": "dense",
+    },
+    "piqp": {
+        "eps_abs": 1e-9,
+        "eps_rel": 1e-9,
+        "eps_duality_gap_abs": 1e-9,
+        "eps_duality_gap_rel": 1e-9,
+    },
+    "clarabel": {
+        "tol_gap_abs": 1e-9,
+        "tol_gap_rel": 1e-9,
+        "tol_feas": 1e-9,
+        "tol_ktratio": 1e-8,
+    },
+}
+
+
+#: Solvers that take sparse matrices (qpsolvers converts and warns otherwise).
+_SPARSE_SOLVERS = frozenset({"osqp", "clarabel", "scs", "qpalm", "highs", "kvxopt", "sip"})
+
+
+#: Solvers whose C library prints to stdout even with verbose off.
+_CHATTY_SOLVERS = frozenset({"osqp"})
+
+
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Silence C-level writes to file descriptor 1 for the duration of the block."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+class QpsolversLevelSolver:
+    """Solve a level QP through ``qpsolvers.solve_problem`` with one named solver.
+
+    Args:
+        solver: qpsolvers solver name.
+        settings: keyword arguments for the solver (defaults: :data:`QPSOLVERS_SETTINGS`).
+    """
+
+    supports_cone = False
+
+    def __init__(self, solver: str, settings: dict[str, Any] | None = None) -> None:
+        self.name = solver
+        self.solver = solver
+        self.settings = dict(QPSOLVERS_SETTINGS.get(solver, {}) if settings is None else settings)
+
+    def solve(self, qp: LevelQP) -> FloatArray:
+        """Return the minimiser; raises SolverError when the solver finds none."""
+        if qp.cones:
+            raise SolverError(self.name, "second-order cones are not supported")
+        P, G = qp.P, qp.G if qp.G.shape[0] else None
+        if self.solver in _SPARSE_SOLVERS:
+            P = sparse.csc_matrix(P)
+            G = sparse.csc_matrix(G) if G is not None else None
+        problem = qpsolvers.Problem(P, qp.q, G, qp.h if G is not None else None)
+        if self.solver in _CHATTY_SOLVERS:
+            with quiet_stdout():
+                sol = qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
+        else:
+            sol = qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
+        if not sol.found or sol.x is None:
+            raise SolverError(self.name, "no solution found")
+        return np.asarray(sol.x, dtype=np.float64)
+
+
+def _make(solver: str) -> HierarchySolver:
+    return LexicographicSolver(QpsolversLevelSolver(solver), name=solver)
+
+
+def _installed(solver: str) -> bool:
+    return solver in qpsolvers.available_solvers
+
+
+def _register_all() -> None:
+    for solver in qpsolvers.available_solvers:
+        tuned = solver in QPSOLVERS_SETTINGS
+        register_backend(
+            BackendSpec(
+                name=solver,
+                factory=partial(_make, solver),
+                installed=partial(_installed, solver),
+                description=f"qpsolvers/{solver}, one QP per level"
+                + ("" if tuned else " (default settings, not verified)"),
+                accurate=tuned,
+            )
+        )
+
+
+_register_all()

@@ -1,0 +1,131 @@
+"""HQP merger: the task priority list as a lexicographic QP, with a fallback chain.
+
+The configured backend is tried first; if it raises, returns a non-finite
+answer or breaks a hard bound, the next backend of the chain is tried, then
+NSB with priority-keeping saturation, then the zero velocity. Every step down
+is recorded in :attr:`MergeResult.fallbacks` with its reason; a merge never
+raises because a solver failed.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+
+import numpy as np
+
+from hqp_caging.control.hqp.backends import DEFAULT_BACKEND, default_chain, get_backend, get_spec
+from hqp_caging.control.hqp.problem import DEFAULT_REGULARIZATION, build_problem
+from hqp_caging.control.hqp.solver import HierarchySolver
+from hqp_caging.control.merger import (
+    FallbackEvent,
+    MergeResult,
+    VelocityLimits,
+    evaluate_tasks,
+    zero_velocity,
+)
+from hqp_caging.control.nsb import NSBMerger
+from hqp_caging.control.tasks.task import Task, TaskEvaluation
+from hqp_caging.errors import ConfigError, SolverError
+
+__all__ = ["HQPMerger"]
+
+log = logging.getLogger(__name__)
+
+#: A solution may exceed a hard bound by at most this much before it is rejected [m/s].
+HARD_TOLERANCE = 1e-6
+
+
+class HQPMerger:
+    """Lexicographic-QP merger.
+
+    Args:
+        backend: name of the first backend (see ``hqp-caging bench`` for the list).
+        fallback: backends tried next, in order; ``None`` picks the accurate
+            installed backends of :func:`default_chain` other than ``backend``.
+            NSB (saturated) and the zero velocity always close the chain.
+        regularization: Tikhonov weight on |v|^2 in each level QP.
+
+    Raises:
+        UnknownBackendError: if a backend name is unknown or not installed.
+    """
+
+    name = "hqp"
+
+    def __init__(
+        self,
+        backend: str = DEFAULT_BACKEND,
+        fallback: Sequence[str] | None = None,
+        regularization: float = DEFAULT_REGULARIZATION,
+    ) -> None:
+        if not (regularization >= 0.0):
+            raise ConfigError("regularization", regularization, "must be >= 0")
+        get_spec(backend)
+        chain = [backend] + [
+            b for b in (default_chain() if fallback is None else list(fallback)) if b != backend
+        ]
+        self.backend = backend
+        self.chain: list[HierarchySolver] = [get_backend(b) for b in chain]
+        self.regularization = regularization
+        self._nsb = NSBMerger(saturate=True)
+
+    def merge(
+        self, tasks: Sequence[Task], p: object, limits: VelocityLimits | None = None
+    ) -> MergeResult:
+        """Merge ``tasks`` (highest priority first) at stacked positions ``p`` [m]."""
+        return self.merge_evaluated(evaluate_tasks(tasks, p), limits)
+
+    def merge_evaluated(
+        self, evaluations: Sequence[TaskEvaluation], limits: VelocityLimits | None = None
+    ) -> MergeResult:
+        """Merge already evaluated tasks (highest priority first)."""
+        lim = limits if limits is not None else VelocityLimits()
+        problem = build_problem(evaluations, lim, self.regularization)
+        events: list[FallbackEvent] = []
+        for solver in self.chain:
+            if problem.cone and not solver.supports_cone:
+                events.append(FallbackEvent(solver.name, "no exact speed cone support"))
+                continue
+            try:
+                sol = solver.solve(problem)
+            except SolverError as exc:
+                events.append(FallbackEvent(solver.name, exc.reason))
+                log.info("HQP backend %s failed: %s", solver.name, exc.reason)
+                continue
+            excess, saturated = problem.hard_status(sol.v)
+            if not excess <= HARD_TOLERANCE:  # also catches NaN
+                reason = f"hard bound violated by {excess:.2e} m/s"
+                events.append(FallbackEvent(solver.name, reason))
+                log.info("HQP backend %s rejected: %s", solver.name, reason)
+                continue
+            status = problem.task_status(sol.v)
+            return MergeResult(
+                v=sol.v,
+                merger=self.name,
+                backend=sol.backend,
+                active=status.active,
+                saturated=saturated,
+                fallbacks=tuple(events),
+                residuals=status.residuals,
+            )
+        try:
+            res = self._nsb.merge_evaluated(evaluations, lim)
+            if np.all(np.isfinite(res.v)):
+                events.append(FallbackEvent("nsb", "used as fallback"))
+                log.warning("HQP merge fell back to NSB: %s", events)
+                return MergeResult(
+                    v=res.v,
+                    merger=self.name,
+                    backend="nsb",
+                    active=res.active,
+                    saturated=res.saturated,
+                    fallbacks=tuple(events),
+                    residuals=res.residuals,
+                )
+            events.append(FallbackEvent("nsb", "non-finite velocity"))
+        except Exception as exc:  # last line of defence: never crash mid-mission
+            events.append(FallbackEvent("nsb", f"{type(exc).__name__}: {exc}"))
+        log.error("HQP merge fell back to zero velocity: %s", events)
+        return MergeResult(
+            v=zero_velocity(), merger=self.name, backend="zero", fallbacks=tuple(events)
+        )

@@ -1,0 +1,154 @@
+"""What every task merger shares: velocity limits, the result type and the interface.
+
+Both mergers (:class:`hqp_caging.control.nsb.NSBMerger` and
+:class:`hqp_caging.control.hqp.HQPMerger`) take a priority-ordered list of tasks
+(highest priority first), the stacked positions ``p`` [m] and the hard
+:class:`VelocityLimits`, and return a :class:`MergeResult` with the stacked
+velocity command ``v = [v_port, v_starboard]`` in R^4 [m/s]. Each vessel
+applies its own 2-D part (:meth:`MergeResult.velocity`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import numpy as np
+
+from hqp_caging._types import FloatArray
+from hqp_caging.control.tasks.task import Task, TaskEvaluation
+from hqp_caging.errors import ConfigError
+from hqp_caging.interfaces.geometry import PORT, STARBOARD, as_vec4
+
+__all__ = [
+    "FallbackEvent",
+    "MergeResult",
+    "Merger",
+    "Role",
+    "VelocityLimits",
+    "evaluate_tasks",
+]
+
+Role = Literal["port", "starboard"]
+SpeedModel = Literal["polygon", "cone"]
+
+
+@dataclass(frozen=True)
+class VelocityLimits:
+    """Hard limits on the stacked velocity, kept above every task.
+
+    Attributes:
+        v_max: per-vessel speed bound |v_i| <= v_max [m/s] (QBoat-I: 1.5).
+        polygon_sides: K, sides of the inscribed polygon that replaces the disk
+            |v_i| <= v_max in QP backends; the polygon lies inside the disk, so
+            the bound always holds, at the price of at most
+            ``v_max (1 - cos(pi/K))`` of reachable speed (1.9 % for K = 16).
+        speed_model: ``"polygon"`` or ``"cone"`` (exact second-order cone, for
+            backends that take one).
+        backward_axis: if not None, the formation's advancing direction [rad]
+            (ENU): each vessel's velocity component along it must be
+            >= -backward_tolerance (no backward motion, paper section VI).
+        backward_tolerance: allowed backward speed [m/s], >= 0.
+    """
+
+    v_max: float = 1.5
+    polygon_sides: int = 16
+    speed_model: SpeedModel = "polygon"
+    backward_axis: float | None = None
+    backward_tolerance: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.v_max) and self.v_max > 0.0):
+            raise ConfigError("v_max", self.v_max, "must be a finite speed > 0 [m/s]")
+        if not (isinstance(self.polygon_sides, int) and self.polygon_sides >= 3):
+            raise ConfigError("polygon_sides", self.polygon_sides, "must be an integer >= 3")
+        if self.speed_model not in ("polygon", "cone"):
+            raise ConfigError("speed_model", self.speed_model, "must be 'polygon' or 'cone'")
+        if self.backward_axis is not None and not math.isfinite(self.backward_axis):
+            raise ConfigError("backward_axis", self.backward_axis, "must be finite [rad]")
+        if not (math.isfinite(self.backward_tolerance) and self.backward_tolerance >= 0.0):
+            raise ConfigError("backward_tolerance", self.backward_tolerance, "must be >= 0 [m/s]")
+
+
+@dataclass(frozen=True)
+class FallbackEvent:
+    """One step down a fallback chain.
+
+    Attributes:
+        backend: the backend that failed.
+        reason: why it failed.
+    """
+
+    backend: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class MergeResult:
+    """Output of one merge.
+
+    Attributes:
+        v: stacked velocity command [m/s], shape (4,).
+        merger: ``"nsb"`` or ``"hqp"``.
+        backend: what produced ``v``: an HQP backend name, ``"nsb"`` or ``"zero"``.
+        active: names of the tasks that shaped ``v`` (equality tasks, and the
+            set-based tasks that were activated / whose inequality is active).
+        saturated: True when a speed bound limited ``v``.
+        fallbacks: failed backends, in order, with reasons.
+        residuals: per task, |achieved - target| of its active rows in velocity
+            space [units of sigma per second].
+    """
+
+    v: FloatArray
+    merger: str
+    backend: str
+    active: tuple[str, ...] = ()
+    saturated: bool = False
+    fallbacks: tuple[FallbackEvent, ...] = ()
+    residuals: dict[str, float] = field(default_factory=dict)
+
+    def velocity(self, role: Role) -> FloatArray:
+        """2-D velocity command [m/s] of the ``"port"`` or ``"starboard"`` vessel."""
+        if role == "port":
+            return np.array(self.v[PORT], dtype=np.float64)
+        if role == "starboard":
+            return np.array(self.v[STARBOARD], dtype=np.float64)
+        raise ConfigError("role", role, "must be 'port' or 'starboard'")
+
+    @property
+    def speeds(self) -> tuple[float, float]:
+        """Commanded speeds (port, starboard) [m/s]."""
+        return (float(math.hypot(self.v[0], self.v[1])), float(math.hypot(self.v[2], self.v[3])))
+
+
+class Merger(Protocol):
+    """Interface shared by NSB and HQP."""
+
+    name: str
+
+    def merge(
+        self, tasks: Sequence[Task], p: object, limits: VelocityLimits | None = None
+    ) -> MergeResult:
+        """Merge ``tasks`` (highest priority first) at stacked positions ``p`` [m]."""
+        ...
+
+
+def evaluate_tasks(tasks: Sequence[Task], p: object) -> list[TaskEvaluation]:
+    """Evaluate a priority list at ``p`` [m] after validating ``p`` once.
+
+    Raises:
+        StateError: if ``p`` is not 4 finite coordinates.
+        ConfigError: if two tasks share a name.
+    """
+    q = as_vec4(p)
+    names = {t.name for t in tasks}
+    if len(names) != len(tasks):
+        raise ConfigError("tasks", [t.name for t in tasks], "task names must be unique")
+    return [t.evaluate_at(q) for t in tasks]
+
+
+def zero_velocity() -> FloatArray:
+    """The always-safe command: both vessels stop."""
+    return np.zeros(4)

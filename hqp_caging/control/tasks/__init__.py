@@ -1,0 +1,23 @@
+"""Task functions of the caging mission, one per module (paper section IV)."""
+
+from hqp_caging.control.tasks.barycenter import BarycenterTask
+from hqp_caging.control.tasks.collision import CollisionTask
+from hqp_caging.control.tasks.cross import CrossTask
+from hqp_caging.control.tasks.distance import DistanceTask
+from hqp_caging.control.tasks.obstacle import ObstacleTask
+from hqp_caging.control.tasks.orientation import OrientationTask
+from hqp_caging.control.tasks.task import EqualityTask, SetTask, Task, TaskEvaluation, TaskKind
+
+__all__ = [
+    "BarycenterTask",
+    "CollisionTask",
+    "CrossTask",
+    "DistanceTask",
+    "EqualityTask",
+    "ObstacleTask",
+    "OrientationTask",
+    "SetTask",
+    "Task",
+    "TaskEvaluation",
+    "TaskKind",
+]

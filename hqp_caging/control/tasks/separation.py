@@ -1,0 +1,42 @@
+"""Shared maths of the two tasks on the inter-vessel separation r = |p_s - p_p|."""
+
+from __future__ import annotations
+
+import math
+
+from hqp_caging.control.tasks.task import Row
+from hqp_caging.errors import ConfigError
+from hqp_caging.interfaces.geometry import SEPARATION_EPS, Vec4
+
+__all__ = ["check_fallback", "separation_row", "separation_value"]
+
+
+def check_fallback(field: str, fallback: object) -> tuple[float, float]:
+    """Validate and normalise a fallback direction (2 finite numbers, not zero)."""
+    if fallback is None:
+        return (1.0, 0.0)
+    try:
+        fx, fy = (float(c) for c in fallback)  # type: ignore[attr-defined]
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(field, fallback, "must be two numbers") from exc
+    n = math.hypot(fx, fy)
+    if not math.isfinite(n) or n == 0.0:
+        raise ConfigError(field, fallback, "must be a finite non-zero vector")
+    return (fx / n, fy / n)
+
+
+def separation_value(q: Vec4) -> tuple[float]:
+    """R = |p_s - p_p| [m]."""
+    return (math.hypot(q[2] - q[0], q[3] - q[1]),)
+
+
+def separation_row(q: Vec4, fallback: tuple[float, float]) -> tuple[Row]:
+    """[-d_hat, d_hat] with d_hat = (p_s - p_p)/r, or ``fallback`` when r = 0."""
+    dx = q[2] - q[0]
+    dy = q[3] - q[1]
+    r = math.hypot(dx, dy)
+    if r < SEPARATION_EPS:
+        ux, uy = fallback
+    else:
+        ux, uy = dx / r, dy / r
+    return ((-ux, -uy, ux, uy),)

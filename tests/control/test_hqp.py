@@ -1,0 +1,275 @@
+"""HQP merger: every backend against the certified reference, lexicographic optimality,
+hard bounds, HQP = NSB where no inequality is active, fallback chain, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterator
+from functools import partial
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+
+from hqp_caging.app.bench import BenchState, make_states
+from hqp_caging.control.hqp import HQPMerger, available_backends, build_problem, solve_reference
+from hqp_caging.control.hqp.backends import BackendSpec, get_backend, get_spec, register_backend
+from hqp_caging.control.hqp.backends.daqp_hier import DaqpHierarchicalSolver
+from hqp_caging.control.hqp.backends.registry import _REGISTRY
+from hqp_caging.control.hqp.problem import HierarchicalProblem
+from hqp_caging.control.hqp.solver import HierarchySolution
+from hqp_caging.control.merger import VelocityLimits, evaluate_tasks
+from hqp_caging.control.nsb import NSBMerger
+from hqp_caging.control.tasks import (
+    BarycenterTask,
+    CollisionTask,
+    CrossTask,
+    DistanceTask,
+    OrientationTask,
+    Task,
+)
+from hqp_caging.errors import HqpCagingError, SolverError, UnknownBackendError
+from tests.control.strategies import bench_states
+
+BACKENDS = available_backends()
+POLYGON_BACKENDS = [b for b in BACKENDS if not get_spec(b).supports_cone]
+CONE_BACKENDS = [b for b in BACKENDS if get_spec(b).supports_cone]
+FIXED_STATES = make_states(120, seed=7)
+
+
+def cone(state: BenchState) -> VelocityLimits:
+    return dataclasses.replace(state.limits, speed_model="cone")
+
+
+def solve_or_none(backend: str, prob: HierarchicalProblem) -> np.ndarray | None:
+    try:
+        return get_backend(backend).solve(prob).v
+    except SolverError:
+        return None
+
+
+def test_every_required_backend_is_installed() -> None:
+    """osqp, proxqp, daqp, quadprog, piqp, clarabel, DAQP's hierarchy and CasADi are available."""
+    for name in ("osqp", "proxqp", "daqp", "quadprog", "piqp", "clarabel", "daqp-hier", "casadi"):
+        assert name in BACKENDS
+
+
+@pytest.mark.parametrize("backend", POLYGON_BACKENDS)
+@settings(max_examples=60)
+@given(state=bench_states())
+def test_backend_matches_reference_and_keeps_hard_bounds(backend: str, state: BenchState) -> None:
+    """Each backend either declines (SolverError) or returns the reference to 1e-5 m/s
+    while keeping the speed polygon and the no-backward bound to 1e-6 m/s."""
+    prob = build_problem(evaluate_tasks(state.tasks, state.p), state.limits)
+    v = solve_or_none(backend, prob)
+    assume(v is not None)
+    assert v is not None
+    ref = solve_reference(prob)
+    assert np.max(np.abs(v - ref)) <= 1e-5
+    assert prob.hard_violation(v) <= 1e-6
+    assert max(math.hypot(*v[0:2]), math.hypot(*v[2:4])) <= state.limits.v_max + 1e-6
+
+
+@pytest.mark.parametrize("backend", CONE_BACKENDS)
+@settings(max_examples=25)
+@given(state=bench_states())
+def test_cone_backend_matches_ipopt_reference(backend: str, state: BenchState) -> None:
+    """The exact-cone backend keeps |v_i| <= v_max to 1e-6 and is within 1e-4 m/s of the
+    IPOPT cone reference (documented as less accurate: not in the default chain)."""
+    prob = build_problem(evaluate_tasks(state.tasks, state.p), cone(state))
+    v = solve_or_none(backend, prob)
+    assume(v is not None)
+    assert v is not None
+    assert max(math.hypot(*v[0:2]), math.hypot(*v[2:4])) <= state.limits.v_max + 1e-6
+    assert np.max(np.abs(v - solve_reference(prob))) <= 1e-4
+    assert not get_spec(backend).accurate
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_backends_solve_most_states(backend: str) -> None:
+    """No backend declines more than a quarter of a fixed state set (so the property
+    tests above are not vacuous); quadprog, the chain's anchor, declines none."""
+    fails = 0
+    for st in FIXED_STATES:
+        lim = cone(st) if get_spec(backend).supports_cone else st.limits
+        prob = build_problem(evaluate_tasks(st.tasks, st.p), lim)
+        fails += solve_or_none(backend, prob) is None
+    assert fails <= len(FIXED_STATES) // 4
+    if backend == "quadprog":
+        assert fails == 0
+
+
+def level_residual(prob: HierarchicalProblem, v: np.ndarray, k: int) -> float:
+    return float(np.linalg.norm(prob.levels[k].violation(v)))
+
+
+@pytest.mark.parametrize("backend", ["daqp-hier", "quadprog", "daqp", "casadi"])
+@settings(max_examples=40)
+@given(state=bench_states())
+def test_lexicographic_optimality(backend: str, state: BenchState) -> None:
+    """Level k's residual equals the residual of solving level k alone under the optimality
+    of levels 1..k-1 (the truncated stack), so no level is degraded by the ones below."""
+    evs = evaluate_tasks(state.tasks, state.p)
+    full = build_problem(evs, state.limits)
+    v = solve_or_none(backend, full)
+    assume(v is not None)
+    assert v is not None
+    for k in range(len(evs)):
+        truncated = build_problem(evs[: k + 1], state.limits)
+        alone = solve_reference(truncated)
+        assert level_residual(full, v, k) == pytest.approx(
+            level_residual(truncated, alone, k), rel=1e-7, abs=1e-6
+        )
+
+
+def unconstrained(state: BenchState) -> tuple[np.ndarray, np.ndarray] | None:
+    evs = evaluate_tasks(state.tasks, state.p)
+    prob = build_problem(evs, state.limits)
+    ref = solve_reference(prob)
+    nsb = NSBMerger().merge_evaluated(evs, state.limits)
+    if prob.active_inequalities(ref) or nsb.saturated:
+        return None
+    if any(e.is_set_based and e.name in nsb.active for e in evs):
+        return None
+    return HQPMerger().merge_evaluated(evs, state.limits).v, nsb.v
+
+
+@settings(max_examples=300)
+@given(state=bench_states(("nominal", "turn", "backward", "obstacle", "distance")))
+def test_hqp_equals_nsb_where_no_inequality_is_active(state: BenchState) -> None:
+    """Where no speed, backward or set-based inequality is active, HQP and NSB agree to 1e-6."""
+    pair = unconstrained(state)
+    assume(pair is not None)
+    assert pair is not None
+    hqp, nsb = pair
+    assert np.max(np.abs(hqp - nsb)) <= 1e-6
+
+
+def test_hqp_equals_nsb_on_many_fixed_states() -> None:
+    """The same property on a fixed set, which must contain enough unconstrained states."""
+    pairs = [x for x in (unconstrained(s) for s in make_states(300, seed=3)) if x is not None]
+    assert len(pairs) >= 60
+    assert max(float(np.max(np.abs(a - b))) for a, b in pairs) <= 1e-6
+
+
+def crossed_state() -> tuple[np.ndarray, list[Task]]:
+    """A crossed, saturated formation where the active rows are dependent across levels."""
+    p = np.array([6.800691392713901, 46.24860672005883, 4.66521880920061, 37.90795960236562])
+    tasks = [
+        CollisionTask(fallback=(-0.24803150582505867, -0.9687519662525356)),
+        DistanceTask(),
+        CrossTask(axis=3.1492703260852073),
+        OrientationTask(desired=-0.3577446964779054),
+        BarycenterTask(desired=(2.6748434120321583, 47.39057598808975)),
+    ]
+    return p, tasks
+
+
+def test_daqp_guard_catches_level_skip_and_chain_recovers() -> None:
+    """DAQP's hierarchical mode is wrong by > 0.1 m/s on this state; the guard declines it
+    and the default merger falls back to a sequential backend that matches the reference."""
+    p, tasks = crossed_state()
+    prob = build_problem(evaluate_tasks(tasks, p), VelocityLimits())
+    ref = solve_reference(prob)
+    raw = DaqpHierarchicalSolver(guard=False).solve(prob).v
+    assert np.max(np.abs(raw - ref)) > 0.1
+    with pytest.raises(SolverError, match="dependent"):
+        DaqpHierarchicalSolver().solve(prob)
+    res = HQPMerger().merge(tasks, p)
+    assert res.fallbacks[0].backend == "daqp-hier"
+    assert res.backend != "daqp-hier"
+    assert np.max(np.abs(res.v - ref)) <= 1e-6
+
+
+class _Broken:
+    """A backend that always fails, to drive the fallback chain."""
+
+    supports_cone = False
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def solve(self, problem: HierarchicalProblem) -> HierarchySolution:
+        raise SolverError(self.name, "injected failure")
+
+
+class _Liar(_Broken):
+    """A backend that returns a velocity beyond the speed bound."""
+
+    def solve(self, problem: HierarchicalProblem) -> HierarchySolution:
+        return HierarchySolution(np.array([9.0, 0.0, 0.0, 0.0]), self.name, 1)
+
+
+@pytest.fixture
+def fake_backends() -> Iterator[None]:
+    register_backend(BackendSpec("broken", partial(_Broken, "broken"), lambda: True, "double"))
+    register_backend(BackendSpec("liar", partial(_Liar, "liar"), lambda: True, "double"))
+    yield
+    for name in ("broken", "liar"):
+        _REGISTRY.pop(name)
+
+
+def paper_tasks() -> list[Task]:
+    return [CollisionTask(), DistanceTask(), OrientationTask(desired=1.6), BarycenterTask((0, 30))]
+
+
+P = np.array([0.0, 0.0, 10.0, 0.0])
+
+
+@pytest.mark.usefixtures("fake_backends")
+def test_fallback_moves_down_the_chain_with_reasons() -> None:
+    """A failing and a lying backend are skipped, each with its reason, never raising."""
+    res = HQPMerger(backend="broken", fallback=["liar", "quadprog"]).merge(paper_tasks(), P)
+    assert res.backend == "quadprog"
+    assert [e.backend for e in res.fallbacks] == ["broken", "liar"]
+    assert "injected failure" in res.fallbacks[0].reason
+    assert "hard bound violated" in res.fallbacks[1].reason
+    assert max(res.speeds) <= 1.5 + 1e-9
+
+
+@pytest.mark.usefixtures("fake_backends")
+def test_fallback_ends_with_nsb_then_zero(monkeypatch: pytest.MonkeyPatch) -> None:
+    """When every backend fails, NSB with saturation answers; if NSB fails too, zero."""
+    merger = HQPMerger(backend="broken", fallback=["liar"])
+    res = merger.merge(paper_tasks(), P)
+    assert res.backend == "nsb"
+    expected = NSBMerger().merge(paper_tasks(), P).v
+    np.testing.assert_allclose(res.v, expected)
+
+    def explode(*args: object, **kwargs: object) -> None:
+        raise RuntimeError("nsb down")
+
+    monkeypatch.setattr(merger._nsb, "merge_evaluated", explode)
+    res = merger.merge(paper_tasks(), P)
+    assert res.backend == "zero"
+    assert np.all(res.v == 0.0)
+    assert "nsb down" in res.fallbacks[-1].reason
+
+
+def test_unknown_backend_is_a_project_error_naming_it() -> None:
+    """An unknown backend name raises UnknownBackendError listing the available ones."""
+    with pytest.raises(UnknownBackendError) as info:
+        HQPMerger(backend="gurobi-free")
+    assert isinstance(info.value, HqpCagingError)
+    assert "gurobi-free" in str(info.value)
+    assert "quadprog" in str(info.value)
+
+
+def test_no_backward_motion_is_a_hard_bound() -> None:
+    """Goal behind the formation with the backward bound on: no vessel moves backward,
+    while without it the barycenter task drives both vessels backward."""
+    tasks = [OrientationTask(desired=math.pi / 2), BarycenterTask(desired=(5.0, -30.0))]
+    free = HQPMerger().merge(tasks, P)
+    held = HQPMerger().merge(tasks, P, VelocityLimits(backward_axis=math.pi / 2))
+    assert free.v[1] < -0.5 and free.v[3] < -0.5
+    assert held.v[1] >= -1e-6 and held.v[3] >= -1e-6
+
+
+def test_coincident_vessels_hqp_is_finite() -> None:
+    """Vessels on top of each other: a finite velocity that separates them."""
+    p = np.array([1.0, 1.0, 1.0, 1.0])
+    tasks = [CollisionTask(fallback=(1.0, 0.0)), OrientationTask(0.0), BarycenterTask((5, 5))]
+    res = HQPMerger().merge(tasks, p)
+    assert np.all(np.isfinite(res.v))
+    assert res.v[2] - res.v[0] > 0.0
