@@ -26,7 +26,7 @@ import numpy as np
 from mcap.writer import Writer
 
 from hqp_caging.app.results import MissionResult
-from hqp_caging.sim.rope import RopeCoupling
+from hqp_caging.interfaces.records import ROPE_RECORD_COLUMNS
 
 __all__ = ["LOG_EPOCH_S", "write_mcap"]
 
@@ -110,7 +110,7 @@ def write_mcap(result: MissionResult, path: Path, fix_rate_hz: float = 2.0) -> P
                 fix(f"/{role}/fix", float(row[0]), float(row[1]), float(row[2]), 0.0)
         if "rope" in result.truth:
             rope = result.truth["rope"]
-            cols = RopeCoupling.columns
+            cols = ROPE_RECORD_COLUMNS
             ix, iy, it = cols.index("object_x"), cols.index("object_y"), cols.index("tension_max")
             for row in rope[::5]:  # 2 Hz
                 fix("/object/fix", float(row[0]), float(row[ix]), float(row[iy]), 0.0)

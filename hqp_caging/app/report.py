@@ -28,12 +28,12 @@ from matplotlib.patches import Circle
 
 from hqp_caging._types import FloatArray
 from hqp_caging.app.results import MissionResult
-from hqp_caging.sim.rope import RopeCoupling
+from hqp_caging.interfaces.records import ROPE_RECORD_COLUMNS
 
 __all__ = ["FIGURES", "mission_series", "write_outputs"]
 
 FIGURES = ("paths.png", "barycenter_error.png", "orientation_error.png", "distance.png")
-_ROPE_COLUMNS = RopeCoupling.columns[1:]
+_ROPE_COLUMNS = ROPE_RECORD_COLUMNS[1:]
 _PHASE_COLORS = {
     "OVERTAKE": "tab:orange",
     "TRANSPORT": "tab:purple",

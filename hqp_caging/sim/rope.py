@@ -137,6 +137,7 @@ from hqp_caging.errors import require_finite as _finite
 from hqp_caging.errors import require_nonnegative as _nonnegative
 from hqp_caging.errors import require_positive as _positive
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT
+from hqp_caging.interfaces.records import ROPE_RECORD_COLUMNS
 from hqp_caging.sim._rope_kernel import rope_substep, warm_up
 from hqp_caging.sim.floating_object import (
     HullShape,
@@ -730,19 +731,7 @@ class RopeCoupling:
     n_states = 0
 
     #: Columns of :meth:`record`.
-    columns = (
-        "t",
-        "tension_port",
-        "tension_starboard",
-        "tension_max",
-        "length",
-        "chord",
-        "object_x",
-        "object_y",
-        "object_vx",
-        "object_vy",
-        "contact_force",
-    )
+    columns = ROPE_RECORD_COLUMNS
 
     def __init__(
         self,
