@@ -85,7 +85,7 @@ def boat_main(args: argparse.Namespace) -> int:
     listen = parse_address(args.listen, "--listen")
     peer = parse_address(args.peer, "--peer")
     if args.key is None:
-        raise ConfigError("--key", None, "a shared link key file is required (see README)")
+        raise ConfigError("--key", None, "a shared link key file is required (see docs/boats.md)")
     key = link_key(load_key(args.key, "--key"))
     signing_path = args.signing_key or (config.driver.signing_key or None)
     signing = load_key(signing_path, "--signing-key") if signing_path else None

@@ -8,7 +8,7 @@
   thrust from 1.5 m/s: rudder to +20 deg; when the heading has changed by
   +20 deg, rudder to -20 deg; and so on.
 
-Prints the numbers quoted in README.md (rise and settling times, overshoots).
+Prints the numbers quoted in docs/results.md (rise and settling times, overshoots).
 
 Usage::
 

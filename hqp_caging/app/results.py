@@ -59,7 +59,7 @@ def summarize(
     goal: tuple[float, float],
     seed: int,
 ) -> dict[str, Any]:
-    """The ``summary.json`` of a run (keys documented in README.md)."""
+    """The ``summary.json`` of a run (keys documented in docs/mission.md)."""
     port, stbd = truth["port"], truth["starboard"]
     n = min(len(port), len(stbd))
     port, stbd = port[:n], stbd[:n]

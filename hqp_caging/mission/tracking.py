@@ -9,13 +9,8 @@ the belief neither lags a towed object (a first-order smoother of time
 constant tau trails an object moving at v by v * tau) nor carries the report's
 latency.
 
-Tuning (measured, not assumed; ``PYTHONPATH=. python experiments/tracker_study.py``):
-on the true object tracks of 12 sweep missions with rope (approach, capture,
-transport, release), synthetic reports of 1 Hz, 1 m per-axis noise and 0.3 s
-latency, error at the 1 Hz merger ticks: first-order smoother tau = 2 s RMS
-0.92 m / 95th percentile 1.59 m; this filter with q = 0.003 m^2/s^3 RMS
-0.78 m / 1.37 m (q = 0.001: 0.79 / 1.40; q = 0.01: 0.85 / 1.47; q = 0.1:
-1.10 / 1.89).
+The default process noise ``accel_psd`` was chosen on recorded object tracks
+with ``experiments/tracker_study.py`` (its figures are in docs/results.md).
 """
 
 from __future__ import annotations

@@ -5,9 +5,8 @@ active-set iteration, exactly as :mod:`hqp_caging.sim.rope` documents it
 (the physics, the scheme and its stability are described there, once). It
 lives in its own module because it is written in the subset of Python that
 numba compiles: scalar loops over the N + 1 nodes on complex numbers
-(x + i y), no Python objects. With N = 20 one step costs a few microseconds
-compiled, against ~100-250 us for the same algorithm as ~80 small numpy
-calls per step (measured, see README "Speed").
+(x + i y), no Python objects (the same algorithm as numpy array operations
+is dominated by call overhead on arrays of about twenty nodes).
 
 The linear system (M - h C - h^2 K) dv = h (F + h K v) of the interior nodes is
 symmetric positive definite and block tridiagonal with 2 x 2 blocks; it is

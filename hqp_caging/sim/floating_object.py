@@ -25,11 +25,8 @@ stiff. Bound: an elastic impact at relative speed v_rel would store
 1/2 m_eff v_rel^2 in the spring, 13 cm of overlap at 1.5 m/s with
 k_c = 2000 N/m and m_eff = 15 kg (26 cm at 3 m/s), below R = 0.4 m; the
 implicit step makes impacts nearly inelastic and the light rope yields, so the
-measured overlaps are far smaller: <= 2.1 cm for a rope at 1.5 m/s hitting the
-10 kg disk at rest or coming at 1.5 m/s, 8.3 cm for a 40 kg disk at 3 m/s
-relative, 0.4 cm for a hull at 1.5 m/s (tests/sim/test_rope_contact.py,
-tests/sim/test_object.py). The steady push of the boats (< 20 N) overlaps
-< 1 cm. The hull sees at most k_c in series with the object's inertia over a
+overlaps stay far below that bound (tests/sim/test_rope_contact.py and
+tests/sim/test_object.py bound them). The hull sees at most k_c in series with the object's inertia over a
 step (m_eff / h^2 = 1500 N/m at h = 0.1 s), far below the explicit-coupling
 limit 2 m_hull / h^2 (see :mod:`hqp_caging.sim.rope`).
 

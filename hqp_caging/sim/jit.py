@@ -4,17 +4,16 @@ Two kernels are compiled with numba (``cache=True``): the hull's RK4 step
 (:func:`hqp_caging.sim.vessel.rk4_hull`) and the rope's implicit step
 (:func:`hqp_caging.sim._rope_kernel.rope_substep`). numba compiles a kernel on
 its first call and keeps the machine code in ``__pycache__`` next to the
-source; a later process loads it (0.1-0.3 s), a fresh install compiles it
-(about 10 s for all of them on this machine). :func:`warm_up_once` makes
+source; a later process loads it, a fresh install compiles it (seconds, once).
+:func:`warm_up_once` makes
 that first call at set-up time, when a vessel or a rope is built, so that it
 never lands inside a simulated step.
 
 It then freezes the garbage collector's view of every object alive at that
-point (:func:`gc.freeze`): importing numba leaves ~80 000 long-lived
-compiler objects, and each full collection would rescan them (measured: a
-full collection grows from 19 ms to 127 ms). That pause once stalled the
-MAVLink vehicle simulator for 110-180 ms at 20x speed-up, which the boats
-read as a lost autopilot link (2 s of vehicle time). Frozen objects are
+point (:func:`gc.freeze`): importing numba leaves tens of thousands of
+long-lived compiler objects, and each full collection would rescan them; in
+a real-time process (the MAVLink vehicle simulator at a speed-up) such a
+pause reads as a lost autopilot link. Frozen objects are
 still freed by reference counting; only reference cycles among them are
 kept until the process ends.
 """

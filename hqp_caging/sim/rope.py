@@ -30,91 +30,20 @@ Forces on the nodes:
 The object (a disk) is also in contact with the hulls (capsules), is driven by
 current and wind, and is integrated in the same solve as the rope.
 
-Integration scheme and stability
---------------------------------
-A realistic 8 mm polypropylene line (mu = 0.03 kg/m, EA = 1e4 N, C_Dn = 1.2)
-is very stiff for its mass: with 1 m segments and m = 0.06 kg per node (added
-mass included) the highest axial mode is omega = 2 sqrt(k / m) ~ 820 rad/s,
-and drag relaxes a node's velocity at 2 c_n l0 |w| / m ~ 95 /s at 1 m/s. An
-explicit scheme (RK4 included) would need steps below ~3 ms; the vessel
-simulator steps at 0.1 s. An *effective* rope that RK4 could take at 0.1 s
-(omega h < 2.8) would need EA / m' < (14 l0)^2, i.e. EA < 12 N at the real
-mass (a rubber band stretching several-fold under the boats' 10 N) or a rope
-a hundred times too heavy; neither keeps the physics. So the rope keeps its
-real stiffness and is integrated *implicitly*, inside the coupling:
-
-* one **linearised backward-Euler step** per world step (Baraff-Witkin): with
-  v+ = v + dv and x+ = x + h v+,
-  (M - h C - h^2 K) dv = h (F(x, v) + h K v), K = dF/dx and C = dF/dv
-  evaluated at the start of the step. For tension-only springs K uses the
-  stiffness k e e^T plus the geometric term (T_el / l)(I - e e^T), T_el >= 0;
-  drag and contacts give negative semi-definite C and K; the position
-  dependence of the damping and drag directions is left out, which keeps the
-  matrix symmetric positive definite for any h: the step is unconditionally
-  stable. Backward Euler is L-stable: the axial modes (and fast string modes)
-  are damped out, not resolved; the slow, drag-dominated shape dynamics that
-  matter for caging are kept (drag damps the shape at ~1-100 /s anyway).
-  The matrix is block tridiagonal (2 x 2 blocks, bandwidth 3) and solved by
-  banded Cholesky; the object adds a bordered row eliminated by a Schur
-  complement. The whole step (assembly, active set, solve, contacts) is one
-  compiled loop over the nodes (:mod:`hqp_caging.sim._rope_kernel`, numba):
-  the same algorithm written as numpy array operations (about 80 calls on
-  21-element arrays per step, each dominated by call overhead) gave the same
-  trajectories to 1e-11 over 3000 steps in contact and was 6x slower.
-* **tension-only and contact switching** is solved within the step, not
-  lagged: which segments are taut and which contacts push is found by an
-  active-set iteration on the predicted end-of-step forces (a segment is
-  active iff k (eps + h eps_dot+) + c eps_dot+ > 0, a contact iff its normal
-  force > 0), warm-started from the current state; 1.1 solves per step on
-  average in the mission benchmark, at most ``max_iterations``. Without it a
-  segment that becomes taut within a step would overshoot by (relative speed
-  x h) and release a spurious k x 0.15 m ~ 1500 N spike into the hulls.
-* **the hulls** stay in the world's RK4. The rope's step is taken at the first
-  stage of each world step with the attachment points moving at their
-  start-of-step velocities (x_end+ = x_end + h v_end), and the resulting
-  end-of-step forces on the attachment points (tension, end drag, contact
-  reactions) are held on the hulls over the whole step (world-frame force,
-  rotated into the body frame with each stage's heading). For a hull of mass
-  m on a rope that presents stiffness K at the attachment (taut 20 m rope:
-  K = EA / L = 500 N/m) this predictor coupling applies -K (x_n + h v_n); its
-  amplification factor is sqrt(1 - K h^2 / (2 m)) < 1 while K h^2 / m < 2
-  (stable and dissipative; holding the force of the start-of-step positions,
-  -K x_n, or the mean of the two, would inject energy: eigenvalues of the
-  one-step maps, det = 1 + K h^2 / (2 m) for the former).
-  For the QBoat-I (52 kg in surge, 68 kg in sway with added mass) at
-  h = 0.1 s the bound is K < 10 000 N/m: the taut rope (K h^2 / m = 0.1) and
-  the object pinned against a hull (k_c = 2000 N/m in series with its inertia)
-  are well inside. The price is first-order accuracy at the interface and
-  numerical damping of the boat-to-boat surge oscillation on a taut rope
-  (reduced mass m / 2: amplitude factor 0.95 per step, damping ratio ~0.1, on
-  top of the rope's own C: 0.04). Measured against the massless
-  :class:`~hqp_caging.sim.world.ElasticTether` (k = EA / L) integrated in the
-  RK4: identical first-step wrench; after 1 s of a 250 N snap the sterns are
-  21.00 m instead of 20.87 m apart (the held end-of-step force is the right
-  end of a falling force).
-
-Length tolerance (the trade-off of a stiff rope with an implicit step): the
-rope keeps its real stiffness, so it stretches by T / EA: 0.1 % per 10 N of
-tension (the two QBoat-I thrusters together give 9.8 N), i.e. 2 cm on 20 m.
-Stated tolerance: the node polyline is never longer than L (1 + T_max / EA)
-by more than 1e-4 L in steady conditions (measured 1.3e-5 in a 0.3 m/s cross
-current); at rest in calm water it keeps its length and shape to 1e-9 m. The
-linearised step adds a second-order stretch when a taut segment turns within
-a step, ~(dtheta l0)^2 / (2 l0): measured at most 7 mm on one segment for an
-end swung at 1.5 m/s around the other (0.75 mm with ``substeps=2``), relaxed
-in the next steps. A slack rope can have a polyline *shorter* than L while it
-folds (segments carry no compression; no bending stiffness), e.g. 18.0 m for
-a 20 m rope pushed through its chord by a current. The mechanical energy of a
-rope between fixed points never grows (kinetic + elastic, checked every step
-over 600 s, with and without drag and damping).
-
-Cost (2-core machine, N = 20, object in contact): about 7 us per step in the
-compiled kernel, 31 us with its Python wrapper (object drag, hull contact
-candidates). The mission stack (two boats with sensors and low-level loops,
-rope, object, capture monitor, active target) runs 600 s at 623x real time
-(median of 3; 673x best) with ``rope.install()`` and 580x with
-``sim.add_coupling(rope)``; 1274x without the rope
-(experiments/rope_realtime.py).
+Integration
+-----------
+The rope keeps its real stiffness and is integrated implicitly, inside the
+coupling: one linearised backward-Euler step per world step
+((M - h C - h^2 K) dv = h (F(x, v) + h K v), symmetric positive definite for
+any h, solved by banded Cholesky, the object as a bordered row), with the
+tension-only and contact switching resolved within the step by an active-set
+iteration (at most ``max_iterations`` solves). The hulls stay in the world's
+RK4; the rope's end-of-step forces on the attachment points are held on them
+over the step (a predictor coupling, stable while K h^2 / m < 2 for a rope
+stiffness K at the attachment and a hull mass m). The rope stretches by
+T / EA under tension; a slack rope folds freely (no bending stiffness). The
+derivation, the stability argument and the tolerances are in
+``docs/rope_model.md``.
 
 Frames: world ENU (x east, y north) [m]; forces in the world frame [N] unless
 stated; the hull wrench is body-frame (X, Y, N) as everywhere in the simulator.

@@ -41,7 +41,7 @@ once. :func:`point_force_to_body` turns a world-frame force at a body point
 Speed: :func:`hull_rhs` is the single definition of the physics, in plain
 floats. A hull without a hook is stepped by :func:`step_hull`: the closed-form
 actuator stages and the classical RK4 (:func:`rk4_hull`) of that same function,
-compiled by numba (4.1 us per step with the bookkeeping, 21 us interpreted); a hull
+compiled by numba; a hull
 with a hook goes through the registry's generic
 RK4 (:func:`hqp_caging.sim.integrators.rk4_step`) with the interpreted
 :func:`hull_rhs`. A test checks that both give the same state to 1e-12.

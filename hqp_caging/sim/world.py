@@ -36,11 +36,9 @@ __all__ = [
 #: The fastest hull mode is the sway-yaw mode at about 1.9 /s at top speed
 #: (|lambda dt| = 0.19, far inside RK4's stability limit of 2.8); the motor
 #: lag (0.2 s) and the rudder servo (0.1 s, rate-limited) are evaluated in
-#: closed form, so they impose no step limit. Measured: over a 60 s manoeuvre
-#: with rudder and thrust changing at 10 Hz the position differs from a
-#: 3 ms-step reference by 0.6 mm (dt = 0.1 s) and 0.04 mm (dt = 0.05 s),
-#: fourth-order convergence; forward Euler at 50 Hz is 48 mm off. A stiff
-#: coupling (a rope) may need a smaller step: ``dt`` is configurable.
+#: closed form, so they impose no step limit (the convergence test in
+#: tests/sim checks fourth order against a fine-step reference). A stiff
+#: coupling may need a smaller step: ``dt`` is configurable.
 DEFAULT_DT = 0.1
 
 

@@ -50,7 +50,7 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
     into a directory that holds a previous run's node records.
 
     Whether the formation also delivers without crossing varies from run to
-    run with the timing (see README, Running on boats); the plumbing must not.
+    run with the timing (see docs/boats.md); the plumbing must not.
     """
     scenario = tmp_path / "echo.toml"
     scenario.write_text(SCENARIO)
