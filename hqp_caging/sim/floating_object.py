@@ -27,8 +27,8 @@ k_c = 2000 N/m and m_eff = 15 kg (26 cm at 3 m/s), below R = 0.4 m; the
 implicit step makes impacts nearly inelastic and the light rope yields, so the
 overlaps stay far below that bound (tests/sim/test_rope_contact.py and
 tests/sim/test_object.py bound them). The hull sees at most k_c in series
-with the object's inertia over a step (m_eff / h^2 = 1500 N/m at h = 0.1 s), far below the explicit-coupling
-limit 2 m_hull / h^2 (see :mod:`hqp_caging.sim.rope`).
+with the object's inertia over a step (m_eff / h^2 = 1500 N/m at
+h = 0.1 s), far below the explicit-coupling limit 2 m_hull / h^2 (see :mod:`hqp_caging.sim.rope`).
 
 The object is integrated implicitly (linearised backward Euler) either inside
 the rope's solve (:class:`hqp_caging.sim.rope.RopeCoupling`, when there is a
