@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 __all__ = [
     "ConfigError",
+    "DeadlineError",
     "HqpCagingError",
     "SolverError",
     "StateError",
@@ -41,6 +42,18 @@ class ConfigError(HqpCagingError, ValueError):
         self.value = value
         self.reason = reason
         super().__init__(f"{field}: {reason} (got {value!r})")
+
+
+class DeadlineError(HqpCagingError):
+    """A run overran the wall-clock budget its caller gave it.
+
+    Attributes:
+        budget_s: the budget [s].
+    """
+
+    def __init__(self, budget_s: float) -> None:
+        self.budget_s = budget_s
+        super().__init__(f"timed out: wall-time budget of {budget_s:g} s exceeded")
 
 
 def require_finite(field: str, value: object) -> float:

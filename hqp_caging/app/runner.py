@@ -36,6 +36,7 @@ from hqp_caging.app.builders import (
 from hqp_caging.app.results import MissionResult, summarize
 from hqp_caging.app.scenario import Scenario
 from hqp_caging.control.lowlevel import LowLevelController
+from hqp_caging.errors import DeadlineError
 from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.interfaces.geometry import compass_deg_to_yaw
 from hqp_caging.interfaces.phase import Phase
@@ -72,27 +73,18 @@ def scenario_environment(scn: Scenario, seed: int) -> Environment:
     return Environment(current=current, wind=wind)
 
 
-class _Progress:
-    """A one-line progress bar on a terminal (nothing otherwise)."""
+def _progress_bar(total_s: float, stream: TextIO | None) -> Any:
+    """A tqdm bar over simulated seconds on a terminal (disabled otherwise)."""
+    from tqdm import tqdm
 
-    def __init__(self, total: float, stream: TextIO | None) -> None:
-        self.total = total
-        self.stream = stream if stream is not None and stream.isatty() else None
-        self.t0 = time.perf_counter()
-
-    def update(self, t: float, label: str) -> None:
-        if self.stream is None:
-            return
-        frac = min(t / self.total, 1.0)
-        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
-        wall = time.perf_counter() - self.t0
-        self.stream.write(f"\r[{bar}] {t:6.0f}/{self.total:.0f} s  {label:<22s} {wall:5.1f} s")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.stream is not None:
-            self.stream.write("\n")
-            self.stream.flush()
+    return tqdm(
+        total=round(total_s),
+        unit="s",
+        file=stream,
+        disable=stream is None or not stream.isatty(),
+        leave=True,
+        bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s simulated [{elapsed}<{remaining}]{postfix}",
+    )
 
 
 def run_mission(
@@ -101,6 +93,7 @@ def run_mission(
     solver: str | None = None,
     seed: int = 0,
     progress: TextIO | None = sys.stderr,
+    deadline_s: float | None = None,
 ) -> MissionResult:
     """Run ``scenario`` and return its :class:`MissionResult`.
 
@@ -109,7 +102,13 @@ def run_mission(
         controller: ``"nsb"`` or ``"hqp"`` (default: the scenario's).
         solver: HQP backend name (default: the scenario's).
         seed: seed of sensor noise, environment and link.
-        progress: terminal stream for the progress bar (None: silent).
+        progress: terminal stream for the progress bar (None, or not a
+            terminal: silent).
+        deadline_s: wall-clock budget of the run [s] (None: none), checked once
+            per simulated second.
+
+    Raises:
+        DeadlineError: when the run overruns ``deadline_s``.
     """
     kind = controller or scenario.controller.kind
     backend = solver or scenario.controller.solver
@@ -179,13 +178,18 @@ def run_mission(
             record=False,
         )
 
-    bar = _Progress(mc.duration_s, progress)
+    bar = _progress_bar(mc.duration_s, progress)
     wall0 = time.perf_counter()
+    end = math.inf if deadline_s is None else wall0 + deadline_s
     stop_reason = "time limit reached"
     while sim.t < mc.duration_s - 1e-9:
         sim.run(min(1.0, mc.duration_s - sim.t))
+        if time.perf_counter() > end:
+            bar.close()
+            raise DeadlineError(float(deadline_s or 0.0))
         phases = [a.supervisor.phase for a in agents.values()]
-        bar.update(sim.t, "/".join(p.name for p in phases))
+        bar.set_postfix_str("/".join(p.name for p in phases), refresh=False)
+        bar.update(round(sim.t) - bar.n)
         if all(p is Phase.DONE for p in phases):
             stop_reason = "both vessels done"
             break

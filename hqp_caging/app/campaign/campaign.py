@@ -36,7 +36,7 @@ def _hms(seconds: float) -> str:
 
 
 class Progress:
-    """One line on a terminal: done/total, failures, rate and estimated time left.
+    """A tqdm line on a terminal: done/total, failures, rate and estimated time left.
 
     Args:
         total: runs to do in this session.
@@ -45,14 +45,21 @@ class Progress:
     """
 
     def __init__(self, total: int, stream: TextIO | None, slots: int = 1) -> None:
+        from tqdm import tqdm
+
         self.total = total
-        self.stream = stream if stream is not None and stream.isatty() else None
         self.slots = max(1, slots)
         self.done = 0
         self.failed = 0
         self.t0 = time.perf_counter()
-        self._last = 0.0
         self._first: float | None = None
+        self._bar = tqdm(
+            total=total,
+            file=stream,
+            disable=stream is None or not stream.isatty(),
+            mininterval=0.1,
+            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} runs{postfix}",
+        )
 
     def eta_s(self) -> float:
         """Estimated time left [s] (nan before the first result).
@@ -74,25 +81,18 @@ class Progress:
         now = time.perf_counter()
         if self._first is None:
             self._first = now
-        if self.stream is None or (now - self._last < 0.1 and self.done < self.total):
-            return
-        self._last = now
-        frac = self.done / self.total if self.total else 1.0
-        bar = "#" * int(24 * frac) + "-" * (24 - int(24 * frac))
         eta = self.eta_s()
         rate = self.done / max(now - self.t0, 1e-9)
         left = "--:--" if eta != eta else _hms(eta)
-        self.stream.write(
-            f"\r[{bar}] {self.done}/{self.total} runs, {self.failed} failed, "
-            f"{rate:.2f} runs/s, elapsed {_hms(now - self.t0)}, left {left}  "
+        self._bar.set_postfix_str(
+            f"{self.failed} failed, {rate:.2f} runs/s, elapsed {_hms(now - self.t0)}, left {left}",
+            refresh=False,
         )
-        self.stream.flush()
+        self._bar.update(1)
 
     def close(self) -> None:
         """End the line."""
-        if self.stream is not None:
-            self.stream.write("\n")
-            self.stream.flush()
+        self._bar.close()
 
 
 @dataclass

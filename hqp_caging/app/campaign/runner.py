@@ -7,9 +7,9 @@ recorded with ``status = "error"`` and the exception, a run that overruns its
 wall-time budget with ``status = "timeout"``. The executors add ``"crashed"``
 when a worker process dies.
 
-The timeout is cooperative: :func:`hqp_caging.app.runner.run_mission` reports its
-progress once per simulated second to a terminal stream; the runner passes a
-stream that raises :class:`RunTimeoutError` once the budget is spent. A run stuck
+The timeout is cooperative: :func:`hqp_caging.app.runner.run_mission` checks
+its ``deadline_s`` once per simulated second and raises
+:class:`~hqp_caging.errors.DeadlineError` once the budget is spent. A run stuck
 inside one simulated second is not interrupted.
 
 Merge time per call comes from the ticks' ``merge_us`` column: the merger's
@@ -31,13 +31,12 @@ from hqp_caging.app import runner as mission
 from hqp_caging.app.campaign.generators import describe, scenario_hash
 from hqp_caging.app.campaign.metrics import path_samples, run_metrics
 from hqp_caging.app.scenario import Scenario
-from hqp_caging.errors import HqpCagingError
+from hqp_caging.errors import DeadlineError
 
 __all__ = [
     "NO_SOLVER",
     "RunRecord",
     "RunSpec",
-    "RunTimeoutError",
     "execute_run",
     "failed_record",
     "plan_runs",
@@ -49,18 +48,6 @@ NO_SOLVER = "-"
 
 RunRecord = dict[str, Any]
 """``{"row": {column: value}, "path": {"t": [...], "x_port": [...], ...} | None}``."""
-
-
-class RunTimeoutError(HqpCagingError):
-    """A run overran its wall-time budget.
-
-    Attributes:
-        budget_s: the budget [s].
-    """
-
-    def __init__(self, budget_s: float) -> None:
-        self.budget_s = budget_s
-        super().__init__(f"timed out after {budget_s:g} s wall time")
 
 
 def run_key(scenario_digest: str, controller: str, solver: str, seed: int) -> str:
@@ -142,25 +129,6 @@ def plan_runs(
     return specs
 
 
-class _Deadline:
-    """A fake terminal for ``run_mission``'s progress bar that raises once time is up."""
-
-    def __init__(self, budget_s: float) -> None:
-        self.budget_s = budget_s
-        self.end = time.perf_counter() + budget_s
-
-    def isatty(self) -> bool:
-        return True
-
-    def write(self, text: str) -> int:
-        if time.perf_counter() > self.end:
-            raise RunTimeoutError(self.budget_s)
-        return len(text)
-
-    def flush(self) -> None:
-        return None
-
-
 # ------------------------------------------------------------------ execution
 def _worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
@@ -182,19 +150,19 @@ def execute_run(spec: RunSpec, timeout_s: float | None = None) -> RunRecord:
         timeout_s: wall-time budget [s] (None: no limit).
     """
     t0 = time.perf_counter()
-    progress = _Deadline(timeout_s) if timeout_s is not None else None
     try:
         result = mission.run_mission(
             spec.scenario,
             controller=spec.controller,
             solver=spec.solver if spec.solver != NO_SOLVER else None,
             seed=spec.seed,
-            progress=progress,  # type: ignore[arg-type]
+            progress=None,
+            deadline_s=timeout_s,
         )
         times = [float(r["merge_us"]) for r in result.ticks if math.isfinite(r["merge_us"])]
         metrics = run_metrics(result, times)
         path = path_samples(result)
-    except RunTimeoutError as exc:
+    except DeadlineError as exc:
         return failed_record(spec, "timeout", str(exc), time.perf_counter() - t0)
     except Exception as exc:  # a crashing run is data: record it, carry on
         return failed_record(
