@@ -62,7 +62,7 @@ def maneuver(rope: bool, feedforward: bool, seed: int, speed: float = 0.6) -> di
     )
     rig = None
     if rope:
-        cfg = RopeConfig(diameter=0.006, mass_per_length=0.012)
+        cfg = RopeConfig()  # the mission's line
         rig = RopeCoupling(
             sim.world, "port", "starboard", cfg, obj=ObjectConfig(), object_position=(0.0, -5.0)
         ).install()

@@ -34,6 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE, GeoOrigin
+from hqp_caging.interfaces.rope_line import ROPE_LINE
 from hqp_caging.mission.config import GainConfig, SupervisorConfig
 
 __all__ = [
@@ -169,11 +170,11 @@ class RopeSection(_Model):
     """
 
     enabled: bool = True
-    length_m: float = Field(default=20.0, gt=0.0)
-    segments: int = Field(default=20, ge=2)
-    diameter_m: float = Field(default=0.006, gt=0.0)
-    mass_per_length_kg_m: float = Field(default=0.012, gt=0.0)
-    axial_stiffness_n: float = Field(default=1.0e4, gt=0.0)
+    length_m: float = Field(default=ROPE_LINE.length_m, gt=0.0)
+    segments: int = Field(default=ROPE_LINE.segments, ge=2)
+    diameter_m: float = Field(default=ROPE_LINE.diameter_m, gt=0.0)
+    mass_per_length_kg_m: float = Field(default=ROPE_LINE.mass_per_length_kg_m, gt=0.0)
+    axial_stiffness_n: float = Field(default=ROPE_LINE.axial_stiffness_n, gt=0.0)
     feedforward: bool = True
 
 

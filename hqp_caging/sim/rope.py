@@ -67,6 +67,7 @@ from hqp_caging.errors import require_nonnegative as _nonnegative
 from hqp_caging.errors import require_positive as _positive
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT
 from hqp_caging.interfaces.records import ROPE_RECORD_COLUMNS
+from hqp_caging.interfaces.rope_line import ROPE_LINE
 from hqp_caging.sim._rope_kernel import rope_substep, warm_up
 from hqp_caging.sim.floating_object import (
     HullShape,
@@ -108,7 +109,7 @@ def _int_at_least(field: str, value: object, low: int) -> int:
 class RopeConfig:
     """Floating rope: geometry, mass, elasticity, drag and numerics.
 
-    Defaults: 20 m of 8 mm polypropylene line (floats, about 60 % submerged).
+    Defaults: the mission's line, :data:`hqp_caging.interfaces.rope_line.ROPE_LINE`.
 
     Attributes:
         length: rest length L [m] (paper: 20).
@@ -132,11 +133,11 @@ class RopeConfig:
         ConfigError: naming the field (``rope.<name>``) for an invalid value.
     """
 
-    length: float = 20.0
-    segments: int = 20
-    mass_per_length: float = 0.03
-    diameter: float = 0.008
-    axial_stiffness: float = 1.0e4
+    length: float = ROPE_LINE.length_m
+    segments: int = ROPE_LINE.segments
+    mass_per_length: float = ROPE_LINE.mass_per_length_kg_m
+    diameter: float = ROPE_LINE.diameter_m
+    axial_stiffness: float = ROPE_LINE.axial_stiffness_n
     axial_damping: float = 200.0
     drag_normal: float = 1.2
     drag_tangential: float = 0.01
