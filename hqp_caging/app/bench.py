@@ -21,6 +21,22 @@ and ``max_nsb_hqp_dev_unconstrained``: the largest deviation between HQP
 (default backend with its fallback chain) and NSB on the states where no
 inequality is active (no speed bound, no backward bound, no set-based task).
 
+The floor, measured in the same run:
+
+* ``daqp_raw_median_us`` / ``daqp_raw_p95_us``: a bare ``daqp.solve`` on
+  exactly the rows, bounds and settings the default backend passes (the
+  problem built beforehand, best of three per state, as for the mergers);
+  ``hqp_default_chain.over_raw`` and ``nsb.over_raw`` are the mergers'
+  medians over it;
+* per sequential backend, ``solver_median_us``: the time spent inside its QP
+  solver's calls (the solver package's entry point and argument conversion,
+  summed over the levels of one merge), and ``merge_over_solver``, the median
+  over states of merge time / solver time: the cost of the wrapper (problem
+  building, reductions, checks) relative to the solver itself.
+
+Every absolute time depends on the machine and its load; the ratios, taken
+in one run, are what compares.
+
 The states are drawn per category, with weights that resemble a mission
 (most ticks have no set-based task on) while every activation is covered:
 nominal formations, far targets that saturate the speed bound, large turns,
@@ -49,8 +65,9 @@ import numpy as np
 
 from hqp_caging._types import FloatArray
 from hqp_caging.control.hqp.backends import DEFAULT_BACKEND, available_backends, get_spec
+from hqp_caging.control.hqp.backends.daqp_hier import DaqpHierarchicalSolver, sense_and_breaks
 from hqp_caging.control.hqp.merger import HQPMerger
-from hqp_caging.control.hqp.problem import build_problem
+from hqp_caging.control.hqp.problem import HierarchicalProblem, build_problem
 from hqp_caging.control.hqp.reference import solve_reference
 from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks
 from hqp_caging.control.nsb import NSBMerger
@@ -162,6 +179,34 @@ def _best_of(fn: Callable[[], MergeResult], repeats: int = 3) -> tuple[MergeResu
     return out, best * 1e6
 
 
+def daqp_raw_us(problem: HierarchicalProblem, repeats: int = 3) -> float:
+    """Best-of-``repeats`` wall time [us] of a bare ``daqp.solve`` on ``problem``'s rows.
+
+    The call is the one :class:`DaqpHierarchicalSolver` makes (same arrays,
+    break points and settings), with nothing around it.
+    """
+    import daqp
+
+    ref = DaqpHierarchicalSolver()
+    sense, breaks = sense_and_breaks(problem)
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        daqp.solve(
+            None,
+            None,
+            problem.M,
+            problem.ub,
+            problem.lb,
+            sense,
+            breaks,
+            primal_tol=ref.primal_tol,
+            rho_soft=ref.rho_soft,
+        )
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e6
+
+
 def _stats(times: Sequence[float]) -> tuple[float, float]:
     return statistics.median(times), float(np.percentile(np.asarray(times), 95))
 
@@ -223,6 +268,9 @@ def _run(
         hq, dt = _best_of(partial(chain.merge_evaluated, evs, st.limits))
         chain_results.append(hq)
         chain_times.append(dt)
+    raw_times = [
+        daqp_raw_us(build_problem(evs, st.limits)) for st, evs in zip(states, evals, strict=True)
+    ]
     for i, (st, evs) in enumerate(zip(states, evals, strict=True)):
         prob = build_problem(evs, st.limits)
         ref = solve_reference(prob)
@@ -243,15 +291,19 @@ def _run(
             nsb_hqp_dev = max(nsb_hqp_dev, float(np.max(np.abs(res.v - hq.v))))
     med, p95 = _stats(nsb_times)
     cmed, cp95 = _stats(chain_times)
+    rmed, rp95 = _stats(raw_times)
     report: dict[str, Any] = {
         "n_states": n_states,
         "seed": seed,
         "n_unconstrained": len(free),
         "default_backend": DEFAULT_BACKEND,
         "eval_us": statistics.median(eval_times),
+        "daqp_raw_median_us": rmed,
+        "daqp_raw_p95_us": rp95,
         "nsb": {
             "median_us": med,
             "p95_us": p95,
+            "over_raw": med / rmed,
             "max_dev_vs_reference": nsb_dev,
             "failures": 0,
             "by_category_us": _by_category(states, nsb_times),
@@ -259,6 +311,8 @@ def _run(
         "hqp_default_chain": {
             "median_us": cmed,
             "p95_us": cp95,
+            "over_raw": cmed / rmed,
+            "p95_over_median": cp95 / cmed,
             "max_dev_vs_reference": chain_dev,
             "failures": 0,
             "fallbacks": chain_fallbacks,
@@ -273,6 +327,8 @@ def _run(
         merger = HQPMerger(backend=name, fallback=[])
         repeats = 3 if name == DEFAULT_BACKEND else 1
         times: list[float] = []
+        solver_times: list[float] = []
+        ratios: list[float] = []
         devs: list[float] = []
         fails = 0
         for i, (st, evs) in enumerate(zip(states, evals, strict=True)):
@@ -286,6 +342,10 @@ def _run(
             if res.fallbacks:
                 fails += 1
                 continue
+            sol = merger.last_solution
+            if sol is not None and sol.solver_s > 0.0:
+                solver_times.append(sol.solver_s * 1e6)
+                ratios.append(dt / (sol.solver_s * 1e6))
             ref_i = cone_refs[i] if spec.supports_cone else refs[i]
             if ref_i is not None:
                 devs.append(float(np.max(np.abs(res.v - ref_i))))
@@ -295,6 +355,8 @@ def _run(
             "p95_us": p95,
             "max_dev_vs_reference": max(devs, default=math.nan),
             "failures": fails,
+            "solver_median_us": statistics.median(solver_times) if solver_times else math.nan,
+            "merge_over_solver": statistics.median(ratios) if ratios else math.nan,
         }
         report["descriptions"][name] = spec.description + (
             "" if spec.accurate else " [excluded from the default chain]"
@@ -308,23 +370,32 @@ def _run(
 def format_table(report: dict[str, Any]) -> str:
     """Render the report as a Markdown table."""
     lines = [
-        "| merger / backend | median [us] | p95 [us] | max dev vs reference [m/s] | failures |",
-        "|---|---:|---:|---:|---:|",
+        "| merger / backend | median [us] | p95 [us] | max dev vs reference [m/s] | failures "
+        "| solver median [us] | merge / solver |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
+    raw = report["daqp_raw_median_us"]
+    lines.append(
+        f"| bare daqp.solve on the default backend's rows (floor) | {raw:.1f} | "
+        f"{report['daqp_raw_p95_us']:.1f} | | | {raw:.1f} | 1.0 |"
+    )
     n = report["nsb"]
     lines.append(
         f"| NSB (analytic) | {n['median_us']:.1f} | {n['p95_us']:.1f} | "
-        f"{n['max_dev_vs_reference']:.1e} (unconstrained states) | {n['failures']} |"
+        f"{n['max_dev_vs_reference']:.1e} (unconstrained states) | {n['failures']} | "
+        f"| {n['over_raw']:.2f} x floor |"
     )
     c = report["hqp_default_chain"]
     lines.append(
         f"| HQP default ({report['default_backend']} + fallback chain) | {c['median_us']:.1f} | "
-        f"{c['p95_us']:.1f} | {c['max_dev_vs_reference']:.1e} | 0 ({c['fallbacks']} fallbacks) |"
+        f"{c['p95_us']:.1f} | {c['max_dev_vs_reference']:.1e} | 0 ({c['fallbacks']} fallbacks) "
+        f"| | {c['over_raw']:.2f} x floor |"
     )
     for name, row in report["hqp"].items():
         lines.append(
             f"| HQP {name} alone | {row['median_us']:.1f} | {row['p95_us']:.1f} | "
-            f"{row['max_dev_vs_reference']:.1e} | {row['failures']} |"
+            f"{row['max_dev_vs_reference']:.1e} | {row['failures']} | "
+            f"{row['solver_median_us']:.1f} | {row['merge_over_solver']:.2f} |"
         )
     lines.append("")
     cats = report["nsb"]["by_category_us"]
@@ -339,7 +410,10 @@ def format_table(report: dict[str, Any]) -> str:
         f"{report['n_states']} states (seed {report['seed']}), "
         f"{report['n_unconstrained']} with no inequality active; "
         f"max |v_NSB - v_HQP| there: {report['max_nsb_hqp_dev_unconstrained']:.1e} m/s. "
-        f"Task evaluation (both mergers): median {report['eval_us']:.1f} us."
+        f"Task evaluation (both mergers): median {report['eval_us']:.1f} us. "
+        f"HQP default: median {c['over_raw']:.2f} x floor, p95 {c['p95_over_median']:.2f} x its "
+        f"median; NSB: {n['over_raw']:.2f} x floor. Solver time: inside the QP solver's calls, "
+        "summed over a merge's levels; merge / solver: median over states."
     )
     return "\n".join(lines)
 

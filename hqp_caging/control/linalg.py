@@ -19,13 +19,13 @@ paths work on tuples; larger blocks fall back to numpy's SVD.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
 from hqp_caging._types import FloatArray
 
-__all__ = ["RowBasis", "Vec", "damped_pinv_apply", "null_space_basis"]
+__all__ = ["RowBasis", "Vec", "damped_pinv_apply", "extend_basis", "null_space_basis"]
 
 #: A vector of plain floats.
 Vec = tuple[float, ...]
@@ -137,19 +137,40 @@ class RowBasis:
 
     def add(self, rows: Sequence[Sequence[float]]) -> None:
         """Add rows (Gram-Schmidt, re-projected on cancellation; rank-revealing)."""
-        for row in rows:
-            r0, r1, r2, r3 = row
-            scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
-            if scale2 == 0.0 or len(self._rows) >= 4:
-                continue
-            w0, w1, w2, w3 = self.project(row)
+        extend_basis(self._rows, rows)
+
+
+def extend_basis(basis: list[Vec], rows: Iterable[Sequence[float]]) -> None:
+    """Add ``rows`` (4 floats each) to an orthonormal row basis, in place.
+
+    Gram-Schmidt, re-projected on cancellation ("twice is enough"); a row
+    whose remainder is below :data:`RANK_TOL` (relative) adds nothing, so
+    ``len(basis)`` is the rank of the rows added so far.
+    """
+    for r0, r1, r2, r3 in rows:
+        scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
+        if scale2 == 0.0 or len(basis) >= 4:
+            continue
+        w0, w1, w2, w3 = r0, r1, r2, r3
+        for q0, q1, q2, q3 in basis:
+            c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
+            w0 -= c * q0
+            w1 -= c * q1
+            w2 -= c * q2
+            w3 -= c * q3
+        nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
+        if nrm2 < 0.5 * scale2:  # cancellation: project again
+            for q0, q1, q2, q3 in basis:
+                c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
+                w0 -= c * q0
+                w1 -= c * q1
+                w2 -= c * q2
+                w3 -= c * q3
             nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
-            if nrm2 < 0.5 * scale2:  # cancellation: project again ("twice is enough")
-                w0, w1, w2, w3 = self.project((w0, w1, w2, w3))
-                nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
-            nrm = math.sqrt(nrm2)
-            if nrm > RANK_TOL * max(1.0, math.sqrt(scale2)):
-                self._rows.append((w0 / nrm, w1 / nrm, w2 / nrm, w3 / nrm))
+        nrm = math.sqrt(nrm2)
+        s = math.sqrt(scale2)
+        if nrm > RANK_TOL * (s if s > 1.0 else 1.0):
+            basis.append((w0 / nrm, w1 / nrm, w2 / nrm, w3 / nrm))
 
 
 def null_space_basis(mat: FloatArray, tol: float = RANK_TOL) -> FloatArray:

@@ -34,12 +34,18 @@ from typing import Literal
 
 import numpy as np
 
-from hqp_caging.control.linalg import DAMPING_EPS, DAMPING_MAX, RowBasis, Vec, damped_pinv_apply
+from hqp_caging.control.linalg import (
+    DAMPING_EPS,
+    DAMPING_MAX,
+    Vec,
+    damped_pinv_apply,
+    extend_basis,
+)
 from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks
 from hqp_caging.control.tasks.task import Row, Task, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError
 
-__all__ = ["Block", "Composer", "NSBMerger", "compose", "saturation_scale"]
+__all__ = ["Block", "NSBMerger", "compose", "saturation_scale"]
 
 Activation = Literal["directional", "threshold"]
 
@@ -47,6 +53,9 @@ LAM2 = DAMPING_MAX**2
 
 #: One active block: (task name, Jacobian rows, velocity target per row).
 Block = tuple[str, Sequence[Row], Sequence[float]]
+
+_ZERO: Vec = (0.0, 0.0, 0.0, 0.0)
+_DEFAULT_V_MAX = VelocityLimits().v_max
 
 
 def saturation_scale(base: Sequence[float], contribution: Sequence[float], v_max: float) -> float:
@@ -71,60 +80,73 @@ def saturation_scale(base: Sequence[float], contribution: Sequence[float], v_max
     return alpha
 
 
-class Composer:
-    """Incremental NSB composition: add blocks in priority order.
+def _pinv(rows: Sequence[Row], target: Sequence[float]) -> Vec:
+    """J^+ target with variable damping (closed form for one and two rows)."""
+    m = len(rows)
+    if m == 1:
+        r0, r1, r2, r3 = rows[0]
+        s2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
+        if s2 > 0.0:
+            smin = math.sqrt(s2)
+            lam2 = 0.0 if smin >= DAMPING_EPS else (1.0 - (smin / DAMPING_EPS) ** 2) * LAM2
+            k = target[0] / (s2 + lam2)
+            return (k * r0, k * r1, k * r2, k * r3)
+        return _ZERO
+    if m == 2:
+        a0, a1, a2, a3 = rows[0]
+        b0, b1, b2, b3 = rows[1]
+        g00 = a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3
+        g01 = a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3
+        g11 = b0 * b0 + b1 * b1 + b2 * b2 + b3 * b3
+        half_tr = 0.5 * (g00 + g11)
+        disc = math.sqrt(max(half_tr * half_tr - (g00 * g11 - g01 * g01), 0.0))
+        smin = math.sqrt(max(half_tr - disc, 0.0))
+        lam2 = 0.0 if smin >= DAMPING_EPS else (1.0 - (smin / DAMPING_EPS) ** 2) * LAM2
+        a, b, d = g00 + lam2, g01, g11 + lam2
+        det = a * d - b * b
+        if det <= 0.0:  # J = 0
+            return _ZERO
+        x0, x1 = target[0], target[1]
+        y0 = (d * x0 - b * x1) / det
+        y1 = (a * x1 - b * x0) / det
+        return (y0 * a0 + y1 * b0, y0 * a1 + y1 * b1, y0 * a2 + y1 * b2, y0 * a3 + y1 * b3)
+    return damped_pinv_apply(rows, target)
 
-    Holds the composed velocity and an orthonormal basis of the rows added
-    so far (the projector N_{1,k} of eq. 5); :meth:`copy` forks the state so
-    that a what-if composition (set-based activation) reuses the prefix.
+
+def _add(
+    v: Vec, basis: list[Vec], rows: Sequence[Row], target: Sequence[float], v_max: float | None
+) -> tuple[Vec, bool]:
+    """One block of eq. 2-3: ``v + alpha N_{1,k-1} J_k^+ target``; also whether alpha < 1.
+
+    ``basis`` is the orthonormal row basis of the blocks added so far (not
+    extended here: see :func:`_extend`).
     """
-
-    __slots__ = ("basis", "saturated", "v", "v_max")
-
-    def __init__(self, v_max: float | None = None) -> None:
-        self.v: Vec = (0.0, 0.0, 0.0, 0.0)
-        self.basis = RowBasis()
-        self.saturated = False
-        self.v_max = v_max
-
-    def copy(self, v_max: float | None = None) -> Composer:
-        """Fork the state (optionally with another speed bound)."""
-        other = Composer(v_max)
-        other.v = self.v
-        other.basis = self.basis.copy()
-        other.saturated = self.saturated
-        return other
-
-    def add(self, rows: Sequence[Row], target: Sequence[float], last: bool = False) -> None:
-        """Add one block: v += alpha N_{1,k-1} J_k^+ target (eq. 2-3)."""
-        # Hot path (runs for every block of every merge): written out on floats.
-        if len(rows) == 1:
-            r0, r1, r2, r3 = rows[0]
-            s2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
-            if s2 > 0.0:
-                smin = math.sqrt(s2)
-                lam2 = 0.0 if smin >= DAMPING_EPS else (1.0 - (smin / DAMPING_EPS) ** 2) * LAM2
-                k = target[0] / (s2 + lam2)
-                c0, c1, c2, c3 = k * r0, k * r1, k * r2, k * r3
-            else:
-                c0 = c1 = c2 = c3 = 0.0
-        else:
-            c0, c1, c2, c3 = damped_pinv_apply(rows, target)
-        for q0, q1, q2, q3 in self.basis.rows:
-            d = q0 * c0 + q1 * c1 + q2 * c2 + q3 * c3
-            c0 -= d * q0
-            c1 -= d * q1
-            c2 -= d * q2
-            c3 -= d * q3
-        v0, v1, v2, v3 = self.v
-        if self.v_max is not None:
-            alpha = saturation_scale(self.v, (c0, c1, c2, c3), self.v_max)
-            if alpha < 1.0 - 1e-12:
-                self.saturated = True
-                c0, c1, c2, c3 = alpha * c0, alpha * c1, alpha * c2, alpha * c3
-        self.v = (v0 + c0, v1 + c1, v2 + c2, v3 + c3)
-        if not last:
-            self.basis.add(rows)
+    c0, c1, c2, c3 = _pinv(rows, target)
+    for q0, q1, q2, q3 in basis:
+        d = q0 * c0 + q1 * c1 + q2 * c2 + q3 * c3
+        c0 -= d * q0
+        c1 -= d * q1
+        c2 -= d * q2
+        c3 -= d * q3
+    v0, v1, v2, v3 = v
+    cut = False
+    if v_max is not None:
+        alpha = 1.0
+        vv = v_max * v_max
+        for ux, uy, cx, cy in ((v0, v1, c0, c1), (v2, v3, c2, c3)):
+            cc = cx * cx + cy * cy
+            if cc <= 1e-30:
+                continue
+            uc = ux * cx + uy * cy
+            slack = vv - (ux * ux + uy * uy)
+            root = (-uc + math.sqrt(uc * uc + cc * (0.0 if slack < 0.0 else slack))) / cc
+            r = 0.0 if root < 0.0 else root
+            if r < alpha:
+                alpha = r
+        if alpha < 1.0 - 1e-12:
+            cut = True
+            c0, c1, c2, c3 = alpha * c0, alpha * c1, alpha * c2, alpha * c3
+    return (v0 + c0, v1 + c1, v2 + c2, v3 + c3), cut
 
 
 def compose(blocks: Sequence[Block], v_max: float | None = None) -> tuple[Vec, bool]:
@@ -137,23 +159,16 @@ def compose(blocks: Sequence[Block], v_max: float | None = None) -> tuple[Vec, b
     Returns:
         The stacked velocity [m/s] and whether saturation cut a contribution.
     """
-    comp = Composer(v_max)
+    v = _ZERO
+    basis: list[Vec] = []
+    saturated = False
     last = len(blocks) - 1
     for k, (_, rows, target) in enumerate(blocks):
-        comp.add(rows, target, k == last)
-    return comp.v, comp.saturated
-
-
-def _rate(rows: Sequence[Row], v: Vec) -> list[float]:
-    v0, v1, v2, v3 = v
-    return [r[0] * v0 + r[1] * v1 + r[2] * v2 + r[3] * v3 for r in rows]
-
-
-def _residual(rows: Sequence[Row], target: Sequence[float], v: Vec) -> float:
-    acc = 0.0
-    for a, t in zip(_rate(rows, v), target, strict=False):
-        acc += (a - t) * (a - t)
-    return math.sqrt(acc)
+        v, cut = _add(v, basis, rows, target, v_max)
+        saturated = saturated or cut
+        if k != last:
+            extend_basis(basis, rows)
+    return v, saturated
 
 
 class NSBMerger:
@@ -187,68 +202,95 @@ class NSBMerger:
 
     def _decide(
         self, evaluations: Sequence[TaskEvaluation], v_max: float | None
-    ) -> tuple[list[Block], Composer]:
-        """Active blocks and their (saturated) composition, in one pass.
+    ) -> tuple[list[Block], Vec, bool]:
+        """Active blocks, their (saturated) composition and whether saturation cut, in one pass.
 
         The directional probe of a violated set-based task composes the tasks
         above it and the equality tasks below it; when the task stays off and
         no violated set-based task follows, that probe is the final answer.
+        The row basis is extended only while a later block can still be added.
         """
         blocks: list[Block] = []
-        comp = Composer(v_max)
-        n = len(evaluations)
-        last_set = max(
-            (
-                k
-                for k, e in enumerate(evaluations)
-                if e.kind is not TaskKind.EQUALITY and any(e.violated)
-            ),
-            default=-1,
-        )
+        v = _ZERO
+        basis: list[Vec] = []
+        saturated = False
+        equality = TaskKind.EQUALITY
+        # Index of the last evaluation that can still add a block: the last
+        # equality task or violated set-based task.
+        last_set = -1
+        last_any = -1
+        for k, e in enumerate(evaluations):
+            if e.kind is equality:
+                last_any = k
+            elif True in e.violated:
+                last_set = last_any = k
+        directional = self.activation == "directional"
         for k, ev in enumerate(evaluations):
-            if ev.kind is TaskKind.EQUALITY:
-                blocks.append((ev.name, ev.rows, ev.target))
-                comp.add(ev.rows, ev.target, k == n - 1)
-                continue
-            idx = [i for i, bad in enumerate(ev.violated) if bad]
-            if not idx:
-                continue
-            if self.activation == "directional":
-                probe = comp.copy(v_max)
-                lower = [e for e in evaluations[k + 1 :] if e.kind is TaskKind.EQUALITY]
-                for j, e in enumerate(lower):
-                    probe.add(e.rows, e.target, j == len(lower) - 1)
-                rates = _rate([ev.rows[i] for i in idx], probe.v)
-                upper = ev.kind is TaskKind.UPPER
-                idx = [
-                    i
-                    for i, rate in zip(idx, rates, strict=False)
-                    if (rate > ev.target[i] if upper else rate < ev.target[i])
-                ]
-                if not idx:
-                    if k == last_set:  # nothing below can switch on: the probe is final
-                        blocks.extend((e.name, e.rows, e.target) for e in lower)
-                        return blocks, probe
+            if k > last_any:
+                break
+            rows: Sequence[Row]
+            target: Sequence[float]
+            if ev.kind is equality:
+                rows, target = ev.rows, ev.target
+            else:
+                violated = ev.violated
+                if True not in violated:
                     continue
-            rows = [ev.rows[i] for i in idx]
-            target = [ev.target[i] for i in idx]
+                rows, target = ev.rows, ev.target
+                idx = [0] if len(violated) == 1 else [i for i, bad in enumerate(violated) if bad]
+                if directional:
+                    pv, psat = v, saturated
+                    pbasis = list(basis)
+                    lower = [e for e in evaluations[k + 1 :] if e.kind is equality]
+                    n_lower = len(lower)
+                    for j, e in enumerate(lower):
+                        pv, cut = _add(pv, pbasis, e.rows, e.target, v_max)
+                        psat = psat or cut
+                        if j != n_lower - 1:
+                            extend_basis(pbasis, e.rows)
+                    p0, p1, p2, p3 = pv
+                    upper = ev.kind is TaskKind.UPPER
+                    keep = []
+                    for i in idx:
+                        r0, r1, r2, r3 = rows[i]
+                        rate = r0 * p0 + r1 * p1 + r2 * p2 + r3 * p3
+                        if rate > target[i] if upper else rate < target[i]:
+                            keep.append(i)
+                    if not keep:
+                        if k == last_set:  # nothing below can switch on: the probe is final
+                            blocks.extend((e.name, e.rows, e.target) for e in lower)
+                            return blocks, pv, psat
+                        continue
+                    idx = keep
+                if len(idx) != len(rows):
+                    rows = [rows[i] for i in idx]
+                    target = [target[i] for i in idx]
             blocks.append((ev.name, rows, target))
-            comp.add(rows, target, k == n - 1)
-        return blocks, comp
+            v, cut = _add(v, basis, rows, target, v_max)
+            saturated = saturated or cut
+            if k != last_any:
+                extend_basis(basis, rows)
+        return blocks, v, saturated
 
     def merge_evaluated(
         self, evaluations: Sequence[TaskEvaluation], limits: VelocityLimits | None = None
     ) -> MergeResult:
         """Merge already evaluated tasks (highest priority first)."""
-        lim = limits if limits is not None else VelocityLimits()
-        blocks, comp = self._decide(evaluations, lim.v_max if self.saturate else None)
-        v, saturated = comp.v, comp.saturated
-        residuals = {name: _residual(rows, tgt, v) for name, rows, tgt in blocks}
+        v_max = (limits.v_max if limits is not None else _DEFAULT_V_MAX) if self.saturate else None
+        blocks, v, saturated = self._decide(evaluations, v_max)
+        v0, v1, v2, v3 = v
+        residuals = {}
+        for name, rows, target in blocks:
+            acc = 0.0
+            for (r0, r1, r2, r3), t in zip(rows, target, strict=False):
+                err = (r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3) - t
+                acc += err * err
+            residuals[name] = math.sqrt(acc)
         return MergeResult(
             v=np.array(v),
             merger=self.name,
             backend="nsb",
-            active=tuple(name for name, _, _ in blocks),
+            active=tuple([name for name, _, _ in blocks]),
             saturated=saturated,
             residuals=residuals,
         )

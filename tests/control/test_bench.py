@@ -26,12 +26,34 @@ def test_bench_command_writes_the_documented_json(
     out = tmp_path / "bench.json"
     assert main(["bench", "--states", "45", "--seed", "1", "--json", str(out)]) == 0
     report = json.loads(out.read_text())
-    assert set(report["nsb"]) >= {"median_us", "p95_us", "max_dev_vs_reference", "failures"}
+    assert set(report["nsb"]) >= {
+        "median_us",
+        "p95_us",
+        "max_dev_vs_reference",
+        "failures",
+        "over_raw",
+    }
+    assert report["daqp_raw_median_us"] > 0.0
+    assert report["nsb"]["over_raw"] == pytest.approx(
+        report["nsb"]["median_us"] / report["daqp_raw_median_us"]
+    )
+    assert set(report["hqp_default_chain"]) >= {"over_raw", "p95_over_median"}
     assert set(report["hqp"]) == set(available_backends())
     for row in report["hqp"].values():
-        assert set(row) == {"median_us", "p95_us", "max_dev_vs_reference", "failures"}
+        assert set(row) == {
+            "median_us",
+            "p95_us",
+            "max_dev_vs_reference",
+            "failures",
+            "solver_median_us",
+            "merge_over_solver",
+        }
         assert row["median_us"] > 0.0
+        # every backend's merge includes its solver's time
+        assert row["merge_over_solver"] >= 1.0
     assert report["max_nsb_hqp_dev_unconstrained"] <= 1e-6
     assert report["n_unconstrained"] > 0
     assert report["hqp_default_chain"]["max_dev_vs_reference"] <= 1e-5
-    assert "| NSB (analytic) |" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "| NSB (analytic) |" in text
+    assert "| bare daqp.solve on the default backend's rows (floor) |" in text

@@ -15,7 +15,11 @@ from hypothesis import assume, given, settings
 from hqp_caging.app.bench import BenchState, make_states
 from hqp_caging.control.hqp import HQPMerger, available_backends, build_problem, solve_reference
 from hqp_caging.control.hqp.backends import BackendSpec, get_backend, get_spec, register_backend
-from hqp_caging.control.hqp.backends.daqp_hier import DaqpHierarchicalSolver
+from hqp_caging.control.hqp.backends.daqp_hier import (
+    DaqpHierarchicalSolver,
+    dependent_active_rows,
+    sense_and_breaks,
+)
 from hqp_caging.control.hqp.backends.registry import _REGISTRY
 from hqp_caging.control.hqp.problem import HierarchicalProblem
 from hqp_caging.control.hqp.solver import HierarchySolution
@@ -29,6 +33,7 @@ from hqp_caging.control.tasks import (
     OrientationTask,
     Task,
 )
+from hqp_caging.control.tasks.task import TaskKind
 from hqp_caging.errors import HqpCagingError, SolverError, UnknownBackendError
 from tests.control.strategies import bench_states
 
@@ -166,20 +171,82 @@ def crossed_state() -> tuple[np.ndarray, list[Task]]:
     return p, tasks
 
 
-def test_daqp_guard_catches_level_skip_and_chain_recovers() -> None:
-    """DAQP's hierarchical mode is wrong by > 0.1 m/s on this state; the guard declines it
-    and the default merger falls back to a sequential backend that matches the reference."""
+def test_daqp_guard_catches_level_skip_and_solves_level_by_level() -> None:
+    """DAQP's one-call hierarchical mode is wrong by > 0.1 m/s on this state (dependent active
+    rows); the guard sees it and the backend's level-by-level DAQP solve matches the reference,
+    with no fallback to another package."""
     p, tasks = crossed_state()
     prob = build_problem(evaluate_tasks(tasks, p), VelocityLimits())
     ref = solve_reference(prob)
-    raw = DaqpHierarchicalSolver(guard=False).solve(prob).v
-    assert np.max(np.abs(raw - ref)) > 0.1
-    with pytest.raises(SolverError, match="dependent"):
-        DaqpHierarchicalSolver().solve(prob)
+    raw = DaqpHierarchicalSolver(guard=False).solve(prob)
+    assert raw.qp_calls == 1
+    assert np.max(np.abs(raw.v - ref)) > 0.1
+    assert dependent_active_rows(prob, raw.v)
+    sol = DaqpHierarchicalSolver().solve(prob)
+    assert sol.qp_calls > 1
+    assert np.max(np.abs(sol.v - ref)) <= 1e-6
     res = HQPMerger().merge(tasks, p)
-    assert res.fallbacks[0].backend == "daqp-hier"
-    assert res.backend != "daqp-hier"
+    assert res.fallbacks == ()
+    assert res.backend == "daqp-hier"
     assert np.max(np.abs(res.v - ref)) <= 1e-6
+
+
+@settings(max_examples=150)
+@given(state=bench_states(("cross", "obstacle", "collision", "coincident")))
+def test_default_backend_matches_reference_without_fallback(state: BenchState) -> None:
+    """On the states where set-based rows pile up (dependent active rows), the default
+    backend answers itself (no fallback) within 1e-5 m/s of the reference (the tolerance of
+    every backend on random states; the benchmark's fixed set is held to 1e-6)."""
+    evs = evaluate_tasks(state.tasks, state.p)
+    prob = build_problem(evs, state.limits)
+    res = HQPMerger(fallback=[]).merge_evaluated(evs, state.limits)
+    assert res.fallbacks == ()
+    assert np.max(np.abs(res.v - solve_reference(prob))) <= 1e-5
+
+
+def test_daqp_leaves_its_input_arrays_unchanged() -> None:
+    """The one-call backend passes the problem's arrays and the cached sense/break-point
+    arrays to DAQP without copies: DAQP must not write into them."""
+    for state in make_states(120, seed=3):
+        prob = build_problem(evaluate_tasks(state.tasks, state.p), state.limits)
+        sense, breaks = sense_and_breaks(prob)
+        before = [a.copy() for a in (prob.M, prob.ub, prob.lb, sense, breaks)]
+        DaqpHierarchicalSolver(guard=False).solve(prob)
+        after = (prob.M, prob.ub, prob.lb, sense, breaks)
+        assert all(np.array_equal(a, b) for a, b in zip(before, after, strict=True))
+
+
+def test_problem_arrays_match_the_evaluations() -> None:
+    """build_problem stacks the speed polygon, the backward rows and every task row, with
+    -inf/+inf on absent bounds, as contiguous arrays; the pure-float hard check equals the
+    matrix one."""
+    rng = np.random.default_rng(4)
+    for state in make_states(90, seed=2):
+        evs = evaluate_tasks(state.tasks, state.p)
+        prob = build_problem(evs, state.limits)
+        assert prob.M.flags.c_contiguous and prob.ub.flags.c_contiguous
+        assert prob.lb.flags.c_contiguous
+        rows = [r for e in evs for r in e.rows]
+        np.testing.assert_array_equal(prob.A, np.array(rows))
+        assert np.all(prob.lb[: prob.n_hard] == -np.inf)
+        for lev, ev in zip(prob.levels, evs, strict=True):
+            t = np.array(ev.target)
+            if ev.kind is TaskKind.EQUALITY:
+                np.testing.assert_array_equal(lev.lower, t)
+                np.testing.assert_array_equal(lev.upper, t)
+            elif ev.kind is TaskKind.UPPER:
+                np.testing.assert_array_equal(lev.upper, t)
+                assert np.all(lev.lower == -np.inf)
+            else:
+                np.testing.assert_array_equal(lev.lower, t)
+                assert np.all(lev.upper == np.inf)
+        for _ in range(10):
+            v = rng.normal(size=4) * rng.choice([1e-3, 1.0, 2.0])
+            slack = prob.G @ v - prob.h
+            worst, sat = prob.hard_status(v)
+            top = max(math.hypot(v[0], v[1]), math.hypot(v[2], v[3]))
+            assert worst == max(top - prob.v_max, 0.0, float(slack.max()))
+            assert sat == bool(slack[: prob.n_speed].max() >= -1e-7)
 
 
 class _Broken:

@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from hqp_caging.control.merger import VelocityLimits
+from hqp_caging.app.bench import BenchState
+from hqp_caging.control.merger import VelocityLimits, evaluate_tasks
 from hqp_caging.control.nsb import NSBMerger, compose
 from hqp_caging.control.tasks import (
     BarycenterTask,
@@ -22,6 +24,7 @@ from hqp_caging.control.tasks import (
 from hqp_caging.control.tasks.task import Row
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geometry import Vec4
+from tests.control.nsb_reference import NSBMerger as GenericNSB
 from tests.control.strategies import bench_states
 
 UNBOUNDED = VelocityLimits(v_max=1e6)
@@ -137,3 +140,22 @@ def test_unknown_activation_rule_is_rejected() -> None:
     """An unknown activation mode is a ConfigError naming the field."""
     with pytest.raises(ConfigError, match="activation"):
         NSBMerger(activation="sometimes")  # type: ignore[arg-type]
+
+
+@settings(max_examples=400)
+@given(state=bench_states(), saturate=st.booleans(), directional=st.booleans())
+def test_same_answers_as_the_generic_composition(
+    state: BenchState, saturate: bool, directional: bool
+) -> None:
+    """The closed-form merge gives the generic (Composer-based) implementation's answers to
+    1e-12 (in fact bit for bit: the same operations in the same order), with the same active
+    tasks, saturation flag and residuals."""
+    act = "directional" if directional else "threshold"
+    evs = evaluate_tasks(state.tasks, state.p)
+    new = NSBMerger(saturate, act).merge_evaluated(evs, state.limits)
+    old = GenericNSB(saturate, act).merge_evaluated(evs, state.limits)
+    assert np.max(np.abs(new.v - old.v)) <= 1e-12
+    assert new.v.tolist() == old.v.tolist()
+    assert new.active == old.active
+    assert new.saturated == old.saturated
+    assert new.residuals == old.residuals

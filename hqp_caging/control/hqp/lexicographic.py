@@ -26,6 +26,8 @@ velocity, which is what the pseudo-inverse picks in NSB.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from hqp_caging._types import FloatArray
@@ -52,6 +54,15 @@ IMPLICIT_EQUALITY_TOLERANCE = 1e-6
 FEASIBILITY_TOLERANCE = 1e-7
 
 _SELECT = (np.eye(4)[0:2], np.eye(4)[2:4])
+_EYES = tuple(np.eye(n) for n in range(9))
+_EYE4 = _EYES[4]
+for _e in _EYES:
+    _e.setflags(write=False)
+
+
+def _eye(n: int) -> FloatArray:
+    """The n x n identity (shared, read-only)."""
+    return _EYES[n] if n < len(_EYES) else np.eye(n)
 
 
 def _reduce_rows(G: FloatArray, h: FloatArray, relax: float) -> tuple[FloatArray, FloatArray]:
@@ -68,18 +79,25 @@ def _reduce_rows(G: FloatArray, h: FloatArray, relax: float) -> tuple[FloatArray
     """
     if G.shape[0] == 0:
         return G, h
-    norms = np.linalg.norm(G, axis=1)
+    norms = np.sqrt(np.einsum("ij,ij->i", G, G))
     keep = norms > 1e-12
-    Gn = G[keep] / norms[keep, None]
-    hn = np.maximum(h[keep] / norms[keep], 0.0) + relax
+    if not keep.all():
+        G, h, norms = G[keep], h[keep], norms[keep]
+    Gn = G / norms[:, None]
+    hn = np.maximum(h / norms, 0.0) + relax
     if Gn.shape[0] > 1:
-        # Sort by right-hand side, then keep the first (tightest) of each group
-        # of rows that agree to 1e-10 (rounding may miss a pair: harmless).
-        order = np.argsort(hn, kind="stable")
-        Gn, hn = Gn[order], hn[order]
-        _, first = np.unique(np.round(Gn, 10), axis=0, return_index=True)
-        first.sort()
-        Gn, hn = Gn[first], hn[first]
+        # Group the rows that agree to 1e-10 (rounding may miss a pair:
+        # harmless), tightest right-hand side first in each group, and keep
+        # the first of each group.
+        key = np.round(Gn, 10)
+        order = np.lexsort((hn, *key.T[::-1]))
+        ks = key[order]
+        first = np.empty(order.size, dtype=bool)
+        first[0] = True
+        np.any(ks[1:] != ks[:-1], axis=1, out=first[1:])
+        if not first.all():
+            idx = np.sort(order[first])
+            Gn, hn = Gn[idx], hn[idx]
     return Gn, hn
 
 
@@ -111,10 +129,10 @@ class LexicographicSolver:
         self.supports_cone = level_solver.supports_cone
 
     def _check(self, qp: LevelQP, x: FloatArray, level: str) -> None:
-        if x.shape != qp.q.shape or not np.all(np.isfinite(x)):
+        if x.shape != qp.q.shape or not np.isfinite(x).all():
             raise SolverError(self.name, f"level {level}: non-finite or misshapen solution")
         if qp.G.shape[0]:
-            worst = float(np.max(qp.G @ x - qp.h))
+            worst = float((qp.G @ x - qp.h).max())
             if worst > FEASIBILITY_TOLERANCE:
                 raise SolverError(self.name, f"level {level}: constraint violated by {worst:.2e}")
         for c in qp.cones:
@@ -122,15 +140,18 @@ class LexicographicSolver:
             if excess > FEASIBILITY_TOLERANCE:
                 raise SolverError(self.name, f"level {level}: speed cone violated by {excess:.2e}")
 
-    def _solve(self, qp: LevelQP, level: str) -> FloatArray:
+    def _solve(self, qp: LevelQP, level: str) -> tuple[FloatArray, float]:
+        """The level's minimiser, checked, and the time spent in the level solver [s]."""
+        t0 = time.perf_counter()
         try:
             x = self.level_solver.solve(qp)
         except SolverError:
             raise
         except Exception as exc:  # a third-party solver raising anything else
             raise SolverError(self.name, f"level {level}: {type(exc).__name__}: {exc}") from exc
+        spent = time.perf_counter() - t0
         self._check(qp, x, level)
-        return x
+        return x, spent
 
     def solve(self, problem: HierarchicalProblem) -> HierarchySolution:
         """Solve ``problem`` level by level; raises SolverError on any failure."""
@@ -138,11 +159,12 @@ class LexicographicSolver:
             raise SolverError(self.name, "this backend does not support the exact speed cone")
         mu = problem.regularization
         v0 = np.zeros(4)
-        Z = np.eye(4)
-        g_rows: list[FloatArray] = [problem.G]
-        h_rows: list[FloatArray] = [problem.h]
-        v_cur = np.zeros(4)  # always feasible: 0 is inside every hard constraint
+        Z: FloatArray = _EYE4
+        G_fix: FloatArray = problem.G
+        h_fix: FloatArray = problem.h
+        v_cur = v0  # always feasible: 0 is inside every hard constraint
         calls = 0
+        spent = 0.0
 
         def cones(zdim: int, pad: int) -> tuple[Cone, ...]:
             if not problem.cone:
@@ -154,67 +176,73 @@ class LexicographicSolver:
                 out.append(Cone(F, sel @ v0, problem.v_max))
             return tuple(out)
 
+        def reduced() -> tuple[FloatArray, FloatArray]:
+            # The fixed rows in the free coordinates z (v = v0 + Z z).
+            return _reduce_rows(G_fix @ Z, h_fix - G_fix @ v0, self.relax)
+
         for lev in problem.levels:
             nz = Z.shape[1]
             if nz == 0:
                 break
             A, b, is_eq = lev.one_sided()
-            G_fix = np.vstack(g_rows)
-            h_fix = np.concatenate(h_rows)
-            Gz, hz = _reduce_rows(G_fix @ Z, h_fix - G_fix @ v0, self.relax)
             if is_eq:
                 M = A @ Z
                 rhs = b - A @ v0
                 # Scale the level's objective to unit Frobenius norm: the
                 # minimiser is unchanged, the regularisation stays relative
                 # and near-singular Jacobians (|J_o| = 2/r) stay well scaled.
-                scale = float(np.sum(M * M))
+                scale = float(np.einsum("ij,ij->", M, M))
                 if scale <= 1e-24:  # the level asks nothing in the free space
                     continue
-                P = (M.T @ M) / scale + mu * np.eye(nz)
+                Gz, hz = reduced()
+                P = (M.T @ M) / scale + mu * _eye(nz)
                 q = -(M.T @ rhs) / scale + mu * (Z.T @ v0)
-                qp = LevelQP(P, q, Gz, hz, cones(nz, 0))
-                z = self._solve(qp, lev.name)
+                z, dt = self._solve(LevelQP(P, q, Gz, hz, cones(nz, 0)), lev.name)
                 calls += 1
+                spent += dt
                 v_cur = v0 + Z @ z
                 Z = Z @ null_space_basis(M)
                 v0 = v_cur
                 continue
-            if np.all(A @ v_cur <= b + self.fix):
-                g_rows.append(A)
-                h_rows.append(b + self.fix)
+            if (A @ v_cur <= b + self.fix).all():
+                G_fix = np.concatenate((G_fix, A))
+                h_fix = np.concatenate((h_fix, b + self.fix))
                 continue
+            Gz, hz = reduced()
             m = A.shape[0]
+            k = Gz.shape[0]
             P = np.zeros((nz + m, nz + m))
-            P[:nz, :nz] = mu * np.eye(nz)
-            P[nz:, nz:] = np.eye(m)
-            q = np.concatenate([mu * (Z.T @ v0), np.zeros(m)])
-            G = np.zeros((Gz.shape[0] + m, nz + m))
-            G[: Gz.shape[0], :nz] = Gz
-            G[Gz.shape[0] :, :nz] = A @ Z
-            G[Gz.shape[0] :, nz:] = -np.eye(m)
-            h = np.concatenate([hz, b - A @ v0])
-            x = self._solve(LevelQP(P, q, G, h, cones(nz, m)), lev.name)
+            P[:nz, :nz] = mu * _eye(nz)
+            P[nz:, nz:] = _eye(m)
+            q = np.zeros(nz + m)
+            q[:nz] = mu * (Z.T @ v0)
+            G = np.zeros((k + m, nz + m))
+            G[:k, :nz] = Gz
+            G[k:, :nz] = A @ Z
+            G[k:, nz:] = -_eye(m)
+            h = np.concatenate((hz, b - A @ v0))
+            x, dt = self._solve(LevelQP(P, q, G, h, cones(nz, m)), lev.name)
             calls += 1
+            spent += dt
             v_cur = v0 + Z @ x[:nz]
             v0 = v_cur
             slack = np.maximum(A @ v_cur - b, 0.0)
             # Rows left violated are implicit equalities of the optimal set
             # (the optimal slack is unique): eliminate them like equality rows.
             tight = slack > IMPLICIT_EQUALITY_TOLERANCE
-            if np.any(tight):
+            if tight.any():
                 Z = Z @ null_space_basis(A[tight] @ Z)
-            if not np.all(tight):
-                g_rows.append(A[~tight])
-                h_rows.append(b[~tight] + slack[~tight] + self.fix)
+            if not tight.all():
+                loose = ~tight
+                G_fix = np.concatenate((G_fix, A[loose]))
+                h_fix = np.concatenate((h_fix, b[loose] + slack[loose] + self.fix))
 
         nz = Z.shape[1]
         if nz > 0:
-            G_fix = np.vstack(g_rows)
-            h_fix = np.concatenate(h_rows)
-            Gz, hz = _reduce_rows(G_fix @ Z, h_fix - G_fix @ v0, self.relax)
+            Gz, hz = reduced()
             qp = LevelQP(np.eye(nz), Z.T @ v0, Gz, hz, cones(nz, 0))
-            z = self._solve(qp, "min-norm")
+            z, dt = self._solve(qp, "min-norm")
             calls += 1
+            spent += dt
             v_cur = v0 + Z @ z
-        return HierarchySolution(v=v_cur, backend=self.name, qp_calls=calls)
+        return HierarchySolution(v=v_cur, backend=self.name, qp_calls=calls, solver_s=spent)

@@ -15,8 +15,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from hqp_caging.control.hqp.backends import DEFAULT_BACKEND, default_chain, get_backend, get_spec
-from hqp_caging.control.hqp.problem import DEFAULT_REGULARIZATION, build_problem
-from hqp_caging.control.hqp.solver import HierarchySolver
+from hqp_caging.control.hqp.problem import (
+    DEFAULT_REGULARIZATION,
+    HierarchicalProblem,
+    build_problem,
+)
+from hqp_caging.control.hqp.solver import HierarchySolution, HierarchySolver
 from hqp_caging.control.merger import (
     FallbackEvent,
     MergeResult,
@@ -34,6 +38,7 @@ log = logging.getLogger(__name__)
 
 #: A solution may exceed a hard bound by at most this much before it is rejected [m/s].
 HARD_TOLERANCE = 1e-6
+_DEFAULT_LIMITS = VelocityLimits()
 
 
 class HQPMerger:
@@ -61,13 +66,25 @@ class HQPMerger:
         if not (regularization >= 0.0):
             raise ConfigError("regularization", regularization, "must be >= 0")
         get_spec(backend)
-        chain = [backend] + [
-            b for b in (default_chain() if fallback is None else list(fallback)) if b != backend
-        ]
+        for b in fallback or ():
+            get_spec(b)
         self.backend = backend
-        self.chain: list[HierarchySolver] = [get_backend(b) for b in chain]
         self.regularization = regularization
+        self._first = get_backend(backend)
+        self._fallback_names = None if fallback is None else [b for b in fallback if b != backend]
+        self._fallbacks: list[HierarchySolver] | None = None
         self._nsb = NSBMerger(saturate=True)
+        #: The backend's solution behind the latest HQP result (None before
+        #: the first merge, or when the latest merge fell back to NSB/zero).
+        self.last_solution: HierarchySolution | None = None
+
+    @property
+    def chain(self) -> list[HierarchySolver]:
+        """The backends in the order they are tried (fallbacks are built on first use)."""
+        if self._fallbacks is None:
+            names = default_chain() if self._fallback_names is None else self._fallback_names
+            self._fallbacks = [get_backend(b) for b in names if b != self.backend]
+        return [self._first, *self._fallbacks]
 
     def merge(
         self, tasks: Sequence[Task], p: object, limits: VelocityLimits | None = None
@@ -75,14 +92,51 @@ class HQPMerger:
         """Merge ``tasks`` (highest priority first) at stacked positions ``p`` [m]."""
         return self.merge_evaluated(evaluate_tasks(tasks, p), limits)
 
+    def _accept(
+        self, problem: HierarchicalProblem, sol: HierarchySolution, events: list[FallbackEvent]
+    ) -> MergeResult | None:
+        """The merge result of ``sol``, or None (and an event) if it breaks a hard bound."""
+        excess, saturated = problem.hard_status(sol.v)
+        if not excess <= HARD_TOLERANCE:  # also catches NaN
+            reason = f"hard bound violated by {excess:.2e} m/s"
+            events.append(FallbackEvent(sol.backend, reason))
+            log.info("HQP backend %s rejected: %s", sol.backend, reason)
+            return None
+        status = problem.task_status(sol.v)
+        self.last_solution = sol
+        return MergeResult(
+            v=sol.v,
+            merger=self.name,
+            backend=sol.backend,
+            active=status.active,
+            saturated=saturated,
+            fallbacks=tuple(events),
+            residuals=status.residuals,
+        )
+
     def merge_evaluated(
         self, evaluations: Sequence[TaskEvaluation], limits: VelocityLimits | None = None
     ) -> MergeResult:
         """Merge already evaluated tasks (highest priority first)."""
-        lim = limits if limits is not None else VelocityLimits()
+        lim = limits if limits is not None else _DEFAULT_LIMITS
+        self.last_solution = None
         problem = build_problem(evaluations, lim, self.regularization)
+        first = self._first
         events: list[FallbackEvent] = []
-        for solver in self.chain:
+        if not (problem.cone and not first.supports_cone):
+            # The first backend, on its own: the path of nearly every merge.
+            try:
+                sol = first.solve(problem)
+            except SolverError as exc:
+                events.append(FallbackEvent(first.name, exc.reason))
+                log.info("HQP backend %s failed: %s", first.name, exc.reason)
+            else:
+                res = self._accept(problem, sol, events)
+                if res is not None:
+                    return res
+        else:
+            events.append(FallbackEvent(first.name, "no exact speed cone support"))
+        for solver in self.chain[1:]:
             if problem.cone and not solver.supports_cone:
                 events.append(FallbackEvent(solver.name, "no exact speed cone support"))
                 continue
@@ -92,22 +146,9 @@ class HQPMerger:
                 events.append(FallbackEvent(solver.name, exc.reason))
                 log.info("HQP backend %s failed: %s", solver.name, exc.reason)
                 continue
-            excess, saturated = problem.hard_status(sol.v)
-            if not excess <= HARD_TOLERANCE:  # also catches NaN
-                reason = f"hard bound violated by {excess:.2e} m/s"
-                events.append(FallbackEvent(solver.name, reason))
-                log.info("HQP backend %s rejected: %s", solver.name, reason)
-                continue
-            status = problem.task_status(sol.v)
-            return MergeResult(
-                v=sol.v,
-                merger=self.name,
-                backend=sol.backend,
-                active=status.active,
-                saturated=saturated,
-                fallbacks=tuple(events),
-                residuals=status.residuals,
-            )
+            res = self._accept(problem, sol, events)
+            if res is not None:
+                return res
         try:
             res = self._nsb.merge_evaluated(evaluations, lim)
             if np.all(np.isfinite(res.v)):

@@ -1,4 +1,4 @@
-"""The lexicographic QP built from a priority list (DESIGN.md section 4).
+"""The lexicographic QP built from a priority list.
 
 Level 0 holds the hard constraints, kept above every task:
 
@@ -122,6 +122,7 @@ class HierarchicalProblem:
     __slots__ = (
         "M",
         "_levels",
+        "_polygon",
         "_status",
         "bounds",
         "cone",
@@ -160,6 +161,9 @@ class HierarchicalProblem:
         self.cone = cone
         self.regularization = regularization
         self.bounds = bounds
+        #: (K, normals, offset) when the first n_speed hard rows are the
+        #: K-gon of :func:`speed_polygon` (then checked without numpy).
+        self._polygon: tuple[int, tuple[tuple[float, float], ...], float] | None = None
         self._levels: tuple[Level, ...] | None = None
         self._status: tuple[FloatArray, TaskStatus] | None = None
 
@@ -265,12 +269,27 @@ class HierarchicalProblem:
         top = max(math.hypot(v0, v1), math.hypot(v2, v3))
         worst = max(top - self.v_max, 0.0)
         saturated = self.cone and top >= self.v_max - tol
-        if self.n_hard:
-            n = self.n_hard
+        n = self.n_hard
+        if not n:
+            return worst, saturated
+        poly = self._polygon
+        if poly is None:
             slack = self.M[:n] @ v - self.ub[:n]
             worst = max(worst, float(slack.max()))
             if self.n_speed:
                 saturated = saturated or bool(slack[: self.n_speed].max() >= -tol)
+            return worst, saturated
+        sides, normals, offset = poly
+        speed = max(
+            _polygon_support(v0, v1, sides, normals), _polygon_support(v2, v3, sides, normals)
+        )
+        speed -= offset
+        worst = max(worst, speed)
+        saturated = saturated or speed >= -tol
+        M, ub = self.M, self.ub
+        for i in range(self.n_speed, n):  # backward rows
+            r0, r1, r2, r3 = M[i].tolist()
+            worst = max(worst, r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3 - float(ub[i]))
         return worst, saturated
 
     def active_inequalities(self, v: FloatArray, tol: float = 1e-7) -> list[str]:
@@ -311,6 +330,26 @@ def speed_polygon(v_max: float, sides: int) -> tuple[FloatArray, float]:
     return normals, v_max * math.cos(math.pi / sides)
 
 
+def _polygon_support(
+    ux: float, uy: float, sides: int, normals: Sequence[tuple[float, float]]
+) -> float:
+    """max_j n_j . u over the K-gon's outward normals (the nearest normals to u's bearing)."""
+    j = round(math.atan2(uy, ux) * sides / (2.0 * math.pi))
+    best = -_INF
+    for k in (j - 1, j, j + 1):
+        nx, ny = normals[k % sides]
+        a = nx * ux + ny * uy
+        if a > best:
+            best = a
+    return best
+
+
+@functools.lru_cache(maxsize=32)
+def _polygon(v_max: float, sides: int) -> tuple[int, tuple[tuple[float, float], ...], float]:
+    normals, offset = speed_polygon(v_max, sides)
+    return sides, tuple((float(x), float(y)) for x, y in normals), offset
+
+
 @functools.lru_cache(maxsize=32)
 def _speed_block(v_max: float, sides: int) -> tuple[FloatArray, FloatArray, tuple[str, ...]]:
     normals, offset = speed_polygon(v_max, sides)
@@ -323,15 +362,22 @@ def _speed_block(v_max: float, sides: int) -> tuple[FloatArray, FloatArray, tupl
     return G, h, ("speed:port",) * sides + ("speed:starboard",) * sides
 
 
-@functools.lru_cache(maxsize=32)
-def _minus_inf(n: int) -> FloatArray:
-    arr = np.full(n, -_INF)
-    arr.setflags(write=False)
-    return arr
+@functools.lru_cache(maxsize=256)
+def _template_base(v_max: float, sides: int, m: int) -> FloatArray:
+    G, h, _ = _speed_block(v_max, sides)
+    n = G.shape[0]
+    k = n + m
+    buf = np.zeros(6 * k)
+    buf[: 4 * n] = G.reshape(-1)
+    buf[4 * k : 4 * k + n] = h
+    buf[5 * k : 5 * k + n] = -_INF
+    buf.setflags(write=False)
+    return buf
 
 
-_EMPTY_G = np.zeros((0, 4))
-_EMPTY_H = np.zeros(0)
+def _template(v_max: float, sides: int, m: int) -> FloatArray:
+    """A fresh buffer [M | ub | lb] for the speed K-gon and ``m`` more rows, speed part filled."""
+    return _template_base(v_max, sides, m).copy()
 
 
 def build_problem(
@@ -342,11 +388,8 @@ def build_problem(
     """Translate evaluated tasks and limits into a :class:`HierarchicalProblem`."""
     cone = limits.speed_model == "cone"
     names: tuple[str, ...]
-    if cone:
-        G, h, names = _EMPTY_G, _EMPTY_H, ()
-    else:
-        G, h, names = _speed_block(limits.v_max, limits.polygon_sides)
-    n_speed = G.shape[0]
+    names = () if cone else _speed_block(limits.v_max, limits.polygon_sides)[2]
+    n_speed = len(names)
     rows: list[Row] = []
     lb: list[float] = []
     ub: list[float] = []
@@ -363,28 +406,37 @@ def build_problem(
     start = 0
     for ev in evaluations:
         kind = ev.kind
-        for row, tgt in zip(ev.rows, ev.target, strict=False):
-            if kind is TaskKind.EQUALITY:
-                lo, up = tgt, tgt
-            elif kind is TaskKind.UPPER:
-                lo, up = -_INF, tgt
-            else:
-                lo, up = tgt, _INF
-            rows.append(row)
-            lb.append(lo)
-            ub.append(up)
-            bounds.append((row, lo, up))
-        stop = start + len(ev.rows)
-        spans.append((ev.name, kind, start, stop))
-        start = stop
-    tail = np.array(rows, dtype=np.float64).reshape(len(rows), 4)
-    M = np.concatenate((G, tail)) if n_speed else tail
-    lbv = np.array(lb, dtype=np.float64)
-    ubv = np.array(ub, dtype=np.float64)
-    if n_speed:
-        lbv = np.concatenate((_minus_inf(n_speed), lbv))
-        ubv = np.concatenate((h, ubv))
-    return HierarchicalProblem(
+        ev_rows = ev.rows
+        m = len(ev_rows)
+        tgt: Sequence[float] = ev.target
+        lo: Sequence[float]
+        up: Sequence[float]
+        if kind is TaskKind.EQUALITY:
+            lo = up = tgt
+        elif kind is TaskKind.UPPER:
+            lo, up = (-_INF,) * m, tgt
+        else:
+            lo, up = tgt, (_INF,) * m
+        rows.extend(ev_rows)
+        lb.extend(lo)
+        ub.extend(up)
+        bounds.extend(zip(ev_rows, lo, up, strict=False))
+        spans.append((ev.name, kind, start, start + m))
+        start += m
+    m = len(rows)
+    k = n_speed + m
+    # One buffer [M (k x 4) | ub (k) | lb (k)]: the speed rows come from a
+    # cached template, the other rows are written once.
+    buf = _template(limits.v_max, limits.polygon_sides, m) if n_speed else np.empty(6 * k)
+    e = 4 * k
+    if m:
+        buf[4 * n_speed : e] = [x for row in rows for x in row]
+        buf[e + n_speed : e + k] = ub
+        buf[e + k + n_speed :] = lb
+    M = buf[:e].reshape(k, 4)
+    ubv = buf[e : e + k]
+    lbv = buf[e + k :]
+    problem = HierarchicalProblem(
         M,
         lbv,
         ubv,
@@ -397,3 +449,6 @@ def build_problem(
         regularization,
         tuple(bounds),
     )
+    if n_speed:
+        problem._polygon = _polygon(limits.v_max, limits.polygon_sides)
+    return problem

@@ -14,7 +14,7 @@ Two kinds of backend live behind one registry:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from hqp_caging._types import FloatArray
 from hqp_caging.control.hqp.problem import HierarchicalProblem
@@ -67,19 +67,21 @@ class LevelSolver(Protocol):
         ...
 
 
-@dataclass(frozen=True)
-class HierarchySolution:
+class HierarchySolution(NamedTuple):
     """What a hierarchy solver returns.
 
     Attributes:
         v: stacked velocity [m/s], shape (4,).
         backend: name of the solver.
         qp_calls: number of QPs solved (1 for a native hierarchical solve).
+        solver_s: wall time spent inside the QP solver's calls [s] (the rest of
+            the solve is problem building, reductions and checks).
     """
 
     v: FloatArray
     backend: str
     qp_calls: int
+    solver_s: float = 0.0
 
 
 class HierarchySolver(Protocol):

@@ -7,7 +7,7 @@ optimal slack frozen before the next level is treated, and with ``H = None``
 the remaining freedom goes to the least-norm solution: exactly the
 lexicographic problem of :mod:`hqp_caging.control.hqp.problem`.
 
-Pitfalls handled here (DESIGN.md, and measured on the benchmark set):
+Pitfalls handled here:
 
 * ``f`` must be ``None`` (not zeros) with ``H = None``, otherwise the problem
   is read as an LP;
@@ -16,11 +16,15 @@ Pitfalls handled here (DESIGN.md, and measured on the benchmark set):
   about 1e-6 m/s of the reference;
 * when the rows that are active at the answer are linearly dependent across
   levels (e.g. collision, cross and orientation all lie in the 2-D space of
-  relative motion), DAQP's hierarchical bookkeeping can stop before the last
-  level and return a velocity that is feasible but not lexicographically
-  optimal (up to 0.4 m/s off on the benchmark set). The solver therefore
-  checks the active rows at its answer and raises :class:`SolverError` when
-  they are dependent, so the merger falls back to a sequential backend.
+  relative motion, or more than four rows are active), DAQP's hierarchical
+  bookkeeping can stop before the last level and return a velocity that is
+  feasible but not lexicographically optimal. The solver checks the active
+  rows at its answer; when they are dependent it solves the same stack again
+  level by level (:class:`~hqp_caging.control.hqp.lexicographic.LexicographicSolver`
+  with DAQP on each level QP), where every level's rows are reduced to the
+  free space left by the levels above (an orthonormal null-space basis, rank
+  revealing), so that no level QP sees a dependent row. Both paths run DAQP:
+  the answer never depends on another package.
 """
 
 from __future__ import annotations
@@ -28,18 +32,25 @@ from __future__ import annotations
 import functools
 import importlib.util
 import math
+import time
 from typing import Any
 
 import numpy as np
 
 from hqp_caging._types import FloatArray, IntArray
 from hqp_caging.control.hqp.backends.registry import BackendSpec, register_backend
+from hqp_caging.control.hqp.lexicographic import LexicographicSolver
 from hqp_caging.control.hqp.problem import HierarchicalProblem
-from hqp_caging.control.hqp.solver import HierarchySolution
-from hqp_caging.control.linalg import RowBasis
+from hqp_caging.control.hqp.solver import HierarchySolution, LevelQP
+from hqp_caging.control.linalg import Vec, extend_basis
 from hqp_caging.errors import SolverError
 
-__all__ = ["DaqpHierarchicalSolver"]
+__all__ = [
+    "DaqpHierarchicalSolver",
+    "DaqpLevelSolver",
+    "dependent_active_rows",
+    "sense_and_breaks",
+]
 
 _SOFT = 8  # DAQP sense flag: soft constraint
 _HARD = 0
@@ -54,30 +65,71 @@ def _sense(n_hard: int, sizes: tuple[int, ...]) -> tuple[IntArray, IntArray]:
     return sense, breaks
 
 
+def sense_and_breaks(problem: HierarchicalProblem) -> tuple[IntArray, IntArray]:
+    """DAQP's constraint senses and level break points for ``problem`` (shared, cached)."""
+    return _sense(problem.n_hard, tuple([e - s for _, _, s, e in problem.spans]))
+
+
 def dependent_active_rows(problem: HierarchicalProblem, v: FloatArray) -> bool:
     """True when the task rows active at ``v`` are linearly dependent.
 
     Active rows: every equality row, and every set-based row at or past its
-    bound. This is the configuration in which DAQP's hierarchical mode has
-    been seen to skip a level.
+    bound. This is the configuration in which DAQP's hierarchical mode can
+    skip a level.
     """
     active = problem.task_status(v, _ACTIVE_TOL).rows
     if len(active) > 4:
         return True
     if len(active) < 2:
         return False
-    basis = RowBasis()
-    basis.add(active)
-    return basis.rank < len(active)
+    basis: list[Vec] = []
+    extend_basis(basis, active)
+    return len(basis) < len(active)
+
+
+class DaqpLevelSolver:
+    """One level QP ``min 1/2 x'Px + q'x  s.t.  G x <= h`` with ``daqp.solve``.
+
+    Args:
+        settings: keyword settings of ``daqp.solve`` (default: primal and dual
+            tolerances 1e-9).
+    """
+
+    name = "daqp"
+    supports_cone = False
+
+    def __init__(self, settings: dict[str, Any] | None = None) -> None:
+        import daqp
+
+        self._daqp: Any = daqp
+        self.settings: dict[str, Any] = dict(
+            {"primal_tol": 1e-9, "dual_tol": 1e-9} if settings is None else settings
+        )
+
+    def solve(self, qp: LevelQP) -> FloatArray:
+        """Return the minimiser; raises SolverError on a bad exit flag."""
+        if qp.cones:
+            raise SolverError(self.name, "second-order cones are not supported")
+        m = qp.G.shape[0]
+        A = qp.G if m else np.zeros((0, qp.q.size))
+        h = qp.h if m else np.zeros(0)
+        lower = np.full(m, -1e30)
+        sense = np.zeros(m, dtype=np.intc)
+        x, _, exitflag, _ = self._daqp.solve(qp.P, qp.q, A, h, lower, sense, **self.settings)
+        if exitflag <= 0:
+            raise SolverError(self.name, f"exit flag {exitflag}")
+        return np.asarray(x, dtype=np.float64)
 
 
 class DaqpHierarchicalSolver:
-    """Solve a :class:`HierarchicalProblem` with one call to ``daqp.solve``.
+    """Solve a :class:`HierarchicalProblem` with one call to ``daqp.solve`` (see module doc).
 
     Args:
         primal_tol: DAQP primal feasibility tolerance.
         rho_soft: DAQP's proximal weight of soft constraints (see module doc).
-        guard: raise SolverError when the active rows are dependent (see module doc).
+        guard: check the active rows at the answer and solve level by level
+            when they are dependent (see module doc); without it the
+            one-call answer is returned as it is.
     """
 
     name = "daqp-hier"
@@ -92,26 +144,31 @@ class DaqpHierarchicalSolver:
         self.primal_tol = primal_tol
         self.rho_soft = rho_soft
         self.guard = guard
+        self._sequential = LexicographicSolver(DaqpLevelSolver(), name=self.name)
 
     def solve(self, problem: HierarchicalProblem) -> HierarchySolution:
         """Solve the stack; raises SolverError on a bad exit flag or a suspect answer."""
         if problem.cone:
             raise SolverError(self.name, "the exact speed cone is not supported")
-        sense, breaks = _sense(problem.n_hard, tuple(e - s for _, _, s, e in problem.spans))
+        sense, breaks = sense_and_breaks(problem)
+        # DAQP reads its arrays without writing them (a test checks it), so
+        # the cached sense and break-point arrays are passed as they are.
+        t0 = time.perf_counter()
         try:
             x, _, exitflag, _ = self._daqp.solve(
                 None,
                 None,
                 problem.M,
-                problem.ub.copy(),
-                problem.lb.copy(),
-                sense.copy(),
-                breaks.copy(),
+                problem.ub,
+                problem.lb,
+                sense,
+                breaks,
                 primal_tol=self.primal_tol,
                 rho_soft=self.rho_soft,
             )
         except Exception as exc:
             raise SolverError(self.name, f"{type(exc).__name__}: {exc}") from exc
+        spent = time.perf_counter() - t0
         if exitflag < 1:
             raise SolverError(self.name, f"exit flag {exitflag}")
         v = np.asarray(x, dtype=np.float64)
@@ -119,10 +176,14 @@ class DaqpHierarchicalSolver:
             raise SolverError(self.name, "non-finite solution")
         # Hard bounds are checked by the merger for every backend.
         if self.guard and dependent_active_rows(problem, v):
-            raise SolverError(
-                self.name, "active rows dependent across levels (level may be skipped)"
+            seq = self._sequential.solve(problem)
+            return HierarchySolution(
+                v=seq.v,
+                backend=self.name,
+                qp_calls=1 + seq.qp_calls,
+                solver_s=spent + seq.solver_s,
             )
-        return HierarchySolution(v=v, backend=self.name, qp_calls=1)
+        return HierarchySolution(v=v, backend=self.name, qp_calls=1, solver_s=spent)
 
 
 def _installed() -> bool:

@@ -1,12 +1,16 @@
 """Every installed qpsolvers backend, as a level solver with accurate settings.
 
-Settings come from measurements on this problem family (n <= 7, dense,
-DESIGN.md "measured pitfalls"): OSQP's default eps = 1e-3 breaks a hard speed
-bound by ~3e-4, so it runs with tight tolerances and polishing; ProxQP has
-returned a wrong x while reporting success at default settings, so it runs at
-eps_abs = 1e-9 with the duality-gap check; interior-point solvers get tight
-gap and feasibility tolerances. Solvers without an entry here are registered
-with their defaults and flagged as not verified.
+Settings are chosen for this problem family (n <= 7 variables, dense): OSQP's
+default eps = 1e-3 breaks a hard speed bound, so it runs with tight
+tolerances and polishing; ProxQP can return a wrong x while reporting success
+at its default settings, so it runs at eps_abs = 1e-9 with the duality-gap
+check; interior-point solvers get tight gap and feasibility tolerances.
+Solvers without an entry here are registered with their defaults and flagged
+as not verified.
+
+quadprog and DAQP are called through their own entry points
+(``quadprog.solve_qp``, ``daqp.solve``) with the same problem and settings
+that qpsolvers would pass; the others through ``qpsolvers.solve_problem``.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import qpsolvers
 from scipy import sparse
 
 from hqp_caging._types import FloatArray
+from hqp_caging.control.hqp.backends.daqp_hier import DaqpLevelSolver
 from hqp_caging.control.hqp.backends.registry import BackendSpec, register_backend
 from hqp_caging.control.hqp.lexicographic import LexicographicSolver
 from hqp_caging.control.hqp.solver import HierarchySolver, LevelQP
@@ -103,11 +108,16 @@ class QpsolversLevelSolver:
         self.name = solver
         self.solver = solver
         self.settings = dict(QPSOLVERS_SETTINGS.get(solver, {}) if settings is None else settings)
+        self._native: DaqpLevelSolver | None = None
 
     def solve(self, qp: LevelQP) -> FloatArray:
         """Return the minimiser; raises SolverError when the solver finds none."""
         if qp.cones:
             raise SolverError(self.name, "second-order cones are not supported")
+        if self.solver == "quadprog":
+            return self._quadprog(qp)
+        if self.solver == "daqp":
+            return self._daqp(qp)
         P, G = qp.P, qp.G if qp.G.shape[0] else None
         if self.solver in _SPARSE_SOLVERS:
             P = sparse.csc_matrix(P)
@@ -121,6 +131,20 @@ class QpsolversLevelSolver:
         if not sol.found or sol.x is None:
             raise SolverError(self.name, "no solution found")
         return np.asarray(sol.x, dtype=np.float64)
+
+    def _quadprog(self, qp: LevelQP) -> FloatArray:
+        import quadprog
+
+        if qp.G.shape[0]:
+            out = quadprog.solve_qp(qp.P, -qp.q, -qp.G.T, -qp.h, 0, **self.settings)
+        else:
+            out = quadprog.solve_qp(qp.P, -qp.q, **self.settings)
+        return np.asarray(out[0], dtype=np.float64)
+
+    def _daqp(self, qp: LevelQP) -> FloatArray:
+        if self._native is None:
+            self._native = DaqpLevelSolver(self.settings)
+        return self._native.solve(qp)
 
 
 def _make(solver: str) -> HierarchySolver:
