@@ -17,8 +17,6 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from hqp_caging.control.merger import Merger, MergeResult
 from hqp_caging.errors import HqpCagingError
 from hqp_caging.interfaces.estimate import StateEstimate
@@ -158,8 +156,8 @@ class Agent:
                 res = self.merger.merge(plan.tasks, plan.p, plan.limits)
                 merge_us = (time.perf_counter() - tm) * 1e6
                 self.last_result = res
-                v = res.velocity("port" if self.role == "port" else "starboard")
-                cmd = (float(v[0]), float(v[1]))
+                v = res.v.tolist()
+                cmd = (v[0], v[1]) if self.role == "port" else (v[2], v[3])
                 if res.fallbacks:
                     note = "; ".join(f"{e.backend}: {e.reason}" for e in res.fallbacks)
         except HqpCagingError as exc:  # invalid belief (e.g. NaN): stop, log, carry on
@@ -192,9 +190,8 @@ class Agent:
         note: str,
     ) -> dict[str, Any]:
         res = self.last_result if plan is not None and plan.override is None else None
-        p = plan.p if plan is not None else np.full(4, math.nan)
-        d = p[2:4] - p[0:2]
-        axis = math.atan2(float(d[1]), float(d[0])) + math.pi / 2.0
+        p0, p1, p2, p3 = plan.p.tolist() if plan is not None else (math.nan,) * 4
+        axis = math.atan2(p3 - p1, p2 - p0) + math.pi / 2.0
         backward = max(0.0, -(math.cos(axis) * cmd[0] + math.sin(axis) * cmd[1]))
         return {
             "t": t,
@@ -204,8 +201,8 @@ class Agent:
             "est_y": est.y,
             "est_psi": est.psi,
             "stale": est.stale,
-            "peer_x": float(p[2] if self.role == "port" else p[0]),
-            "peer_y": float(p[3] if self.role == "port" else p[1]),
+            "peer_x": p2 if self.role == "port" else p0,
+            "peer_y": p3 if self.role == "port" else p1,
             "goal_x": plan.barycenter_goal[0] if plan is not None else math.nan,
             "goal_y": plan.barycenter_goal[1] if plan is not None else math.nan,
             "goal_angle": plan.orientation_goal if plan is not None else math.nan,

@@ -212,7 +212,7 @@ def test_daqp_leaves_its_input_arrays_unchanged() -> None:
         sense, breaks = sense_and_breaks(prob)
         before = [a.copy() for a in (prob.M, prob.ub, prob.lb, sense, breaks)]
         DaqpHierarchicalSolver(guard=False).solve(prob)
-        after = (prob.M, prob.ub, prob.lb, sense, breaks)
+        after: tuple[np.ndarray, ...] = (prob.M, prob.ub, prob.lb, sense, breaks)
         assert all(np.array_equal(a, b) for a, b in zip(before, after, strict=True))
 
 

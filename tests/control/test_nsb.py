@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 import pytest
@@ -150,7 +151,7 @@ def test_same_answers_as_the_generic_composition(
     """The closed-form merge gives the generic (Composer-based) implementation's answers to
     1e-12 (in fact bit for bit: the same operations in the same order), with the same active
     tasks, saturation flag and residuals."""
-    act = "directional" if directional else "threshold"
+    act: Literal["directional", "threshold"] = "directional" if directional else "threshold"
     evs = evaluate_tasks(state.tasks, state.p)
     new = NSBMerger(saturate, act).merge_evaluated(evs, state.limits)
     old = GenericNSB(saturate, act).merge_evaluated(evs, state.limits)

@@ -107,6 +107,20 @@ def positive_scalar(field: str, value: object) -> float:
 
 def finite_vector(field: str, value: object, dim: int) -> tuple[float, ...]:
     """Return ``value`` as ``dim`` finite floats (a scalar is broadcast)."""
+    # Plain numbers and tuples of them (what the supervisor passes every tick)
+    # without numpy; the same floats as the general path below.
+    if isinstance(value, float | int):
+        x = float(value)
+        if math.isfinite(x):
+            return (x,) * dim
+    elif (
+        isinstance(value, tuple)
+        and len(value) == dim
+        and all(isinstance(v, float | int) for v in value)
+    ):
+        out = tuple([float(v) for v in value])
+        if all(map(math.isfinite, out)):
+            return out
     try:
         arr = np.asarray(value, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError) as exc:
@@ -122,6 +136,9 @@ def finite_vector(field: str, value: object, dim: int) -> tuple[float, ...]:
 
 def gain_matrix(field: str, value: object, dim: int) -> tuple[tuple[float, ...], ...]:
     """Return a positive-definite gain (scalar, diagonal or full) as a row tuple."""
+    if isinstance(value, float | int):
+        g = positive_scalar(field, value)
+        return tuple(tuple([g if i == j else 0.0 for j in range(dim)]) for i in range(dim))
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
