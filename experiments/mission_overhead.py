@@ -8,7 +8,8 @@ still broadcasts its state and drains its inbox), capture monitor and
 recording, for the same simulated time. Prints
 
 * ``mission_over_sim``: mission loop wall time / simulator-only wall time
-  (1.0 would mean the supervisors and mergers cost nothing);
+  (1.0 would mean the supervisors and mergers cost nothing), the best of
+  ``--repeats`` alternating runs of each (the least disturbed by other load);
 * ``tick_us``: median of one supervisor + merger tick (the mission's
   ``tick_us``), and ``merge_us``: median of the merge call alone (task
   evaluation and merger), ``supervisor_us``: median of the supervisor's step
@@ -20,7 +21,8 @@ depend on the machine and its load.
 
 Usage::
 
-    PYTHONPATH=. python experiments/mission_overhead.py [--json FILE] [--controller nsb]
+    PYTHONPATH=. python experiments/mission_overhead.py [--json FILE] [--repeats 3]
+    PYTHONPATH=. python experiments/mission_overhead.py --controller nsb
 
 This is a benchmark, not a test: nothing is asserted.
 """
@@ -60,6 +62,7 @@ class Overhead:
     mission_wall_s: float
     sim_only_wall_s: float
     mission_over_sim: float
+    ratios: tuple[float, ...]
     tick_us: float
     merge_us: float
     supervisor_us: float
@@ -170,8 +173,11 @@ def scripted_world(scenario: Scenario, seed: int, duration: float) -> float:
     return time.perf_counter() - wall0
 
 
-def measure(controller: str | None = None, seed: int = 0) -> Overhead:
-    """The default mission, then the scripted world for the same simulated time."""
+def measure(controller: str | None = None, seed: int = 0, repeats: int = 3) -> Overhead:
+    """Mission and scripted world, ``repeats`` times alternately, for the same simulated time.
+
+    Wall times are the best of the repeats; tick medians are the last mission's.
+    """
     scenario = default_scenario()
     steps: list[float] = []
     original = Supervisor.step
@@ -182,26 +188,33 @@ def measure(controller: str | None = None, seed: int = 0) -> Overhead:
         steps.append((time.perf_counter() - t0) * 1e6)
         return out
 
-    Supervisor.step = timed  # type: ignore[assignment,method-assign]
-    try:
-        result = run_mission(scenario, controller=controller, seed=seed, progress=None)
-    finally:
-        Supervisor.step = original  # type: ignore[method-assign]
-    s = result.summary
-    duration = float(s["duration_s"])
-    sim_wall = scripted_world(scenario, seed, duration)
+    walls: list[float] = []
+    sim_walls: list[float] = []
+    for _ in range(repeats):
+        steps.clear()
+        Supervisor.step = timed  # type: ignore[assignment,method-assign]
+        try:
+            result = run_mission(scenario, controller=controller, seed=seed, progress=None)
+        finally:
+            Supervisor.step = original  # type: ignore[method-assign]
+        s = result.summary
+        duration = float(s["duration_s"])
+        walls.append(float(s["wall_s"]))
+        sim_walls.append(scripted_world(scenario, seed, duration))
+    mission_wall, sim_wall = min(walls), min(sim_walls)
     merges = [r["merge_us"] for r in result.ticks if not math.isnan(r["merge_us"])]
     return Overhead(
         controller=str(s["controller"]),
         solver=str(s["solver"]),
         sim_time_s=duration,
-        mission_wall_s=float(s["wall_s"]),
+        mission_wall_s=mission_wall,
         sim_only_wall_s=sim_wall,
-        mission_over_sim=float(s["wall_s"]) / sim_wall,
+        mission_over_sim=mission_wall / sim_wall,
+        ratios=tuple(w / x for w, x in zip(walls, sim_walls, strict=True)),
         tick_us=float(s["tick_us"]),
         merge_us=statistics.median(merges) if merges else math.nan,
         supervisor_us=statistics.median(steps) if steps else math.nan,
-        mission_realtime_factor=duration / float(s["wall_s"]),
+        mission_realtime_factor=duration / mission_wall,
         sim_only_realtime_factor=duration / sim_wall,
     )
 
@@ -212,15 +225,17 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None, help="write the numbers to FILE")
     parser.add_argument("--controller", choices=("nsb", "hqp"), default=None)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=3, help="alternating runs of each")
     args = parser.parse_args()
-    m = measure(args.controller, args.seed)
+    m = measure(args.controller, args.seed, max(1, args.repeats))
     label = m.controller + (f"/{m.solver}" if m.controller == "hqp" else "")
     print(f"default mission ({label}), {m.sim_time_s:.0f} s simulated, seed {args.seed}")
     print(
         f"mission loop {m.mission_wall_s:.2f} s ({m.mission_realtime_factor:.0f}x real time), "
         f"simulator only {m.sim_only_wall_s:.2f} s ({m.sim_only_realtime_factor:.0f}x)"
     )
-    print(f"mission_over_sim = {m.mission_over_sim:.2f}")
+    each = ", ".join(f"{r:.2f}" for r in m.ratios)
+    print(f"mission_over_sim = {m.mission_over_sim:.2f} (best walls; per repeat: {each})")
     print(
         f"tick (supervisor + merger) median {m.tick_us:.0f} us: supervisor step "
         f"{m.supervisor_us:.0f} us, merge {m.merge_us:.0f} us"

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 __all__ = [
     "ConfigError",
     "HqpCagingError",
+    "OutputError",
     "SolverError",
     "StateError",
     "UnknownBackendError",
@@ -113,3 +114,17 @@ class SolverError(HqpCagingError, RuntimeError):
         self.backend = backend
         self.reason = reason
         super().__init__(f"{backend}: {reason}")
+
+
+class OutputError(HqpCagingError, RuntimeError):
+    """Writing a run's outputs failed.
+
+    Attributes:
+        what: the output (``"figures"``, ...).
+        reason: human-readable cause.
+    """
+
+    def __init__(self, what: str, reason: str) -> None:
+        self.what = what
+        self.reason = reason
+        super().__init__(f"{what}: {reason}")

@@ -11,6 +11,7 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from hqp_caging.errors import HqpCagingError
 
@@ -24,6 +25,16 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from hqp_caging.app.report import FigureWorker
+
+    figures = FigureWorker()  # imports matplotlib in a child while the mission runs
+    try:
+        return _run(args, figures)
+    finally:
+        figures.close()
+
+
+def _run(args: argparse.Namespace, figures: Any) -> int:
     from hqp_caging.app.report import write_outputs
     from hqp_caging.app.runner import run_mission
     from hqp_caging.app.scenario import default_scenario, load_scenario
@@ -38,7 +49,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     label = controller + (f"/{solver}" if controller == "hqp" else "")
     print(f"hqp-caging run: {scenario.name}, {label}, seed {args.seed}")
     result = run_mission(scenario, controller=controller, solver=solver, seed=args.seed)
-    files = write_outputs(result, out)
+    files = write_outputs(result, out, figures)
     s = result.summary
     print(
         f"success={s['success']} captured={s['captured']} delivered={s['delivered']} "
@@ -48,7 +59,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(
         f"distance {s['min_distance_m']:.1f}-{s['max_distance_m']:.1f} m, max commanded speed "
         f"{s['max_speed_mps']:.2f} m/s, max backward speed {s['max_backward_speed_mps']:.2f} m/s, "
-        f"merge {s['tick_us']:.0f} us, {s['realtime_factor']:.0f}x real time"
+        f"supervisor + merger tick median {s['tick_us']:.0f} us, "
+        f"mission loop {s['wall_s']:.2f} s ({s['realtime_factor']:.0f}x real time)"
     )
     print(f"wrote {len(files)} files to {out}/")
     return 0
@@ -100,8 +112,12 @@ def _cmd_rehearse(args: argparse.Namespace) -> int:
     return rehearse_main(args)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``hqp-caging``."""
+def build_parser(boats: bool = True) -> argparse.ArgumentParser:
+    """The argument parser of ``hqp-caging``.
+
+    Args:
+        boats: add the ``boat`` and ``rehearse`` options (imports the boats package).
+    """
     parser = argparse.ArgumentParser(
         prog="hqp-caging",
         description="Two-boat caging with NSB and lexicographic-QP task priority control.",
@@ -147,21 +163,23 @@ def build_parser() -> argparse.ArgumentParser:
     cmp.add_argument("--metrics", default=None, help="metrics for the box plots, comma-separated")
     cmp.add_argument("--no-figures", action="store_true", help="write the report without figures")
     cmp.set_defaults(func=_cmd_compare)
-    from boats.commands import add_boat_arguments, add_rehearse_arguments
-
     boat = sub.add_parser("boat", help="run one boat's on-board node (sim or MAVLink vehicle)")
-    add_boat_arguments(boat)
     boat.set_defaults(func=_cmd_boat)
     rehearse = sub.add_parser("rehearse", help="vehicle simulator + two boat nodes over UDP")
-    add_rehearse_arguments(rehearse)
     rehearse.set_defaults(func=_cmd_rehearse)
+    if boats:  # the boats package is imported only for its own commands
+        from boats.commands import add_boat_arguments, add_rehearse_arguments
+
+        add_boat_arguments(boat)
+        add_rehearse_arguments(rehearse)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``hqp-caging``; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(boats=not words or words[0] not in ("run", "bench", "compare"))
+    args = parser.parse_args(words)
     logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
     try:
         return int(args.func(args))

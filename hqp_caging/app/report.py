@@ -8,6 +8,10 @@ Figures reproduce the paper's Figures 8-11 from a :class:`MissionResult`:
 * ``orientation_error.png``: wrap(sigma_o,d - sigma_o) [deg] over time;
 * ``distance.png``: inter-vessel distance [m] with the collision (8 m),
   distance-task (14 m) and rope (20 m) lines.
+
+matplotlib is imported only to draw. :class:`FigureWorker` draws in a child
+process started before the mission, so that importing matplotlib and
+rendering overlap the mission and the other outputs.
 """
 
 from __future__ import annotations
@@ -15,22 +19,20 @@ from __future__ import annotations
 import csv
 import json
 import math
+import multiprocessing
 from collections.abc import Sequence
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.patches import Circle
 
 from hqp_caging._types import FloatArray
 from hqp_caging.app.results import MissionResult
+from hqp_caging.errors import OutputError
 from hqp_caging.sim.rope import RopeCoupling
 
-__all__ = ["FIGURES", "mission_series", "write_outputs"]
+__all__ = ["FIGURES", "FigureWorker", "mission_series", "write_figures", "write_outputs"]
 
 FIGURES = ("paths.png", "barycenter_error.png", "orientation_error.png", "distance.png")
 _ROPE_COLUMNS = RopeCoupling.columns[1:]
@@ -107,8 +109,20 @@ def _mark_phases(ax: Any, transitions: Sequence[dict[str, Any]]) -> None:
         ax.axvline(tr["t"], color=_PHASE_COLORS[tr["state"]], ls=":", lw=1, label=label)
 
 
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
 def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Path]:
     """Write the four figures into ``out``; returns their paths."""
+    plt = _pyplot()
+    from matplotlib.patches import Circle
+
     series = mission_series(result)
     scn = result.scenario
     target = scn.local(scn.target)
@@ -203,10 +217,79 @@ def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Pat
 
 
 def _save(fig: Any, path: Path) -> Path:
-    fig.tight_layout()
+    # Fixed margins: the figures' layout does not change from run to run.
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(left=0.7 / w, right=1 - 0.15 / w, bottom=0.5 / h, top=1 - 0.3 / h)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _pyplot().close(fig)
     return path
+
+
+def _draw_in_child(conn: Connection) -> None:
+    """Child of :class:`FigureWorker`: import matplotlib, then draw what the parent sends."""
+    try:
+        _pyplot()
+        job = conn.recv()
+        if job is None:
+            return
+        result, out = job
+        conn.send([str(p) for p in write_figures(result, out)])
+    except Exception as exc:  # reported to the parent, which raises
+        conn.send(f"{type(exc).__name__}: {exc}")
+    finally:
+        conn.close()
+
+
+class FigureWorker:
+    """Draws the mission figures in a child process, started before they are needed.
+
+    Start it before the mission (the child imports matplotlib meanwhile), hand
+    it the result with :meth:`submit` and collect the paths with :meth:`paths`.
+    Where ``fork`` is not available the figures are drawn in this process.
+    """
+
+    def __init__(self) -> None:
+        self._conn: Connection | None = None
+        self._proc: Any = None
+        self._job: tuple[MissionResult, Path] | None = None
+        if "fork" in multiprocessing.get_all_start_methods():
+            ctx = multiprocessing.get_context("fork")
+            parent, child = ctx.Pipe()
+            self._proc = ctx.Process(target=_draw_in_child, args=(child,), daemon=True)
+            self._proc.start()
+            child.close()
+            self._conn = parent
+
+    def submit(self, result: MissionResult, out: Path) -> None:
+        """Start drawing ``result``'s figures into ``out`` (an existing directory)."""
+        self._job = (result, out)
+        if self._conn is not None:
+            self._conn.send(self._job)
+
+    def paths(self) -> list[Path]:
+        """Wait for the figures; their paths.
+
+        Raises:
+            OutputError: if drawing failed.
+        """
+        if self._job is None:
+            raise OutputError("figures", "nothing was submitted")
+        if self._conn is None:
+            return write_figures(*self._job)
+        answer = self._conn.recv()
+        self._conn.close()
+        self._proc.join()
+        if isinstance(answer, str):
+            raise OutputError("figures", answer)
+        return [Path(p) for p in answer]
+
+    def close(self) -> None:
+        """Stop the child if nothing was submitted."""
+        if self._conn is not None and self._job is None:
+            self._conn.send(None)
+            self._conn.close()
+            self._proc.join()
+            self._conn = None
 
 
 def write_timeseries(result: MissionResult, path: Path) -> Path:
@@ -222,16 +305,25 @@ def write_timeseries(result: MissionResult, path: Path) -> Path:
     return path
 
 
-def write_outputs(result: MissionResult, out: Path) -> list[Path]:
-    """Write ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap`` into ``out``."""
+def write_outputs(
+    result: MissionResult, out: Path, figures: FigureWorker | None = None
+) -> list[Path]:
+    """Write ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap`` into ``out``.
+
+    With ``figures`` (started earlier), the figures are drawn by that worker
+    while the other files are written.
+    """
     from hqp_caging.app.mcaplog import write_mcap
 
     out.mkdir(parents=True, exist_ok=True)
+    if figures is not None:
+        figures.submit(result, out)
     written = []
     summary = out / "summary.json"
     summary.write_text(json.dumps(_clean(result.summary), indent=2, default=_json_default) + "\n")
     written.append(summary)
     written.append(write_timeseries(result, out / "timeseries.csv"))
-    written.extend(write_figures(result, out))
-    written.append(write_mcap(result, out / "log.mcap"))
+    mcap = write_mcap(result, out / "log.mcap")
+    written.extend(figures.paths() if figures is not None else write_figures(result, out))
+    written.append(mcap)
     return written
