@@ -112,7 +112,7 @@ class LexicographicSolver:
 
     On thin feasible sets (a saturated speed bound plus rows that fix the
     relative motion) a relaxation of eps lets v move by up to eps times the
-    set's aspect ratio (~1e4 seen), so the reference runs with 1e-12.
+    set's aspect ratio (large on such sets), so the reference runs with 1e-12.
     """
 
     def __init__(

@@ -1,8 +1,9 @@
 """HQP backends, registered by name (import registers them).
 
 ``DEFAULT_BACKEND`` is the fastest backend that is verified against the
-reference; :func:`default_chain` lists the accurate installed backends in
-order of measured speed, used as the fallback chain.
+reference; :func:`default_chain` lists the accurate installed backends,
+fastest first (``hqp-caging bench`` prints the timings), as the fallback
+chain.
 """
 
 from hqp_caging.control.hqp.backends import (  # noqa: F401  (imported to register)
@@ -33,10 +34,9 @@ __all__ = [
 
 #: First backend of the HQP merger.
 DEFAULT_BACKEND = "daqp-hier"
-#: Fallback order, fastest first (measured by ``hqp-caging bench``).
-#: OSQP is accurate when it converges but fails on ~15 % of the benchmark
-#: states at the tolerances that keep hard bounds to 1e-7, and is the slowest;
-#: it is registered but left out of the chain.
+#: Fallback order, fastest first (see ``hqp-caging bench``). OSQP is accurate
+#: when it converges, but at the tolerances that keep hard bounds to 1e-7 it
+#: often does not, and it is the slowest: registered, left out of the chain.
 _CHAIN_ORDER = ("daqp-hier", "quadprog", "daqp", "casadi", "piqp", "clarabel", "proxqp")
 
 

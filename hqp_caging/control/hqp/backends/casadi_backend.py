@@ -1,8 +1,8 @@
 """CasADi formulation of the level QPs, for cross-checks.
 
-Each level QP is handed to CasADi's ``conic`` interface (plugin qpOASES by
-default, a primal-dual active-set method independent of the qpsolvers
-stack). Solvers are cached per problem shape, since CasADi fixes sparsity at
+Each level QP is handed to CasADi's ``conic`` interface (plugin qrqp by
+default, CasADi's own active-set method, independent of the qpsolvers
+stack; qpOASES and others by name). Solvers are cached per problem shape, since CasADi fixes sparsity at
 construction.
 """
 
@@ -75,7 +75,7 @@ class CasadiLevelSolver:
         n, m = qp.P.shape[0], qp.G.shape[0]
         solver = self._solver(n, m) if self.cache else self._build(n, m)
         # Explicit cold-start guesses: a cached qpOASES instance otherwise
-        # starts from the previous problem's working set and has been seen to
+        # starts from the previous problem's working set and can
         # report success on a wrong answer.
         args: dict[str, Any] = {"h": qp.P, "g": qp.q, "x0": np.zeros(n), "lam_x0": np.zeros(n)}
         if m:

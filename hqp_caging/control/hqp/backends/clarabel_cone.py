@@ -90,7 +90,7 @@ register_backend(
         factory=_make,
         installed=_installed,
         description="Clarabel native API, exact second-order speed cone, one QP per level",
-        accurate=False,  # ~1e-5 m/s from the IPOPT cone reference, ~10 % failures
+        accurate=False,  # not held to 1e-5 of the IPOPT cone reference, fails on some states
         supports_cone=True,
     )
 )
