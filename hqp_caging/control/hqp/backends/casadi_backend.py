@@ -2,8 +2,8 @@
 
 Each level QP is handed to CasADi's ``conic`` interface (plugin qrqp by
 default, CasADi's own active-set method, independent of the qpsolvers
-stack; qpOASES and others by name). Solvers are cached per problem shape, since CasADi fixes sparsity at
-construction.
+stack; qpOASES and others by name). Solvers are cached per problem shape,
+since CasADi fixes sparsity at construction.
 """
 
 from __future__ import annotations
