@@ -15,6 +15,7 @@ __all__ = [
     "ConfigError",
     "DeadlineError",
     "HqpCagingError",
+    "OutputError",
     "SolverError",
     "StateError",
     "UnknownBackendError",
@@ -126,3 +127,17 @@ class SolverError(HqpCagingError, RuntimeError):
         self.backend = backend
         self.reason = reason
         super().__init__(f"{backend}: {reason}")
+
+
+class OutputError(HqpCagingError, RuntimeError):
+    """Writing a run's outputs failed.
+
+    Attributes:
+        what: the output (``"figures"``, ...).
+        reason: human-readable cause.
+    """
+
+    def __init__(self, what: str, reason: str) -> None:
+        self.what = what
+        self.reason = reason
+        super().__init__(f"{what}: {reason}")
