@@ -18,6 +18,7 @@ __all__ = [
     "StateError",
     "UnknownBackendError",
     "require_finite",
+    "require_int_range",
     "require_nonnegative",
     "require_positive",
 ]
@@ -64,6 +65,21 @@ def require_nonnegative(field: str, value: object) -> float:
     if v < 0.0:
         raise ConfigError(field, value, "must be >= 0")
     return v
+
+
+def require_int_range(field: str, value: object, minimum: int, maximum: int | None = None) -> int:
+    """``value`` as an int, or :class:`ConfigError` naming ``field``.
+
+    Accepted: an integer (not a bool) in [``minimum``, ``maximum``]; no upper bound when
+    ``maximum`` is None.
+    """
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(field, value, "must be an integer")
+    if value < minimum:
+        raise ConfigError(field, value, f"must be >= {minimum}")
+    if maximum is not None and value > maximum:
+        raise ConfigError(field, value, f"must be <= {maximum}")
+    return value
 
 
 class UnknownBackendError(ConfigError):

@@ -220,8 +220,17 @@ class Scenario(_Model):
 
 
 def _field_of(err: ValidationError) -> tuple[str, str, object]:
+    """(dotted field, reason, value) of the first error.
+
+    A :class:`ConfigError` raised while building a nested configuration
+    dataclass (``[gains]``, ``[supervisor]``) names the dataclass's field; it
+    is prefixed with the table's location: ``supervisor.lost_ticks``.
+    """
     first = err.errors()[0]
     loc = ".".join(str(x) for x in first["loc"] if not str(x).startswith("function-"))
+    cause = first.get("ctx", {}).get("error")
+    if isinstance(cause, ConfigError):
+        return ".".join(x for x in (loc, cause.field) if x), cause.reason, cause.value
     msg = str(first["msg"]).removeprefix("Value error, ")
     return loc or "scenario", msg, first.get("input")
 

@@ -11,6 +11,7 @@ from hqp_caging.app.cli import main
 from hqp_caging.app.scenario import default_scenario, load_scenario, parse_scenario
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE, GeoOrigin
+from hqp_caging.mission.config import GainConfig, SupervisorConfig
 
 GOOD = """
 [port]
@@ -94,6 +95,20 @@ def test_geodetic_frame_round_trip_and_scale() -> None:
         (lambda t: t + "\n[mission]\nspeed = 3\n", "mission.speed"),
         (lambda t: t.replace("[target]\nx = 0.0", "[target]\nx = 0.0\nlat = 34.0"), "target"),
         (lambda t: t + "\n[[broken", "scenario"),
+        (lambda t: t + "\n[supervisor]\nrelease_radius_m = -1.0\n", "supervisor.release_radius_m"),
+        (lambda t: t + "\n[supervisor]\nlost_ticks = 0\n", "supervisor.lost_ticks"),
+        (lambda t: t + "\n[supervisor]\nlost_ticks = 2.5\n", "supervisor.lost_ticks"),
+        (lambda t: t + "\n[supervisor]\nrelease_dwell = 2.0\n", "supervisor.release_dwell"),
+        (
+            lambda t: t + "\n[supervisor]\ncollision_bound_m = 15.0\n",
+            "supervisor.collision_bound_m",
+        ),
+        (
+            lambda t: t + '\n[supervisor]\nno_backward_phases = ["DONE"]\n',
+            "supervisor.no_backward_phases",
+        ),
+        (lambda t: t + "\n[gains]\ncross = nan\n", "gains.cross"),
+        (lambda t: t + "\n[gains]\nbarycenter = 0.0\n", "gains.barycenter"),
     ],
 )
 def test_invalid_scenarios_name_the_field(tmp_path: Path, edit: object, field: str) -> None:
@@ -110,6 +125,10 @@ def test_invalid_scenarios_name_the_field(tmp_path: Path, edit: object, field: s
         (GOOD.replace("x = 5.0", "x = -4.5"), "starboard: vessels on top of each other"),
         (GOOD.replace('solver = "quadprog"', 'solver = "nope"'), "controller.solver: unknown"),
         (GOOD.replace("x = -5.0", "x = nan"), "port.x:"),
+        (
+            GOOD + "\n[supervisor]\nrelease_radius_m = -1.0\n",
+            "supervisor.release_radius_m: must be > 0",
+        ),
     ],
 )
 def test_cli_exits_2_with_one_line(
@@ -121,6 +140,25 @@ def test_cli_exits_2_with_one_line(
     assert code == 2
     assert len(err.splitlines()) == 1
     assert needle in err
+
+
+def test_gains_and_supervisor_tables_set_the_configuration(tmp_path: Path) -> None:
+    """Values of [gains] and [supervisor] reach the configuration dataclasses (integers
+    given for floats become floats); unset keys keep their defaults."""
+    text = GOOD + "\n[gains]\ncross = 1\n[supervisor]\nrelease_radius_m = 3\nlost_ticks = 4\n"
+    scn = load_scenario(write(tmp_path, text))
+    assert scn.gains == GainConfig(cross=1.0)
+    assert scn.supervisor == SupervisorConfig(release_radius_m=3.0, lost_ticks=4)
+    assert isinstance(scn.supervisor.release_radius_m, float)
+    dumped = scn.model_dump(mode="json")
+    assert dumped["supervisor"]["no_backward_phases"] == ["APPROACH", "OVERTAKE", "TRANSPORT"]
+    assert dumped["gains"] == {
+        "barycenter": 0.1,
+        "orientation": 1.0,
+        "distance": 1.0,
+        "collision": 1.0,
+        "cross": 1.0,
+    }
 
 
 def test_missing_file_is_a_config_error(tmp_path: Path) -> None:
