@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from hqp_caging._types import FloatArray
 from hqp_caging.app.scenario import Scenario
+from hqp_caging.interfaces.phase import MOVING_PHASES, Phase
 from hqp_caging.mission.agent import Agent
 from hqp_caging.mission.supervisor import twisted
 
@@ -70,7 +71,7 @@ def summarize(
     sog = [np.hypot(arr[:, 4], arr[:, 5]) for arr in (port, stbd)]
     first = {
         ph: min((r["t"] for r in transitions if r["state"] == ph), default=math.nan)
-        for ph in ("APPROACH", "OVERTAKE", "TRANSPORT", "RELEASE", "DONE", "EMERGENCY", "HOLD")
+        for ph in Phase.__members__
     }
     # Crossing, on the true state, while the formation moves: starboard on port's left.
     moving = np.zeros(n, dtype=bool)
@@ -148,7 +149,7 @@ def _longest_run(mask: npt.NDArray[np.bool_]) -> int:
 def _sync_gaps(transitions: list[dict[str, Any]]) -> float:
     """Largest time between the two vessels entering the same mission phase [s]."""
     gaps = []
-    for ph in ("APPROACH", "OVERTAKE", "TRANSPORT", "RELEASE"):
+    for ph in (phase.name for phase in (*MOVING_PHASES, Phase.RELEASE)):
         ts = {r["vessel"]: r["t"] for r in transitions if r["state"] == ph}
         if len(ts) == 2:
             gaps.append(abs(ts["port"] - ts["starboard"]))

@@ -20,7 +20,7 @@ from hqp_caging.interfaces.actuation import STOP, ActuatorCommand
 from hqp_caging.interfaces.estimate import ESTIMATE_COLUMNS, StateEstimate
 from hqp_caging.interfaces.loop import LoopFactory, VelocityLoop
 from hqp_caging.interfaces.peer import PeerMessage
-from hqp_caging.interfaces.phase import MISSION_ORDER, MOVING_PHASES, Phase
+from hqp_caging.interfaces.phase import MISSION_ORDER, MOVING_PHASES, Phase, peer_is_ahead
 
 __all__ = [
     "ESTIMATE_COLUMNS",
@@ -33,4 +33,5 @@ __all__ = [
     "Phase",
     "StateEstimate",
     "VelocityLoop",
+    "peer_is_ahead",
 ]

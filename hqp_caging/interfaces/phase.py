@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["MISSION_ORDER", "MOVING_PHASES", "Phase"]
+__all__ = ["MISSION_ORDER", "MOVING_PHASES", "Phase", "peer_is_ahead"]
 
 
 class Phase(enum.IntEnum):
@@ -42,3 +42,19 @@ MISSION_ORDER: tuple[Phase, ...] = (
 
 #: Phases in which the formation moves towards the object or the goal.
 MOVING_PHASES: tuple[Phase, ...] = (Phase.APPROACH, Phase.OVERTAKE, Phase.TRANSPORT)
+
+
+def peer_is_ahead(own: Phase, own_attempt: int, peer: Phase, peer_attempt: int) -> bool:
+    """Whether a peer's report is later than this vessel's state: the synchronisation rule.
+
+    A vessel follows its peer when both are on the mission order, this vessel
+    has left INIT, and the peer's (capture attempt, phase) is later than its
+    own: a later phase of the same attempt, or any phase of a later attempt
+    (a recapture or a new pass the peer has started).
+    """
+    return (
+        own in MISSION_ORDER
+        and peer in MISSION_ORDER
+        and own is not Phase.INIT
+        and (peer_attempt, peer) > (own_attempt, own)
+    )

@@ -23,17 +23,14 @@ from hqp_caging.control.merger import Merger, MergeResult
 from hqp_caging.errors import HqpCagingError
 from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.interfaces.peer import PeerMessage
-from hqp_caging.interfaces.phase import Phase
+from hqp_caging.interfaces.phase import Phase, peer_is_ahead
 from hqp_caging.mission.peer import PeerTracker
 from hqp_caging.mission.supervisor import Belief, Plan, Supervisor, VesselInfo
 from hqp_caging.mission.tracking import TargetTracker
 
-__all__ = ["SEQUENCE", "Agent"]
+__all__ = ["Agent"]
 
 log = logging.getLogger(__name__)
-
-#: The mission phases in order (peer synchronisation follows these).
-SEQUENCE = (Phase.INIT, Phase.APPROACH, Phase.OVERTAKE, Phase.TRANSPORT, Phase.RELEASE, Phase.DONE)
 
 
 @dataclass
@@ -104,13 +101,9 @@ class Agent:
         for msg in messages:
             self.tracker.receive(msg, t)
         latest = self.tracker.latest
-        own = self.supervisor.phase
-        if (
-            latest is not None
-            and own in SEQUENCE
-            and own is not Phase.INIT
-            and latest.phase in SEQUENCE
-            and (latest.attempt, latest.phase) > (self.supervisor.attempt, own)
+        sup = self.supervisor
+        if latest is not None and peer_is_ahead(
+            sup.phase, sup.attempt, latest.phase, latest.attempt
         ):
             self.tick(t)
 
