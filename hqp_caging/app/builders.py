@@ -16,7 +16,6 @@ from hqp_caging.control.lowlevel import LowLevelConfig
 from hqp_caging.control.merger import Merger
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT
-from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor import Supervisor
 
 __all__ = [
@@ -71,7 +70,6 @@ def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
         v_max=sc.v_max,
         polygon_sides=sc.polygon_sides,
         speed_model=sc.speed_model,
-        no_backward_phases=frozenset(Phase[x] for x in scenario.supervisor.no_backward_phases),
         caging=scenario.rope.enabled,
         rope_length_m=scenario.rope.length_m,
         stern_offset_m=-STERN_ATTACHMENT[0],

@@ -1,8 +1,9 @@
 """Mission layer: what one vessel decides each tick, on its own belief.
 
 ================  ============================================================
-``config``        the supervisor's gains and thresholds
-``supervisor``    the finite-state machine: phase, active tasks, references
+``config``        the supervisor's gains, thresholds and judgement tuning
+``supervisor``    the finite-state machine: configuration, state, one handler
+                  per phase, the dispatcher ``Supervisor``
 ``agent``         one vessel's tick: belief -> supervisor -> merger -> command
 ``peer``          the latest valid peer message, as the supervisor sees it
 ``tracking``      the active target's fixes filtered and extrapolated

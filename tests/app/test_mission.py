@@ -166,5 +166,6 @@ def test_nan_estimate_gives_a_safe_stop_not_an_exception() -> None:
     est["x"] = math.nan
     agent.tick(2.0)
     assert commands[-1][1:] == (0.0, 0.0)
-    assert "failed safely" in agent.ticks[-1]["note"]
+    assert agent.ticks[-1]["note"] == "belief not used: own.position is not finite; stop"
+    assert agent.supervisor.phase is Phase.APPROACH  # the phase stays
     assert sent  # the phase change was announced to the peer

@@ -129,7 +129,7 @@ def test_loss_is_judged_on_the_rope_reach_not_on_the_vessels_span() -> None:
     for k in range(3 * sup.config.lost_ticks):
         sup.step(belief(10.0 + k, (-5.0, 40.0), (5.0, 40.0), (8.0, 35.0)))
     assert phase(sup) == Phase.TRANSPORT
-    assert sup.uncaged_ticks == 0
+    assert sup.state.evidence.uncaged_ticks == 0
     for target in ((3.0, 27.0), (0.0, 42.0)):
         lost = transporting()
         for k in range(lost.config.lost_ticks):

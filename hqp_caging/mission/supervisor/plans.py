@@ -1,0 +1,167 @@
+"""The parts of a plan the phases share: limits, safety tasks, steering, stop plans."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hqp_caging.control.merger import VelocityLimits
+from hqp_caging.control.tasks import (
+    BarycenterTask,
+    CollisionTask,
+    CrossTask,
+    DistanceTask,
+    OrientationTask,
+    Task,
+)
+from hqp_caging.interfaces.geometry import unit, wrap_angle
+from hqp_caging.interfaces.phase import Phase
+from hqp_caging.mission.supervisor.belief import Plan
+from hqp_caging.mission.supervisor.formation import DEGENERATE_M, Tick
+from hqp_caging.mission.supervisor.setup import SupervisorSetup
+from hqp_caging.mission.supervisor.state import SupervisorState
+
+__all__ = [
+    "Steering",
+    "aim_at",
+    "formation_plan",
+    "limits",
+    "override_plan",
+    "safety_tasks",
+    "steer",
+    "unit_tuple",
+]
+
+
+def unit_tuple(angle: float) -> tuple[float, float]:
+    """Unit vector of an ENU angle [rad] as two floats."""
+    ux, uy = unit(angle).tolist()
+    return ux, uy
+
+
+def limits(s: SupervisorSetup, k: Tick | None, phase: Phase) -> VelocityLimits:
+    """The hard limits in ``phase``.
+
+    The no-backward bound is along the advancing direction of ``k`` in the
+    phases of ``config.no_backward_phases``, and off without a tick.
+    """
+    axis = k.axis if k is not None and phase in s.config.backward_bounded else None
+    return VelocityLimits(
+        v_max=s.v_max,
+        polygon_sides=s.polygon_sides,
+        speed_model=s.speed_model,
+        backward_axis=axis,
+    )
+
+
+def override_plan(
+    s: SupervisorSetup,
+    k: Tick,
+    phase: Phase,
+    reason: str,
+    cmd: tuple[float, float] = (0.0, 0.0),
+) -> Plan:
+    """A plan that bypasses the merger with the own velocity ``cmd`` [m/s] (default: stop)."""
+    return Plan(phase, (), limits(s, k, phase), k.p, override=cmd, reason=reason)
+
+
+def safety_tasks(s: SupervisorSetup, k: Tick, axis: float) -> list[Task]:
+    """Collision, distance and cross-avoidance tasks, the cross task along ``axis`` [rad]."""
+    c, g = s.config, s.gains
+    # On top of each other: separate along the formation's starboard side.
+    fallback = (
+        (k.d[0] / k.r, k.d[1] / k.r) if k.r > DEGENERATE_M else unit_tuple(axis - math.pi / 2)
+    )
+    return [
+        CollisionTask(bound=c.collision_bound_m, gain=g.collision, fallback=fallback),
+        DistanceTask(bound=c.distance_bound_m, gain=g.distance, fallback=fallback),
+        CrossTask(axis=axis, bound=-c.cross_margin_m, gain=g.cross),
+    ]
+
+
+def aim_at(s: SupervisorSetup, st: SupervisorState, k: Tick, goal: tuple[float, float]) -> float:
+    """The formation angle that faces ``goal`` from the barycenter [rad].
+
+    Close to the goal (within ``bearing_hold_factor`` times the approach
+    threshold) the bearing is noise: the orientation reference is kept.
+    """
+    dx, dy = goal[0] - k.bary[0], goal[1] - k.bary[1]
+    near = math.hypot(dx, dy) <= s.tuning.bearing_hold_factor * s.config.approach_threshold_m
+    ref = st.reference.angle
+    return ref if near and not math.isnan(ref) else math.atan2(dy, dx)
+
+
+@dataclass(frozen=True)
+class Steering:
+    """Where the formation is steered at this tick.
+
+    Attributes:
+        angle: orientation reference [rad].
+        rate: its rate [rad/s].
+        barycenter: the barycenter task's desired point [m].
+    """
+
+    angle: float
+    rate: float
+    barycenter: tuple[float, float]
+
+
+def steer(
+    s: SupervisorSetup,
+    st: SupervisorState,
+    k: Tick,
+    goal: tuple[float, float],
+    aim: float,
+    wheel_ok: bool,
+) -> Steering:
+    """Steer the barycenter to ``goal`` [m] and the formation to ``aim`` [rad].
+
+    Updates the orientation reference. With ``wheel_ok``, a turn larger than
+    ``turn_first_rad`` is flown forward (turn first): a large turn done on
+    the spot would make the boats reverse (and the rope foul), and a fast
+    barycenter would orbit the goal; the barycenter aims at a point
+    ``turn_lead_m`` ahead, ``turn_first_rad`` off the formation's heading, and
+    the reference turns at ``turn_first_rate_rad_s``, so the formation wheels
+    forward slowly until it faces the goal.
+    """
+    c = s.config
+    current = k.axis
+    turn = wrap_angle(aim - current)
+    wheel = wheel_ok and abs(turn) > c.turn_first_rad
+    rate_max = c.turn_first_rate_rad_s if wheel else c.orientation_rate_rad_s
+    angle, rate = st.reference.step(
+        k.t, aim, current, rate_max, c.orientation_lead_rad, s.tuning.reference_settled_rad
+    )
+    bary_goal = goal
+    if wheel:
+        head = current + math.copysign(c.turn_first_rad, turn)
+        bary_goal = (
+            k.bary[0] + c.turn_lead_m * math.cos(head),
+            k.bary[1] + c.turn_lead_m * math.sin(head),
+        )
+    return Steering(angle, rate, bary_goal)
+
+
+def formation_plan(
+    s: SupervisorSetup,
+    st: SupervisorState,
+    k: Tick,
+    phase: Phase,
+    goal: tuple[float, float],
+    aim: float,
+    wheel_ok: bool,
+    reason: str,
+) -> Plan:
+    """The moving phases' plan: safety tasks, orientation, barycenter to ``goal`` [m]."""
+    sg = steer(s, st, k, goal, aim, wheel_ok)
+    orientation = OrientationTask(desired=sg.angle, gain=s.gains.orientation, desired_rate=sg.rate)
+    barycenter = BarycenterTask(desired=sg.barycenter, gain=s.gains.barycenter)
+    return Plan(
+        phase,
+        (*safety_tasks(s, k, sg.angle), orientation, barycenter),
+        limits(s, k, phase),
+        k.p,
+        reason=reason,
+        barycenter_goal=goal,
+        orientation_goal=sg.angle,
+    )

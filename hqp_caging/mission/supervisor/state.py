@@ -1,0 +1,144 @@
+"""The supervisor's mutable state: its phase and what it remembers between ticks."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from hqp_caging.interfaces.geometry import wrap_angle
+from hqp_caging.interfaces.phase import Phase
+
+__all__ = ["Evidence", "OrientationReference", "SupervisorState", "TransportProgress"]
+
+
+@dataclass
+class OrientationReference:
+    """The rate-limited orientation reference.
+
+    Attributes:
+        angle: the reference [rad] (NaN until the first formation plan).
+        t: when it was last updated [s].
+    """
+
+    angle: float = math.nan
+    t: float = math.nan
+
+    def step(
+        self,
+        t: float,
+        target_angle: float,
+        current: float,
+        rate_max: float,
+        lead_max: float,
+        settled: float,
+    ) -> tuple[float, float]:
+        """Move the reference toward ``target_angle`` at ``t`` [s]; its value and rate.
+
+        The reference starts at the formation's ``current`` angle [rad], turns
+        toward ``target_angle`` [rad] at most at ``rate_max`` [rad/s] and never
+        leads ``current`` by more than ``lead_max`` [rad] (anti-windup: the
+        under-actuated boats turn slowly, and a reference that runs away makes
+        the orientation task ask for large relative velocities, i.e. backward
+        motion of one boat). The rate [rad/s] is ``rate_max`` toward the
+        target, zero once within ``settled`` [rad] of it.
+        """
+        if math.isnan(self.angle):
+            self.angle, self.t = current, t
+        dt = max(t - self.t, 0.0)
+        err = wrap_angle(target_angle - self.angle)
+        step = max(-rate_max * dt, min(rate_max * dt, err))
+        ref = wrap_angle(self.angle + step)
+        lead = wrap_angle(ref - current)
+        if abs(lead) > lead_max:
+            ref = wrap_angle(current + math.copysign(lead_max, lead))
+        self.angle, self.t = ref, t
+        remaining = wrap_angle(target_angle - ref)
+        rate = 0.0 if abs(remaining) < settled else math.copysign(rate_max, remaining)
+        return ref, rate
+
+
+@dataclass
+class Evidence:
+    """Consecutive ticks of each judgement; an invalid belief clears them.
+
+    Attributes:
+        twist_ticks: ticks with the vessels crossed (the rope would twist).
+        caged_ticks: ticks with the object inside the U (with an object).
+        uncaged_ticks: ticks with the object out of the rope's reach.
+    """
+
+    twist_ticks: int = 0
+    caged_ticks: int = 0
+    uncaged_ticks: int = 0
+
+    def clear(self) -> None:
+        """Forget every count."""
+        self.twist_ticks = self.caged_ticks = self.uncaged_ticks = 0
+
+
+@dataclass
+class TransportProgress:
+    """TRANSPORT with an object: how close it has come to the goal.
+
+    Attributes:
+        best_gap: closest the object has come to the goal [m] ...
+        best_gap_t: ... and when [s] (a stall is measured from it).
+        near_best: closest it has come within the release radius [m].
+        gap_window: (t [s], object-goal distance [m]) over the dwell window.
+    """
+
+    best_gap: float = math.inf
+    best_gap_t: float = math.nan
+    near_best: float = math.inf
+    gap_window: list[tuple[float, float]] = field(default_factory=list)
+
+    def restart(self, t: float) -> None:
+        """Start measuring anew at ``t`` [s] (entering TRANSPORT)."""
+        self.best_gap, self.best_gap_t = math.inf, t
+        self.near_best = math.inf
+        self.gap_window = []
+
+
+@dataclass
+class SupervisorState:
+    """Everything the supervisor changes as the mission goes.
+
+    Attributes:
+        phase: the current phase.
+        resume: the phase EMERGENCY or HOLD interrupted, resumed after it.
+        attempt: capture attempt, increased at each recapture and new pass;
+            the peers follow the later one.
+        transitions: (t [s], phase entered, reason), in order.
+        target0: the target's position at the first usable tick [m].
+        hold_point: where HOLD returns to, EMERGENCY holds the barycenter, or
+            RELEASE stopped [m].
+        release_t: when RELEASE began [s].
+        advance_dir: the advancing direction fixed on entering OVERTAKE [rad]
+            (NaN until then, and after a recapture).
+        overtake_ref: the point OVERTAKE's aim is measured from [m].
+        pass_start: a new pass (OVERTAKE entered from TRANSPORT): the
+            barycenter where the run started [m].
+        reference: the orientation reference.
+        evidence: consecutive ticks of the capture, loss and twist judgements.
+        progress: TRANSPORT's progress toward the goal.
+    """
+
+    phase: Phase = Phase.INIT
+    resume: Phase = Phase.INIT
+    attempt: int = 0
+    transitions: list[tuple[float, Phase, str]] = field(default_factory=list)
+    target0: tuple[float, float] | None = None
+    hold_point: tuple[float, float] | None = None
+    release_t: float = math.nan
+    advance_dir: float = math.nan
+    overtake_ref: tuple[float, float] = (math.nan, math.nan)
+    pass_start: tuple[float, float] | None = None
+    reference: OrientationReference = field(default_factory=OrientationReference)
+    evidence: Evidence = field(default_factory=Evidence)
+    progress: TransportProgress = field(default_factory=TransportProgress)
+
+    def new_attempt(self, attempt: int) -> None:
+        """Start capture attempt ``attempt``: forget the advancing direction and the capture."""
+        self.attempt = attempt
+        self.advance_dir = math.nan
+        self.evidence.caged_ticks = self.evidence.uncaged_ticks = 0
