@@ -134,6 +134,31 @@ def test_twisted_rope_triggers_emergency_then_resumes() -> None:
     assert phase(sup) == Phase.APPROACH
 
 
+def test_a_silent_peer_during_an_emergency_resumes_the_emergency_then_its_phase() -> None:
+    """HOLD inside EMERGENCY: once the peer is heard again EMERGENCY resumes (still
+    holding the barycenter where the crossing was found), and once untwisted the phase
+    EMERGENCY interrupted resumes."""
+    sup = started()
+    crossed = ((5.0, 0.0), (-5.0, 0.0))
+    for k in range(3):
+        sup.step(belief(1.0 + k, *crossed))
+    assert phase(sup) == Phase.EMERGENCY
+    sup.step(belief(4.0, (15.0, 0.0), (5.0, 0.0), silent=6.0))
+    assert phase(sup) == Phase.HOLD
+    plan = sup.step(belief(5.0, *crossed))
+    assert phase(sup) == Phase.EMERGENCY
+    assert plan.barycenter_goal == (0.0, 0.0)
+    sup.step(belief(6.0))
+    assert phase(sup) == Phase.APPROACH
+    assert [p for _, p, _ in sup.transitions] == [
+        Phase.APPROACH,
+        Phase.EMERGENCY,
+        Phase.HOLD,
+        Phase.EMERGENCY,
+        Phase.APPROACH,
+    ]
+
+
 def test_twist_needs_both_vessels_on_the_wrong_side() -> None:
     """One vessel turned around is not a twist; both swapped is."""
     p = [-5.0, 0.0, 5.0, 0.0]

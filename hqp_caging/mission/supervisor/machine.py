@@ -179,11 +179,11 @@ class Supervisor:
         timeout = self._setup.config.peer_timeout_s
         if st.phase in _LINK_WATCHED:
             if silent > timeout:
-                st.resume = st.phase
+                st.interrupted.append(st.phase)
                 st.hold_point = k.b.own.position
                 return self._switch(k.t, Phase.HOLD, f"no message from peer for {silent:.1f} s")
         elif st.phase is Phase.HOLD and silent <= timeout:
-            return self._switch(k.t, st.resume, "peer heard again")
+            return self._switch(k.t, st.interrupted.pop(), "peer heard again")
         return ""
 
     def _synchronise(self, k: Tick) -> str:
@@ -210,11 +210,11 @@ class Supervisor:
         is_twisted = twisted(k.p, k.headings[0], k.headings[1], self._setup.config.cross_margin_m)
         ev.twist_ticks = ev.twist_ticks + 1 if is_twisted else 0
         if st.phase in MOVING_PHASES and ev.twist_ticks >= self._setup.tuning.twist_confirm_ticks:
-            st.resume = st.phase
-            st.hold_point = k.bary
+            st.interrupted.append(st.phase)
+            st.emergency_point = k.bary
             return self._switch(k.t, Phase.EMERGENCY, "vessels crossed (rope twisted)")
         if st.phase is Phase.EMERGENCY and not is_twisted:
-            return self._switch(k.t, st.resume, "formation untwisted")
+            return self._switch(k.t, st.interrupted.pop(), "formation untwisted")
         return ""
 
     def _weigh_evidence(self, k: Tick) -> None:

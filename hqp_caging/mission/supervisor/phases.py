@@ -337,9 +337,8 @@ class ReleaseHandler(PhaseHandler):
     """RELEASE: stop (with an object: open the formation) for ``release_hold_s``, then DONE."""
 
     def on_enter(self, m: Machine, k: Tick) -> None:
-        """Note when and where the release began."""
+        """Note when the release began."""
         m.state.release_t = k.t
-        m.state.hold_point = k.bary
 
     def advance(self, m: Machine, k: Tick) -> str:
         """DONE after ``release_hold_s``."""
@@ -382,8 +381,8 @@ class EmergencyHandler(PhaseHandler):
     def plan(self, m: Machine, k: Tick, reason: str) -> Plan:
         """Cross avoidance above the barycenter, along the mean heading, with a stronger gain."""
         s, st = m.setup, m.state
-        assert st.hold_point is not None  # set on entering EMERGENCY
-        goal = st.hold_point
+        assert st.emergency_point is not None  # set on entering EMERGENCY
+        goal = st.emergency_point
         sg = steer(s, st, k, goal, aim_at(s, st, k, goal), wheel_ok=False)
         collision, distance, _ = safety_tasks(s, k, sg.angle)
         h = k.headings

@@ -105,13 +105,17 @@ class SupervisorState:
 
     Attributes:
         phase: the current phase.
-        resume: the phase EMERGENCY or HOLD interrupted, resumed after it.
+        interrupted: the phases EMERGENCY and HOLD interrupted, innermost
+            last; leaving one resumes the last (HOLD inside EMERGENCY resumes
+            EMERGENCY, which then resumes its phase).
         attempt: capture attempt, increased at each recapture and new pass;
             the peers follow the later one.
         transitions: (t [s], phase entered, reason), in order.
         target0: the target's position at the first usable tick [m].
-        hold_point: where HOLD returns to, EMERGENCY holds the barycenter, or
-            RELEASE stopped [m].
+        hold_point: where HOLD returns to: the own position when the peer
+            fell silent [m].
+        emergency_point: where EMERGENCY holds the barycenter: the barycenter
+            when the crossing was found [m].
         release_t: when RELEASE began [s].
         advance_dir: the advancing direction fixed on entering OVERTAKE [rad]
             (NaN until then, and after a recapture).
@@ -124,11 +128,12 @@ class SupervisorState:
     """
 
     phase: Phase = Phase.INIT
-    resume: Phase = Phase.INIT
+    interrupted: list[Phase] = field(default_factory=list)
     attempt: int = 0
     transitions: list[tuple[float, Phase, str]] = field(default_factory=list)
     target0: tuple[float, float] | None = None
     hold_point: tuple[float, float] | None = None
+    emergency_point: tuple[float, float] | None = None
     release_t: float = math.nan
     advance_dir: float = math.nan
     overtake_ref: tuple[float, float] = (math.nan, math.nan)
