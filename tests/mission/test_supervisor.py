@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
+from hqp_caging.control.nsb import NSBMerger
 from hqp_caging.control.tasks import (
     BarycenterTask,
     CollisionTask,
@@ -13,7 +15,10 @@ from hqp_caging.control.tasks import (
     DistanceTask,
     OrientationTask,
 )
-from hqp_caging.interfaces.phase import Phase
+from hqp_caging.interfaces.estimate import StateEstimate
+from hqp_caging.interfaces.peer import PeerMessage
+from hqp_caging.interfaces.phase import Phase, peer_is_ahead
+from hqp_caging.mission.agent import Agent
 from hqp_caging.mission.config import SupervisorConfig
 from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo, cross_value, twisted
 
@@ -86,12 +91,57 @@ def test_switches_on_own_threshold_then_overtake_then_transport() -> None:
     assert plan.barycenter_goal == GOAL
 
 
-def test_follows_a_peer_that_switched_first() -> None:
-    """A peer reporting a later phase makes this vessel switch although its own error is large."""
-    sup = started()
-    sup.step(belief(5.0, peer_phase=Phase.OVERTAKE))
-    assert phase(sup) == Phase.OVERTAKE
-    assert sup.transitions[-1][2] == "peer switched to OVERTAKE"
+@pytest.mark.parametrize(
+    ("own", "own_attempt", "peer", "peer_attempt", "ahead"),
+    [
+        (Phase.APPROACH, 0, Phase.OVERTAKE, 0, True),
+        (Phase.OVERTAKE, 0, Phase.DONE, 0, True),  # phases may be skipped
+        (Phase.APPROACH, 0, Phase.APPROACH, 0, False),
+        (Phase.TRANSPORT, 0, Phase.OVERTAKE, 0, False),
+        (Phase.TRANSPORT, 0, Phase.APPROACH, 1, True),  # the peer's recapture
+        (Phase.APPROACH, 1, Phase.TRANSPORT, 0, False),  # an older attempt
+        (Phase.INIT, 0, Phase.APPROACH, 0, False),  # INIT ends only once ready
+        (Phase.APPROACH, 0, Phase.EMERGENCY, 0, False),  # off the mission order
+        (Phase.APPROACH, 0, Phase.HOLD, 1, False),
+    ],
+)
+def test_a_peer_reporting_a_later_phase_is_followed_at_once(
+    own: Phase, own_attempt: int, peer: Phase, peer_attempt: int, ahead: bool
+) -> None:
+    """The synchronisation rule, written once (peer_is_ahead): a vessel out of INIT
+    follows a peer whose (attempt, phase) is later than its own, both on the mission
+    order. The supervisor then switches to the peer's phase and attempt although its
+    own errors are large, and the agent runs a tick as soon as such a message arrives."""
+    assert peer_is_ahead(own, own_attempt, peer, peer_attempt) is ahead
+    sup = Supervisor(role="port", goal=GOAL)
+    sup.state.phase, sup.state.attempt = own, own_attempt
+    b = belief(5.0, peer_phase=peer)
+    assert b.peer is not None
+    b = dataclasses.replace(
+        b,
+        own=dataclasses.replace(b.own, ready=False),
+        peer=dataclasses.replace(b.peer, attempt=peer_attempt),
+    )
+    sup.step(b)
+    assert (phase(sup), sup.attempt) == ((peer, peer_attempt) if ahead else (own, own_attempt))
+    if ahead:
+        assert sup.transitions[-1] == (5.0, peer, f"peer switched to {peer.name}")
+
+    agent = Agent(
+        "port",
+        estimate=lambda: StateEstimate(5.0, -5.0, 0.0, NORTH, 0.0, 0.0, 0.0, 0.1, 0.1, False),
+        command=lambda t, vx, vy: None,
+        send=lambda t, m: None,
+        supervisor=Supervisor(role="port", goal=GOAL),
+        merger=NSBMerger(),
+        target=TARGET,
+    )
+    agent.supervisor.state.phase, agent.supervisor.state.attempt = own, own_attempt
+    msg = PeerMessage(
+        "starboard", 1, 5.0, (5.0, 0.0), (0.0, 0.0), NORTH, peer, True, attempt=peer_attempt
+    )
+    agent.receive([msg], 5.0)
+    assert len(agent.ticks) == (1 if ahead else 0)
 
 
 def test_release_then_done_after_hold() -> None:
