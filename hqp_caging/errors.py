@@ -13,6 +13,7 @@ from collections.abc import Sequence
 
 __all__ = [
     "ConfigError",
+    "GuidanceError",
     "HqpCagingError",
     "SolverError",
     "StateError",
@@ -113,3 +114,29 @@ class SolverError(HqpCagingError, RuntimeError):
         self.backend = backend
         self.reason = reason
         super().__init__(f"{backend}: {reason}")
+
+
+class GuidanceError(HqpCagingError, RuntimeError):
+    """No flyable path exists between a start pose and a goal.
+
+    Raised by the guidance planner when every path it can build (direct
+    bounded-curvature paths and paths through via-poses) comes closer than the
+    required clearance to an obstacle or the boundary, or when the start or the
+    final leg already does.
+
+    Attributes:
+        start: the start pose (x [m], y [m], heading [rad]).
+        goal: the goal point (x, y) [m].
+        reason: what blocks the path, e.g. ``"final leg within 3.2 m of obstacle 1"``.
+    """
+
+    def __init__(
+        self, start: tuple[float, float, float], goal: tuple[float, float], reason: str
+    ) -> None:
+        self.start = start
+        self.goal = goal
+        self.reason = reason
+        super().__init__(
+            f"no path from ({start[0]:.1f}, {start[1]:.1f}, {start[2]:.2f} rad) "
+            f"to ({goal[0]:.1f}, {goal[1]:.1f}): {reason}"
+        )
