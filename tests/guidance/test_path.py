@@ -1,0 +1,157 @@
+"""Paths of lines and arcs: geometry, G1 continuity, projection, sampling."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from hqp_caging.errors import StateError
+from hqp_caging.guidance.path import Path, Pose, Segment, arc, line
+from hqp_caging.interfaces.geometry import wrap_angle
+from tests.guidance.strategies import chained_paths, coords
+
+
+def quarter_then_line() -> Path:
+    """East 10 m, a left quarter circle of radius 5 m, north 10 m."""
+    return Path.chain(Pose(0.0, 0.0, 0.0), [(0.0, 10.0), (0.2, 0.5 * math.pi * 5.0), (0.0, 10.0)])
+
+
+def test_point_heading_curvature_of_a_known_path() -> None:
+    """Positions, tangents and curvature along line, arc and line are the closed-form ones."""
+    p = quarter_then_line()
+    assert p.length == pytest.approx(20.0 + 2.5 * math.pi)
+    assert p.point(5.0) == pytest.approx((5.0, 0.0))
+    s_mid = 10.0 + 1.25 * math.pi  # half-way round the arc
+    c = (10.0, 5.0)
+    assert p.point(s_mid) == pytest.approx(
+        (c[0] + 5.0 * math.cos(-math.pi / 4), c[1] + 5.0 * math.sin(-math.pi / 4))
+    )
+    assert p.heading(s_mid) == pytest.approx(math.pi / 4)
+    assert p.curvature(s_mid) == pytest.approx(0.2)
+    assert p.curvature(2.0) == 0.0
+    assert p.end.point == pytest.approx((15.0, 15.0))
+    assert p.end.heading == pytest.approx(math.pi / 2)
+    assert p.tangent(p.length) == pytest.approx((0.0, 1.0), abs=1e-12)
+    # clamped outside [0, length]
+    assert p.point(-3.0) == pytest.approx((0.0, 0.0))
+    assert p.point(1e3) == pytest.approx((15.0, 15.0))
+
+
+def test_arc_and_line_helpers() -> None:
+    """arc() turns left for a positive sweep and right for a negative one."""
+    left = arc(Pose(0.0, 0.0, 0.0), 4.0, math.pi)
+    right = arc(Pose(0.0, 0.0, 0.0), 4.0, -math.pi)
+    assert left.end.point == pytest.approx((0.0, 8.0), abs=1e-12)
+    assert right.end.point == pytest.approx((0.0, -8.0), abs=1e-12)
+    assert left.length == pytest.approx(4.0 * math.pi)
+    assert line(Pose(1.0, 1.0, math.pi / 2), 3.0).end.point == pytest.approx((1.0, 4.0))
+    with pytest.raises(StateError):
+        arc(Pose(0.0, 0.0, 0.0), 0.0, 1.0)
+
+
+def test_non_g1_junctions_are_refused() -> None:
+    """A position gap or a heading jump between segments raises StateError; so does no segment."""
+    a = line(Pose(0.0, 0.0, 0.0), 10.0)
+    with pytest.raises(StateError, match="G1"):
+        Path([a, line(Pose(10.0, 0.1, 0.0), 5.0)])
+    with pytest.raises(StateError, match="G1"):
+        Path([a, line(Pose(10.0, 0.0, 0.1), 5.0)])
+    with pytest.raises(StateError):
+        Path([])
+    assert Path([a, line(Pose(10.0, 0.0, 2.0 * math.pi), 5.0)]).length == pytest.approx(15.0)
+
+
+def test_non_finite_inputs_are_refused() -> None:
+    """NaN poses, negative lengths and NaN query points raise StateError."""
+    with pytest.raises(StateError):
+        Pose(math.nan, 0.0, 0.0)
+    with pytest.raises(StateError):
+        Segment(Pose(0.0, 0.0, 0.0), 0.0, -1.0)
+    with pytest.raises(StateError):
+        quarter_then_line().project((math.nan, 0.0))
+
+
+@given(chained_paths())
+def test_chained_paths_are_g1_continuous(path: Path) -> None:
+    """Each segment starts where the previous ends, with its heading."""
+    for a, b in zip(path.segments, path.segments[1:], strict=False):
+        end = a.end
+        assert math.hypot(end.x - b.start.x, end.y - b.start.y) < 1e-9
+        assert abs(wrap_angle(end.heading - b.start.heading)) < 1e-9
+
+
+@given(chained_paths(), coords, coords)
+def test_projection_is_the_closest_point(path: Path, x: float, y: float) -> None:
+    """project() finds the nearest point of the path (checked against dense sampling)."""
+    proj = path.project((x, y))
+    pts = path.sample(0.01)
+    brute = float(np.min(np.hypot(pts[:, 0] - x, pts[:, 1] - y)))
+    assert proj.distance <= brute + 1e-9
+    assert proj.distance >= brute - 0.005 - 1e-9
+    assert math.dist(path.point(proj.s), proj.point) < 1e-9
+    assert proj.distance == pytest.approx(math.dist(proj.point, (x, y)), abs=1e-9)
+    # the offset splits into cross-track and along-track parts in the tangent frame
+    assert math.hypot(proj.cross_track, proj.along_track) == pytest.approx(proj.distance, abs=1e-6)
+
+
+@given(chained_paths(), st.floats(min_value=0.0, max_value=1.0), st.floats(-5.0, 5.0))
+def test_cross_track_sign_is_positive_left(path: Path, frac: float, offset: float) -> None:
+    """A point offset along the left normal has that signed cross-track error."""
+    s = frac * path.length
+    px, py = path.point(s)
+    h = path.heading(s)
+    kappa_max = path.max_curvature
+    # keep the offset inside every turning circle so the projection stays at s
+    offset = max(min(offset, 0.4 / max(kappa_max, 1e-9)), -0.4 / max(kappa_max, 1e-9))
+    q = (px - offset * math.sin(h), py + offset * math.cos(h))
+    proj = path.project(q)
+    if abs(proj.s - s) < 1e-6:
+        assert proj.cross_track == pytest.approx(offset, abs=1e-6)
+    else:  # another stretch of the path is as close or closer
+        assert proj.distance <= abs(offset) + 1e-9
+
+
+def test_along_track_before_the_start_and_past_the_end() -> None:
+    """Points beyond the ends project onto them with the along-track overshoot."""
+    p = quarter_then_line()
+    before = p.project((-4.0, 1.0))
+    assert before.s == 0.0
+    assert before.along_track == pytest.approx(-4.0)
+    assert before.cross_track == pytest.approx(1.0)
+    past = p.project((14.0, 22.0))
+    assert past.s == pytest.approx(p.length)
+    assert past.along_track == pytest.approx(7.0)
+    assert past.cross_track == pytest.approx(1.0)  # x = 14 is left of a path heading north
+
+
+def test_window_restricts_the_projection() -> None:
+    """With a window, the closest point is searched in it only."""
+    # a hairpin: north 30 m, left U-turn of radius 4 m, south 30 m (8 m apart)
+    p = Path.chain(Pose(0.0, 0.0, math.pi / 2), [(0.0, 30.0), (0.25, 4.0 * math.pi), (0.0, 30.0)])
+    q = (-5.0, 10.0)  # 5 m left of the first leg, 3 m right of the return leg
+    assert p.project(q).s > 30.0
+    windowed = p.project(q, 0.0, 20.0)
+    assert windowed.s == pytest.approx(10.0)
+    assert windowed.cross_track == pytest.approx(5.0)
+    with pytest.raises(StateError):
+        p.project(q, 50.0, 40.0)
+
+
+@given(chained_paths(), st.floats(min_value=0.05, max_value=5.0))
+def test_sampling_spacing_and_junctions(path: Path, step: float) -> None:
+    """Samples are at most ``step`` apart along the path and include every junction."""
+    s = path.sample_s(step)
+    assert s[0] == 0.0
+    assert s[-1] == pytest.approx(path.length)
+    assert float(np.max(np.diff(s))) <= step + 1e-9
+    for k in range(len(path.segments)):
+        assert float(np.min(np.abs(s - path.segment_start(k)))) < 1e-9
+    pts = path.sample(step)
+    assert pts.shape[1] == 2
+    assert pts[0] == pytest.approx(path.start.point)
+    assert pts[-1] == pytest.approx(path.end.point)
+    assert float(np.max(np.hypot(*np.diff(pts, axis=0).T))) <= step + 1e-9
