@@ -172,26 +172,42 @@ class Segment:
         x, y = self.point(self.length)
         return Pose(x, y, wrap_angle(self.heading(self.length)))
 
-    def closest(self, q: tuple[float, float]) -> float:
-        """Local arc length [m] of the point of this segment closest to ``q`` [m]."""
+    def closest(self, q: tuple[float, float], lo: float = 0.0, hi: float = math.inf) -> float:
+        """Local arc length [m] in ``[lo, hi]`` (within [0, length]) of the point closest to ``q``.
+
+        Exact: a line's closest point is the clamped projection; on an arc the
+        distance to ``q`` is smallest at the angle of ``q`` seen from the
+        centre (on any lap of an arc turning more than once) and grows away
+        from it, so the closest point is that angle's first lap in the
+        window, or else an end of the window. Ties go to the smaller arc length.
+        """
+        lo = max(lo, 0.0)
+        hi = min(hi, self.length)
         qx, qy = q
         if self.straight:
             h = self.start.heading
             along = (qx - self.start.x) * math.cos(h) + (qy - self.start.y) * math.sin(h)
-            return min(max(along, 0.0), self.length)
+            return min(max(along, lo), hi)
         cx, cy = self.center
         rho = 1.0 / abs(self.curvature)
-        sign = 1.0 if self.curvature > 0.0 else -1.0
-        a0 = math.atan2(self.start.y - cy, self.start.x - cx)
+        cands = [lo, hi]
         if math.hypot(qx - cx, qy - cy) > 1e-12:
+            sign = 1.0 if self.curvature > 0.0 else -1.0
+            a0 = math.atan2(self.start.y - cy, self.start.x - cx)
             aq = math.atan2(qy - cy, qx - cx)
+            lap = 2.0 * math.pi * rho
             s_circle = ((sign * (aq - a0)) % (2.0 * math.pi)) * rho
-            if s_circle <= self.length:
-                return s_circle
-        # the circle's closest point is off the arc (or q is the centre): an end
-        e0 = math.dist(q, self.start.point)
-        e1 = math.dist(q, self.point(self.length))
-        return 0.0 if e0 <= e1 else self.length
+            if s_circle < lo:
+                s_circle += math.ceil((lo - s_circle) / lap) * lap
+            if s_circle <= hi:
+                cands.insert(0, s_circle)
+        best = cands[0]
+        best_d = math.dist(self.point(best), q)
+        for c in cands[1:]:
+            d = math.dist(self.point(c), q)
+            if d < best_d - 1e-12:
+                best, best_d = c, d
+        return best
 
 
 def line(start: Pose, length: float) -> Segment:
@@ -354,12 +370,7 @@ class Path:
             b = a + seg.length
             if b < lo or a > hi:
                 continue
-            u = seg.closest((qx, qy))
-            u = min(max(u, lo - a), hi - a)
-            if not seg.straight and not (lo <= a and b <= hi):
-                # clipped arc: the clamp may not be the window's closest point
-                cands = [u, max(lo - a, 0.0), min(hi - a, seg.length)]
-                u = min(cands, key=lambda c: math.dist(seg.point(c), (qx, qy)))
+            u = seg.closest((qx, qy), lo - a, hi - a)
             dist = math.dist(seg.point(u), (qx, qy))
             if best is None or dist < best[0] - 1e-12:
                 best = (dist, a + u, k)

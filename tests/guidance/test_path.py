@@ -155,3 +155,17 @@ def test_sampling_spacing_and_junctions(path: Path, step: float) -> None:
     assert pts[0] == pytest.approx(path.start.point)
     assert pts[-1] == pytest.approx(path.end.point)
     assert float(np.max(np.hypot(*np.diff(pts, axis=0).T))) <= step + 1e-9
+
+
+def test_window_on_an_arc_of_several_laps_finds_the_right_lap() -> None:
+    """On a circle flown three times, a window on the second lap projects onto the second lap."""
+    r = 10.0
+    lap = 2.0 * math.pi * r
+    p = Path.chain(Pose(r, 0.0, math.pi / 2), [(1.0 / r, 3.0 * lap)])
+    q = (0.0, 12.0)  # a quarter lap round, 2 m outside
+    assert p.project(q).s == pytest.approx(0.25 * lap)
+    second = p.project(q, lap, 2.0 * lap)
+    assert second.s == pytest.approx(1.25 * lap)
+    assert second.cross_track == pytest.approx(-2.0)  # outside a left turn is right
+    clipped = p.project(q, 1.3 * lap, 1.5 * lap)  # the angle is behind the window: its start
+    assert clipped.s == pytest.approx(1.3 * lap)
