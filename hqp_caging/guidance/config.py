@@ -1,0 +1,126 @@
+"""The guidance layer's parameters, each named with its unit and validated.
+
+One frozen :class:`GuidanceConfig` carries everything the planner, the
+line-of-sight follower, the speed profile and the re-plan rules read. Every
+field is checked on construction (:func:`~hqp_caging.errors.require_positive`
+and friends), so an invalid value raises
+:class:`~hqp_caging.errors.ConfigError` naming it. docs/guidance.md explains
+how the defaults were chosen.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hqp_caging.errors import ConfigError, require_nonnegative, require_positive
+
+__all__ = ["GuidanceConfig"]
+
+
+@dataclass(frozen=True)
+class GuidanceConfig:
+    """Parameters of path planning and path following.
+
+    Attributes:
+        turning_radius_m: smallest turning radius of the barycenter's path [m]
+            at ``cruise_speed_mps``, with the rope and the object in tow, that
+            keeps both boats moving forward (no reversal) and on the path.
+        cruise_speed_mps: planned speed of the barycenter along the path [m/s].
+        arrival_speed_mps: speed at the end of the path [m/s], <= cruise.
+        final_leg_m: length of the straight final leg that ends at the goal [m].
+        approach_leg_m: length of the straight leg that ends at the object [m].
+        slowdown_m: distance before the end of the path over which the speed
+            falls linearly from cruise to arrival speed [m], <= ``final_leg_m``
+            (the slow-down happens on the straight final leg).
+        lookahead_m: line-of-sight look-ahead distance Delta [m].
+        formation_half_width_m: half the largest distance between the boats
+            [m]: the lateral reach of the boats and the rope from the barycenter.
+        clearance_margin_m: clearance kept beyond ``formation_half_width_m`` [m].
+        replan_cross_track_m: cross-track error beyond which a new path is
+            planned from where the formation is [m].
+        stall_window_s: window of the along-track progress measure [s].
+        stall_progress_m: least progress along the path over the window [m];
+            less is a stall (a new path is planned).
+        current_threshold_mps: current speed [m/s] from which the final leg
+            is aligned with the current (below it: with the straight line from
+            where the transport starts).
+        check_step_m: spacing of the clearance checks along a path [m].
+        via_angles: via-poses per ring around each obstacle (planner).
+        projection_window_m: how far ahead of its last position on the path
+            the follower looks for the closest point [m].
+        heading_step_rad: step between the alternative approach headings the
+            planner tries when the preferred one is blocked [rad].
+        heading_max_deviation_rad: largest deviation of an alternative approach
+            heading from the preferred one [rad], <= pi.
+    """
+
+    turning_radius_m: float = 12.0
+    cruise_speed_mps: float = 0.6
+    arrival_speed_mps: float = 0.15
+    final_leg_m: float = 15.0
+    approach_leg_m: float = 12.0
+    slowdown_m: float = 12.0
+    lookahead_m: float = 8.0
+    formation_half_width_m: float = 7.0
+    clearance_margin_m: float = 2.0
+    replan_cross_track_m: float = 8.0
+    stall_window_s: float = 60.0
+    stall_progress_m: float = 2.0
+    current_threshold_mps: float = 0.03
+    check_step_m: float = 0.25
+    via_angles: int = 12
+    projection_window_m: float = 30.0
+    heading_step_rad: float = math.pi / 12.0
+    heading_max_deviation_rad: float = math.pi / 2.0
+
+    def __post_init__(self) -> None:
+        for name in (
+            "turning_radius_m",
+            "cruise_speed_mps",
+            "arrival_speed_mps",
+            "final_leg_m",
+            "approach_leg_m",
+            "slowdown_m",
+            "lookahead_m",
+            "replan_cross_track_m",
+            "stall_window_s",
+            "stall_progress_m",
+            "check_step_m",
+            "projection_window_m",
+            "heading_step_rad",
+        ):
+            require_positive(f"guidance.{name}", getattr(self, name))
+        for name in (
+            "formation_half_width_m",
+            "clearance_margin_m",
+            "current_threshold_mps",
+            "heading_max_deviation_rad",
+        ):
+            require_nonnegative(f"guidance.{name}", getattr(self, name))
+        if isinstance(self.via_angles, bool) or not (
+            isinstance(self.via_angles, int) and self.via_angles >= 4
+        ):
+            raise ConfigError("guidance.via_angles", self.via_angles, "must be an integer >= 4")
+        if self.arrival_speed_mps > self.cruise_speed_mps:
+            raise ConfigError(
+                "guidance.arrival_speed_mps", self.arrival_speed_mps, "must be <= cruise_speed_mps"
+            )
+        if self.slowdown_m > self.final_leg_m:
+            raise ConfigError("guidance.slowdown_m", self.slowdown_m, "must be <= final_leg_m")
+        if self.heading_max_deviation_rad > math.pi:
+            raise ConfigError(
+                "guidance.heading_max_deviation_rad",
+                self.heading_max_deviation_rad,
+                "must be <= pi",
+            )
+
+    @property
+    def clearance_m(self) -> float:
+        """Required distance of the barycenter's path from obstacles and boundary [m]."""
+        return self.formation_half_width_m + self.clearance_margin_m
+
+    @property
+    def curvature_max(self) -> float:
+        """Largest curvature of a planned path, 1 / turning_radius_m [1/m]."""
+        return 1.0 / self.turning_radius_m

@@ -1,0 +1,70 @@
+"""GuidanceConfig: defaults valid, every field validated and named in the error."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import pytest
+
+from hqp_caging.errors import ConfigError
+from hqp_caging.guidance.config import GuidanceConfig
+
+
+def test_defaults_are_valid_and_consistent() -> None:
+    """The defaults pass validation; clearance and curvature bound derive from them."""
+    cfg = GuidanceConfig()
+    assert cfg.clearance_m == pytest.approx(cfg.formation_half_width_m + cfg.clearance_margin_m)
+    assert cfg.curvature_max == pytest.approx(1.0 / cfg.turning_radius_m)
+    assert cfg.arrival_speed_mps <= cfg.cruise_speed_mps
+    assert cfg.slowdown_m <= cfg.final_leg_m
+
+
+POSITIVE = [
+    f.name
+    for f in dataclasses.fields(GuidanceConfig)
+    if f.name
+    not in (
+        "formation_half_width_m",
+        "clearance_margin_m",
+        "current_threshold_mps",
+        "heading_max_deviation_rad",
+        "via_angles",
+    )
+]
+
+
+@pytest.mark.parametrize("name", POSITIVE)
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf])
+def test_positive_fields_reject_non_positive_values(name: str, bad: float) -> None:
+    """A zero, negative, NaN or infinite value raises ConfigError naming the field."""
+    with pytest.raises(ConfigError, match=name):
+        GuidanceConfig(**{name: bad})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["formation_half_width_m", "clearance_margin_m", "current_threshold_mps"],
+)
+def test_nonnegative_fields(name: str) -> None:
+    """Zero is accepted, a negative value is not."""
+    GuidanceConfig(**{name: 0.0})  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match=name):
+        GuidanceConfig(**{name: -0.1})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"arrival_speed_mps": 0.8, "cruise_speed_mps": 0.5}, "arrival_speed_mps"),
+        ({"slowdown_m": 20.0, "final_leg_m": 15.0}, "slowdown_m"),
+        ({"heading_max_deviation_rad": 4.0}, "heading_max_deviation_rad"),
+        ({"via_angles": 3}, "via_angles"),
+        ({"via_angles": True}, "via_angles"),
+        ({"via_angles": 8.0}, "via_angles"),
+    ],
+)
+def test_cross_field_rules(kwargs: dict[str, object], field: str) -> None:
+    """Arrival <= cruise, slow-down on the final leg, deviation <= pi, integer via count."""
+    with pytest.raises(ConfigError, match=field):
+        GuidanceConfig(**kwargs)  # type: ignore[arg-type]
