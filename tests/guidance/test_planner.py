@@ -1,0 +1,216 @@
+"""The planner: curvature bound, final leg, G1 continuity, clearance, no-path errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hqp_caging.errors import ConfigError, GuidanceError
+from hqp_caging.guidance.config import GuidanceConfig
+from hqp_caging.guidance.dubins import shortest_dubins
+from hqp_caging.guidance.obstacles import Boundary, Circle, path_clearance
+from hqp_caging.guidance.path import Path, Pose
+from hqp_caging.guidance.planner import heading_candidates, plan, plan_any, plan_with
+from hqp_caging.interfaces.geometry import wrap_angle
+from tests.guidance.strategies import coords, headings, poses
+
+CFG = GuidanceConfig()
+LAKE = Boundary(((-80.0, -40.0), (80.0, -40.0), (80.0, 160.0), (-80.0, 160.0)))
+
+
+def _heading_rate_bound(path: Path, step: float = 0.05) -> float:
+    """Largest |d heading / ds| [1/m] measured on the sampled path (not the segment tags)."""
+    s = path.sample_s(step)
+    h = np.unwrap([path.heading(float(v)) for v in s])
+    ds = np.diff(s)
+    keep = ds > 1e-6
+    return float(np.max(np.abs(np.diff(h)[keep] / ds[keep]), initial=0.0))
+
+
+def _assert_g1(path: Path) -> None:
+    for a, b in zip(path.segments, path.segments[1:], strict=False):
+        end = a.end
+        assert math.hypot(end.x - b.start.x, end.y - b.start.y) < 1e-6
+        assert abs(wrap_angle(end.heading - b.start.heading)) < 1e-6
+
+
+def _assert_final_leg(path: Path, goal: tuple[float, float], heading: float, length: float) -> None:
+    leg = path.segments[-1]
+    assert leg.straight
+    assert leg.length == pytest.approx(length, abs=1e-9)
+    assert abs(wrap_angle(leg.start.heading - heading)) < 1e-9
+    assert path.end.point == pytest.approx(goal, abs=1e-9)
+    assert abs(wrap_angle(path.end.heading - heading)) < 1e-9
+
+
+@given(
+    poses(),
+    coords,
+    coords,
+    headings,
+    st.floats(min_value=1.0, max_value=30.0),
+    st.floats(min_value=3.0, max_value=25.0),
+)
+def test_random_plans_respect_curvature_and_end_on_the_final_leg(
+    start: Pose, gx: float, gy: float, heading: float, leg: float, radius: float
+) -> None:
+    """Curvature <= 1/R everywhere (tags and sampled heading rate), G1, final leg as asked."""
+    planned = plan(start, (gx, gy), heading, leg, radius)
+    path = planned.path
+    assert path.max_curvature <= 1.0 / radius + 1e-12
+    assert _heading_rate_bound(path) <= 1.0 / radius + 1e-6
+    _assert_g1(path)
+    _assert_final_leg(path, (gx, gy), heading, leg)
+    assert path.start.point == pytest.approx(start.point)
+    assert abs(wrap_angle(path.start.heading - start.heading)) < 1e-9
+    # nothing in the way: the shortest Dubins path to the leg, then the leg
+    leg_start = path.segments[-1].start
+    direct = shortest_dubins(start, leg_start, radius).length
+    assert path.length == pytest.approx(direct + leg, abs=1e-6)
+
+
+OBSTACLE_SCENES = [
+    ("one on the line", [Circle(0.0, 50.0, 5.0)]),
+    ("two staggered", [Circle(-4.0, 40.0, 4.0), Circle(8.0, 75.0, 6.0)]),
+    (
+        "three",
+        [Circle(0.0, 50.0, 5.0), Circle(25.0, 80.0, 6.0), Circle(-20.0, 100.0, 6.0)],
+    ),
+    ("big one off the line", [Circle(15.0, 60.0, 12.0)]),
+]
+
+
+@pytest.mark.parametrize(("name", "obstacles"), OBSTACLE_SCENES)
+@pytest.mark.parametrize("boundary", [None, LAKE])
+def test_paths_keep_clearance_from_obstacles_and_boundary(
+    name: str, obstacles: list[Circle], boundary: Boundary | None
+) -> None:
+    """Sampled every 2 cm, the path keeps the clearance from every obstacle and the boundary."""
+    planned = plan_with(
+        CFG, Pose(0.0, 0.0, math.pi / 2), (0.0, 130.0), math.pi / 2, obstacles, boundary
+    )
+    path = planned.path
+    report = path_clearance(path, obstacles, boundary, step=0.02)
+    assert report.gap >= CFG.clearance_m - 1e-9, (name, report)
+    assert path.max_curvature <= CFG.curvature_max + 1e-12
+    _assert_g1(path)
+    _assert_final_leg(path, (0.0, 130.0), math.pi / 2, CFG.final_leg_m)
+    if boundary is not None:
+        assert bool(np.all(boundary.contains(path.sample(0.5))))
+
+
+def test_a_blocked_direct_path_goes_round_the_obstacle() -> None:
+    """An obstacle on the straight line makes the path leave it (via-poses or another word)."""
+    obstacle = Circle(0.0, 50.0, 5.0)
+    planned = plan_with(CFG, Pose(0.0, 0.0, math.pi / 2), (0.0, 100.0), math.pi / 2, [obstacle])
+    free = plan_with(CFG, Pose(0.0, 0.0, math.pi / 2), (0.0, 100.0), math.pi / 2)
+    assert free.path.length == pytest.approx(100.0)
+    assert planned.path.length > free.path.length
+    assert path_clearance(planned.path, [obstacle], step=0.02).gap >= CFG.clearance_m - 1e-9
+
+
+def test_non_convex_boundary_is_passed_round_its_corner() -> None:
+    """An L-shaped lake: the path turns the inner corner and stays clear of the shore."""
+    lake = Boundary(((-30.0, -30.0), (30.0, -30.0), (30.0, 60.0), (130.0, 60.0),
+                     (130.0, 120.0), (-30.0, 120.0)))  # fmt: skip
+    start = Pose(0.0, 0.0, math.pi / 2)
+    goal = (110.0, 90.0)
+    planned = plan_with(CFG, start, goal, 0.0, boundary=lake)
+    assert path_clearance(planned.path, (), lake, step=0.02).gap >= CFG.clearance_m - 1e-9
+    assert planned.path.max_curvature <= CFG.curvature_max + 1e-12
+
+
+def test_keep_clear_before_leg_only_applies_before_the_leg() -> None:
+    """The object to approach may lie on the final leg but not on the way to it."""
+    obj = Circle(0.0, 60.0, 0.4)
+    start = Pose(30.0, 20.0, 0.0)
+    planned = plan_with(
+        CFG, start, (0.0, 60.0), math.pi / 2, final_leg_m=12.0, keep_clear_before_leg=[obj]
+    )
+    path = planned.path
+    before = Path(path.segments[:-1])
+    assert path_clearance(before, [obj], step=0.02).gap >= CFG.clearance_m - 1e-9
+    assert path.end.point == pytest.approx((0.0, 60.0))
+
+
+@pytest.mark.parametrize(
+    ("start", "goal", "obstacles", "boundary", "match"),
+    [
+        (Pose(0.0, 0.0, 0.0), (0.0, 100.0), [Circle(0.0, 100.0, 3.0)], None, "final leg"),
+        (Pose(0.0, 0.0, 0.0), (0.0, 100.0), [Circle(1.0, 1.0, 3.0)], None, "start"),
+        (Pose(0.0, 0.0, 0.0), (0.0, 100.0), [], LAKE, "final leg"),  # goal near the shore
+        (Pose(0.0, 0.0, 0.0), (0.0, 100.0), [], Boundary(((-5, -5), (5, -5), (0, 5))), "start"),
+    ],
+)
+def test_no_path_raises_guidance_error(
+    start: Pose,
+    goal: tuple[float, float],
+    obstacles: list[Circle],
+    boundary: Boundary | None,
+    match: str,
+) -> None:
+    """A goal or a start inside the clearance raises GuidanceError naming what blocks it."""
+    if boundary is LAKE:
+        goal = (0.0, 155.0)
+    with pytest.raises(GuidanceError, match=match) as info:
+        plan_with(CFG, start, goal, math.pi / 2, obstacles, boundary)
+    assert info.value.start == start.as_tuple()
+    assert info.value.goal == pytest.approx(goal)
+
+
+def test_boxed_in_start_raises_guidance_error() -> None:
+    """A ring of obstacles round the start leaves no way out: GuidanceError."""
+    ring = [Circle(40.0 * math.cos(a), 40.0 * math.sin(a), 12.0) for a in np.linspace(0, 6.0, 12)]
+    with pytest.raises(GuidanceError, match="no clear path"):
+        plan_with(CFG, Pose(0.0, 0.0, 0.0), (0.0, 120.0), math.pi / 2, ring)
+
+
+def test_plan_any_falls_back_to_a_nearby_heading() -> None:
+    """When the preferred final leg is blocked, the nearest clear heading is taken."""
+    goal = (0.0, 100.0)
+    blocker = Circle(0.0, 100.0 - 20.0, 1.0)  # on the preferred leg (heading north)
+    planned = plan_any(CFG, Pose(0.0, 0.0, math.pi / 2), goal, math.pi / 2, [blocker])
+    dev = abs(wrap_angle(planned.approach_heading - math.pi / 2))
+    assert 0.0 < dev <= CFG.heading_max_deviation_rad + 1e-9
+    assert path_clearance(planned.path, [blocker], step=0.02).gap >= CFG.clearance_m - 1e-9
+    with pytest.raises(GuidanceError, match="every other approach heading"):
+        plan_any(CFG, Pose(0.0, 0.0, math.pi / 2), goal, math.pi / 2, [Circle(0.0, 100.0, 2.0)])
+
+
+def test_heading_candidates_nearest_first() -> None:
+    """Candidates alternate either side of the preferred heading, without repeats."""
+    c = heading_candidates(0.0, math.pi / 4, math.pi)
+    assert c[0] == 0.0
+    assert c[1:5] == pytest.approx([math.pi / 4, -math.pi / 4, math.pi / 2, -math.pi / 2])
+    assert len(c) == 8  # pi and -pi are one heading
+    assert heading_candidates(1.0, 0.5, 0.0) == [1.0]
+
+
+def test_invalid_plan_arguments_raise_config_error() -> None:
+    """Non-positive leg length or radius and a negative clearance are configuration errors."""
+    start = Pose(0.0, 0.0, 0.0)
+    with pytest.raises(ConfigError, match="final_leg_m"):
+        plan(start, (10.0, 10.0), 0.0, 0.0, 5.0)
+    with pytest.raises(ConfigError, match="turning_radius_m"):
+        plan(start, (10.0, 10.0), 0.0, 5.0, -1.0)
+    with pytest.raises(ConfigError, match="clearance_m"):
+        plan(start, (10.0, 10.0), 0.0, 5.0, 5.0, clearance_m=-1.0)
+
+
+@settings(max_examples=25)
+@given(
+    st.floats(min_value=-30.0, max_value=30.0),
+    st.floats(min_value=35.0, max_value=90.0),
+    st.floats(min_value=1.0, max_value=8.0),
+    headings,
+)
+def test_random_obstacle_keeps_clearance(ox: float, oy: float, r: float, h0: float) -> None:
+    """One random obstacle between start and goal: the path found keeps the clearance."""
+    obstacle = Circle(ox, oy, r)
+    planned = plan_with(CFG, Pose(0.0, 0.0, h0), (0.0, 130.0), math.pi / 2, [obstacle])
+    assert path_clearance(planned.path, [obstacle], step=0.02).gap >= CFG.clearance_m - 1e-9
+    assert planned.path.max_curvature <= CFG.curvature_max + 1e-12
