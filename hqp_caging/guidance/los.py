@@ -1,0 +1,310 @@
+"""Line-of-sight path following: the barycenter and orientation references of the merger.
+
+The follower turns a :class:`~hqp_caging.guidance.path.Path` and the
+formation's barycenter sigma_b into the references of the barycenter and
+orientation tasks (the tasks' desired values and rates):
+
+* the closest point of the path, at arc length s with tangent angle gamma and
+  signed cross-track error e (positive left), is the desired barycenter
+  sigma_b,d;
+* the *line-of-sight course* aims at the point the look-ahead distance Delta
+  ahead along the tangent: chi_d = gamma - atan(e / Delta);
+* the desired barycenter velocity is sigma_dot_b,d = U(s) [cos chi_d, sin chi_d],
+  with U(s) the speed profile;
+* the desired formation orientation is sigma_o,d = chi_d (the formation faces
+  along its desired velocity; on the path, chi_d is the path's tangent angle,
+  sigma_o = atan2(d_y, d_x) + pi/2 with d = p_s - p_p), with the rate
+  sigma_dot_o,d = kappa ds/dt + Delta U e / (e^2 + Delta^2)^(3/2), the rate of
+  chi_d along the closed-loop motion.
+
+A point moving at sigma_dot_b,d has de/dt = U sin(chi_d - gamma)
+= -U e / sqrt(e^2 + Delta^2): the cross-track error decays on lines and arcs
+alike, at the rate U / Delta near the path. The barycenter task adds
+Lambda (sigma_b,d - sigma_b) = -Lambda e n, which only speeds this up.
+
+Beyond its ends the path is extended straight along its end tangents, so a
+formation that overshoots the goal is led on along the final leg at the
+arrival speed, never back (the formation cannot reverse); the supervisor
+decides to release or to plan anew.
+
+:class:`ProgressMonitor` measures cross-track error and along-track progress
+over a window, the inputs of the re-plan decisions (off the path, stalled).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+from hqp_caging.errors import StateError, require_nonnegative, require_positive
+from hqp_caging.guidance.config import GuidanceConfig
+from hqp_caging.guidance.path import Path
+
+__all__ = [
+    "GuidanceReference",
+    "LosFollower",
+    "PathStatus",
+    "ProgressMonitor",
+    "SpeedProfile",
+    "los_reference",
+]
+
+
+@dataclass(frozen=True)
+class SpeedProfile:
+    """Planned barycenter speed along a path.
+
+    Cruise speed until ``slowdown_m`` before the end, then a linear fall with
+    the distance to go to the arrival speed at the end, and the arrival speed
+    past it.
+
+    Attributes:
+        cruise_mps: cruise speed [m/s], > 0.
+        arrival_mps: speed at the end of the path [m/s], in (0, cruise].
+        slowdown_m: length of the slow-down before the end [m], > 0.
+    """
+
+    cruise_mps: float
+    arrival_mps: float
+    slowdown_m: float
+
+    def __post_init__(self) -> None:
+        require_positive("speed.cruise_mps", self.cruise_mps)
+        require_positive("speed.arrival_mps", self.arrival_mps)
+        require_positive("speed.slowdown_m", self.slowdown_m)
+        if self.arrival_mps > self.cruise_mps:
+            raise StateError("speed.arrival_mps", self.arrival_mps, "must be <= cruise_mps")
+
+    @classmethod
+    def from_config(cls, config: GuidanceConfig) -> SpeedProfile:
+        """The profile of ``config``'s cruise and arrival speeds and slow-down length."""
+        return cls(config.cruise_speed_mps, config.arrival_speed_mps, config.slowdown_m)
+
+    def speed(self, to_go_m: float) -> float:
+        """Speed [m/s] with ``to_go_m`` [m] left to the end of the path (<= 0 past it)."""
+        if to_go_m <= 0.0:
+            return self.arrival_mps
+        if to_go_m >= self.slowdown_m:
+            return self.cruise_mps
+        return self.arrival_mps + (self.cruise_mps - self.arrival_mps) * to_go_m / self.slowdown_m
+
+
+@dataclass(frozen=True)
+class GuidanceReference:
+    """The references of one tick, and where the barycenter is relative to the path.
+
+    Attributes:
+        s: arc length of the closest point on the path, extended straight past
+            its ends [m] (negative before the start, > length past the end).
+        point: sigma_b,d, the closest point of the (extended) path [m].
+        velocity: sigma_dot_b,d, the line-of-sight velocity [m/s].
+        orientation: sigma_o,d, the line-of-sight course chi_d [rad].
+        orientation_rate: sigma_dot_o,d [rad/s].
+        speed: U(s) of the speed profile [m/s].
+        path_heading: tangent angle gamma at ``s`` [rad].
+        curvature: path curvature at ``s`` [1/m] (0 on the extensions).
+        cross_track: signed cross-track error e [m] (positive left of the path).
+        to_go: distance left to the path's end along it [m] (<= 0 past it).
+        aim: the point Delta ahead of ``point`` along the tangent [m], the
+            line of sight's aim.
+    """
+
+    s: float
+    point: tuple[float, float]
+    velocity: tuple[float, float]
+    orientation: float
+    orientation_rate: float
+    speed: float
+    path_heading: float
+    curvature: float
+    cross_track: float
+    to_go: float
+    aim: tuple[float, float]
+
+
+def los_reference(
+    path: Path,
+    position: tuple[float, float],
+    lookahead_m: float,
+    profile: SpeedProfile,
+    s_min: float = -math.inf,
+    s_max: float = math.inf,
+) -> GuidanceReference:
+    """Line-of-sight references for a barycenter at ``position`` [m].
+
+    Args:
+        path: the path to follow.
+        position: the formation's barycenter sigma_b [m].
+        lookahead_m: Delta [m], > 0.
+        profile: the speed profile.
+        s_min: start of the closest-point search window on the path [m].
+        s_max: end of that window [m].
+
+    Raises:
+        StateError: ``position`` is not finite.
+        ConfigError: ``lookahead_m`` is not positive.
+    """
+    delta = require_positive("los.lookahead_m", lookahead_m)
+    proj = path.project(position, s_min, s_max)
+    gamma = proj.heading
+    e = proj.cross_track
+    s_ext = proj.s + proj.along_track
+    on_path = 0.0 <= s_ext <= path.length
+    kappa = proj.curvature if on_path else 0.0
+    tx, ty = math.cos(gamma), math.sin(gamma)
+    px = proj.point[0] + proj.along_track * tx
+    py = proj.point[1] + proj.along_track * ty
+    to_go = path.length - s_ext
+    u = profile.speed(to_go)
+    chi = gamma - math.atan2(e, delta)
+    vx, vy = u * math.cos(chi), u * math.sin(chi)
+    # rate of chi along the closed-loop motion: path turn rate + line-of-sight term
+    shrink = max(1.0 - kappa * e, 0.1)
+    s_dot = u * math.cos(chi - gamma) / shrink
+    rate = kappa * s_dot + delta * u * e / (e * e + delta * delta) ** 1.5
+    return GuidanceReference(
+        s=s_ext,
+        point=(px, py),
+        velocity=(vx, vy),
+        orientation=chi,
+        orientation_rate=rate,
+        speed=u,
+        path_heading=gamma,
+        curvature=kappa,
+        cross_track=e,
+        to_go=to_go,
+        aim=(px + delta * tx, py + delta * ty),
+    )
+
+
+class LosFollower:
+    """Follows one path: line-of-sight references with a forward-moving search window.
+
+    The closest point is searched over the whole path at the first call, then
+    from ``back_m`` behind the last one to ``window_m`` ahead of it, so that
+    the reference keeps to the stretch the formation is on where the path
+    passes near itself (a loop of a Dubins word, the final leg running back
+    past an earlier turn).
+
+    Args:
+        path: the path.
+        lookahead_m: Delta [m].
+        profile: the speed profile.
+        window_m: search window ahead of the last closest point [m].
+        back_m: search window behind it [m].
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        lookahead_m: float,
+        profile: SpeedProfile,
+        window_m: float = 30.0,
+        back_m: float = 2.0,
+    ) -> None:
+        self.path = path
+        self.lookahead_m = require_positive("los.lookahead_m", lookahead_m)
+        self.profile = profile
+        self.window_m = require_positive("los.window_m", window_m)
+        self.back_m = require_nonnegative("los.back_m", back_m)
+        self.last_s: float | None = None
+
+    @classmethod
+    def from_config(cls, path: Path, config: GuidanceConfig) -> LosFollower:
+        """A follower with ``config``'s look-ahead, speed profile and search window."""
+        return cls(
+            path,
+            config.lookahead_m,
+            SpeedProfile.from_config(config),
+            window_m=config.projection_window_m,
+        )
+
+    def reference(self, position: tuple[float, float]) -> GuidanceReference:
+        """References for the barycenter at ``position`` [m]; moves the search window on."""
+        if self.last_s is None:
+            lo, hi = -math.inf, math.inf
+        else:
+            base = min(max(self.last_s, 0.0), self.path.length)
+            lo, hi = base - self.back_m, base + self.window_m
+        ref = los_reference(self.path, position, self.lookahead_m, self.profile, lo, hi)
+        self.last_s = ref.s
+        return ref
+
+
+@dataclass(frozen=True)
+class PathStatus:
+    """How the formation is doing on its path: the inputs of a re-plan decision.
+
+    Attributes:
+        cross_track: signed cross-track error [m].
+        to_go: distance left to the end of the path [m] (<= 0 past it).
+        progress: along-track progress over the window [m] (since the first
+            sample while the window is not yet full).
+        window_full: the samples span the whole window.
+        off_path: |cross_track| exceeds the re-plan threshold.
+        stalled: the window is full and ``progress`` is below the least progress.
+        finished: the end of the path has been passed.
+    """
+
+    cross_track: float
+    to_go: float
+    progress: float
+    window_full: bool
+    off_path: bool
+    stalled: bool
+    finished: bool
+
+    @property
+    def replan(self) -> bool:
+        """True when a new path should be planned from where the formation is."""
+        return self.off_path or (self.stalled and not self.finished)
+
+
+class ProgressMonitor:
+    """Cross-track error and along-track progress over a sliding window.
+
+    Args:
+        window_s: length of the window [s].
+        min_progress_m: least along-track progress over a full window [m].
+        max_cross_track_m: cross-track error beyond which the formation is off its path [m].
+    """
+
+    def __init__(self, window_s: float, min_progress_m: float, max_cross_track_m: float) -> None:
+        self.window_s = require_positive("progress.window_s", window_s)
+        self.min_progress_m = require_positive("progress.min_progress_m", min_progress_m)
+        self.max_cross_track_m = require_positive("progress.max_cross_track_m", max_cross_track_m)
+        self._samples: deque[tuple[float, float]] = deque()
+
+    @classmethod
+    def from_config(cls, config: GuidanceConfig) -> ProgressMonitor:
+        """A monitor with ``config``'s stall window, least progress and cross-track threshold."""
+        return cls(config.stall_window_s, config.stall_progress_m, config.replan_cross_track_m)
+
+    def reset(self) -> None:
+        """Forget the samples (a new path)."""
+        self._samples.clear()
+
+    def update(self, t: float, ref: GuidanceReference) -> PathStatus:
+        """Add the reference of time ``t`` [s] and return the status.
+
+        Raises:
+            StateError: ``t`` goes back in time.
+        """
+        if self._samples and t < self._samples[-1][0]:
+            raise StateError("progress.t", t, "time went back")
+        self._samples.append((t, ref.s))
+        while len(self._samples) > 1 and self._samples[1][0] <= t - self.window_s:
+            self._samples.popleft()
+        t0, s0 = self._samples[0]
+        full = t - t0 >= self.window_s - 1e-9
+        progress = ref.s - s0
+        return PathStatus(
+            cross_track=ref.cross_track,
+            to_go=ref.to_go,
+            progress=progress,
+            window_full=full,
+            off_path=abs(ref.cross_track) > self.max_cross_track_m,
+            stalled=full and progress < self.min_progress_m,
+            finished=ref.to_go <= 0.0,
+        )
