@@ -7,6 +7,9 @@ the ones before it):
   phase, frames and the hull's parameters (no dependencies);
 * :mod:`hqp_caging.control`: tasks (one per module), the NSB and HQP mergers,
   the HQP backends and the low-level heading/surge loop;
+* :mod:`hqp_caging.guidance`: paths the formation can fly (Dubins paths to a
+  straight final leg, clear of obstacles) and the line-of-sight references
+  that follow them (depends on :mod:`hqp_caging.interfaces` only);
 * :mod:`hqp_caging.mission`: supervisor, agent (one vessel's tick), peer and
   target trackers;
 * :mod:`hqp_caging.sim`: plant, sensors, estimator, environment, rope, object,
