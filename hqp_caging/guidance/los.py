@@ -11,11 +11,17 @@ orientation tasks (the tasks' desired values and rates):
   ahead along the tangent: chi_d = gamma - atan(e / Delta);
 * the desired barycenter velocity is sigma_dot_b,d = U(s) [cos chi_d, sin chi_d],
   with U(s) the speed profile;
-* the desired formation orientation is sigma_o,d = chi_d (the formation faces
-  along its desired velocity; on the path, chi_d is the path's tangent angle,
-  sigma_o = atan2(d_y, d_x) + pi/2 with d = p_s - p_p), with the rate
-  sigma_dot_o,d = kappa ds/dt + Delta U e / (e^2 + Delta^2)^(3/2), the rate of
-  chi_d along the closed-loop motion.
+* the desired formation orientation is the path's tangent angle,
+  sigma_o,d = gamma (sigma_o = atan2(d_y, d_x) + pi/2 with d = p_s - p_p: the
+  formation faces along the path), with the rate sigma_dot_o,d = kappa ds/dt,
+  ds/dt = U cos(chi_d - gamma) / (1 - kappa e). Off the path the formation
+  keeps facing along it while its barycenter closes on it at the course chi_d
+  (|chi_d - gamma| < pi/2, so the velocity stays ahead of the no-backward
+  bound's axis); facing along chi_d instead would pass the cross-track
+  error's noise on to the orientation task, which the boats answer by
+  slowing the inner one. The course and its closed-loop rate
+  d chi_d / dt = kappa ds/dt + Delta U e / (e^2 + Delta^2)^(3/2) are returned
+  too, for a single vehicle that steers its heading to the course.
 
 A point moving at sigma_dot_b,d has de/dt = U sin(chi_d - gamma)
 = -U e / sqrt(e^2 + Delta^2): the cross-track error decays on lines and arcs
@@ -99,8 +105,10 @@ class GuidanceReference:
             its ends [m] (negative before the start, > length past the end).
         point: sigma_b,d, the closest point of the (extended) path [m].
         velocity: sigma_dot_b,d, the line-of-sight velocity [m/s].
-        orientation: sigma_o,d, the line-of-sight course chi_d [rad].
-        orientation_rate: sigma_dot_o,d [rad/s].
+        orientation: sigma_o,d, the path's tangent angle gamma at ``s`` [rad].
+        orientation_rate: sigma_dot_o,d = kappa ds/dt [rad/s].
+        course: the line-of-sight course chi_d, direction of ``velocity`` [rad].
+        course_rate: d chi_d / dt along the closed-loop motion [rad/s].
         speed: U(s) of the speed profile [m/s].
         path_heading: tangent angle gamma at ``s`` [rad].
         curvature: path curvature at ``s`` [1/m] (0 on the extensions).
@@ -115,6 +123,8 @@ class GuidanceReference:
     velocity: tuple[float, float]
     orientation: float
     orientation_rate: float
+    course: float
+    course_rate: float
     speed: float
     path_heading: float
     curvature: float
@@ -159,16 +169,18 @@ def los_reference(
     u = profile.speed(to_go)
     chi = gamma - math.atan2(e, delta)
     vx, vy = u * math.cos(chi), u * math.sin(chi)
-    # rate of chi along the closed-loop motion: path turn rate + line-of-sight term
+    # the path's turn rate at the closest point, and the course's (+ line-of-sight term)
     shrink = max(1.0 - kappa * e, 0.1)
-    s_dot = u * math.cos(chi - gamma) / shrink
-    rate = kappa * s_dot + delta * u * e / (e * e + delta * delta) ** 1.5
+    turn = kappa * u * math.cos(chi - gamma) / shrink
+    course_rate = turn + delta * u * e / (e * e + delta * delta) ** 1.5
     return GuidanceReference(
         s=s_ext,
         point=(px, py),
         velocity=(vx, vy),
-        orientation=chi,
-        orientation_rate=rate,
+        orientation=gamma,
+        orientation_rate=turn,
+        course=chi,
+        course_rate=course_rate,
         speed=u,
         path_heading=gamma,
         curvature=kappa,
@@ -181,8 +193,9 @@ def los_reference(
 class LosFollower:
     """Follows one path: line-of-sight references with a forward-moving search window.
 
-    The closest point is searched over the whole path at the first call, then
-    from ``back_m`` behind the last one to ``window_m`` ahead of it, so that
+    The closest point is searched from ``back_m`` behind the last one (at the
+    first call: ``s0``, the path's start by default, where a plan from the
+    formation's pose begins) to ``window_m`` ahead of it, so that
     the reference keeps to the stretch the formation is on where the path
     passes near itself (a loop of a Dubins word, the final leg running back
     past an earlier turn).
@@ -193,6 +206,8 @@ class LosFollower:
         profile: the speed profile.
         window_m: search window ahead of the last closest point [m].
         back_m: search window behind it [m].
+        s0: arc length to search from at the first call [m] (None: the whole
+            path, for a formation that may be anywhere along it).
     """
 
     def __init__(
@@ -202,13 +217,14 @@ class LosFollower:
         profile: SpeedProfile,
         window_m: float = 30.0,
         back_m: float = 2.0,
+        s0: float | None = 0.0,
     ) -> None:
         self.path = path
         self.lookahead_m = require_positive("los.lookahead_m", lookahead_m)
         self.profile = profile
         self.window_m = require_positive("los.window_m", window_m)
         self.back_m = require_nonnegative("los.back_m", back_m)
-        self.last_s: float | None = None
+        self.last_s: float | None = s0
 
     @classmethod
     def from_config(cls, path: Path, config: GuidanceConfig) -> LosFollower:

@@ -68,7 +68,7 @@ def fly_unicycle(
     for _ in range(int(seconds / DT)):
         ref = follower.reference((x, y))
         refs.append(ref)
-        r = ref.orientation_rate + heading_gain * wrap_angle(ref.orientation - psi)
+        r = ref.course_rate + heading_gain * wrap_angle(ref.course - psi)
         r = max(-turn_rate_max, min(turn_rate_max, r))
         psi += r * DT
         x += ref.speed * math.cos(psi) * DT
@@ -121,13 +121,15 @@ def test_unicycle_converges_from_off_path_starts(path: Path, start: Pose) -> Non
     assert max(abs(r.cross_track) for r in tail) < 0.2
 
 
-def test_on_the_path_the_orientation_is_the_tangent() -> None:
-    """With no cross-track error sigma_o,d is the path's tangent angle and the rate U kappa."""
+def test_on_the_path_orientation_and_course_are_the_tangent() -> None:
+    """With no cross-track error sigma_o,d and chi_d are the tangent angle, their rates U kappa."""
     path = circle(25.0)
     ref = los_reference(path, (0.0, 25.0), DELTA, PROFILE)
     assert ref.cross_track == pytest.approx(0.0, abs=1e-9)
     assert ref.orientation == pytest.approx(math.pi)  # at the top, heading west
+    assert ref.course == pytest.approx(math.pi)
     assert ref.orientation_rate == pytest.approx(PROFILE.cruise_mps / 25.0)
+    assert ref.course_rate == pytest.approx(PROFILE.cruise_mps / 25.0)
     assert ref.velocity == pytest.approx((-PROFILE.cruise_mps, 0.0), abs=1e-12)
     assert ref.point == pytest.approx((0.0, 25.0))
 
@@ -137,7 +139,9 @@ def test_line_of_sight_course_aims_delta_ahead() -> None:
     ref = los_reference(straight(), (-6.0, 50.0), DELTA, PROFILE)
     assert ref.cross_track == pytest.approx(6.0)  # west of a path heading north is left
     assert ref.aim == pytest.approx((0.0, 50.0 + DELTA))
-    assert ref.orientation == pytest.approx(math.atan2(DELTA, 6.0))
+    assert ref.course == pytest.approx(math.atan2(DELTA, 6.0))
+    assert ref.orientation == pytest.approx(math.pi / 2)  # the formation faces along the path
+    assert ref.orientation_rate == 0.0
     assert math.hypot(*ref.velocity) == pytest.approx(ref.speed)
 
 
@@ -181,6 +185,17 @@ def test_arrival_on_the_final_leg_is_slow() -> None:
     assert at_end.speed == pytest.approx(PROFILE.arrival_mps, abs=0.01)
 
 
+def test_follower_starts_at_the_path_start() -> None:
+    """The first closest point is searched near s0 = 0, not where another stretch is nearer."""
+    r = 24.0
+    path = Path.chain(Pose(0.0, 0.0, math.pi / 2), [(0.0, 20.0), (1.0 / r, 2.0 * math.pi * r)])
+    q = (-5.0, 0.0)  # 5 m from the start, 3.6 m from the circle's far side
+    assert LosFollower(path, DELTA, PROFILE, s0=None).reference(q).s > 100.0
+    ref = LosFollower(path, DELTA, PROFILE).reference(q)
+    assert ref.s == pytest.approx(0.0)
+    assert ref.cross_track == pytest.approx(5.0)
+
+
 def test_follower_keeps_to_its_stretch_of_a_hairpin() -> None:
     """Where the path comes back past itself the follower does not jump to the return leg."""
     path = Path.chain(
@@ -201,6 +216,8 @@ def _ref(s: float, e: float) -> GuidanceReference:
         velocity=(0.0, 0.5),
         orientation=math.pi / 2,
         orientation_rate=0.0,
+        course=math.pi / 2,
+        course_rate=0.0,
         speed=0.5,
         path_heading=math.pi / 2,
         curvature=0.0,
