@@ -45,6 +45,7 @@ from hqp_caging.guidance import (
     goal_approach_heading,
     object_approach_heading,
     path_clearance,
+    plan_best,
     plan_with,
 )
 from hqp_caging.interfaces.geometry import wrap_angle
@@ -116,17 +117,28 @@ def plan_mission(out: FsPath) -> None:
     goal = (40.0, 75.0)
     current = (0.05, 0.02)
     h_obj = object_approach_heading(obj, goal, math.atan2(obj[1], obj[0]))
-    approach = plan_with(
-        CFG,
-        start,
-        obj,
-        h_obj,
-        final_leg_m=CFG.approach_leg_m,
-        keep_clear_before_leg=[Circle(obj[0], obj[1], 0.4)],
+    keep_clear = [Circle(obj[0], obj[1], 0.4)]
+    approach = plan_best(
+        CFG, start, obj, h_obj, final_leg_m=CFG.approach_leg_m, keep_clear_before_leg=keep_clear
+    )
+    preferred = plan_with(
+        CFG, start, obj, h_obj, final_leg_m=CFG.approach_leg_m, keep_clear_before_leg=keep_clear
     )
     h_goal = goal_approach_heading(goal, obj, current, CFG.current_threshold_mps)
-    transport = plan_with(CFG, Pose(obj[0], obj[1], h_obj), goal, h_goal)
+    transport = plan_best(CFG, approach.path.end, goal, h_goal)
     fig, ax = plt.subplots(figsize=(7.0, 7.0))
+    _draw_path(
+        ax,
+        preferred.path,
+        color="tab:blue",
+        lw=1.0,
+        ls=":",
+        label=f"approach on exactly {math.degrees(h_obj):.0f} deg: {preferred.path.length:.0f} m",
+    )
+    print(
+        f"approach on the bearing to the goal: {preferred.path.length:.1f} m; chosen heading "
+        f"{math.degrees(approach.approach_heading):.0f} deg: {approach.path.length:.1f} m"
+    )
     for p, color, name in ((approach.path, "tab:blue", "approach"),
                            (transport.path, "tab:green", "transport")):  # fmt: skip
         _corridor(ax, p, CFG.formation_half_width_m, color)
@@ -148,7 +160,7 @@ def plan_mission(out: FsPath) -> None:
         color="tab:cyan",
     )
     ax.set_title(
-        f"Approach on the heading to the goal, final leg with the current\n"
+        f"Approach leading on towards the goal, final leg with the current\n"
         f"R = {CFG.turning_radius_m:.0f} m, legs {CFG.approach_leg_m:.0f} m / "
         f"{CFG.final_leg_m:.0f} m (thick), corridor = formation half-width"
     )

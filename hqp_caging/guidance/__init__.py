@@ -44,7 +44,7 @@ from hqp_caging.guidance.planner import (
     PlannedPath,
     heading_candidates,
     plan,
-    plan_any,
+    plan_best,
     plan_with,
 )
 
@@ -75,7 +75,7 @@ __all__ = [
     "object_approach_heading",
     "path_clearance",
     "plan",
-    "plan_any",
+    "plan_best",
     "plan_with",
     "shortest_dubins",
 ]

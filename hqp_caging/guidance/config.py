@@ -53,11 +53,14 @@ class GuidanceConfig:
             planner tries when the preferred one is blocked [rad].
         heading_max_deviation_rad: largest deviation of an alternative approach
             heading from the preferred one [rad], <= pi.
+        heading_cost_m_per_rad: cost of deviating from the preferred approach
+            heading, in metres of path per radian [m/rad]: the planner takes a
+            heading that far off only if the path is that much shorter.
     """
 
-    turning_radius_m: float = 12.0
-    cruise_speed_mps: float = 0.6
-    arrival_speed_mps: float = 0.15
+    turning_radius_m: float = 20.0
+    cruise_speed_mps: float = 0.8
+    arrival_speed_mps: float = 0.2
     final_leg_m: float = 15.0
     approach_leg_m: float = 12.0
     slowdown_m: float = 12.0
@@ -73,6 +76,7 @@ class GuidanceConfig:
     projection_window_m: float = 30.0
     heading_step_rad: float = math.pi / 12.0
     heading_max_deviation_rad: float = math.pi / 2.0
+    heading_cost_m_per_rad: float = 40.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -96,6 +100,7 @@ class GuidanceConfig:
             "clearance_margin_m",
             "current_threshold_mps",
             "heading_max_deviation_rad",
+            "heading_cost_m_per_rad",
         ):
             require_nonnegative(f"guidance.{name}", getattr(self, name))
         if isinstance(self.via_angles, bool) or not (

@@ -21,8 +21,8 @@ rope stay clear too). The search, in order:
   checked for clearance only when the search reaches it.
 
 When nothing is clear, :class:`~hqp_caging.errors.GuidanceError` says why.
-:func:`plan_any` tries alternative approach headings, nearest to the preferred
-one first.
+:func:`plan_best` tries approach headings around the preferred one and keeps
+the cheapest plan (length plus a cost per radian of deviation).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ from hqp_caging.guidance.obstacles import Boundary, Circle, circle_gaps, clearan
 from hqp_caging.guidance.path import Path, Pose, Segment, line
 from hqp_caging.interfaces.geometry import wrap_angle
 
-__all__ = ["PlannedPath", "heading_candidates", "plan", "plan_any", "plan_with"]
+__all__ = ["PlannedPath", "heading_candidates", "plan", "plan_best", "plan_with"]
 
 #: Spacing of the first, coarse clearance pass over a candidate path [m].
 _COARSE_STEP_M = 2.0
@@ -341,7 +341,7 @@ def plan_with(
     )
 
 
-def plan_any(
+def plan_best(
     config: GuidanceConfig,
     start: Pose,
     goal: tuple[float, float],
@@ -352,20 +352,31 @@ def plan_any(
     final_leg_m: float | None = None,
     keep_clear_before_leg: Sequence[Circle] = (),
 ) -> PlannedPath:
-    """The first clear plan over approach headings nearest to ``preferred_heading``.
+    """The cheapest clear plan over approach headings around ``preferred_heading``.
 
     Tries :func:`heading_candidates` (``config.heading_step_rad`` apart, up to
-    ``config.heading_max_deviation_rad`` either side) in order.
+    ``config.heading_max_deviation_rad`` either side) and keeps the plan of
+    least cost = length [m] + ``config.heading_cost_m_per_rad`` x |deviation
+    from the preferred heading| [rad]: the preferred heading where it costs
+    little, a nearby one where the preferred one is blocked or would need a
+    loop. Candidates whose deviation alone, plus the straight distance to the
+    goal, already costs more than the best plan are not planned.
 
     Raises:
         GuidanceError: no heading gives a clear path (the preferred heading's reason).
     """
     first: GuidanceError | None = None
+    best: tuple[float, PlannedPath] | None = None
+    chord = math.dist(start.point, goal)
+    w = config.heading_cost_m_per_rad
     for heading in heading_candidates(
         preferred_heading, config.heading_step_rad, config.heading_max_deviation_rad
     ):
+        dev = abs(wrap_angle(heading - preferred_heading))
+        if best is not None and chord + w * dev >= best[0]:
+            break  # candidates come nearest first: no later one can be cheaper
         try:
-            return plan_with(
+            planned = plan_with(
                 config,
                 start,
                 goal,
@@ -377,6 +388,12 @@ def plan_any(
             )
         except GuidanceError as exc:
             first = first or exc
+            continue
+        cost = planned.path.length + w * dev
+        if best is None or cost < best[0]:
+            best = (cost, planned)
+    if best is not None:
+        return best[1]
     assert first is not None
     raise GuidanceError(
         first.start, first.goal, f"{first.reason}; and for every other approach heading tried"

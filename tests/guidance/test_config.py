@@ -29,6 +29,7 @@ POSITIVE = [
         "clearance_margin_m",
         "current_threshold_mps",
         "heading_max_deviation_rad",
+        "heading_cost_m_per_rad",
         "via_angles",
     )
 ]
@@ -44,7 +45,12 @@ def test_positive_fields_reject_non_positive_values(name: str, bad: float) -> No
 
 @pytest.mark.parametrize(
     "name",
-    ["formation_half_width_m", "clearance_margin_m", "current_threshold_mps"],
+    [
+        "formation_half_width_m",
+        "clearance_margin_m",
+        "current_threshold_mps",
+        "heading_cost_m_per_rad",
+    ],
 )
 def test_nonnegative_fields(name: str) -> None:
     """Zero is accepted, a negative value is not."""

@@ -14,7 +14,7 @@ from hqp_caging.guidance.config import GuidanceConfig
 from hqp_caging.guidance.dubins import shortest_dubins
 from hqp_caging.guidance.obstacles import Boundary, Circle, path_clearance
 from hqp_caging.guidance.path import Path, Pose
-from hqp_caging.guidance.planner import heading_candidates, plan, plan_any, plan_with
+from hqp_caging.guidance.planner import heading_candidates, plan, plan_best, plan_with
 from hqp_caging.interfaces.geometry import wrap_angle
 from tests.guidance.strategies import coords, headings, poses
 
@@ -169,16 +169,42 @@ def test_boxed_in_start_raises_guidance_error() -> None:
         plan_with(CFG, Pose(0.0, 0.0, 0.0), (0.0, 120.0), math.pi / 2, ring)
 
 
-def test_plan_any_falls_back_to_a_nearby_heading() -> None:
+def test_plan_best_falls_back_to_a_nearby_heading() -> None:
     """When the preferred final leg is blocked, the nearest clear heading is taken."""
     goal = (0.0, 100.0)
     blocker = Circle(0.0, 100.0 - 20.0, 1.0)  # on the preferred leg (heading north)
-    planned = plan_any(CFG, Pose(0.0, 0.0, math.pi / 2), goal, math.pi / 2, [blocker])
+    planned = plan_best(CFG, Pose(0.0, 0.0, math.pi / 2), goal, math.pi / 2, [blocker])
     dev = abs(wrap_angle(planned.approach_heading - math.pi / 2))
     assert 0.0 < dev <= CFG.heading_max_deviation_rad + 1e-9
     assert path_clearance(planned.path, [blocker], step=0.02).gap >= CFG.clearance_m - 1e-9
     with pytest.raises(GuidanceError, match="every other approach heading"):
-        plan_any(CFG, Pose(0.0, 0.0, math.pi / 2), goal, math.pi / 2, [Circle(0.0, 100.0, 2.0)])
+        plan_best(CFG, Pose(0.0, 0.0, math.pi / 2), goal, math.pi / 2, [Circle(0.0, 100.0, 2.0)])
+
+
+def test_plan_best_trades_heading_for_length() -> None:
+    """A preferred heading that needs a loop gives way to a nearby one with a far shorter path.
+
+    The default scenario's approach: from the boats heading north to the object
+    40 m ahead, on the bearing to the goal, the object kept clear before the leg.
+    """
+    start, obj = Pose(0.0, 0.0, math.pi / 2), (8.0, 40.0)
+    h = math.atan2(75.0 - 40.0, 40.0 - 8.0)
+    keep = [Circle(obj[0], obj[1], 0.4)]
+    leg = CFG.approach_leg_m
+    exact = plan_with(CFG, start, obj, h, final_leg_m=leg, keep_clear_before_leg=keep)
+    best = plan_best(CFG, start, obj, h, final_leg_m=leg, keep_clear_before_leg=keep)
+    dev = abs(wrap_angle(best.approach_heading - h))
+    assert best.path.length + CFG.heading_cost_m_per_rad * dev < exact.path.length
+    assert best.path.length < 0.5 * exact.path.length
+    assert dev <= CFG.heading_max_deviation_rad + 1e-9
+    assert path_clearance(Path(best.path.segments[:-1]), keep, step=0.02).gap >= CFG.clearance_m
+    # where the preferred heading is cheap, it is kept
+    free = plan_best(CFG, start, (0.0, 100.0), math.pi / 2)
+    assert free.approach_heading == pytest.approx(math.pi / 2)
+    # a prohibitive deviation cost keeps the preferred heading even with a loop
+    strict = GuidanceConfig(heading_cost_m_per_rad=1e6)
+    kept = plan_best(strict, start, obj, h, final_leg_m=leg, keep_clear_before_leg=keep)
+    assert kept.approach_heading == pytest.approx(h)
 
 
 def test_heading_candidates_nearest_first() -> None:
@@ -204,12 +230,16 @@ def test_invalid_plan_arguments_raise_config_error() -> None:
 @settings(max_examples=25)
 @given(
     st.floats(min_value=-30.0, max_value=30.0),
-    st.floats(min_value=35.0, max_value=90.0),
-    st.floats(min_value=1.0, max_value=8.0),
+    st.floats(min_value=30.0, max_value=60.0),
+    st.floats(min_value=1.0, max_value=6.0),
     headings,
 )
 def test_random_obstacle_keeps_clearance(ox: float, oy: float, r: float, h0: float) -> None:
-    """One random obstacle between start and goal: the path found keeps the clearance."""
+    """One random obstacle between start and goal: the path found keeps the clearance.
+
+    The obstacle's inflated rim ends at least 40 m before the final leg, room
+    enough for any S-bend round it at the default turning radius.
+    """
     obstacle = Circle(ox, oy, r)
     planned = plan_with(CFG, Pose(0.0, 0.0, h0), (0.0, 130.0), math.pi / 2, [obstacle])
     assert path_clearance(planned.path, [obstacle], step=0.02).gap >= CFG.clearance_m - 1e-9
