@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from hqp_caging.control.merger import Role, SpeedModel, VelocityLimits
 from hqp_caging.errors import ConfigError, require_finite, require_positive
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT
+from hqp_caging.interfaces.rope_line import ROPE_LINE
 from hqp_caging.mission.config import GainConfig, SupervisorConfig, SupervisorTuning
 
 __all__ = ["SupervisorSetup"]
@@ -46,7 +47,7 @@ class SupervisorSetup:
     polygon_sides: int = VelocityLimits.polygon_sides
     speed_model: SpeedModel = VelocityLimits.speed_model
     caging: bool = False
-    rope_length_m: float = 20.0
+    rope_length_m: float = ROPE_LINE.length_m
     stern_offset_m: float = -STERN_ATTACHMENT[0]
 
     def __post_init__(self) -> None:
