@@ -37,8 +37,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"{scenario.name}-{controller}"
     label = controller + (f"/{solver}" if controller == "hqp" else "")
     print(f"hqp-caging run: {scenario.name}, {label}, seed {args.seed}")
-    result = run_mission(scenario, controller=controller, solver=solver, seed=args.seed)
-    files = write_outputs(result, out)
+    log = out / "log.mcap"  # written as the mission runs
+    result = run_mission(
+        scenario, controller=controller, solver=solver, seed=args.seed, log_path=log
+    )
+    files = [*write_outputs(result, out, mcap=False), log]
     s = result.summary
     print(
         f"success={s['success']} captured={s['captured']} delivered={s['delivered']} "

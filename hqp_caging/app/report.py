@@ -13,7 +13,6 @@ Figures reproduce the paper's Figures 8-11 from a :class:`MissionResult`:
 from __future__ import annotations
 
 import csv
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -222,16 +221,22 @@ def write_timeseries(result: MissionResult, path: Path) -> Path:
     return path
 
 
-def write_outputs(result: MissionResult, out: Path) -> list[Path]:
-    """Write ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap`` into ``out``."""
+def write_outputs(result: MissionResult, out: Path, mcap: bool = True) -> list[Path]:
+    """Write ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap`` into ``out``.
+
+    ``summary.json`` is written atomically (:func:`hqp_caging.app.logio.write_json_atomic`).
+    With ``mcap=False`` the log is left to whoever streamed it during the run.
+    """
+    from hqp_caging.app.logio import write_json_atomic
     from hqp_caging.app.mcaplog import write_mcap
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
     summary = out / "summary.json"
-    summary.write_text(json.dumps(_clean(result.summary), indent=2, default=_json_default) + "\n")
+    write_json_atomic(summary, _clean(result.summary), indent=2, default=_json_default)
     written.append(summary)
     written.append(write_timeseries(result, out / "timeseries.csv"))
     written.extend(write_figures(result, out))
-    written.append(write_mcap(result, out / "log.mcap"))
+    if mcap:
+        written.append(write_mcap(result, out / "log.mcap"))
     return written

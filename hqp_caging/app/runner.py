@@ -21,6 +21,7 @@ import sys
 import time
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
@@ -101,6 +102,7 @@ def run_mission(
     solver: str | None = None,
     seed: int = 0,
     progress: TextIO | None = sys.stderr,
+    log_path: Path | None = None,
 ) -> MissionResult:
     """Run ``scenario`` and return its :class:`MissionResult`.
 
@@ -110,6 +112,10 @@ def run_mission(
         solver: HQP backend name (default: the scenario's).
         seed: seed of sensor noise, environment and link.
         progress: terminal stream for the progress bar (None: silent).
+        log_path: if given, the MCAP log (:mod:`hqp_caging.app.mcaplog`) is written
+            there as the mission runs (fed every simulated second, on disk at
+            least every wall second), so a killed run leaves a readable log;
+            complete when this returns.
     """
     kind = controller or scenario.controller.kind
     backend = solver or scenario.controller.solver
@@ -180,23 +186,14 @@ def run_mission(
         )
 
     bar = _Progress(mc.duration_s, progress)
+    recorder = _LogFeed(log_path, scenario, sim, agents, rig is not None) if log_path else None
     wall0 = time.perf_counter()
     stop_reason = "time limit reached"
-    while sim.t < mc.duration_s - 1e-9:
-        sim.run(min(1.0, mc.duration_s - sim.t))
-        phases = [a.supervisor.phase for a in agents.values()]
-        bar.update(sim.t, "/".join(p.name for p in phases))
-        if all(p is Phase.DONE for p in phases):
-            stop_reason = "both vessels done"
-            break
-        held = [a for a in agents.values() if not math.isnan(a.hold_since)]
-        if any(sim.t - a.hold_since >= HOLD_ABORT_S for a in held):
-            who = held[0]
-            stop_reason = (
-                f"{who.role} lost its peer ({who.supervisor.transitions[-1][2]}) and held "
-                f"position for {HOLD_ABORT_S:.0f} s"
-            )
-            break
+    try:
+        stop_reason = _run_loop(sim, agents, mc.duration_s, bar, recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
     bar.close()
     wall = time.perf_counter() - wall0
     truth = {role: sim.series(f"{role}.truth").array() for role in agents}
@@ -222,6 +219,72 @@ def run_mission(
     if rig is not None:
         rig.summarize(summary, transitions, goal)
     return MissionResult(scenario, summary, ticks, truth, transitions)
+
+
+def _run_loop(
+    sim: Simulation,
+    agents: dict[str, Agent],
+    duration_s: float,
+    bar: _Progress,
+    recorder: _LogFeed | None,
+) -> str:
+    """Run the simulation a second at a time until the mission ends; returns the stop reason."""
+    while sim.t < duration_s - 1e-9:
+        sim.run(min(1.0, duration_s - sim.t))
+        if recorder is not None:
+            recorder.feed()
+        phases = [a.supervisor.phase for a in agents.values()]
+        bar.update(sim.t, "/".join(p.name for p in phases))
+        if all(p is Phase.DONE for p in phases):
+            return "both vessels done"
+        held = [a for a in agents.values() if not math.isnan(a.hold_since)]
+        if any(sim.t - a.hold_since >= HOLD_ABORT_S for a in held):
+            who = held[0]
+            return (
+                f"{who.role} lost its peer ({who.supervisor.transitions[-1][2]}) and held "
+                f"position for {HOLD_ABORT_S:.0f} s"
+            )
+    return "time limit reached"
+
+
+class _LogFeed:
+    """Feeds a :class:`~hqp_caging.app.mcaplog.MissionLog` from the simulation's records."""
+
+    def __init__(
+        self,
+        path: Path,
+        scenario: Scenario,
+        sim: Simulation,
+        agents: dict[str, Agent],
+        rope: bool,
+    ) -> None:
+        from hqp_caging.app.mcaplog import MissionLog
+
+        self.log = MissionLog(path, scenario, rope)
+        self.sim = sim
+        self.agents = agents
+        self.rope = rope
+
+    def feed(self, final: bool = False) -> None:
+        sim = self.sim
+        truth: dict[str, Any] = {role: sim.series(f"{role}.truth").rows for role in self.agents}
+        if self.rope:
+            truth["rope"] = sim.series("rope").rows
+            truth["rope_nodes"] = sim.series("rope.nodes").rows
+        transitions = [
+            [
+                {"t": round(t, 3), "vessel": role, "state": ph.name, "reason": why}
+                for t, ph, why in a.supervisor.transitions
+            ]
+            for role, a in self.agents.items()
+        ]
+        self.log.feed(truth, [a.ticks for a in self.agents.values()], transitions, final=final)
+
+    def close(self) -> None:
+        try:
+            self.feed(final=True)
+        finally:
+            self.log.close()
 
 
 class ObjectRig:
