@@ -27,7 +27,17 @@ def add_boat_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--peer", required=True, help="peer node's link address HOST:PORT")
     p.add_argument("--listen", required=True, help="this node's link address HOST:PORT")
     p.add_argument("--key", type=Path, default=None, help="shared link key file")
-    p.add_argument("--signing-key", type=Path, default=None, help="MAVLink 2 signing key file")
+    p.add_argument(
+        "--signing-key",
+        type=Path,
+        default=None,
+        help="MAVLink 2 signing key file (required with a mavlink driver)",
+    )
+    p.add_argument(
+        "--insecure-mavlink",
+        action="store_true",
+        help="run the MAVLink link unsigned (warned at start and every minute)",
+    )
     p.add_argument("--config", type=Path, default=None, help="boat configuration TOML")
     p.add_argument(
         "--command",
@@ -93,7 +103,12 @@ def boat_main(args: argparse.Namespace) -> int:
     if args.driver.startswith("mavlink:"):
         from boats.mavlink_driver import MavlinkDriver
 
-        driver = MavlinkDriver(args.driver.removeprefix("mavlink:"), config.driver, signing)
+        driver = MavlinkDriver(
+            args.driver.removeprefix("mavlink:"),
+            config.driver,
+            signing,
+            insecure=bool(args.insecure_mavlink),
+        )
     elif args.driver.startswith("sim"):
         from boats.sim_driver import SimDriver, parse_sim_url
         from boats.vehicle import VehicleFleet
@@ -112,16 +127,24 @@ def boat_main(args: argparse.Namespace) -> int:
         scenario.geo_origin,
         max_age_s=lc.max_age_s,
         max_future_s=lc.max_future_s,
+        limits=lc.limits,
     )
-    node = Node(args.role, scenario, driver, link, config, args.controller, args.solver)
     out = args.out or Path("runs") / f"{scenario.name}-{args.role}"
+    node = Node(args.role, scenario, driver, link, config, args.controller, args.solver, out=out)
     print(
         f"hqp-caging boat: {args.role}, {driver.name}, {mode.value}, link {listen[0]}:"
         f"{link.address[1]} -> {peer[0]}:{peer[1]}",
         flush=True,
     )
     result = node.run()
-    files = write_node_outputs(result, out)
+    try:
+        files = write_node_outputs(result, out)
+    except Exception as exc:  # the streamed records (node.jsonl, log.mcap) are on disk already
+        print(f"hqp-caging boat: error: writing the outputs failed: {exc!r}", file=sys.stderr)
+        return result.status or 1
+    if result.status != 0:
+        print(f"hqp-caging boat: error: {args.role}: {result.stop_reason}", file=sys.stderr)
+        return result.status
     s = result.mission.summary if result.mission is not None else {}
     print(
         f"{args.role}: {result.stop_reason}; success={s.get('success')} "

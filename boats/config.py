@@ -12,7 +12,8 @@ source_system = 245         # this node's MAVLink system id (set SYSID_MYGCS to 
 target_system = 0           # autopilot system id; 0: the first one heard
 connect_timeout_s = 30.0    # wall time to wait for the autopilot
 setpoint_rate_hz = 4.0      # resend rate of setpoints/overrides (> 1 / 3 s guided timeout)
-signing_key = ""            # MAVLink 2 signing key file ("" = unsigned)
+signing_key = ""            # MAVLink 2 signing key file (required unless --insecure-mavlink)
+target_systems = []         # system ids besides the autopilot's allowed to send FOLLOW_TARGET
 
 [driver.stream_rates_hz]    # telemetry requested with SET_MESSAGE_INTERVAL
 GLOBAL_POSITION_INT = 10.0
@@ -23,14 +24,19 @@ GPS_RAW_INT = 2.0
 
 [safety]                    # see boats.safety.SafetyConfig
 link_timeout_s = 2.0
-gps_loss_s = 3.0
+gps_loss_s = 3.0            # age of the last 3D fix (GPS_RAW_INT must stream faster)
 fence_radius_m = 300.0
 fence_center = [0.0, 0.0]
 fence_polygon = []          # [[lat, lon], ...]
+fence_lookahead_s = 2.0     # setpoints that would leave the fence within this are refused
+peer_wait_s = 60.0          # armed and never heard the peer this long: stop and disarm
 
 [link]
 max_age_s = 2.0             # older peer datagrams are stale
 max_future_s = 1.0          # clock-skew bound
+max_peer_speed_mps = 5.0    # faster peer reports are implausible
+max_peer_jump_m = 25.0      # on top of max speed x elapsed time since the last report
+area_radius_m = 1000.0      # peer positions further from the origin are implausible
 ```
 
 Errors raise :class:`~hqp_caging.errors.ConfigError` naming the dotted field.
@@ -42,9 +48,10 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from boats.driver import CommandMode
+from boats.link import PeerLimits
 from boats.safety import SafetyConfig
 from hqp_caging.errors import ConfigError
 
@@ -75,6 +82,7 @@ class DriverConfig(_Model):
     connect_timeout_s: float = Field(default=30.0, gt=0.0)
     setpoint_rate_hz: float = Field(default=4.0, gt=0.34)
     signing_key: str = ""
+    target_systems: tuple[int, ...] = ()
     stream_rates_hz: dict[str, float] = Field(default_factory=lambda: dict(_DEFAULT_STREAMS))
     baud: int = Field(default=57600, gt=0)
 
@@ -83,12 +91,26 @@ class DriverConfig(_Model):
         """The command path as an enum."""
         return CommandMode(self.command)
 
+    @model_validator(mode="after")
+    def _ids(self) -> DriverConfig:
+        if any(not 1 <= i <= 255 for i in self.target_systems):
+            raise ValueError("target_systems are MAVLink system ids, 1-255")
+        return self
+
 
 class LinkCheckConfig(_Model):
-    """Freshness bounds of the peer link [s]."""
+    """Freshness [s] and plausibility bounds of the peer link (see :class:`PeerLimits`)."""
 
     max_age_s: float = Field(default=2.0, gt=0.0)
     max_future_s: float = Field(default=1.0, ge=0.0)
+    max_peer_speed_mps: float = Field(default=PeerLimits.max_speed_mps, gt=0.0)
+    max_peer_jump_m: float = Field(default=PeerLimits.max_jump_m, ge=0.0)
+    area_radius_m: float = Field(default=PeerLimits.area_radius_m, gt=0.0)
+
+    @property
+    def limits(self) -> PeerLimits:
+        """The plausibility bounds."""
+        return PeerLimits(self.max_peer_speed_mps, self.max_peer_jump_m, self.area_radius_m)
 
 
 class BoatConfig(_Model):
@@ -97,6 +119,16 @@ class BoatConfig(_Model):
     driver: DriverConfig = DriverConfig()
     safety: SafetyConfig = SafetyConfig()
     link: LinkCheckConfig = LinkCheckConfig()
+
+    @model_validator(mode="after")
+    def _gps_stream(self) -> BoatConfig:
+        hz = self.driver.stream_rates_hz.get("GPS_RAW_INT", 0.0)
+        if not hz * self.safety.gps_loss_s > 1.0:
+            raise ValueError(
+                "driver.stream_rates_hz.GPS_RAW_INT must be faster than 1 / safety.gps_loss_s "
+                "(GPS loss is judged on the age of the last GPS_RAW_INT)"
+            )
+        return self
 
 
 def parse_boat_config(data: dict[str, Any]) -> BoatConfig:

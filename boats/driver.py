@@ -30,7 +30,7 @@ from __future__ import annotations
 import enum
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 from boats.frames import ned_to_enu_velocity, ned_yaw_to_enu
@@ -39,6 +39,7 @@ from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.interfaces.geodesy import GeoOrigin
 
 __all__ = [
+    "CommandEvent",
     "CommandMode",
     "Driver",
     "Health",
@@ -142,10 +143,12 @@ class Health:
         link_age_s: vehicle time since the last message from the autopilot [s],
             measured on the wall clock times the observed clock rate.
         clock_rate: observed vehicle seconds per wall second (the speed-up).
-        gps_lost_s: vehicle time since the last sample with a 3D fix [s] (0 with a fix).
+        gps_lost_s: age of the last GPS sample with a 3D fix [s, vehicle time], whatever
+            else arrives (a GPS stream that stops ages it as a lost fix does).
         messages: messages received.
-        rejected: messages rejected (bad CRC, bad signature).
+        rejected: messages rejected (bad CRC, bad or missing signature, ...).
         notes: last status texts from the autopilot.
+        rejected_by: rejections by reason.
     """
 
     connected: bool
@@ -155,6 +158,23 @@ class Health:
     messages: int = 0
     rejected: int = 0
     notes: tuple[str, ...] = field(default_factory=tuple)
+    rejected_by: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CommandEvent:
+    """The outcome of a command sent without waiting (:meth:`Driver.request_mode`, ...).
+
+    Attributes:
+        command: what was asked, e.g. ``"set_mode(HOLD)"`` or ``"disarm"``.
+        outcome: ``"accepted"``, ``"refused"`` or ``"no_ack"`` (no acknowledgement
+            after the retries).
+        detail: the autopilot's result or a reason.
+    """
+
+    command: str
+    outcome: str
+    detail: str = ""
 
 
 class Driver(ABC):
@@ -164,14 +184,15 @@ class Driver(ABC):
     name: str = "driver"
 
     @abstractmethod
-    def open(self, timeout_s: float) -> None:
+    def open(self, timeout_s: float, cancel: Callable[[], bool] | None = None) -> None:
         """Connect, wait for the heartbeat and for telemetry.
 
         Args:
             timeout_s: wall-clock bound [s].
+            cancel: polled while waiting; True gives up at once (a signal).
 
         Raises:
-            DriverError: nothing heard in time.
+            DriverError: nothing heard in time, or cancelled.
         """
 
     @abstractmethod
@@ -220,6 +241,22 @@ class Driver(ABC):
         """
 
     @abstractmethod
+    def request_mode(self, mode: str) -> None:
+        """Ask for a Rover mode without waiting; the outcome comes as a :class:`CommandEvent`."""
+
+    @abstractmethod
+    def request_arm(self, arm: bool) -> None:
+        """Ask to arm or disarm without waiting; the outcome comes as a :class:`CommandEvent`."""
+
+    def command_events(self) -> list[CommandEvent]:
+        """Outcomes of the commands sent without waiting since the last call."""
+        return []
+
+    def pending_commands(self) -> int:
+        """Commands sent without waiting whose outcome is not known yet."""
+        return 0
+
+    @abstractmethod
     def send_velocity(self, vx: float, vy: float, heading: float) -> None:
         """Velocity setpoint (GUIDED): world velocity (vx east, vy north) [m/s].
 
@@ -236,7 +273,7 @@ class Driver(ABC):
 
     @abstractmethod
     def stop(self) -> None:
-        """Stop the boat now: zero command, then HOLD mode (best effort, never raises)."""
+        """Stop the boat now: zero command, then ask for HOLD (never blocks, never raises)."""
 
     @abstractmethod
     def close(self) -> None:

@@ -46,7 +46,21 @@ a datagram that fails a check, without raising:
    ``replayed`` (a duplicate and a late, reordered datagram are both counted
    here); a new session is accepted only with a timestamp later than the last
    accepted one, so a restarted peer is heard again while a replay of an
-   older session is not.
+   older session is not;
+7. plausibility (with :class:`PeerLimits`, not for safety-stop datagrams): a
+   speed above ``max_speed_mps`` -> ``too_fast``; a position further than
+   ``area_radius_m`` from the local origin (the mission area) ->
+   ``out_of_area``; a position further from the last accepted one of the same
+   session than the peer could have gone (``max_speed_mps`` x the time
+   between the two stamps + ``max_jump_m``) -> ``jumped``. An authentic
+   message may still carry nonsense (a fault on the sender); these keep it
+   from dragging the formation.
+
+Rejections are counted by reason (:attr:`LinkStats.rejected`) and reported
+in one WARNING line with the counts at most once per second
+(:class:`~boats.rejects.RejectLog`). :meth:`PeerLink.receive` handles at most
+``max_batch`` datagrams and ``max_batch_s`` of work per call and leaves the
+rest for the next call, so no input rate can stretch a control period.
 
 Datagrams with the safety-stop flag are authentic but are not handed to the
 supervisor (counted as ``peer_stopped``): the peer then falls silent for the
@@ -67,11 +81,13 @@ import math
 import secrets
 import socket
 import struct
+import time
 from collections import Counter
 from dataclasses import dataclass, field
 
 from boats.errors import PacketError
 from boats.frames import deg_to_e7, e7_to_deg, enu_to_ned_velocity, ned_to_enu_velocity
+from boats.rejects import RejectLog
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geodesy import GeoOrigin
 from hqp_caging.interfaces.geometry import compass_deg_to_yaw, yaw_to_compass_deg
@@ -86,6 +102,7 @@ __all__ = [
     "VERSION",
     "LinkReceiver",
     "LinkStats",
+    "PeerLimits",
     "PeerLink",
     "WireState",
     "decode",
@@ -117,6 +134,9 @@ STOP_CODES: dict[int, str] = {
     3: "geofence",
     4: "operator stop",
     5: "autopilot fault",
+    6: "invalid command",
+    7: "node fault",
+    8: "peer never heard",
 }
 _STOP_NUMBERS = {v: k for k, v in STOP_CODES.items()}
 
@@ -130,7 +150,30 @@ REJECT_REASONS = (
     "stale",
     "future",
     "replayed",
+    "too_fast",
+    "out_of_area",
+    "jumped",
 )
+#: Datagrams handled per :meth:`PeerLink.receive` call, at most.
+MAX_BATCH = 256
+#: Work per :meth:`PeerLink.receive` call, at most [s, wall].
+MAX_BATCH_S = 0.005
+
+
+@dataclass(frozen=True)
+class PeerLimits:
+    """Plausibility bounds of an authentic peer message (step 7 of the module docstring).
+
+    Attributes:
+        max_speed_mps: fastest credible peer speed [m/s] (the hull's top speed with margin).
+        max_jump_m: position change allowed on top of ``max_speed_mps`` x elapsed time [m]
+            (GPS jumps, the sender's latency compensation).
+        area_radius_m: the mission area, a circle about the local origin [m].
+    """
+
+    max_speed_mps: float = 5.0
+    max_jump_m: float = 25.0
+    area_radius_m: float = 1000.0
 
 
 @dataclass(frozen=True)
@@ -287,17 +330,25 @@ class LinkStats:
 
 
 class LinkReceiver:
-    """Authentication, freshness and replay checks of one receiving node.
+    """Authentication, freshness, replay and plausibility checks of one receiving node.
 
     Args:
         role: the receiver's own role (packets from it are reflections).
         key: the link key.
         max_age_s: datagrams older than this are stale [s].
         max_future_s: datagrams stamped further ahead are rejected [s] (clock skew bound).
+        origin: local frame origin; with ``limits``, enables the plausibility checks.
+        limits: plausibility bounds (None: no plausibility checks).
     """
 
     def __init__(
-        self, role: str, key: bytes, max_age_s: float = 2.0, max_future_s: float = 1.0
+        self,
+        role: str,
+        key: bytes,
+        max_age_s: float = 2.0,
+        max_future_s: float = 1.0,
+        origin: GeoOrigin | None = None,
+        limits: PeerLimits | None = None,
     ) -> None:
         if role not in _ROLES:
             raise ConfigError("role", role, "must be 'port' or 'starboard'")
@@ -305,7 +356,11 @@ class LinkReceiver:
         self.key = key
         self.max_age_s = max_age_s
         self.max_future_s = max_future_s
-        self.stats = LinkStats()
+        self.origin = origin
+        self.limits = limits if origin is not None else None
+        self.rejects = RejectLog("peer link", log)
+        self.stats = LinkStats(rejected=self.rejects.totals)
+        self._anchor: tuple[float, float, float] | None = None  # last accepted x, y, stamp
         self._session: int | None = None
         self._seq = -1
         self._stamp = -math.inf
@@ -329,8 +384,9 @@ class LinkReceiver:
                     raise PacketError("replayed", f"seq {msg.seq} <= {self._seq}")
             elif msg.stamp <= self._stamp:
                 raise PacketError("replayed", "old session")
+            position = self._plausible(msg) if not msg.stopped else None
         except PacketError as exc:
-            self.stats.rejected[exc.reason] += 1
+            self.rejects.count(exc.reason)
             log.debug("peer datagram rejected: %s", exc)
             return None
         if msg.session != self._session:
@@ -339,10 +395,33 @@ class LinkReceiver:
             self.stats.sessions += 1
         self._seq = msg.seq
         self._stamp = msg.stamp
+        if position is not None:
+            self._anchor = (position[0], position[1], msg.stamp)
         if msg.stopped:
             self.stats.peer_stopped += 1
             self.last_stop = msg
         return msg
+
+    def _plausible(self, msg: WireState) -> tuple[float, float] | None:
+        """Step 7: the message's local position, or PacketError; None without limits."""
+        lim, origin = self.limits, self.origin
+        if lim is None or origin is None:
+            return None
+        speed = math.hypot(msg.v_north, msg.v_east)
+        if speed > lim.max_speed_mps:
+            raise PacketError("too_fast", f"{speed:.3g} m/s > {lim.max_speed_mps:g} m/s")
+        x, y = origin.to_local(msg.lat, msg.lon)
+        r = math.hypot(x, y)
+        if not r <= lim.area_radius_m:
+            raise PacketError("out_of_area", f"{r:.0f} m from the origin")
+        anchor = self._anchor if msg.session == self._session else None
+        if anchor is not None:
+            x0, y0, t0 = anchor
+            jump = math.hypot(x - x0, y - y0)
+            allowed = lim.max_speed_mps * max(msg.stamp - t0, 0.0) + lim.max_jump_m
+            if jump > allowed:
+                raise PacketError("jumped", f"{jump:.0f} m from the last report")
+        return x, y
 
     def delivered_seq(self, msg: WireState) -> int:
         """Sequence number for :class:`PeerTracker`: increasing across peer sessions."""
@@ -373,6 +452,9 @@ class PeerLink:
         epoch: Unix time of the node's t = 0 [s]; message stamps are ``epoch + t``.
         max_age_s: stale bound [s].
         max_future_s: clock-skew bound [s].
+        limits: plausibility bounds of the peer's messages (None: not checked).
+        max_batch: datagrams handled per :meth:`receive` call, at most.
+        max_batch_s: work per :meth:`receive` call, at most [s, wall].
     """
 
     def __init__(
@@ -385,13 +467,19 @@ class PeerLink:
         epoch: float = 0.0,
         max_age_s: float = 2.0,
         max_future_s: float = 1.0,
+        limits: PeerLimits | None = None,
+        max_batch: int = MAX_BATCH,
+        max_batch_s: float = MAX_BATCH_S,
     ) -> None:
         self.role = role
         self.peer = peer
         self.key = key
         self.origin = origin
         self.epoch = epoch
-        self.receiver = LinkReceiver(role, key, max_age_s, max_future_s)
+        self.receiver = LinkReceiver(role, key, max_age_s, max_future_s, origin, limits)
+        self.max_batch = max_batch
+        self.max_batch_s = max_batch_s
+        self.send_skipped = 0
         self.session = secrets.randbits(32)
         self._seq = 0
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -418,14 +506,26 @@ class PeerLink:
         return self.sock.fileno()
 
     def send(self, t: float, msg: PeerMessage, stop_code: int = 0) -> None:
-        """Send ``msg`` (made at node time ``t`` [s]); ``stop_code`` > 0 flags a safety stop."""
+        """Send ``msg`` (made at node time ``t`` [s]); ``stop_code`` > 0 flags a safety stop.
+
+        A message without a finite position, velocity and heading (no telemetry
+        yet) is not sent, unless it flags a stop: then it goes with the origin's
+        position, zero velocity and not ready (the peer reads only the stop code).
+        """
+        ready = msg.ready
+        position, velocity, heading = msg.position, msg.velocity, msg.heading
+        if not all(math.isfinite(v) for v in (*position, *velocity, heading, msg.stamp)):
+            if stop_code == 0 or not math.isfinite(msg.stamp):
+                self.send_skipped += 1
+                return
+            position, velocity, heading, ready = (0.0, 0.0), (0.0, 0.0), 0.0, False
         self._seq += 1
-        lat, lon = self.origin.to_geodetic(*msg.position)
-        v_north, v_east = enu_to_ned_velocity(*msg.velocity)
+        lat, lon = self.origin.to_geodetic(*position)
+        v_north, v_east = enu_to_ned_velocity(*velocity)
         wire = WireState(
             sender=self.role,
             phase=msg.phase,
-            ready=msg.ready,
+            ready=ready,
             stopped=stop_code != 0,
             stop_code=stop_code,
             session=self.session,
@@ -435,23 +535,34 @@ class PeerLink:
             lon=lon,
             v_north=v_north,
             v_east=v_east,
-            heading_deg=yaw_to_compass_deg(msg.heading),
+            heading_deg=yaw_to_compass_deg(heading),
             attempt=msg.attempt,
         )
         try:
-            self.sock.sendto(encode(wire, self.key), self.peer)
+            data = encode(wire, self.key)
+        except (struct.error, ValueError, OverflowError) as exc:  # a value out of its field
+            self.stats.send_errors += 1
+            log.warning("peer message not encodable: %s", exc)
+            return
+        try:
+            self.sock.sendto(data, self.peer)
             self.stats.sent += 1
         except OSError as exc:  # peer not up yet (ECONNREFUSED on loopback), no route
             self.stats.send_errors += 1
             log.debug("peer send failed: %s", exc)
 
     def receive(self, t: float) -> list[PeerMessage]:
-        """Check every waiting datagram; the accepted ones as :class:`PeerMessage` (node time)."""
+        """Check the waiting datagrams; the accepted ones as :class:`PeerMessage` (node time).
+
+        Handles at most :attr:`max_batch` datagrams and :attr:`max_batch_s` of
+        wall time per call; the rest stay queued for the next call.
+        """
         out: list[PeerMessage] = []
         now_unix = self.epoch + t
-        while True:
+        deadline = time.perf_counter() + self.max_batch_s
+        for _ in range(self.max_batch):
             try:
-                data = self.sock.recv(65536)
+                data = self.sock.recv(PACKET_SIZE + 1)  # longer datagrams are oversized anyway
             except BlockingIOError:
                 break
             except OSError as exc:
@@ -460,25 +571,28 @@ class PeerLink:
                 log.warning("peer link receive failed: %s", exc)
                 break
             wire = self.receiver.accept(data, now_unix)
-            if wire is None or wire.stopped:
-                continue
-            self.stats.accepted += 1
-            x, y = self.origin.to_local(wire.lat, wire.lon)
-            vx, vy = ned_to_enu_velocity(wire.v_north, wire.v_east)
-            out.append(
-                PeerMessage(
-                    sender=wire.sender,
-                    seq=self.receiver.delivered_seq(wire),
-                    stamp=wire.stamp - self.epoch,
-                    position=(x, y),
-                    velocity=(vx, vy),
-                    heading=compass_deg_to_yaw(wire.heading_deg),
-                    phase=wire.phase,
-                    ready=wire.ready,
-                    attempt=wire.attempt,
-                )
-            )
+            if wire is not None and not wire.stopped:
+                self.stats.accepted += 1
+                out.append(self._message(wire))
+            if time.perf_counter() > deadline:
+                break
+        self.receiver.rejects.report()
         return out
+
+    def _message(self, wire: WireState) -> PeerMessage:
+        x, y = self.origin.to_local(wire.lat, wire.lon)
+        vx, vy = ned_to_enu_velocity(wire.v_north, wire.v_east)
+        return PeerMessage(
+            sender=wire.sender,
+            seq=self.receiver.delivered_seq(wire),
+            stamp=wire.stamp - self.epoch,
+            position=(x, y),
+            velocity=(vx, vy),
+            heading=compass_deg_to_yaw(wire.heading_deg),
+            phase=wire.phase,
+            ready=wire.ready,
+            attempt=wire.attempt,
+        )
 
     def stop_code(self, reason: str) -> int:
         """Stop code of a reason text (5, autopilot fault, if unknown)."""

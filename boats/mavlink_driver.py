@@ -36,17 +36,36 @@ Commands:
 * rc_override: ``RC_CHANNELS_OVERRIDE`` on channel 1 (steering) and 3
   (throttle), 1000-2000 us, others ignored (RCMAP defaults).
 
-Target: ``FOLLOW_TARGET`` messages (from the autopilot, a tracker or the
-vehicle simulator, any system id on the link) with a position
-(``est_capabilities`` bit 0) are the floating object's fixes
-(:meth:`MavlinkDriver.target`), stamped with the vehicle clock on receipt.
+Target: ``FOLLOW_TARGET`` messages with a position (``est_capabilities``
+bit 0) from the autopilot's system id or one of ``driver.target_systems`` (a
+tracker, a ground station) are the floating object's fixes
+(:meth:`MavlinkDriver.target`), stamped with the vehicle clock on receipt;
+from any other system they are dropped and counted.
 
-MAVLink 2 signing: with a key, outgoing messages are signed and incoming
-ones must carry a valid signature (unsigned or badly signed ones are dropped
-and counted in :attr:`Health.rejected`).
+MAVLink 2 signing (required unless the driver is made with ``insecure=True``,
+``--insecure-mavlink``): outgoing messages are signed and incoming ones must
+carry a valid signature, checked before their timestamp is believed
+(:mod:`boats.signing`); unsigned, MAVLink 1, badly signed and replayed
+messages are dropped. Without signing the driver warns at start and every
+minute.
 
-:meth:`MavlinkDriver.stop`: zero setpoint (or neutral sticks), then HOLD; the
-override is released.
+Input is bounded: one call of the receive loop handles at most
+:data:`MAX_BATCH` messages and :data:`MAX_BATCH_S` of work, so a flood cannot
+stretch :meth:`MavlinkDriver.wait`. Rejections are counted by reason
+(:attr:`Health.rejected_by`) and reported in one WARNING line with the
+counts at most once per second. A ``udpout`` socket is connected to the
+vehicle's address: it is bound to the local address that reaches it (not
+0.0.0.0) and the kernel drops datagrams from any other address.
+
+Commands in the control loop do not wait: :meth:`MavlinkDriver.request_mode`
+and :meth:`MavlinkDriver.request_arm` send ``COMMAND_LONG`` and return; the
+acknowledgement is awaited while the loop runs (resent every second, three
+times) and its outcome, or its absence, is a :class:`~boats.driver.CommandEvent`
+(:meth:`MavlinkDriver.command_events`). :meth:`MavlinkDriver.set_mode` and
+:meth:`MavlinkDriver.arm` wait (start-up and shutdown).
+
+:meth:`MavlinkDriver.stop`: zero setpoint (or neutral sticks), then a HOLD
+request; the override is released; it does not wait.
 """
 
 from __future__ import annotations
@@ -57,13 +76,16 @@ import logging
 import math
 import os
 import select
+import socket
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from boats.config import DriverConfig
 from boats.driver import (
     GPS_FIX_3D,
+    CommandEvent,
     CommandMode,
     Driver,
     Health,
@@ -79,10 +101,12 @@ from boats.frames import (
     enu_yaw_to_ned,
     rover_mode_number,
 )
+from boats.rejects import RejectLog
+from boats.signing import setup_signing
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.actuation import ActuatorCommand
 
-__all__ = ["TYPE_MASK_VELOCITY_YAW", "MavlinkDriver", "VehicleClock"]
+__all__ = ["MAX_BATCH", "MAX_BATCH_S", "TYPE_MASK_VELOCITY_YAW", "MavlinkDriver", "VehicleClock"]
 
 log = logging.getLogger(__name__)
 
@@ -91,6 +115,30 @@ TYPE_MASK_VELOCITY_YAW = 1 | 2 | 4 | 64 | 128 | 256 | 2048
 _UINT16_MAX = 65535
 #: Full rudder assumed by the steering mapping [rad] (QBoat-I: 30 deg).
 RUDDER_MAX = math.radians(30.0)
+#: Messages handled per receive call, at most.
+MAX_BATCH = 256
+#: Work per receive call, at most [s, wall].
+MAX_BATCH_S = 0.005
+#: Interval of the warning that signing is off [s, wall].
+INSECURE_WARNING_S = 60.0
+#: COMMAND_LONG attempts, one per :data:`COMMAND_RETRY_S`, before the ack counts as missing.
+COMMAND_ATTEMPTS = 3
+COMMAND_RETRY_S = 1.0
+
+
+@dataclass
+class _Pending:
+    """A COMMAND_LONG waiting for its COMMAND_ACK."""
+
+    command: int
+    name: str
+    params: tuple[float, ...]
+    blocking: bool
+    attempts: int = 0
+    next_send: float = -math.inf
+    result: int | None = None
+    outcome: str = ""
+    detail: str = ""
 
 
 class VehicleClock:
@@ -176,17 +224,40 @@ class MavlinkDriver(Driver):
     Args:
         url: pymavlink device (without the ``mavlink:`` prefix).
         config: connection settings, stream rates, ids.
-        signing_key: 32-byte MAVLink 2 signing key, or None.
+        signing_key: 32-byte MAVLink 2 signing key, or None (needs ``insecure``).
+        insecure: allow running without signing (warned at start and every minute).
+        max_batch: messages handled per receive call, at most.
+        max_batch_s: work per receive call, at most [s, wall].
+
+    Raises:
+        ConfigError: no signing key and not ``insecure``.
     """
 
     def __init__(
-        self, url: str, config: DriverConfig | None = None, signing_key: bytes | None = None
+        self,
+        url: str,
+        config: DriverConfig | None = None,
+        signing_key: bytes | None = None,
+        insecure: bool = False,
+        max_batch: int = MAX_BATCH,
+        max_batch_s: float = MAX_BATCH_S,
     ) -> None:
         self.config = config or DriverConfig()
         self.device, self.baud = _split_url(url, self.config.baud)
         self.name = f"mavlink:{url}"
         self.command_mode = self.config.command_mode
+        if signing_key is None and not insecure:
+            raise ConfigError(
+                "--signing-key",
+                None,
+                "MAVLink signing is required: give the autopilot's signing key file, "
+                "or --insecure-mavlink to run unsigned",
+            )
         self.signing_key = signing_key
+        self.insecure = signing_key is None
+        self.max_batch = max_batch
+        self.max_batch_s = max_batch_s
+        self._next_insecure_warning = -math.inf
         self.conn: Any = None
         self.mavlink: Any = None
         self.clock = VehicleClock()
@@ -208,25 +279,39 @@ class MavlinkDriver(Driver):
             "armed": False,
             "mode": "UNKNOWN",
         }
-        self._acks: dict[int, int] = {}
+        self._pending: dict[int, _Pending] = {}
+        self._events: list[CommandEvent] = []
         self._target: TargetReport | None = None
         self.notes: collections.deque[str] = collections.deque(maxlen=20)
         self.messages = 0
-        self.rejected = 0
+        self.rejects = RejectLog("autopilot link", log)
         self.counts: collections.Counter[str] = collections.Counter()
+        #: Messages from other systems, ignored (not the autopilot, not an allowed target source).
+        self.ignored: collections.Counter[str] = collections.Counter()
+        self.refused_commands = 0
         self._next_hb_boot = -math.inf
         self._last_hb_wall = -math.inf
         self._t_open = -math.inf
         self._boot_pos = -math.inf
         self._boot_att = -math.inf
 
+    @property
+    def rejected(self) -> int:
+        """Messages rejected so far (all reasons)."""
+        return self.rejects.total
+
     # ------------------------------------------------------------ connection
-    def open(self, timeout_s: float) -> None:
+    def open(self, timeout_s: float, cancel: Callable[[], bool] | None = None) -> None:
         """Connect, wait for the heartbeat, request streams, wait for the clock and telemetry.
 
         Raises:
-            DriverError: nothing heard within ``timeout_s`` [s, wall].
+            DriverError: nothing heard within ``timeout_s`` [s, wall], or ``cancel()`` became true.
         """
+
+        def cancelled() -> None:
+            if cancel is not None and cancel():
+                raise DriverError("connect", "cancelled")
+
         os.environ["MAVLINK20"] = "1"  # pymavlink picks the MAVLink 2 dialect (signing) from this
         from pymavlink import mavutil
 
@@ -243,16 +328,20 @@ class MavlinkDriver(Driver):
         except (OSError, ValueError) as exc:
             raise DriverError("connect", f"cannot open {self.device}: {exc}") from None
         self.mavlink = mavutil.mavlink
+        self._connect_udpout()
         if self.signing_key is not None:
-            self.conn.setup_signing(self.signing_key, sign_outgoing=True)
+            setup_signing(self.conn.mav, self.signing_key, sign_outgoing=True)
+        self._warn_insecure()
         deadline = time.monotonic() + timeout_s
         while not self._connected:
+            cancelled()
             self._heartbeat(force=True)
             self._pump(0.2)
             if time.monotonic() > deadline:
                 raise DriverError("connect", f"no heartbeat from {self.device} in {timeout_s:g} s")
-        self._request_streams(deadline)
+        self._request_streams(deadline, cancel)
         while not (self.clock.ready and math.isfinite(self._st["lat"])):
+            cancelled()
             self._heartbeat()
             self._pump(0.1)
             if time.monotonic() > deadline:
@@ -262,13 +351,44 @@ class MavlinkDriver(Driver):
         self._t_open = self.now()
         log.info("connected to system %d on %s", self.target_system, self.device)
 
-    def _request_streams(self, deadline: float) -> None:
+    def _connect_udpout(self) -> None:
+        """``udpout``: connect the socket to the vehicle (local address chosen by the route)."""
+        if not self.device.startswith("udpout:"):
+            return
+        sock = getattr(self.conn, "port", None)
+        dest = getattr(self.conn, "destination_addr", None)
+        if not isinstance(sock, socket.socket) or dest is None:
+            return
+        try:
+            host = socket.gethostbyname(str(dest[0]))
+            sock.connect((host, int(dest[1])))
+        except OSError as exc:
+            raise DriverError("connect", f"cannot reach {self.device}: {exc}") from None
+        self.conn.destination_addr = (host, int(dest[1]))
+        log.info("MAVLink socket %s -> %s:%d", sock.getsockname(), host, int(dest[1]))
+
+    def _warn_insecure(self, wall: float | None = None) -> None:
+        """Without signing: a WARNING at start and every :data:`INSECURE_WARNING_S` [s, wall]."""
+        if not self.insecure:
+            return
+        wall = time.monotonic() if wall is None else wall
+        if wall >= self._next_insecure_warning:
+            log.warning(
+                "MAVLink signing is OFF (--insecure-mavlink): anyone on %s can command "
+                "this boat and feed it telemetry",
+                self.device,
+            )
+            self._next_insecure_warning = wall + INSECURE_WARNING_S
+
+    def _request_streams(self, deadline: float, cancel: Callable[[], bool] | None = None) -> None:
         m = self.mavlink
         for name, hz in self.config.stream_rates_hz.items():
             msg_id = getattr(m, f"MAVLINK_MSG_ID_{name}", None)
             if msg_id is None:
                 raise ConfigError("driver.stream_rates_hz", name, "unknown MAVLink message")
             interval_us = int(1e6 / hz) if hz > 0 else -1
+            if cancel is not None and cancel():
+                raise DriverError("connect", "cancelled")
             try:
                 self._command(
                     m.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us, 0, 0, 0, 0, 0), deadline
@@ -296,6 +416,7 @@ class MavlinkDriver(Driver):
         deadline = time.monotonic() + max_wall_s
         while True:
             self._heartbeat()
+            self._warn_insecure()
             self._pump(0.0)
             wall = time.monotonic()
             now = self.clock.now(wall)
@@ -321,24 +442,64 @@ class MavlinkDriver(Driver):
 
     # -------------------------------------------------------------- messages
     def _pump(self, timeout: float) -> int:
-        """Handle every message waiting (after waiting up to ``timeout`` [s] for one)."""
+        """Handle the waiting messages (after waiting up to ``timeout`` [s] for one).
+
+        At most :attr:`max_batch` messages and :attr:`max_batch_s` of work; the
+        rest stay queued for the next call. Then the pending commands are served.
+        """
         if self.conn is None:
             return 0
         fd = self._fd()
         if timeout > 0.0 and fd is not None:
             select.select([fd], [], [], timeout)
         n = 0
-        while True:
+        t_end = time.perf_counter() + self.max_batch_s
+        while n < self.max_batch:
             try:
                 msg = self.conn.recv_msg()
             except (OSError, ValueError) as exc:
                 log.warning("MAVLink receive failed: %s", exc)
                 break
+            except Exception as exc:  # a parser failure must never stop the node
+                self.rejects.count("parser_error")
+                log.debug("MAVLink parser error: %r", exc)
+                n += 1
+                continue
             if msg is None:
                 break
             n += 1
-            self._handle(msg)
+            self.receive(msg)
+            if time.perf_counter() > t_end:
+                break
+        self._serve_commands()
+        self.rejects.report()
         return n
+
+    def receive(self, msg: Any) -> None:
+        """Handle one parsed message (the receive path; never raises on bad input)."""
+        try:
+            self._handle(msg)
+        except (AttributeError, TypeError, ValueError, OverflowError, KeyError) as exc:
+            self.rejects.count("bad_fields")
+            log.debug("MAVLink message not usable: %r", exc)
+
+    def _reject_bad_data(self, msg: Any) -> None:
+        reason = str(getattr(msg, "reason", ""))
+        data = bytes(getattr(msg, "data", b"") or b"")
+        if "signature" in reason:
+            if data[:1] == b"\xfe":
+                kind = "mavlink1"
+            elif len(data) > 2 and not data[2] & 0x01:
+                kind = "unsigned"
+            else:
+                kind = "bad_signature"
+        elif "CRC" in reason:
+            kind = "bad_crc"
+        elif "prefix" in reason:
+            kind = "bad_prefix"
+        else:
+            kind = "malformed"
+        self.rejects.count(kind)
 
     def _from_autopilot(self, msg: Any) -> bool:
         return bool(
@@ -349,8 +510,11 @@ class MavlinkDriver(Driver):
     def _handle(self, msg: Any) -> None:
         kind = msg.get_type()
         if kind == "BAD_DATA":
-            self.rejected += 1
-            self.counts["BAD_DATA"] += 1
+            self._reject_bad_data(msg)
+            return
+        if self.signing_key is not None and not getattr(msg, "_signed", False):
+            # e.g. an unknown message id: pymavlink decodes those before any signature check
+            self.rejects.count("unsigned")
             return
         m = self.mavlink
         if (
@@ -364,10 +528,15 @@ class MavlinkDriver(Driver):
             self._connected = True
         if not self._connected:
             return
-        if kind == "FOLLOW_TARGET":  # from the autopilot or a tracker on the same (signed) link
-            self._on_target(msg)
+        if kind == "FOLLOW_TARGET":
+            src = msg.get_srcSystem()
+            if src == self.target_system or src in self.config.target_systems:
+                self._on_target(msg)
+            else:
+                self.rejects.count("follow_target_refused")
             return
         if not self._from_autopilot(msg):
+            self.ignored[kind] += 1
             return
         wall = time.monotonic()
         self._wall_rx = wall
@@ -398,7 +567,7 @@ class MavlinkDriver(Driver):
             st["groundspeed"] = msg.groundspeed
             st["throttle_pct"] = float(msg.throttle)
         elif kind == "COMMAND_ACK":
-            self._acks[msg.command] = msg.result
+            self._on_ack(int(msg.command), int(msg.result))
         elif kind == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
             self.notes.append(text.rstrip("\x00"))
@@ -432,43 +601,97 @@ class MavlinkDriver(Driver):
             self._next_hb_boot = boot + 1.0
             self._last_hb_wall = wall
 
+    # -------------------------------------------------------- commands (acks)
+    def _command_name(self, command: int) -> str:
+        cmds = self.mavlink.enums["MAV_CMD"]
+        return str(cmds[command].name) if command in cmds else str(command)
+
+    def _send_command(
+        self, command: int, params: Sequence[float], name: str = "", blocking: bool = False
+    ) -> _Pending:
+        """Send COMMAND_LONG now and track its acknowledgement (replaces a pending one)."""
+        p = _Pending(command, name or self._command_name(command), tuple(params), blocking)
+        self._pending[command] = p
+        self._transmit(p)
+        return p
+
+    def _transmit(self, p: _Pending) -> None:
+        if self.conn is not None:
+            with contextlib.suppress(OSError):
+                self.conn.mav.command_long_send(
+                    self.target_system, self.target_component, p.command, p.attempts, *p.params
+                )
+        p.attempts += 1
+        p.next_send = time.monotonic() + COMMAND_RETRY_S
+
+    def _on_ack(self, command: int, result: int) -> None:
+        p = self._pending.get(command)
+        if p is None:
+            return
+        m = self.mavlink
+        if result == m.MAV_RESULT_IN_PROGRESS:
+            p.next_send = time.monotonic() + COMMAND_RETRY_S  # keep waiting, do not resend
+            return
+        p.result = result
+        if result == m.MAV_RESULT_ACCEPTED:
+            self._finish(p, "accepted")
+        else:
+            text = m.enums["MAV_RESULT"][result].name if result in m.enums["MAV_RESULT"] else result
+            note = f" ({self.notes[-1]})" if self.notes else ""
+            self._finish(p, "refused", f"{text}{note}")
+
+    def _finish(self, p: _Pending, outcome: str, detail: str = "") -> None:
+        p.outcome, p.detail = outcome, detail
+        self._pending.pop(p.command, None)
+        if not p.blocking:
+            self._events.append(CommandEvent(p.name, outcome, detail))
+            if outcome != "accepted":
+                log.warning("autopilot command %s: %s %s", p.name, outcome, detail)
+
+    def _serve_commands(self) -> None:
+        """Resend commands without an ack; after the last attempt the ack is missing."""
+        if not self._pending:
+            return
+        wall = time.monotonic()
+        for p in list(self._pending.values()):
+            if wall < p.next_send:
+                continue
+            if p.attempts < COMMAND_ATTEMPTS:
+                self._transmit(p)
+            else:
+                self._finish(p, "no_ack", f"no COMMAND_ACK after {p.attempts} attempts")
+
+    def command_events(self) -> list[CommandEvent]:
+        """Outcomes of the commands sent without waiting since the last call."""
+        out, self._events = self._events, []
+        return out
+
+    def pending_commands(self) -> int:
+        """Commands sent without waiting whose acknowledgement has not come yet."""
+        return sum(1 for p in self._pending.values() if not p.blocking)
+
     def _command(
         self, command: int, params: Sequence[float], deadline: float | None = None
     ) -> None:
-        """COMMAND_LONG with retries until COMMAND_ACK.
+        """COMMAND_LONG, waiting (with retries) for its COMMAND_ACK.
 
         Raises:
             DriverError: refused (with the result) or no ACK.
         """
-        m = self.mavlink
-        name = m.enums["MAV_CMD"][command].name if command in m.enums["MAV_CMD"] else str(command)
+        name = self._command_name(command)
         if self.conn is None or not self._connected:
             raise DriverError(name, "not connected")
-        for attempt in range(3):
-            self._acks.pop(command, None)
-            self.conn.mav.command_long_send(
-                self.target_system, self.target_component, command, attempt, *params
-            )
-            t_end = time.monotonic() + 1.0
-            while time.monotonic() < t_end:
-                self._pump(0.05)
-                result = self._acks.pop(command, None)
-                if result is None:
-                    continue
-                if result == m.MAV_RESULT_ACCEPTED:
-                    return
-                if result == m.MAV_RESULT_IN_PROGRESS:
-                    continue
-                text = (
-                    m.enums["MAV_RESULT"][result].name
-                    if result in m.enums["MAV_RESULT"]
-                    else result
-                )
-                note = f" ({self.notes[-1]})" if self.notes else ""
-                raise DriverError(name, f"refused: {text}{note}")
-            if deadline is not None and time.monotonic() > deadline:
-                break
-        raise DriverError(name, "no COMMAND_ACK")
+        p = self._send_command(command, params, name, blocking=True)
+        while not p.outcome:
+            self._heartbeat()
+            self._pump(0.05)
+            self._serve_commands()
+            if deadline is not None and time.monotonic() > deadline and not p.outcome:
+                self._finish(p, "no_ack", "deadline")
+        if p.outcome == "refused":
+            raise DriverError(name, f"refused: {p.detail}")
+        if p.outcome != "accepted":
+            raise DriverError(name, "no COMMAND_ACK")
 
     def _confirm(self, what: str, ok: Any, timeout_s: float) -> None:
         t_end = time.monotonic() + timeout_s
@@ -478,36 +701,61 @@ class MavlinkDriver(Driver):
             if time.monotonic() > t_end:
                 raise DriverError(what, "not confirmed by the vehicle's heartbeat")
 
+    def _mode_params(self, mode: str) -> tuple[float, ...]:
+        number = rover_mode_number(mode)
+        return (self.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number, 0, 0, 0, 0, 0)
+
     def set_mode(self, mode: str, timeout_s: float = 5.0) -> None:
-        """DO_SET_MODE (custom mode), confirmed by HEARTBEAT.
+        """DO_SET_MODE (custom mode), waiting for the ack and the HEARTBEAT that confirms it.
 
         Raises:
             DriverError: refused or not confirmed.
         """
-        number = rover_mode_number(mode)
-        m = self.mavlink
-        self._command(
-            m.MAV_CMD_DO_SET_MODE, (m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number, 0, 0, 0, 0, 0)
-        )
+        params = self._mode_params(mode)
+        self._command(self.mavlink.MAV_CMD_DO_SET_MODE, params, time.monotonic() + timeout_s)
         self._confirm(f"set_mode({mode})", lambda: self._st["mode"] == mode.upper(), timeout_s)
 
     def arm(self, arm: bool = True, timeout_s: float = 5.0) -> None:
-        """COMPONENT_ARM_DISARM, confirmed by HEARTBEAT.
+        """COMPONENT_ARM_DISARM, waiting for the ack and the HEARTBEAT that confirms it.
 
         Raises:
             DriverError: refused (e.g. pre-arm check failed) or not confirmed.
         """
         m = self.mavlink
-        self._command(m.MAV_CMD_COMPONENT_ARM_DISARM, (1.0 if arm else 0.0, 0, 0, 0, 0, 0, 0))
+        params = (1.0 if arm else 0.0, 0, 0, 0, 0, 0, 0)
+        self._command(m.MAV_CMD_COMPONENT_ARM_DISARM, params, time.monotonic() + timeout_s)
         self._confirm("arm" if arm else "disarm", lambda: self._st["armed"] == arm, timeout_s)
+
+    def request_mode(self, mode: str) -> None:
+        """DO_SET_MODE without waiting (outcome in :meth:`command_events`)."""
+        if self.conn is None or not self._connected:
+            return
+        params = self._mode_params(mode)
+        self._send_command(self.mavlink.MAV_CMD_DO_SET_MODE, params, f"set_mode({mode.upper()})")
+
+    def request_arm(self, arm: bool) -> None:
+        """COMPONENT_ARM_DISARM without waiting (outcome in :meth:`command_events`)."""
+        if self.conn is None or not self._connected:
+            return
+        m = self.mavlink
+        params = (1.0 if arm else 0.0, 0, 0, 0, 0, 0, 0)
+        name = "arm" if arm else "disarm"
+        self._send_command(m.MAV_CMD_COMPONENT_ARM_DISARM, params, name)
 
     # -------------------------------------------------------------- commands
     def _boot_ms(self) -> int:
         return int(self.clock.boot_now(time.monotonic()) * 1000.0) & 0xFFFFFFFF
 
     def send_velocity(self, vx: float, vy: float, heading: float) -> None:
-        """SET_POSITION_TARGET_GLOBAL_INT, velocity + yaw (see the module docstring)."""
+        """SET_POSITION_TARGET_GLOBAL_INT, velocity + yaw (see the module docstring).
+
+        Non-finite values are never sent (counted in :attr:`refused_commands`).
+        """
         if self.conn is None:
+            return
+        if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(heading)):
+            self.refused_commands += 1
+            log.error("non-finite setpoint (%r, %r, %r) not sent", vx, vy, heading)
             return
         v_north, v_east = enu_to_ned_velocity(vx, vy)
         yaw = math.atan2(v_east, v_north) if math.hypot(vx, vy) > 0.001 else enu_yaw_to_ned(heading)
@@ -536,6 +784,10 @@ class MavlinkDriver(Driver):
         if self.conn is None:
             return
         thr, steer = throttle_steering(cmd, RUDDER_MAX)
+        if not (math.isfinite(thr) and math.isfinite(steer)):
+            self.refused_commands += 1
+            log.error("non-finite actuator command %s not sent", cmd)
+            return
         self._send_sticks(thr, steer)
 
     def _send_sticks(self, thr: float, steer: float) -> None:
@@ -552,7 +804,7 @@ class MavlinkDriver(Driver):
             )
 
     def stop(self) -> None:
-        """Zero command, HOLD, release the override; never raises."""
+        """Zero command, a HOLD request, release the override; never waits, never raises."""
         if self.conn is None or not self._connected:
             return
         try:
@@ -562,7 +814,7 @@ class MavlinkDriver(Driver):
                 self.send_velocity(0.0, 0.0, psi)
             else:
                 self._send_sticks(0.0, 0.0)
-            self.set_mode("HOLD", timeout_s=2.0)
+            self.request_mode("HOLD")
         except (DriverError, OSError) as exc:
             log.error("stop: %s", exc)
         finally:
@@ -588,16 +840,17 @@ class MavlinkDriver(Driver):
         wall = time.monotonic()
         now = self.clock.now(wall)
         st = self._st
-        since = max(st["gps_fix_time_s"], self._t_open)
-        lost = 0.0 if st["gps_fix"] >= GPS_FIX_3D else max(now - since, 0.0)
+        since = max(st["gps_fix_time_s"], self._t_open)  # the age of the last 3D fix sample
+        lost = max(now - since, 0.0)
         rate = self.clock.rate
         age = (wall - self._wall_rx) * rate if self._connected else math.inf
         return Health(
             connected=self._connected,
             link_age_s=age,
             clock_rate=rate,
-            gps_lost_s=lost if math.isfinite(now) else 0.0,
+            gps_lost_s=lost if math.isfinite(lost) else 0.0,
             messages=self.messages,
             rejected=self.rejected,
             notes=tuple(list(self.notes)[-3:]),
+            rejected_by=dict(self.rejects.totals),
         )

@@ -23,25 +23,40 @@ record                  ``mission.control_rate_hz``   own and peer track
 Start: connect, wait for telemetry and the vehicle clock, switch to GUIDED
 (setpoint path) or MANUAL (own low-level loop) and arm. End: both vessels
 done, a hold of :data:`hqp_caging.app.builders.HOLD_ABORT_S` (peer lost), a safety
-stop (after ``safety.stop_linger_s``), the scenario's duration, or SIGINT /
-SIGTERM. In every case the boat is stopped (zero command, HOLD, disarm) before
-the node exits, and the reason is in ``summary.json`` (``stop_reason``).
+stop (after ``safety.stop_linger_s``; a peer never heard within
+``safety.peer_wait_s`` is one), the scenario's duration, SIGINT / SIGTERM
+(also during start-up), or an exception in any layer (a node fault: exit
+status 1). In every case, in this order, the boat is stopped (zero command,
+HOLD), the peer is told when the stop is not the mission's plan (a message
+with the stop flag and code), the motors are disarmed, the records are
+written, and the reason is in ``summary.json`` (``stop_reason``).
 
-Outputs in ``--out``: ``summary.json``, ``timeseries.csv``, the four figures
-and ``log.mcap`` as :func:`hqp_caging.app.report.write_outputs` writes them, from
-this node's belief (own telemetry and the peer's messages, not ground truth),
-and ``node.json`` (everything, for :mod:`boats.rehearse`).
+Every velocity command passes the :class:`~boats.safety.CommandGate` before
+the driver: non-finite -> safety stop, too fast -> clamped to ``v_max``,
+leading out of the fence -> refused. Commands to the autopilot in the loop
+do not wait for their acknowledgement (a missing one is an event).
+
+Outputs in ``--out``: written as the mission runs, ``node.jsonl`` (events,
+ticks, transitions, tracks, one JSON line each, flushed as written) and
+``log.mcap`` (:class:`hqp_caging.app.mcaplog.MissionLog`, on disk at least every
+second), so a killed node leaves its records up to its last second; at the
+end ``summary.json``, ``timeseries.csv`` and the four figures as
+:func:`hqp_caging.app.report.write_outputs` writes them, from this node's
+belief (own telemetry and the peer's messages, not ground truth), and
+``node.json`` (everything, for :mod:`boats.rehearse`), both JSON files
+written atomically.
 """
 
 from __future__ import annotations
 
 import gc
-import json
 import logging
 import math
 import signal
+import statistics
 import threading
 import time
+import traceback
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -55,8 +70,10 @@ from boats.config import BoatConfig
 from boats.driver import CommandMode, Driver, estimate_from_state
 from boats.errors import DriverError
 from boats.link import STOP_CODES, PeerLink
-from boats.safety import SafetyEvent, SafetyMonitor
+from boats.safety import CommandGate, SafetyEvent, SafetyMonitor
 from hqp_caging.app.builders import HOLD_ABORT_S, build_merger, build_supervisor, lowlevel_config
+from hqp_caging.app.logio import LineLog, write_json_atomic
+from hqp_caging.app.mcaplog import MissionLog
 from hqp_caging.app.results import MissionResult, summarize
 from hqp_caging.app.scenario import Scenario
 from hqp_caging.control.lowlevel import LowLevelController
@@ -76,7 +93,15 @@ log = logging.getLogger(__name__)
 DONE_LINGER_S = 2.0
 #: Time comparisons on the vehicle clock (Unix seconds in float64 resolve ~0.2 us) [s].
 TIME_EPS = 1e-6
+#: Copies of the final stop message to the peer (the link may lose some).
+STOP_COPIES = 3
+#: Longest wall time spent at shutdown waiting for the autopilot's acknowledgements [s].
+SHUTDOWN_ACK_S = 3.0
 _STOP_NUMBERS = {v: k for k, v in STOP_CODES.items()}
+
+
+class _CancelledError(Exception):
+    """A signal arrived during start-up."""
 
 
 @dataclass
@@ -89,6 +114,7 @@ class NodeResult:
         stop_reason: why the run ended.
         mission: this node's :class:`MissionResult` (belief, not ground truth).
         record: plain data of the run (``node.json``).
+        streamed: files the node wrote during the run (``node.jsonl``, ``log.mcap``).
     """
 
     role: str
@@ -96,6 +122,7 @@ class NodeResult:
     stop_reason: str
     mission: MissionResult | None
     record: dict[str, Any] = field(default_factory=dict)
+    streamed: list[Path] = field(default_factory=list)
 
 
 class Node:
@@ -109,6 +136,7 @@ class Node:
         config: boat configuration.
         controller: ``"nsb"`` or ``"hqp"`` (default: the scenario's).
         solver: HQP backend (default: the scenario's).
+        out: directory of the records written during the run (None: none).
     """
 
     def __init__(
@@ -120,6 +148,7 @@ class Node:
         config: BoatConfig | None = None,
         controller: str | None = None,
         solver: str | None = None,
+        out: Path | None = None,
     ) -> None:
         self.role = role
         self.scenario = scenario
@@ -141,6 +170,15 @@ class Node:
             target_tracker=TargetTracker(noise_m=scenario.target.noise_m),
         )
         self.safety = SafetyMonitor(self.config.safety, scenario.geo_origin)
+        self.gate = CommandGate(sc.v_max, self.safety, self.config.safety.fence_lookahead_s)
+        self.out = out
+        self._lines: LineLog | None = None
+        self._mcap: MissionLog | None = None
+        self._cursors = {"ticks": 0, "own": 0, "peer": 0, "transitions": 0}
+        #: (node time [s], period [s]) of each run of the control-rate layer after the first.
+        self.periods: list[tuple[float, float]] = []
+        self._last_rec = math.nan
+        self._fault: str | None = None
         self.lowlevel: LowLevelController | None = None
         self.stop_speed = scenario.mission.stop_speed_mps
         if self.mode is not CommandMode.SETPOINT:
@@ -172,6 +210,9 @@ class Node:
         return self._est
 
     def _command(self, t: float, vx: float, vy: float) -> bool:
+        vx, vy, event = self.gate.check(t, self._est, vx, vy)
+        if event is not None:
+            self._trip(event)
         if self._stopped:
             vx = vy = 0.0
         self._cmd = (vx, vy)
@@ -187,12 +228,15 @@ class Node:
         return True
 
     def _send(self, t: float, msg: PeerMessage) -> None:
-        code = 0
+        self.link.send(t, msg, stop_code=self._stop_code())
+
+    def _stop_code(self) -> int:
+        """The stop code the peer is told (0: none)."""
         if self.safety.tripped is not None:
-            code = _STOP_NUMBERS.get(self.safety.tripped.kind, 5)
-        elif self._signal is not None:
-            code = _STOP_NUMBERS["operator stop"]
-        self.link.send(t, msg, stop_code=code)
+            return _STOP_NUMBERS.get(self.safety.tripped.kind, 5)
+        if self._signal is not None:
+            return _STOP_NUMBERS["operator stop"]
+        return 0
 
     def _heading(self) -> float:
         psi = self._est.psi
@@ -203,12 +247,21 @@ class Node:
         row = {"t": round(self.t, 3), "kind": kind, **data}
         self.events.append(row)
         log.info("%s t=%.1f %s %s", self.role, self.t, kind, data)
+        if self._lines is not None:
+            self._lines.write({"type": "event", **row})
 
     def _on_signal(self, signum: int, frame: FrameType | None) -> None:
         self._signal = signal.Signals(signum).name if signum > 0 else str(signum)
 
+    def _cancelled(self) -> bool:
+        return self._signal is not None
+
     def run(self) -> NodeResult:
-        """Run the mission; always stops the boat before returning."""
+        """Run the mission; always stops the boat, tells the peer and keeps the records.
+
+        Never raises for a failure of a layer: a :class:`DriverError` or any other
+        exception ends the run with status 1 and the reason.
+        """
         old: dict[int, Any] = {}
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
@@ -217,12 +270,21 @@ class Node:
         status = 0
         reason = "not started"
         try:
+            self._open_records()
             self._start()
             reason = self._loop()
+        except _CancelledError:
+            reason = f"operator stop ({self._signal})"
         except DriverError as exc:
+            if self._signal is not None:
+                reason = f"operator stop ({self._signal})"
+            else:
+                status = 1
+                reason = str(exc)
+                self._event("driver error", detail=str(exc))
+        except Exception as exc:  # any layer: stop safely, tell the peer, keep the records
             status = 1
-            reason = str(exc)
-            self._event("driver error", detail=str(exc))
+            reason = self._on_fault(exc)
         finally:
             self._shutdown()
             for signum, handler in old.items():
@@ -230,43 +292,106 @@ class Node:
         self.wall_s = time.monotonic() - wall0
         return self._result(status, reason)
 
+    def _on_fault(self, exc: Exception) -> str:
+        """An exception escaped a layer: latch a "node fault" safety event; returns the reason."""
+        what = f"{type(exc).__name__}: {exc}"
+        self._fault = what
+        tb = traceback.format_exception(exc)
+        self.safety.trip(SafetyEvent(self.t, "node fault", what))  # logs one ERROR line
+        try:
+            self._event("node fault", detail=what, traceback="".join(tb[-6:]))
+        except Exception:  # the records themselves failed: the reason still ends the run
+            log.exception("%s: cannot record the fault", self.role)
+        return f"node fault: {what}"
+
+    def _open_records(self) -> None:
+        """Open the records written during the run (``node.jsonl``, ``log.mcap``)."""
+        if self.out is None:
+            return
+        self._lines = LineLog(self.out / "node.jsonl")
+        self._lines.write(
+            {
+                "type": "start",
+                "role": self.role,
+                "driver": self.driver.name,
+                "command": self.mode.value,
+                "controller": self.controller,
+                "solver": self.solver,
+                "wall_unix": time.time(),
+            }
+        )
+        self._mcap = MissionLog(self.out / "log.mcap", self.scenario, rope=False)
+
     def _start(self) -> None:
         dc = self.config.driver
-        self.driver.open(dc.connect_timeout_s)
+        self.driver.open(dc.connect_timeout_s, cancel=self._cancelled)
         self.epoch = self.driver.now()
         self.link.epoch = self.epoch
         self.t = 0.0
         self._refresh()
+        if self._lines is not None:
+            self._lines.write({"type": "epoch", "epoch_unix": self.epoch})
         deadline = time.monotonic() + dc.connect_timeout_s
         while self._est.stale:  # position, attitude and a 3D fix (the autopilot's EKF is ready)
-            if self._signal is not None or time.monotonic() > deadline:
+            if self._signal is not None:
+                raise _CancelledError
+            if time.monotonic() > deadline:
                 raise DriverError("connect", "no usable position (3D fix) and attitude telemetry")
             self._wait(self.t + 0.1)
         self._event("connected", driver=self.driver.name, mode=self.driver.state().mode)
         if dc.arm:
             mode = self.mode.autopilot_mode
-            self._retry("set_mode", lambda: self.driver.set_mode(mode), deadline)
-            self._retry("arm", lambda: self.driver.arm(True), deadline)
-            self._wait(self.t)  # the clock ran while the autopilot answered
+            self._retry(
+                "set_mode",
+                lambda: self.driver.request_mode(mode),
+                lambda: self.driver.state().mode == mode,
+                deadline,
+            )
+            self._retry(
+                "arm",
+                lambda: self.driver.request_arm(True),
+                lambda: self.driver.state().armed,
+                deadline,
+            )
             self._event("armed", mode=mode)
         self.t_start = self.t
         gc.freeze()  # no full-GC pause over the import-time objects in the control loop
 
-    def _retry(self, what: str, action: Callable[[], None], deadline: float) -> None:
-        """Try ``action`` once a vehicle second until it succeeds (pre-arm checks take time).
+    def _retry(
+        self,
+        what: str,
+        request: Callable[[], None],
+        done: Callable[[], bool],
+        deadline: float,
+    ) -> None:
+        """Ask until ``done()`` (pre-arm checks take time), retrying once a vehicle second.
+
+        The request does not wait: the node keeps reading the vehicle and the
+        signals while the autopilot answers.
 
         Raises:
-            DriverError: still refused at ``deadline`` (wall clock) or on a signal.
+            DriverError: still refused or unconfirmed at ``deadline`` (wall clock).
+            _CancelledError: a signal arrived.
         """
         while True:
-            try:
-                action()
+            self.driver.command_events()  # drop older outcomes
+            request()
+            t_retry, t_resend = self.t + 1.0, self.t + 5.0
+            reason = ""
+            while not done():
+                if self._signal is not None:
+                    raise _CancelledError
+                if time.monotonic() > deadline:
+                    raise DriverError(what, reason or "not confirmed by the vehicle")
+                self._wait(self.t + 0.05)
+                for ev in self.driver.command_events():
+                    if ev.outcome != "accepted":
+                        reason = f"{ev.outcome}: {ev.detail}"
+                if (reason and self.t >= t_retry) or self.t >= t_resend:
+                    self._event(f"{what} refused", reason=reason or "not confirmed")
+                    break
+            else:
                 return
-            except DriverError as exc:
-                if self._signal is not None or time.monotonic() > deadline:
-                    raise
-                self._event(f"{what} refused", reason=str(exc))
-                self._wait(self.t + 1.0)
 
     def _wait(self, until: float) -> None:
         now = self.driver.wait(self.epoch + until, 0.05, also=(self.link.fileno(),))
@@ -290,6 +415,8 @@ class Node:
         due = {name: self._grid(t0, period) for name, period in periods.items()}
         self._next_setpoint = t0
         agent = self.agent
+        sc = self.config.safety
+        arming = self.config.driver.arm
         while True:
             wake = min(*due.values(), self._next_setpoint)
             self._wait(wake)
@@ -297,7 +424,13 @@ class Node:
             agent.receive(self.link.receive(t), t)
             self._target()
             self._peer_stop()
+            self._command_events()
             event = self.safety.check(t, self.driver.health(), self._est)
+            if event is None and arming and t - t0 >= sc.peer_wait_s and not self._peer_heard():
+                event = SafetyEvent(
+                    t, "peer never heard", f"no message from the peer in {sc.peer_wait_s:g} s"
+                )
+                self.safety.trip(event)
             if event is not None:
                 self._trip(event)
             for name, period in periods.items():
@@ -314,6 +447,16 @@ class Node:
             reason = self._finished(t, t0, mc.duration_s)
             if reason:
                 return reason
+
+    def _peer_heard(self) -> bool:
+        st = self.link.stats
+        return st.accepted + st.peer_stopped > 0
+
+    def _command_events(self) -> None:
+        """Outcomes of the commands sent without waiting: a refusal or a missing ack is an event."""
+        for ev in self.driver.command_events():
+            if ev.outcome != "accepted":
+                self._event(f"command {ev.outcome}", command=ev.command, detail=ev.detail)
 
     def _grid(self, t: float, period: float) -> float:
         """First node time >= ``t`` on the ``period`` grid of the vehicle clock [s].
@@ -334,9 +477,41 @@ class Node:
                 out = self.lowlevel.update(t, self._est)
                 self.driver.send_actuators(out)
         elif name == "rec":
+            if not math.isnan(self._last_rec):
+                self.periods.append((t, t - self._last_rec))
+            self._last_rec = t
             self._record(t)
+            self._write_records()
         else:
             raise ValueError(name)
+
+    def _write_records(self, final: bool = False) -> None:
+        """Append what is new to ``node.jsonl`` and ``log.mcap`` (when the node has ``out``)."""
+        lines, agent, cur = self._lines, self.agent, self._cursors
+        if lines is not None:
+            for row in agent.ticks[cur["ticks"] :]:
+                lines.write({"type": "tick", **row})
+            cur["ticks"] = len(agent.ticks)
+            for r in self.own_track[cur["own"] :]:
+                lines.write({"type": "own", "row": r})
+            cur["own"] = len(self.own_track)
+            for r in self.peer_track[cur["peer"] :]:
+                lines.write({"type": "peer", "row": r})
+            cur["peer"] = len(self.peer_track)
+            transitions = self._transitions()
+            for tr in transitions[cur["transitions"] :]:
+                lines.write({"type": "transition", **tr})
+            cur["transitions"] = len(transitions)
+        if self._mcap is not None:
+            other = "starboard" if self.role == "port" else "port"
+            truth = {self.role: self.own_track, other: self.peer_track}
+            self._mcap.feed(truth, [agent.ticks], [self._transitions()], final=final)
+
+    def _transitions(self) -> list[dict[str, Any]]:
+        return [
+            {"t": round(t, 3), "vessel": self.role, "state": ph.name, "reason": why}
+            for t, ph, why in self.agent.supervisor.transitions
+        ]
 
     def _record(self, t: float) -> None:
         peer = self.agent.tracker.latest
@@ -372,15 +547,19 @@ class Node:
             self._event("peer stopped", reason=stop.stop_reason)
 
     def _trip(self, event: SafetyEvent) -> None:
+        self.safety.trip(event)
         self._event("safety stop", reason=event.reason)
         self._halt()
 
     def _halt(self) -> None:
+        """Zero command and a HOLD request (does not wait)."""
         if self._stopped:
             return
         self._stopped = True
         self._stop_t = self.t
         self._cmd = (0.0, 0.0)
+        if self.lowlevel is not None:
+            self.lowlevel.set_command(self.t, 0.0, 0.0)
         self.driver.stop()
 
     def _finished(self, t: float, t0: float, duration: float) -> str:
@@ -407,21 +586,67 @@ class Node:
         return ""
 
     def _shutdown(self) -> None:
+        """Halt, tell the peer, disarm, wait for the acks, close, keep the records.
+
+        Each step runs even if an earlier one failed; nothing here raises.
+        """
+        steps: list[tuple[str, Callable[[], None]]] = [
+            ("halt", self._halt),
+            ("tell the peer", self._tell_peer),
+            ("disarm", self._disarm),
+            ("acknowledgements", self._await_acks),
+            ("close the driver", self.driver.close),
+            ("close the link", self.link.close),
+            ("record the stop", lambda: self._event("stopped", mode=self.driver.state().mode)),
+            ("write the records", self._close_records),
+        ]
+        for what, step in steps:
+            try:
+                step()
+            except Exception:
+                log.exception("%s: shutdown step '%s' failed", self.role, what)
+
+    def _tell_peer(self) -> None:
+        """A stop the peer did not plan (signal, safety stop, fault): flag it, several copies."""
+        code = self._stop_code()
+        if code == 0:
+            return
+        t = self.t if math.isfinite(self.t) else 0.0
+        if not math.isfinite(self.epoch):  # no vehicle clock yet: stamp with this computer's
+            self.link.epoch = time.time() - t
+        for _ in range(STOP_COPIES):
+            self.link.send(t, self.agent.message(t), stop_code=code)
+
+    def _disarm(self) -> None:
+        dc = self.config.driver
+        link_up = self.driver.health().link_age_s < self.config.safety.link_timeout_s
+        if not (dc.disarm_on_exit and dc.arm and link_up):
+            return
         try:
-            if self._signal is not None and math.isfinite(self.epoch):
-                self.agent.broadcast(self.t)  # flagged: tells the peer why we go silent
-            if not self._stopped:
-                self._halt()
-            link_up = self.driver.health().link_age_s < self.config.safety.link_timeout_s
-            if self.config.driver.disarm_on_exit and self.config.driver.arm and link_up:
-                try:
-                    self.driver.arm(False)
-                except DriverError as exc:
-                    log.warning("%s: disarm failed: %s", self.role, exc)
+            self.driver.arm(False)
+        except DriverError as exc:
+            log.warning("%s: disarm failed: %s", self.role, exc)
+            self._event("disarm failed", reason=str(exc))
+
+    def _await_acks(self) -> None:
+        """Let the commands sent without waiting (HOLD) be answered, within a bound."""
+        wall_end = time.monotonic() + SHUTDOWN_ACK_S
+        while self.driver.pending_commands() and time.monotonic() < wall_end:
+            if math.isfinite(self.epoch):
+                self.driver.wait(self.driver.now() + 0.1, 0.1)
+            else:
+                time.sleep(0.05)
+        self._command_events()
+
+    def _close_records(self) -> None:
+        try:
+            if self._lines is not None or self._mcap is not None:
+                self._write_records(final=True)
         finally:
-            self.driver.close()
-            self.link.close()
-            self._event("stopped", mode=self.driver.state().mode)
+            if self._mcap is not None:
+                self._mcap.close()
+            if self._lines is not None:
+                self._lines.close()
 
     # ---------------------------------------------------------------- result
     def _truth(self) -> dict[str, Any]:
@@ -431,12 +656,23 @@ class Node:
         other = "starboard" if self.role == "port" else "port"
         return {self.role: own, other: peer}
 
+    def _loop_stats(self) -> dict[str, Any]:
+        """Periods of the control-rate layer on the node's clock [s]."""
+        nominal = 1.0 / self.scenario.mission.control_rate_hz
+        if not self.periods:
+            return {"nominal_s": nominal, "count": 0}
+        q = sorted(dt for _, dt in self.periods)
+        return {
+            "nominal_s": nominal,
+            "count": len(q),
+            "median_s": statistics.median(q),
+            "p95_s": q[min(len(q) - 1, int(0.95 * len(q)))],
+            "max_s": q[-1],
+        }
+
     def _result(self, status: int, reason: str) -> NodeResult:
         agent = self.agent
-        transitions = [
-            {"t": round(t, 3), "vessel": self.role, "state": ph.name, "reason": why}
-            for t, ph, why in agent.supervisor.transitions
-        ]
+        transitions = self._transitions()
         truth = self._truth()
         mission: MissionResult | None = None
         duration = self.t - (self.t_start if math.isfinite(self.t_start) else 0.0)
@@ -453,23 +689,12 @@ class Node:
             "peer_stops": self.peer_stops,
             "target_reports": self.target_reports,
             "health": _health_dict(self.driver),
+            "gate": self.gate.counts,
+            "loop": self._loop_stats(),
+            "fault": self._fault,
         }
         if all(len(a) > 1 for a in truth.values()):
-            summary = summarize(
-                self.scenario,
-                self.controller,
-                self.solver,
-                {self.role: agent},
-                truth,
-                transitions,
-                reason,
-                self.t,
-                self.wall_s,
-                self.scenario.local(self.scenario.goal),
-                0,
-            )
-            summary["node"] = node_info
-            mission = MissionResult(self.scenario, summary, agent.ticks, truth, transitions)
+            mission = self._mission(truth, transitions, reason, node_info)
         record = {
             **node_info,
             "stop_reason": reason,
@@ -483,8 +708,40 @@ class Node:
             "merge_us": agent.merge_us,
             "own_track": self.own_track,
             "peer_track": self.peer_track,
+            "loop_periods": self.periods,
         }
-        return NodeResult(self.role, status, reason, mission, record)
+        streamed = []
+        if self.out is not None:
+            streamed = [self.out / "node.jsonl", self.out / "log.mcap"]
+        return NodeResult(self.role, status, reason, mission, record, streamed)
+
+    def _mission(
+        self,
+        truth: dict[str, Any],
+        transitions: list[dict[str, Any]],
+        reason: str,
+        node_info: dict[str, Any],
+    ) -> MissionResult | None:
+        """The node's own :class:`MissionResult` (None, logged, if it cannot be made)."""
+        try:
+            summary = summarize(
+                self.scenario,
+                self.controller,
+                self.solver,
+                {self.role: self.agent},
+                truth,
+                transitions,
+                reason,
+                self.t,
+                self.wall_s,
+                self.scenario.local(self.scenario.goal),
+                0,
+            )
+        except Exception:
+            log.exception("%s: cannot summarize the run", self.role)
+            return None
+        summary["node"] = node_info
+        return MissionResult(self.scenario, summary, self.agent.ticks, truth, transitions)
 
 
 def _body(vx: float, vy: float, psi: float) -> tuple[float, float]:
@@ -502,37 +759,41 @@ def _health_dict(driver: Driver) -> dict[str, Any]:
         "gps_lost_s": h.gps_lost_s,
         "messages": h.messages,
         "rejected": h.rejected,
+        "rejected_by": h.rejected_by,
         "notes": list(h.notes),
     }
 
 
 def write_node_outputs(result: NodeResult, out: Path) -> list[Path]:
-    """Write ``node.json`` and, when there is a track, the simulator-style outputs."""
+    """Write ``node.json`` (atomically) and, when there is a track, the simulator-style outputs.
+
+    ``log.mcap`` is written here only if the node did not stream it during the run.
+    """
     out.mkdir(parents=True, exist_ok=True)
-    files = []
-    path = out / "node.json"
-    path.write_text(json.dumps(result.record, default=_jsonable) + "\n")
-    files.append(path)
+    files = [p for p in result.streamed if p.exists()]
+    files.append(write_json_atomic(out / "node.json", result.record, default=_jsonable))
     mission = result.mission
+    mcap = (out / "log.mcap") not in result.streamed
     with warnings.catch_warnings():  # a run without phase switches has no legend entries
         warnings.filterwarnings("ignore", "No artists with labels", UserWarning)
         if mission is not None:
-            files.extend(_write_mission(result.role, mission, out))
+            files.extend(_write_mission(result.role, mission, out, mcap))
     return files
 
 
-def _write_mission(role: str, mission: MissionResult, out: Path) -> list[Path]:
+def _write_mission(role: str, mission: MissionResult, out: Path, mcap: bool) -> list[Path]:
     from hqp_caging.app.mcaplog import write_mcap
     from hqp_caging.app.report import write_outputs, write_timeseries
 
     if role == "port":
-        return write_outputs(mission, out)
+        return write_outputs(mission, out, mcap=mcap)
     # The figures draw the port vessel's plan; a starboard node has only its own.
     own_plan = [{**r, "vessel": "port"} for r in mission.ticks]
     own_tr = [{**r, "vessel": "port"} for r in mission.transitions]
-    files = write_outputs(replace(mission, ticks=own_plan, transitions=own_tr), out)
+    files = write_outputs(replace(mission, ticks=own_plan, transitions=own_tr), out, mcap=False)
     write_timeseries(mission, out / "timeseries.csv")
-    write_mcap(mission, out / "log.mcap")
+    if mcap:
+        files.append(write_mcap(mission, out / "log.mcap"))
     return files
 
 

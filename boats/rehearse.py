@@ -44,6 +44,8 @@ from typing import IO, Any, TextIO, cast
 import numpy as np
 
 from boats.keys import generate_key
+from boats.vehicle_sim import load_records
+from hqp_caging.app.logio import read_lines
 from hqp_caging.app.results import MissionResult, summarize
 from hqp_caging.app.runner import object_outcome
 from hqp_caging.app.scenario import Scenario, default_scenario, load_scenario
@@ -211,10 +213,11 @@ def rehearse(
     ):
         stale.unlink(missing_ok=True)
     keys = out / "keys"
-    keys.mkdir(exist_ok=True)
+    keys.mkdir(mode=0o700, exist_ok=True)
     link_key, signing_key = keys / "link.key", keys / "signing.key"
-    generate_key(link_key)
-    generate_key(signing_key)
+    for key in (link_key, signing_key):  # fresh keys for every rehearsal
+        key.unlink(missing_ok=True)
+        generate_key(key)
     scen_args = [str(scenario_path)] if scenario_path else []
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
@@ -352,6 +355,27 @@ def rehearse(
     return RehearsalResult(result.summary, result, files, exit_codes)
 
 
+def _streamed_records(
+    path: Path, unix0: float
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Ticks and transitions a killed node left in ``node.jsonl``, on the simulator's time axis."""
+    if not path.exists():
+        return [], []
+    shift = math.nan
+    ticks: list[dict[str, Any]] = []
+    transitions: list[dict[str, Any]] = []
+    for rec in read_lines(path):
+        kind = rec.pop("type", None)
+        if kind == "epoch":
+            shift = float(rec["epoch_unix"]) - unix0
+        elif kind == "tick" and math.isfinite(shift):
+            row = {k: (math.nan if v is None else v) for k, v in rec.items()}  # null: non-finite
+            ticks.append({**row, "t": float(rec["t"]) + shift})
+        elif kind == "transition" and math.isfinite(shift):
+            transitions.append({**rec, "t": round(float(rec["t"]) + shift, 3)})
+    return ticks, transitions
+
+
 def _merge(
     scenario: Scenario,
     out: Path,
@@ -364,13 +388,12 @@ def _merge(
     speedup: float,
     command: str,
 ) -> MissionResult:
-    vinfo = _load_json(out / "vehicles" / "vehicles.json") or {}
+    arrays, vinfo = load_records(out / "vehicles")
     unix0 = float(vinfo.get("unix0", 0.0))
-    with np.load(out / "vehicles" / "vehicles.npz") as npz:
-        truth = {role: np.asarray(npz[role]) for role in ROLES}
-        for name in ("rope", "rope_nodes"):
-            if name in npz.files:
-                truth[name] = np.asarray(npz[name])
+    truth = {role: arrays.get(role, np.zeros((0, 0))) for role in ROLES}
+    for name in ("rope", "rope_nodes"):
+        if name in arrays:
+            truth[name] = arrays[name]
     records: dict[str, _NodeRecord] = {}
     transitions: list[dict[str, Any]] = []
     ticks: list[dict[str, Any]] = []
@@ -387,9 +410,16 @@ def _merge(
                 if role in killed
                 else ("no node record")
             )
-            records[role] = _NodeRecord([], [])
+            rows, trs = _streamed_records(out / role / "node.jsonl", unix0)
+            ticks.extend(rows)
+            transitions.extend(trs)
+            records[role] = _NodeRecord(rows, [])
             t_end = max(t_end, killed.get(role, 0.0))
-            nodes[role] = {"exit_code": exit_codes.get(role), "record": False}
+            nodes[role] = {
+                "exit_code": exit_codes.get(role),
+                "record": False,
+                "streamed_ticks": len(rows),
+            }
             continue
         shift = float(rec["epoch_unix"]) - unix0
         rows = [{**r, "t": float(r["t"]) + shift} for r in rec["ticks"]]

@@ -20,9 +20,10 @@ from __future__ import annotations
 import math
 import select
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from boats.driver import (
+    CommandEvent,
     CommandMode,
     Driver,
     Health,
@@ -85,12 +86,13 @@ class SimDriver(Driver):
         #: Vehicle time after which the driver hears nothing (link-loss tests) [s, sim].
         self.cut_after: float | None = None
         self._frozen: VehicleState | None = None
+        self._events: list[CommandEvent] = []
 
     # ------------------------------------------------------------------ clock
     def _t(self) -> float:
         return self.fleet.t
 
-    def open(self, timeout_s: float) -> None:
+    def open(self, timeout_s: float, cancel: Callable[[], bool] | None = None) -> None:
         """Nothing to connect; the vehicle is there."""
         self.connected = True
         self.vehicle.gcs_heartbeat(self._t())
@@ -147,7 +149,7 @@ class SimDriver(Driver):
         """Connection health (link age from the simulated cut, if any)."""
         t = self._t()
         st = self.state()
-        lost = 0.0 if st.gps_fix >= 3 else max(self.now() - st.gps_fix_time_s, 0.0)
+        lost = max(self.now() - st.gps_fix_time_s, 0.0)  # age of the last 3D fix
         return Health(
             connected=self.connected,
             link_age_s=0.0 if self.cut_after is None else max(t - self.cut_after, 0.0),
@@ -193,9 +195,33 @@ class SimDriver(Driver):
         if not ok:
             raise DriverError("arm", reason)
 
+    def request_mode(self, mode: str) -> None:
+        """Switch the vehicle's mode; the outcome is an event at once (no answer if cut)."""
+        try:
+            self.set_mode(mode)
+            self._events.append(CommandEvent(f"set_mode({mode.upper()})", "accepted"))
+        except DriverError as exc:
+            outcome = "no_ack" if self._cut() else "refused"
+            self._events.append(CommandEvent(f"set_mode({mode.upper()})", outcome, exc.reason))
+
+    def request_arm(self, arm: bool) -> None:
+        """Arm or disarm; the outcome is an event at once (no answer if cut)."""
+        name = "arm" if arm else "disarm"
+        try:
+            self.arm(arm)
+            self._events.append(CommandEvent(name, "accepted"))
+        except DriverError as exc:
+            outcome = "no_ack" if self._cut() else "refused"
+            self._events.append(CommandEvent(name, outcome, exc.reason))
+
+    def command_events(self) -> list[CommandEvent]:
+        """Outcomes of :meth:`request_mode` / :meth:`request_arm` since the last call."""
+        out, self._events = self._events, []
+        return out
+
     def send_velocity(self, vx: float, vy: float, heading: float) -> None:
         """GUIDED velocity target; the yaw is the course, or ``heading`` when stopped."""
-        if self._cut():
+        if self._cut() or not (math.isfinite(vx) and math.isfinite(vy)):
             return
         v_north, v_east = enu_to_ned_velocity(vx, vy)
         yaw = math.atan2(v_east, v_north) if math.hypot(vx, vy) > 1e-3 else enu_yaw_to_ned(heading)

@@ -21,7 +21,9 @@ its own UDP port (system id 1 for port, 2 for starboard, component 1):
   and each report of the object's GPS puck (``[target]`` rate, noise and
   latency) goes to both nodes as FOLLOW_TARGET (position only);
 * MAVLink 2 signing with ``--signing-key``: telemetry is signed and unsigned
-  or badly signed input is dropped (and counted);
+  or badly signed input is dropped (and counted); the signature is checked
+  before the timestamp is believed (:mod:`boats.signing`); each endpoint
+  handles at most :data:`MAX_BATCH` datagrams per loop pass;
 * clients: a vehicle answers every address that sent it a valid message in
   the last 10 s (like ArduPilot's UDP output to a GCS).
 
@@ -40,8 +42,12 @@ hears).
 Command line: ``python -m boats.vehicle_sim [SCENARIO.toml] --speedup 10``.
 It prints one JSON line ``{"event": "ready", "ports": {...}, "unix0": ...}``
 when its sockets are bound, then ``{"event": "clock", "t": ...}`` every
-simulated second, and on SIGINT/SIGTERM writes ``vehicles.npz`` (true states)
-and ``vehicles.json`` (events, counters) into ``--out`` and exits 0.
+simulated second. With ``--out`` it appends the true states, the rope's
+record and the autopilots' status texts to ``vehicles.jsonl`` every
+simulated second (:class:`~hqp_caging.app.logio.LineLog`, so a killed
+simulator leaves them: :func:`load_records`), and on SIGINT/SIGTERM writes
+``vehicles.npz`` (true states) and ``vehicles.json`` (events, counters),
+each atomically, and exits 0.
 """
 
 from __future__ import annotations
@@ -68,16 +74,22 @@ import numpy as np
 
 from boats.frames import ROVER_MODES, deg_to_e7
 from boats.keys import load_key
+from boats.signing import setup_signing
 from boats.vehicle import SYSIDS, Autopilot, AutopilotConfig, VehicleFleet
+from hqp_caging.app.logio import LineLog, atomic_file, read_lines, write_json_atomic
 from hqp_caging.app.scenario import Scenario, default_scenario, load_scenario
 from hqp_caging.errors import ConfigError, HqpCagingError
 
-__all__ = ["Fault", "MavlinkEndpoint", "VehicleSimulator", "main"]
+__all__ = ["Fault", "MavlinkEndpoint", "VehicleSimulator", "load_records", "main"]
 
 log = logging.getLogger(__name__)
 
 #: Forget a client address after this long without a valid message [s, wall].
 CLIENT_TIMEOUT_S = 10.0
+#: Datagrams handled per endpoint and loop pass, at most.
+MAX_BATCH = 256
+#: Parsers kept (one per client address), at most; the oldest is dropped.
+MAX_PARSERS = 64
 _DEFAULT_HZ = 1.0
 
 
@@ -144,10 +156,7 @@ class MavlinkEndpoint:
         self.key = signing_key
         self.mav = m.MAVLink(_Sink(self), srcSystem=vehicle.sysid, srcComponent=1)
         if signing_key is not None:
-            self.mav.signing.secret_key = signing_key
-            self.mav.signing.sign_outgoing = True
-            self.mav.signing.link_id = 0
-            self.mav.signing.timestamp = _signing_timestamp()
+            setup_signing(self.mav, signing_key, sign_outgoing=True)
         self.parsers: dict[tuple[str, int], Any] = {}
         self.clients: dict[tuple[str, int], float] = {}
         self.intervals: dict[int, float] = {
@@ -330,15 +339,16 @@ class MavlinkEndpoint:
             p = self.m.MAVLink(None)
             p.robust_parsing = True
             if self.key is not None:
-                p.signing.secret_key = self.key
-                p.signing.timestamp = _signing_timestamp()
+                setup_signing(p, self.key, sign_outgoing=False)
+            if len(self.parsers) >= MAX_PARSERS:
+                del self.parsers[next(iter(self.parsers))]
             self.parsers[addr] = p
         return p
 
     def poll(self) -> int:
-        """Handle every waiting datagram; returns how many."""
+        """Handle the waiting datagrams, at most :data:`MAX_BATCH`; returns how many."""
         n = 0
-        while True:
+        while n < MAX_BATCH:
             try:
                 data, addr = self.sock.recvfrom(65536)
             except BlockingIOError:
@@ -357,6 +367,7 @@ class MavlinkEndpoint:
                 continue
             for msg in msgs:
                 self._handle(msg, addr)
+        return n
 
     def _handle(self, msg: Any, addr: tuple[str, int]) -> None:
         m, ap = self.m, self.vehicle
@@ -364,6 +375,9 @@ class MavlinkEndpoint:
         if kind == "BAD_DATA":
             reason = str(getattr(msg, "reason", ""))
             self.stats["bad_signature" if "signature" in reason else "bad_data"] += 1
+            return
+        if self.key is not None and not getattr(msg, "_signed", False):
+            self.stats["bad_signature"] += 1  # e.g. an unknown message id, decoded unchecked
             return
         self.stats["received"] += 1
         self.clients[addr] = time.monotonic()
@@ -454,9 +468,83 @@ class MavlinkEndpoint:
         self.sock.close()
 
 
-def _signing_timestamp() -> int:
-    """MAVLink 2 signing timestamp now: 10 us units since 2015-01-01 (wall clock)."""
-    return int((time.time() - 1420070400) * 100_000)
+class _Recorder:
+    """Appends the fleet's new records to ``vehicles.jsonl`` (see the module docstring)."""
+
+    def __init__(self, fleet: VehicleFleet, path: Path) -> None:
+        self.fleet = fleet
+        self.lines = LineLog(path)
+        self.lines.write({"type": "start", "unix0": fleet.unix0})
+        self._next: dict[str, int] = {}
+
+    def _series(self) -> dict[str, list[Any]]:
+        sim = self.fleet.sim
+        out = {role: list_rows(sim.series(f"{role}.truth").rows) for role in self.fleet.vehicles}
+        if self.fleet.rig is not None:
+            out["rope"] = list_rows(sim.series("rope").rows)
+            out["rope_nodes"] = list_rows(sim.series("rope.nodes").rows)
+        return out
+
+    def update(self) -> None:
+        """Write what is new since the last call."""
+        for name, rows in self._series().items():
+            k = self._next.get(name, 0)
+            for row in rows[k:]:
+                self.lines.write({"type": name, "row": [float(v) for v in row]})
+            self._next[name] = len(rows)
+        events = self.fleet.events()
+        k = self._next.get("events", 0)
+        for ev in events[k:]:
+            self.lines.write({"type": "event", **ev})
+        self._next["events"] = len(events)
+
+    def close(self) -> None:
+        self.update()
+        self.lines.close()
+
+
+def list_rows(rows: Any) -> list[Any]:
+    """A series' rows as a list (the recorded list itself, not a copy, when it is one)."""
+    return rows if isinstance(rows, list) else list(rows)
+
+
+def load_records(out: Path) -> tuple[dict[str, np.ndarray[Any, Any]], dict[str, Any]]:
+    """The true states and events a (possibly killed) simulator left in ``out``.
+
+    Reads ``vehicles.npz`` and ``vehicles.json`` when the simulator ended
+    normally, else rebuilds them from ``vehicles.jsonl``.
+
+    Returns:
+        (arrays, info): ``arrays`` as in ``vehicles.npz`` (``"port"``,
+        ``"starboard"``, and ``"rope"``, ``"rope_nodes"`` with a rope); ``info``
+        with ``unix0`` and ``events`` (and, after a normal end, everything of
+        ``vehicles.json``).
+
+    Raises:
+        ConfigError: nothing recorded in ``out``.
+    """
+    npz, js, jl = out / "vehicles.npz", out / "vehicles.json", out / "vehicles.jsonl"
+    if npz.exists() and js.exists():
+        with np.load(npz) as data:
+            arrays = {k: np.asarray(data[k]) for k in data.files}
+        done = json.loads(js.read_text())
+        return arrays, done if isinstance(done, dict) else {}
+    if not jl.exists():
+        raise ConfigError("vehicle_sim", str(out), "recorded nothing (no vehicles.jsonl)")
+    rows: dict[str, list[list[float]]] = {}
+    info: dict[str, Any] = {"events": [], "incomplete": True}
+    for rec in read_lines(jl):
+        kind = rec.pop("type", None)
+        if kind == "start":
+            info["unix0"] = rec.get("unix0", 0.0)
+        elif kind == "event":
+            info["events"].append(rec)
+        elif isinstance(kind, str) and "row" in rec:
+            rows.setdefault(kind, []).append(rec["row"])
+    arrays = {k: np.asarray(v, dtype=np.float64) for k, v in rows.items()}
+    t_end = max((float(a[-1, 0]) for a in arrays.values() if a.size), default=0.0)
+    info["t_end"] = t_end
+    return arrays, info
 
 
 class VehicleSimulator:
@@ -473,6 +561,7 @@ class VehicleSimulator:
         faults: scheduled faults.
         autopilot: autopilot parameters.
         status: stream for the JSON status lines (None: silent).
+        out: directory of ``vehicles.jsonl``, written as the simulation runs (None: none).
     """
 
     def __init__(
@@ -487,6 +576,7 @@ class VehicleSimulator:
         faults: Sequence[Fault] = (),
         autopilot: AutopilotConfig | None = None,
         status: Any = None,
+        out: Path | None = None,
     ) -> None:
         if not (math.isfinite(speedup) and speedup > 0.0):
             raise ConfigError("--speedup", speedup, "must be a finite number > 0")
@@ -506,6 +596,7 @@ class VehicleSimulator:
             if f.kind == "gps_outage":
                 self.fleet.gps_outage(f.role, f.t0, f.t1)
         self.status = status
+        self.recorder = _Recorder(self.fleet, out / "vehicles.jsonl") if out is not None else None
         self._stop = threading.Event()
         self.started = not wait_for_clients
         self.wall_run = 0.0
@@ -591,6 +682,8 @@ class VehicleSimulator:
                 if t + 1e-9 >= next_clock:
                     self._say(event="clock", t=round(t, 3))
                     next_clock += 1.0
+                    if self.recorder is not None:
+                        self.recorder.update()
                 if duration_s is not None and t >= duration_s:
                     break
                 continue
@@ -604,9 +697,12 @@ class VehicleSimulator:
         return th
 
     def close(self) -> None:
-        """Close the sockets."""
+        """Close the sockets and the record."""
         for ep in self.endpoints.values():
             ep.close()
+        if self.recorder is not None:
+            self.recorder.close()
+            self.recorder = None
 
     def outputs(self) -> dict[str, Any]:
         """Counters, events and clock figures (``vehicles.json``)."""
@@ -625,14 +721,14 @@ class VehicleSimulator:
         }
 
     def write_outputs(self, out: Path) -> list[Path]:
-        """Write ``vehicles.npz`` (true states, rope record) and ``vehicles.json``."""
+        """Write ``vehicles.npz`` (true states, rope record) and ``vehicles.json``, atomically."""
         out.mkdir(parents=True, exist_ok=True)
         npz = out / "vehicles.npz"
         arrays: dict[str, Any] = {role: self.fleet.truth(role) for role in self.fleet.vehicles}
         arrays.update(self.fleet.object_series())
-        np.savez(npz, **arrays)
-        js = out / "vehicles.json"
-        js.write_text(json.dumps(self.outputs(), indent=2) + "\n")
+        with atomic_file(npz, "wb") as fh:
+            np.savez(fh, **arrays)
+        js = write_json_atomic(out / "vehicles.json", self.outputs(), indent=2)
         return [npz, js]
 
 
@@ -687,6 +783,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             wait_for_clients=args.wait_clients,
             faults=faults,
             status=sys.stdout,
+            out=args.out,
         )
     except (HqpCagingError, OSError) as exc:
         print(f"vehicle_sim: error: {exc}", file=sys.stderr)

@@ -169,14 +169,17 @@ def test_fuzz_authentic_fields(msg: WireState) -> None:
 
 def test_key_files(tmp_path: object) -> None:
     """A generated key loads back; a passphrase becomes SHA-256; an empty file is an error."""
+    import os
     from pathlib import Path
 
     d = Path(str(tmp_path))
     key = generate_key(d / "k")
     assert load_key(d / "k") == key and len(key) == 32
     (d / "p").write_text("correct horse battery staple\n")
+    os.chmod(d / "p", 0o600)
     assert len(load_key(d / "p")) == 32
     (d / "e").write_text("\n")
+    os.chmod(d / "e", 0o600)
     with pytest.raises(ConfigError, match="empty"):
         load_key(d / "e")
     with pytest.raises(ConfigError, match="--key"):

@@ -58,6 +58,7 @@ def make_sim() -> Iterator[Factory]:
 def connect(make: Factory, vs: VehicleSimulator, role: str = "port", **kw: Any) -> MavlinkDriver:
     host, port = vs.addresses[role]
     cfg = kw.pop("config", DriverConfig())
+    kw.setdefault("insecure", "signing_key" not in kw)
     d = MavlinkDriver(f"udpout:{host}:{port}", cfg, **kw)
     make.drivers.append(d)  # type: ignore[attr-defined]
     d.open(20.0)
@@ -88,17 +89,20 @@ def test_connect_streams_and_clock(make_sim: Factory) -> None:
     assert rate["SYSTEM_TIME"] == pytest.approx(1.0, abs=0.25)
     assert rate["HEARTBEAT"] == pytest.approx(1.0, abs=0.25)
     assert port.health().clock_rate == pytest.approx(SPEEDUP, rel=0.2)
+    st = port.state()
+    assert st.gps_fix == 3 and st.mode == "MANUAL" and not st.armed
+    x, y = ECHO_PARK_LAKE.to_local(st.lat, st.lon)
+    assert (x, y) == pytest.approx((-5.0, 0.0), abs=3.0)  # the scenario's port start
     # different boot times, one GPS time: the drivers map each boot clock onto it
-    stbd.wait(stbd.now() + 0.5, 0.5)
+    wall_end = time.monotonic() + 1.0  # stbd was not read while port ran: catch up (bounded reads)
+    while time.monotonic() < wall_end:
+        for d in (port, stbd):
+            d.wait(d.now() + 0.02, 0.02)
     assert port.clock.offset is not None and stbd.clock.offset is not None
     boot_gap = BOOT_OFFSETS_S["starboard"] - BOOT_OFFSETS_S["port"]
     assert port.clock.offset - stbd.clock.offset == pytest.approx(boot_gap, abs=0.01)
     for d in (port, stbd):
         assert d.now() == pytest.approx(vs.fleet.unix0 + vs.fleet.t, abs=2.0)
-    st = port.state()
-    assert st.gps_fix == 3 and st.mode == "MANUAL" and not st.armed
-    x, y = ECHO_PARK_LAKE.to_local(st.lat, st.lon)
-    assert (x, y) == pytest.approx((-5.0, 0.0), abs=3.0)  # the scenario's port start
 
 
 def test_arm_mode_setpoint_following_and_stop(make_sim: Factory) -> None:
@@ -116,8 +120,10 @@ def test_arm_mode_setpoint_following_and_stop(make_sim: Factory) -> None:
     assert math.degrees(math.atan2(st.v_east, st.v_north)) == pytest.approx(45.0, abs=12.0)
     assert math.hypot(st.v_north, st.v_east) == pytest.approx(1.13, abs=0.2)
     assert vs.endpoints["port"].stats["setpoints"] > 100
-    d.stop()
+    d.stop()  # does not wait: HOLD is confirmed by a later heartbeat
+    run_for(d, 2.0)
     assert d.state().mode == "HOLD"
+    assert d.command_events()[-1].outcome == "accepted"
     assert vs.fleet.vehicles["port"].output == ActuatorCommand(0.0, 0.0, 0.0)
     d.arm(False)
     assert not d.state().armed
@@ -152,6 +158,7 @@ def test_throttle_steering_paths(make_sim: Factory, mode: CommandMode) -> None:
     assert d.state().groundspeed > 0.4
     assert d.state().yaw_rate_ned > 0.0  # clockwise
     d.stop()
+    run_for(d, 2.0)
     assert d.state().mode == "HOLD"
 
 
@@ -180,7 +187,7 @@ def test_gps_loss_is_reported(make_sim: Factory) -> None:
     vs = make_sim(faults=[Fault("gps_outage", "port", 4.0, 30.0)])
     d = connect(make_sim, vs)
     run_for(d, 2.0)
-    assert d.health().gps_lost_s == 0.0 and not _estimate(d).stale
+    assert d.health().gps_lost_s < 1.0 and not _estimate(d).stale  # GPS_RAW_INT at 2 Hz
     run_for(d, 6.0)
     assert d.state().gps_fix < 3
     assert d.health().gps_lost_s > 2.5
@@ -197,7 +204,7 @@ def test_signing(make_sim: Factory) -> None:
     with pytest.raises(DriverError, match="heartbeat"):
         bad.open(2.0)
     host, port = vs.addresses["starboard"]
-    unsigned = MavlinkDriver(f"udpout:{host}:{port}")
+    unsigned = MavlinkDriver(f"udpout:{host}:{port}", insecure=True)
     make_sim.drivers.append(unsigned)  # type: ignore[attr-defined]
     with pytest.raises(DriverError, match="heartbeat"):
         unsigned.open(2.0)

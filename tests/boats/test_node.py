@@ -110,7 +110,9 @@ def test_two_nodes_leave_geofence(tmp_path: Path) -> None:
 
 def test_no_vehicle_fails_cleanly() -> None:
     """No autopilot at the URL: the node ends with status 1 and says so."""
-    drv = MavlinkDriver(f"udpout:127.0.0.1:{free_udp_port()}", DriverConfig(connect_timeout_s=1.0))
+    drv = MavlinkDriver(
+        f"udpout:127.0.0.1:{free_udp_port()}", DriverConfig(connect_timeout_s=1.0), insecure=True
+    )
     scn = default_scenario()
     link = PeerLink("port", ("127.0.0.1", 0), ("127.0.0.1", 9), KEY, scn.geo_origin)
     cfg = BoatConfig(driver=DriverConfig(connect_timeout_s=1.0))
