@@ -49,7 +49,7 @@ from boats.mavlink_driver import MavlinkDriver
 from boats.node import Node, NodeResult, write_node_outputs
 from boats.rehearse import free_udp_port
 from boats.rejects import RejectLog
-from boats.safety import SafetyConfig
+from boats.safety import CommandGate, SafetyConfig, SafetyMonitor
 from boats.signing import check_signature, setup_signing, signing_timestamp
 from boats.sim_driver import SimDriver
 from boats.vehicle import VehicleFleet
@@ -59,6 +59,7 @@ from hqp_caging.app.scenario import Scenario, default_scenario
 from hqp_caging.control.merger import Merger, MergeResult, VelocityLimits
 from hqp_caging.control.nsb import NSBMerger
 from hqp_caging.errors import ConfigError
+from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE
 from hqp_caging.interfaces.phase import Phase
 from tests.boats.attacktools import (
@@ -477,6 +478,19 @@ def test_no_insane_setpoint_leaves_the_node(tmp_path: Path, value: float) -> Non
         assert ap.mode == "HOLD" and not ap.armed
         peer_stops = results["starboard"].record["peer_stops"]
         assert peer_stops and peer_stops[0]["reason"] == "invalid command"
+
+
+def test_setpoints_leading_out_of_the_fence_are_refused() -> None:
+    """A velocity that would leave the fence within the look-ahead is refused (zero, counted);
+    one inward or along the fence passes; a too fast one is clamped to v_max first."""
+    gate = CommandGate(1.5, SafetyMonitor(SafetyConfig(fence_radius_m=50.0), ECHO_PARK_LAKE), 2.0)
+    near = StateEstimate(0.0, 0.0, 48.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.1, False)  # 2 m inside
+    assert gate.check(0.0, near, 0.0, 1.5) == (0.0, 0.0, None)  # outside within 2 s
+    assert gate.check(0.0, near, 0.0, -1.5) == (0.0, -1.5, None)
+    assert gate.check(0.0, near, 0.5, 0.0) == (0.5, 0.0, None)
+    vx, vy, event = gate.check(0.0, near, -50.0, 0.0)
+    assert (vx, vy, event) == (-1.5, 0.0, None)
+    assert gate.counts == {"outside_fence": 1, "clamped": 1}
 
 
 def _wire(**kw: Any) -> WireState:
