@@ -51,11 +51,13 @@ minute.
 
 Input is bounded: one call of the receive loop handles at most
 :data:`MAX_BATCH` messages and :data:`MAX_BATCH_S` of work, so a flood cannot
-stretch :meth:`MavlinkDriver.wait`. Rejections are counted by reason
-(:attr:`Health.rejected_by`) and reported in one WARNING line with the
-counts at most once per second. A ``udpout`` socket is connected to the
-vehicle's address: it is bound to the local address that reaches it (not
-0.0.0.0) and the kernel drops datagrams from any other address.
+stretch :meth:`MavlinkDriver.wait`. On UDP each datagram is parsed on its own
+(:func:`parse_datagram`): a partial frame cannot swallow the next
+datagram's. Rejections are counted by reason (:attr:`Health.rejected_by`)
+and reported in one WARNING line with the counts at most once per second.
+A ``udpout`` socket is connected to the vehicle's address: it is bound to
+the local address that reaches it (not 0.0.0.0) and the kernel drops
+datagrams from any other address.
 
 Commands in the control loop do not wait: :meth:`MavlinkDriver.request_mode`
 and :meth:`MavlinkDriver.request_arm` send ``COMMAND_LONG`` and return; the
@@ -106,7 +108,14 @@ from boats.signing import setup_signing
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.actuation import ActuatorCommand
 
-__all__ = ["MAX_BATCH", "MAX_BATCH_S", "TYPE_MASK_VELOCITY_YAW", "MavlinkDriver", "VehicleClock"]
+__all__ = [
+    "MAX_BATCH",
+    "MAX_BATCH_S",
+    "TYPE_MASK_VELOCITY_YAW",
+    "MavlinkDriver",
+    "VehicleClock",
+    "parse_datagram",
+]
 
 log = logging.getLogger(__name__)
 
@@ -119,6 +128,8 @@ RUDDER_MAX = math.radians(30.0)
 MAX_BATCH = 256
 #: Work per receive call, at most [s, wall].
 MAX_BATCH_S = 0.005
+#: MAVLink 1 header length [bytes] (the parser's initial expectation is this + 2).
+_HEADER_LEN_V1 = 6
 #: Interval of the warning that signing is off [s, wall].
 INSECURE_WARNING_S = 60.0
 #: COMMAND_LONG attempts, one per :data:`COMMAND_RETRY_S`, before the ack counts as missing.
@@ -205,6 +216,26 @@ class VehicleClock:
         return (wall - self._wall) * self.rate
 
 
+def parse_datagram(mav: Any, data: bytes) -> tuple[list[Any], bool]:
+    """Parse one UDP datagram on its own with the pymavlink parser ``mav``.
+
+    Whatever a previous datagram left in the parser (a frame that never
+    completed) is dropped first, so no frame continues across datagrams.
+
+    Returns:
+        (messages, partial): ``partial`` is True when the previous datagram
+        had left an incomplete frame.
+    """
+    partial = mav.buf_len() > 0
+    mav.buf = bytearray()
+    mav.buf_index = 0
+    mav.expected_length = _HEADER_LEN_V1 + 2
+    mav.have_prefix_error = False
+    if not data:
+        return [], partial
+    return list(mav.parse_buffer(data) or []), partial
+
+
 def _split_url(url: str, baud: int) -> tuple[str, int]:
     if not url:
         raise ConfigError(
@@ -257,6 +288,7 @@ class MavlinkDriver(Driver):
         self.insecure = signing_key is None
         self.max_batch = max_batch
         self.max_batch_s = max_batch_s
+        self._udp = self.device.startswith("udp")
         self._next_insecure_warning = -math.inf
         self.conn: Any = None
         self.mavlink: Any = None
@@ -444,8 +476,9 @@ class MavlinkDriver(Driver):
     def _pump(self, timeout: float) -> int:
         """Handle the waiting messages (after waiting up to ``timeout`` [s] for one).
 
-        At most :attr:`max_batch` messages and :attr:`max_batch_s` of work; the
-        rest stay queued for the next call. Then the pending commands are served.
+        At most :attr:`max_batch` messages (or datagrams) and :attr:`max_batch_s`
+        of work; the rest stay queued for the next call. Then the pending
+        commands are served.
         """
         if self.conn is None:
             return 0
@@ -456,7 +489,7 @@ class MavlinkDriver(Driver):
         t_end = time.perf_counter() + self.max_batch_s
         while n < self.max_batch:
             try:
-                msg = self.conn.recv_msg()
+                msgs = self._next_messages()
             except (OSError, ValueError) as exc:
                 log.warning("MAVLink receive failed: %s", exc)
                 break
@@ -465,15 +498,38 @@ class MavlinkDriver(Driver):
                 log.debug("MAVLink parser error: %r", exc)
                 n += 1
                 continue
-            if msg is None:
+            if msgs is None:
                 break
-            n += 1
-            self.receive(msg)
+            n += max(1, len(msgs))
+            for msg in msgs:
+                self.receive(msg)
             if time.perf_counter() > t_end:
                 break
         self._serve_commands()
         self.rejects.report()
         return n
+
+    def _next_messages(self) -> list[Any] | None:
+        """The messages of the next datagram (UDP) or the next message (a stream); None: none.
+
+        On UDP every datagram is parsed on its own: a frame never continues into
+        the next datagram, so a truncated or forged partial frame cannot swallow
+        the genuine messages that follow it (a stream parser would wait for the
+        bytes it announced and take them from the next datagrams).
+        """
+        conn = self.conn
+        if not self._udp:
+            msg = conn.recv_msg()
+            return None if msg is None else [msg]
+        data = conn.recv()  # one datagram; "" (a str) when none is waiting
+        if isinstance(data, str):
+            return None
+        msgs, partial = parse_datagram(conn.mav, data)
+        if partial:
+            self.rejects.count("partial_frame")
+        if not data:
+            self.rejects.count("empty")
+        return msgs
 
     def receive(self, msg: Any) -> None:
         """Handle one parsed message (the receive path; never raises on bad input)."""

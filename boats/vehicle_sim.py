@@ -74,6 +74,7 @@ import numpy as np
 
 from boats.frames import ROVER_MODES, deg_to_e7
 from boats.keys import load_key
+from boats.mavlink_driver import parse_datagram
 from boats.signing import setup_signing
 from boats.vehicle import SYSIDS, Autopilot, AutopilotConfig, VehicleFleet
 from hqp_caging.app.logio import LineLog, atomic_file, read_lines, write_json_atomic
@@ -360,7 +361,9 @@ class MavlinkEndpoint:
                 self.stats["dropped_muted"] += 1
                 continue
             try:
-                msgs = self._parser(addr).parse_buffer(data) or []
+                msgs, partial = parse_datagram(self._parser(addr), data)
+                if partial:
+                    self.stats["partial_frame"] += 1
             except Exception as exc:  # a parser failure must never stop the vehicle
                 self.stats["parse_errors"] += 1
                 log.debug("%s: parse error from %s: %s", self.role, addr, exc)

@@ -134,16 +134,16 @@ def fuzz_link(n: int, seed: int) -> dict[str, Any]:
 
 # --------------------------------------------------------------- MAVLink path
 class _Conn:
-    """Stands in for a pymavlink connection: each recv_msg parses the next queued datagram."""
+    """Stands in for a pymavlink UDP connection: ``recv`` returns the next queued datagram."""
 
     def __init__(self, mav: Any) -> None:
         self.mav = mav
         self.queue: collections.deque[bytes] = collections.deque()
         self.fd = -1
 
-    def recv_msg(self) -> Any:
-        data = self.queue.popleft() if self.queue else b""
-        return self.mav.parse_char(data)
+    def recv(self) -> bytes | str:
+        """The next datagram; "" when none is waiting (as pymavlink's UDP connection)."""
+        return self.queue.popleft() if self.queue else ""
 
     def probably_vehicle_heartbeat(self, msg: Any) -> bool:
         return bool(msg.type != 6)  # not a GCS

@@ -339,6 +339,47 @@ def test_forged_max_timestamp_packet_has_no_effect_on_the_driver(
         d.close()
 
 
+class _Datagrams:
+    """A pymavlink UDP connection stand-in: ``recv`` hands out queued datagrams."""
+
+    def __init__(self, mav: Any, datagrams: Sequence[bytes]) -> None:
+        self.mav = mav
+        self.queue = list(datagrams)
+        self.fd = -1
+
+    def recv(self) -> bytes | str:
+        return self.queue.pop(0) if self.queue else ""
+
+    def probably_vehicle_heartbeat(self, msg: Any) -> bool:
+        return True
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+
+def test_a_partial_frame_does_not_swallow_the_next_datagram() -> None:
+    """A datagram that announces a long frame and stops: the genuine frame in the next
+    datagram is still parsed (each datagram on its own), the partial one is counted."""
+    m = mavlink()
+    key = os.urandom(32)
+    sender = m.MAVLink(None, srcSystem=1, srcComponent=1)
+    setup_signing(sender, key)
+    parser = m.MAVLink(None)
+    parser.robust_parsing = True
+    setup_signing(parser, key, sign_outgoing=False)
+    genuine = [
+        bytes(sender.attitude_encode(1000 + i, 0.0, 0.0, 0.1 * i, 0.0, 0.0, 0.0).pack(sender))
+        for i in range(5)
+    ]
+    partial = b"\xfd\xff\x00"  # MAVLink 2 start, payload length 255, then nothing
+    d = MavlinkDriver("udpout:127.0.0.1:9", signing_key=key)
+    d.conn, d.mavlink = _Datagrams(parser, [x for g in genuine for x in (partial, g)]), m
+    d.target_system, d.target_component, d._connected = 1, 1, True
+    d._pump(0.0)
+    assert d.counts["ATTITUDE"] == 5
+    assert d.rejects.totals["partial_frame"] == 5
+
+
 def test_unsigned_follow_target_from_an_unknown_system_is_ignored(
     make_sim: Callable[..., VehicleSimulator],
 ) -> None:

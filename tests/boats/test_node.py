@@ -73,7 +73,8 @@ def test_autopilot_link_loss_stops() -> None:
 @pytest.mark.filterwarnings("ignore:No artists with labels")
 def test_two_nodes_leave_geofence(tmp_path: Path) -> None:
     """Two nodes (threads, one fleet, UDP link): leaving the fence stops; the peer learns why."""
-    fence = SafetyConfig(fence_radius_m=15.0, stop_linger_s=3.0)
+    # no look-ahead: the command gate lets them reach the fence (the monitor is tested here)
+    fence = SafetyConfig(fence_radius_m=15.0, stop_linger_s=3.0, fence_lookahead_s=0.0)
     cfg = BoatConfig(safety=fence)
     fleet = VehicleFleet(default_scenario())
     p1, p2 = free_udp_port(), free_udp_port()
