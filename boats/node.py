@@ -195,6 +195,7 @@ class Node:
         self._cmd = (0.0, 0.0)
         self._next_setpoint = 0.0
         self._signal: str | None = None
+        self._in_loop = False
         self._stopped = False
         self._stop_t = math.nan
         self._done_t = math.nan
@@ -394,7 +395,10 @@ class Node:
                 return
 
     def _wait(self, until: float) -> None:
-        now = self.driver.wait(self.epoch + until, 0.05, also=(self.link.fileno(),))
+        # in the loop a peer datagram ends the wait (it is read at once); before it, nobody reads
+        # the link, so a waiting datagram would only make the wait spin
+        also = (self.link.fileno(),) if self._in_loop else ()
+        now = self.driver.wait(self.epoch + until, 0.05, also=also)
         self.t = max(self.t, now - self.epoch)
         self._refresh()
 
@@ -417,6 +421,7 @@ class Node:
         agent = self.agent
         sc = self.config.safety
         arming = self.config.driver.arm
+        self._in_loop = True
         while True:
             wake = min(*due.values(), self._next_setpoint)
             self._wait(wake)
