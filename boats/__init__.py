@@ -24,6 +24,10 @@ import importlib
 from typing import Any
 
 _LAZY = {
+    "CommandEvent": "boats.driver",
+    "CommandGate": "boats.safety",
+    "RejectLog": "boats.rejects",
+    "PeerLimits": "boats.link",
     "BoatConfig": "boats.config",
     "DriverConfig": "boats.config",
     "LinkCheckConfig": "boats.config",

@@ -17,7 +17,6 @@ rendering overlap the mission and the other outputs.
 from __future__ import annotations
 
 import csv
-import json
 import math
 import multiprocessing
 from collections.abc import Sequence
@@ -306,13 +305,19 @@ def write_timeseries(result: MissionResult, path: Path) -> Path:
 
 
 def write_outputs(
-    result: MissionResult, out: Path, figures: FigureWorker | None = None
+    result: MissionResult,
+    out: Path,
+    figures: FigureWorker | None = None,
+    mcap: bool = True,
 ) -> list[Path]:
     """Write ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap`` into ``out``.
 
     With ``figures`` (started earlier), the figures are drawn by that worker
-    while the other files are written.
+    while the other files are written. ``summary.json`` is written atomically
+    (:func:`hqp_caging.app.logio.write_json_atomic`). With ``mcap=False`` the
+    log is left to whoever streamed it during the run.
     """
+    from hqp_caging.app.logio import write_json_atomic
     from hqp_caging.app.mcaplog import write_mcap
 
     out.mkdir(parents=True, exist_ok=True)
@@ -320,10 +325,10 @@ def write_outputs(
         figures.submit(result, out)
     written = []
     summary = out / "summary.json"
-    summary.write_text(json.dumps(_clean(result.summary), indent=2, default=_json_default) + "\n")
+    write_json_atomic(summary, _clean(result.summary), indent=2, default=_json_default)
     written.append(summary)
     written.append(write_timeseries(result, out / "timeseries.csv"))
-    mcap = write_mcap(result, out / "log.mcap")
+    if mcap:
+        written.append(write_mcap(result, out / "log.mcap"))
     written.extend(figures.paths() if figures is not None else write_figures(result, out))
-    written.append(mcap)
     return written

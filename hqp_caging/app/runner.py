@@ -21,6 +21,7 @@ import sys
 import time
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
@@ -94,6 +95,7 @@ def run_mission(
     seed: int = 0,
     progress: TextIO | None = sys.stderr,
     deadline_s: float | None = None,
+    log_path: Path | None = None,
 ) -> MissionResult:
     """Run ``scenario`` and return its :class:`MissionResult`.
 
@@ -106,6 +108,10 @@ def run_mission(
             terminal: silent).
         deadline_s: wall-clock budget of the run [s] (None: none), checked once
             per simulated second.
+        log_path: if given, the MCAP log (:mod:`hqp_caging.app.mcaplog`) is written
+            there as the mission runs (fed every simulated second, on disk at
+            least every wall second), so a killed run leaves a readable log;
+            complete when this returns.
 
     Raises:
         DeadlineError: when the run overruns ``deadline_s``.
@@ -179,28 +185,15 @@ def run_mission(
         )
 
     bar = _progress_bar(mc.duration_s, progress)
+    recorder = _LogFeed(log_path, scenario, sim, agents, rig is not None) if log_path else None
     wall0 = time.perf_counter()
     end = math.inf if deadline_s is None else wall0 + deadline_s
     stop_reason = "time limit reached"
-    while sim.t < mc.duration_s - 1e-9:
-        sim.run(min(1.0, mc.duration_s - sim.t))
-        if time.perf_counter() > end:
-            bar.close()
-            raise DeadlineError(float(deadline_s or 0.0))
-        phases = [a.supervisor.phase for a in agents.values()]
-        bar.set_postfix_str("/".join(p.name for p in phases), refresh=False)
-        bar.update(round(sim.t) - bar.n)
-        if all(p is Phase.DONE for p in phases):
-            stop_reason = "both vessels done"
-            break
-        held = [a for a in agents.values() if not math.isnan(a.hold_since)]
-        if any(sim.t - a.hold_since >= HOLD_ABORT_S for a in held):
-            who = held[0]
-            stop_reason = (
-                f"{who.role} lost its peer ({who.supervisor.transitions[-1][2]}) and held "
-                f"position for {HOLD_ABORT_S:.0f} s"
-            )
-            break
+    try:
+        stop_reason = _run_loop(sim, agents, mc.duration_s, bar, recorder, end, deadline_s)
+    finally:
+        if recorder is not None:
+            recorder.close()
     bar.close()
     wall = time.perf_counter() - wall0
     truth = {role: sim.series(f"{role}.truth").array() for role in agents}
@@ -226,6 +219,82 @@ def run_mission(
     if rig is not None:
         rig.summarize(summary, transitions, goal)
     return MissionResult(scenario, summary, ticks, truth, transitions)
+
+
+def _run_loop(
+    sim: Simulation,
+    agents: dict[str, Agent],
+    duration_s: float,
+    bar: Any,
+    recorder: _LogFeed | None,
+    end: float,
+    deadline_s: float | None,
+) -> str:
+    """Run the simulation a second at a time until the mission ends; returns the stop reason.
+
+    Raises:
+        DeadlineError: when the wall clock passes ``end`` [s, perf_counter].
+    """
+    while sim.t < duration_s - 1e-9:
+        sim.run(min(1.0, duration_s - sim.t))
+        if recorder is not None:
+            recorder.feed()
+        if time.perf_counter() > end:
+            bar.close()
+            raise DeadlineError(float(deadline_s or 0.0))
+        phases = [a.supervisor.phase for a in agents.values()]
+        bar.set_postfix_str("/".join(p.name for p in phases), refresh=False)
+        bar.update(round(sim.t) - bar.n)
+        if all(p is Phase.DONE for p in phases):
+            return "both vessels done"
+        held = [a for a in agents.values() if not math.isnan(a.hold_since)]
+        if any(sim.t - a.hold_since >= HOLD_ABORT_S for a in held):
+            who = held[0]
+            return (
+                f"{who.role} lost its peer ({who.supervisor.transitions[-1][2]}) and held "
+                f"position for {HOLD_ABORT_S:.0f} s"
+            )
+    return "time limit reached"
+
+
+class _LogFeed:
+    """Feeds a :class:`~hqp_caging.app.mcaplog.MissionLog` from the simulation's records."""
+
+    def __init__(
+        self,
+        path: Path,
+        scenario: Scenario,
+        sim: Simulation,
+        agents: dict[str, Agent],
+        rope: bool,
+    ) -> None:
+        from hqp_caging.app.mcaplog import MissionLog
+
+        self.log = MissionLog(path, scenario, rope)
+        self.sim = sim
+        self.agents = agents
+        self.rope = rope
+
+    def feed(self, final: bool = False) -> None:
+        sim = self.sim
+        truth: dict[str, Any] = {role: sim.series(f"{role}.truth").rows for role in self.agents}
+        if self.rope:
+            truth["rope"] = sim.series("rope").rows
+            truth["rope_nodes"] = sim.series("rope.nodes").rows
+        transitions = [
+            [
+                {"t": round(t, 3), "vessel": role, "state": ph.name, "reason": why}
+                for t, ph, why in a.supervisor.transitions
+            ]
+            for role, a in self.agents.items()
+        ]
+        self.log.feed(truth, [a.ticks for a in self.agents.values()], transitions, final=final)
+
+    def close(self) -> None:
+        try:
+            self.feed(final=True)
+        finally:
+            self.log.close()
 
 
 class ObjectRig:

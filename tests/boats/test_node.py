@@ -73,7 +73,8 @@ def test_autopilot_link_loss_stops() -> None:
 @pytest.mark.filterwarnings("ignore:No artists with labels")
 def test_two_nodes_leave_geofence(tmp_path: Path) -> None:
     """Two nodes (threads, one fleet, UDP link): leaving the fence stops; the peer learns why."""
-    fence = SafetyConfig(fence_radius_m=15.0, stop_linger_s=3.0)
+    # no look-ahead: the command gate lets them reach the fence (the monitor is tested here)
+    fence = SafetyConfig(fence_radius_m=15.0, stop_linger_s=3.0, fence_lookahead_s=0.0)
     cfg = BoatConfig(safety=fence)
     fleet = VehicleFleet(default_scenario())
     p1, p2 = free_udp_port(), free_udp_port()
@@ -110,7 +111,9 @@ def test_two_nodes_leave_geofence(tmp_path: Path) -> None:
 
 def test_no_vehicle_fails_cleanly() -> None:
     """No autopilot at the URL: the node ends with status 1 and says so."""
-    drv = MavlinkDriver(f"udpout:127.0.0.1:{free_udp_port()}", DriverConfig(connect_timeout_s=1.0))
+    drv = MavlinkDriver(
+        f"udpout:127.0.0.1:{free_udp_port()}", DriverConfig(connect_timeout_s=1.0), insecure=True
+    )
     scn = default_scenario()
     link = PeerLink("port", ("127.0.0.1", 0), ("127.0.0.1", 9), KEY, scn.geo_origin)
     cfg = BoatConfig(driver=DriverConfig(connect_timeout_s=1.0))
