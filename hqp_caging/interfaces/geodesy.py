@@ -13,9 +13,11 @@ from typing import NamedTuple
 
 from hqp_caging.errors import ConfigError
 
-__all__ = ["ECHO_PARK_LAKE", "GeoOrigin", "dms_to_degrees"]
+__all__ = ["ECHO_PARK_LAKE", "WGS84_SEMI_MAJOR_M", "GeoOrigin", "dms_to_degrees"]
 
-_A = 6378137.0  # WGS-84 semi-major axis [m]
+#: WGS-84 semi-major axis (equatorial radius) [m].
+WGS84_SEMI_MAJOR_M = 6378137.0
+_A = WGS84_SEMI_MAJOR_M
 _F = 1.0 / 298.257223563  # WGS-84 flattening
 _E2 = _F * (2.0 - _F)
 

@@ -125,7 +125,7 @@ def test_cli_exits_2_with_one_line(
 
 def test_missing_file_is_a_config_error(tmp_path: Path) -> None:
     """An unreadable scenario path is a ConfigError on 'scenario'."""
-    with pytest.raises(ConfigError, match="scenario: cannot read file"):
+    with pytest.raises(ConfigError, match="scenario: no such file"):
         load_scenario(tmp_path / "nope.toml")
 
 
@@ -141,3 +141,130 @@ def test_parse_accepts_origin_table() -> None:
     scn = parse_scenario(data)
     assert scn.geo_origin == GeoOrigin(45.0, 7.0)
     assert math.isclose(scn.local(scn.starboard)[0], 10.0)
+
+
+def _data(**tables: dict[str, object]) -> dict[str, object]:
+    """The default geometry with ``tables`` merged in."""
+    data: dict[str, object] = {
+        "port": {"x": -5.0, "y": 0.0},
+        "starboard": {"x": 5.0, "y": 0.0},
+        "target": {"x": 8.0, "y": 40.0},
+        "goal": {"x": 40.0, "y": 75.0},
+    }
+    for name, table in tables.items():
+        base = data.get(name, {})
+        assert isinstance(base, dict)
+        data[name] = {**base, **table}
+    return data
+
+
+def test_clock_and_hull_constants_have_one_source() -> None:
+    """The schema's clock resolution is the scheduler's; speed and length are the hull's."""
+    from hqp_caging.app import scenario as schema
+    from hqp_caging.interfaces.hull import qboat_params
+    from hqp_caging.sim.scheduler import TICKS_PER_SECOND
+
+    hull = qboat_params()
+    assert schema.TICKS_PER_SECOND == TICKS_PER_SECOND
+    assert hull.top_speed == schema.TOP_SPEED_MPS
+    assert hull.length == schema.HULL_LENGTH_M
+    assert pytest.approx(hull.surge_drag(hull.top_speed)) == schema.FULL_THRUST_N
+
+
+def test_head_wind_speed_falls_to_zero_where_the_wind_outpulls_the_thrusters() -> None:
+    """Calm air: just under the calm-water top speed (the hull's own air drag); slower with
+    every m/s of head wind; zero where the frontal wind drag at rest equals full thrust."""
+    from hqp_caging.app.scenario import FULL_THRUST_N, TOP_SPEED_MPS, head_wind_speed
+    from hqp_caging.interfaces.hull import qboat_params
+
+    hull = qboat_params()
+    speeds = [head_wind_speed(w) for w in (0.0, 2.0, 4.0, 8.0)]
+    assert 0.95 * TOP_SPEED_MPS < speeds[0] < TOP_SPEED_MPS
+    assert speeds == sorted(speeds, reverse=True)
+    k = 0.5 * hull.rho_air * hull.wind_cx * hull.wind_frontal_area
+    stall = math.sqrt(FULL_THRUST_N / k)
+    assert head_wind_speed(0.999 * stall) > 0.0
+    assert head_wind_speed(stall) == 0.0
+
+
+def test_current_feasibility_boundary() -> None:
+    """A current the boats can just stem is accepted; one they cannot is infeasible."""
+    from hqp_caging.app.scenario import DRIFT_SIGMAS, head_wind_speed
+
+    wind = math.hypot(1.5, -1.0) + DRIFT_SIGMAS * 0.5  # the default wind, at its worst
+    limit = head_wind_speed(wind) - DRIFT_SIGMAS * 0.02
+    parse_scenario(_data(environment={"current": [0.99 * limit, 0.0]}))
+    with pytest.raises(ConfigError, match="infeasible") as info:
+        parse_scenario(_data(environment={"current": [1.01 * limit, 0.0]}))
+    assert info.value.field == "environment.current"
+
+
+@pytest.mark.parametrize(
+    ("gap", "headings", "ok"),
+    [
+        (20.0, (0.0, 0.0), True),  # side by side: the sterns as far apart as the centres
+        (20.01, (0.0, 0.0), False),
+        (18.0, (270.0, 90.0), True),  # facing away: sterns 18 - 2.1 m apart
+        (18.0, (90.0, 270.0), False),  # facing each other: sterns 18 + 2.1 m apart
+    ],
+)
+def test_stern_gap_at_most_the_rope(gap: float, headings: tuple[float, float], ok: bool) -> None:
+    """The rope joins the sterns: their start gap (after the headings) is at most its length."""
+    data = _data(
+        port={"x": -gap / 2, "heading_deg": headings[0]},
+        starboard={"x": gap / 2, "heading_deg": headings[1]},
+    )
+    if ok:
+        parse_scenario(data)
+    else:
+        with pytest.raises(ConfigError, match=r"rope\.length_m"):
+            parse_scenario(data)
+        parse_scenario({**data, "rope": {"enabled": False}})  # no rope, no bound
+
+
+def test_rope_stiffness_bound_scales_with_the_step() -> None:
+    """EA below 2 m L / dt^2: a stiffness refused at 0.1 s is accepted at 0.05 s."""
+    stiff: dict[str, object] = {"axial_stiffness_n": 3.0e5}
+    with pytest.raises(ConfigError, match=r"rope\.axial_stiffness_n"):
+        parse_scenario(_data(rope=stiff))
+    parse_scenario(_data(rope=stiff, mission={"dt": 0.05}))
+
+
+def test_type_pass_handles_dataclass_tables() -> None:
+    """Booleans, strings and floats-for-ints are refused in a dataclass table as in a model."""
+    from dataclasses import dataclass
+
+    from hqp_caging.app.scenario import _strict_numbers
+
+    @dataclass(frozen=True)
+    class Table:
+        gain: float = 1.0
+        ticks: int = 3
+        limit: float | None = None
+
+    _strict_numbers({"gain": 2, "ticks": 4, "limit": 0.5}, Table, "t")
+    for bad, field in (
+        ({"gain": True}, "t.gain"),
+        ({"gain": "2"}, "t.gain"),
+        ({"ticks": 4.0}, "t.ticks"),
+        ({"limit": False}, "t.limit"),
+    ):
+        with pytest.raises(ConfigError) as info:
+            _strict_numbers(bad, Table, "t")
+        assert info.value.field == field
+
+
+def test_warnings_name_the_field() -> None:
+    """The default scenario warns of nothing; a strong current, a short mission, a late link
+    each warn once, naming the field; none of them is an error."""
+    from hqp_caging.app.scenario import scenario_warnings
+
+    assert scenario_warnings(default_scenario()) == []
+    for tables, field in (
+        ({"environment": {"current": [0.9, 0.0]}}, "environment.current"),
+        ({"mission": {"duration_s": 20.0}}, "mission.duration_s"),
+        ({"link": {"jitter_s": 1.8}}, "link.jitter_s"),
+        ({"sensors": {"gps_noise_m": 12.0}}, "sensors.gps_noise_m"),
+    ):
+        warnings = scenario_warnings(parse_scenario(_data(**tables)))
+        assert [w.field for w in warnings] == [field], warnings
