@@ -37,6 +37,8 @@ class MissionResult:
             (:data:`hqp_caging.control.lowlevel.TELEMETRY_COLUMNS`) and, with a rope,
             ``"rope"`` (:attr:`RopeCoupling.columns`) and ``"rope_nodes"``.
         transitions: ``[{t, vessel, state, reason}]``.
+        diverged: the simulation stopped on a non-finite state (``summary["stop_reason"]``
+            says where).
     """
 
     scenario: Scenario
@@ -44,6 +46,7 @@ class MissionResult:
     ticks: list[dict[str, Any]]
     truth: dict[str, FloatArray]
     transitions: list[dict[str, Any]]
+    diverged: bool = False
 
 
 def summarize(

@@ -11,6 +11,12 @@ A phase change (own threshold or peer report) triggers an immediate merge and
 an immediate message, so both vessels switch within about one link latency.
 Nothing in a tick raises: an invalid belief (NaN) or a failed merge gives the
 zero velocity with a logged reason.
+
+A simulation that diverges (a vessel's true state non-finite, checked at the
+control rate, or a simulator component refusing a non-finite state) stops at
+once: ``stop_reason`` names it, :attr:`MissionResult.diverged` is set and the
+recorded series end before the first non-finite state, so the summary holds
+no NaN that the run did not explain.
 """
 
 from __future__ import annotations
@@ -34,8 +40,9 @@ from hqp_caging.app.builders import (
     mission_seeds,
 )
 from hqp_caging.app.results import MissionResult, summarize
-from hqp_caging.app.scenario import Scenario
+from hqp_caging.app.scenario import RECEIVE_RATE_HZ, Scenario
 from hqp_caging.control.lowlevel import LowLevelController
+from hqp_caging.errors import StateError
 from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.interfaces.geometry import compass_deg_to_yaw
 from hqp_caging.interfaces.phase import Phase
@@ -163,7 +170,7 @@ def run_mission(
     rig = ObjectRig(scenario, sim, target, target_seed, hear) if scenario.rope.enabled else None
     for role, agent in agents.items():
         rx = partial(_receive, agent, link)
-        sim.add_layer(f"{role}.link_rx", 10.0, rx, priority=Priority.PEER, record=False)
+        sim.add_layer(f"{role}.link_rx", RECEIVE_RATE_HZ, rx, priority=Priority.PEER, record=False)
         sim.add_layer(
             f"{role}.link_tx",
             lk.rate_hz,
@@ -179,11 +186,24 @@ def run_mission(
             record=False,
         )
 
+    sim.add_layer(
+        "divergence",
+        mc.control_rate_hz,
+        partial(_check_finite, sim),
+        priority=_DIVERGENCE_PRIORITY,
+        record=False,
+    )
     bar = _Progress(mc.duration_s, progress)
     wall0 = time.perf_counter()
     stop_reason = "time limit reached"
+    diverged = False
     while sim.t < mc.duration_s - 1e-9:
-        sim.run(min(1.0, mc.duration_s - sim.t))
+        try:
+            sim.run(min(1.0, mc.duration_s - sim.t))
+        except StateError as exc:
+            stop_reason = f"diverged at t = {sim.t:.1f} s: {exc}"
+            diverged = True
+            break
         phases = [a.supervisor.phase for a in agents.values()]
         bar.update(sim.t, "/".join(p.name for p in phases))
         if all(p is Phase.DONE for p in phases):
@@ -206,6 +226,8 @@ def run_mission(
         truth[f"{role}.lowlevel"] = sim.series(f"{role}.lowlevel").array()
     if rig is not None:
         truth.update(rig.series())
+    if diverged:
+        truth = _before_divergence(truth, list(agents))
     transitions = sorted(
         (
             {"t": round(t, 3), "vessel": role, "state": ph.name, "reason": why}
@@ -220,8 +242,31 @@ def run_mission(
     )
     summary["link"] = {"sent": link.sent, "lost": link.lost, "delivered": link.delivered}
     if rig is not None:
-        rig.summarize(summary, transitions, goal)
-    return MissionResult(scenario, summary, ticks, truth, transitions)
+        rig.summarize(summary, transitions, goal, truth["rope"])
+    return MissionResult(scenario, summary, ticks, truth, transitions, diverged=diverged)
+
+
+#: The divergence check runs first among the layers due at the same time.
+_DIVERGENCE_PRIORITY = Priority.ESTIMATOR - 50
+
+
+def _check_finite(sim: Simulation, t: float) -> None:
+    """Layer: raise StateError naming the vessel whose true state is not finite."""
+    for name, boat in sim.boats.items():
+        state = boat.vessel.state
+        if not np.all(np.isfinite(state)):
+            raise StateError(f"{name}.state", [float(x) for x in state], "vessel state non-finite")
+
+
+def _before_divergence(truth: dict[str, FloatArray], vessels: list[str]) -> dict[str, FloatArray]:
+    """Every series cut before the first time at which a vessel's true state is non-finite."""
+    t_bad = math.inf
+    for name in vessels:
+        arr = truth[name]
+        bad = ~np.all(np.isfinite(arr), axis=1)
+        if bad.any():
+            t_bad = min(t_bad, float(arr[int(np.argmax(bad)), 0]))
+    return {k: v[v[:, 0] < t_bad] if len(v) else v for k, v in truth.items()}
 
 
 class ObjectRig:
@@ -292,7 +337,9 @@ class ObjectRig:
                 columns=ActiveTarget.columns,
                 sampling=True,
             )
-            sim.add_layer("target.rx", 10.0, self._poll, priority=Priority.PEER, record=False)
+            sim.add_layer(
+                "target.rx", RECEIVE_RATE_HZ, self._poll, priority=Priority.PEER, record=False
+            )
         sim.add_layer("capture", 1.0, self._capture, record=False)
         if self.feedforward:
             index = {v.name: k for k, v in enumerate(sim.world.vessels)}
@@ -350,14 +397,18 @@ class ObjectRig:
         }
 
     def summarize(
-        self, summary: dict[str, Any], transitions: list[dict[str, Any]], goal: tuple[float, float]
+        self,
+        summary: dict[str, Any],
+        transitions: list[dict[str, Any]],
+        goal: tuple[float, float],
+        rope: FloatArray | None = None,
     ) -> None:
-        """Add the object outcome to ``summary`` (see :func:`object_outcome`)."""
-        summary.update(
-            object_outcome(
-                self.sim.series("rope").array(), self.record(), transitions, goal, self.goal_radius
-            )
-        )
+        """Add the object outcome to ``summary`` (see :func:`object_outcome`).
+
+        ``rope``: the rope's record to use (default: all of it).
+        """
+        record = self.sim.series("rope").array() if rope is None else rope
+        summary.update(object_outcome(record, self.record(), transitions, goal, self.goal_radius))
 
 
 def object_outcome(
