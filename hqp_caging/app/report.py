@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -223,15 +224,21 @@ def write_timeseries(result: MissionResult, path: Path) -> Path:
 
 
 def write_outputs(result: MissionResult, out: Path) -> list[Path]:
-    """Write ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap`` into ``out``."""
+    """Write ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap`` into ``out``.
+
+    ``summary.json`` is written last and atomically (a temporary file renamed
+    over it), so until every other file is complete it is absent or whatever
+    marker the caller left there (see :class:`hqp_caging.app.outdir.StagedOutput`).
+    """
     from hqp_caging.app.mcaplog import write_mcap
 
     out.mkdir(parents=True, exist_ok=True)
-    written = []
     summary = out / "summary.json"
-    summary.write_text(json.dumps(_clean(result.summary), indent=2, default=_json_default) + "\n")
-    written.append(summary)
+    written = [summary]
     written.append(write_timeseries(result, out / "timeseries.csv"))
     written.extend(write_figures(result, out))
     written.append(write_mcap(result, out / "log.mcap"))
+    tmp = out / ".summary.json.tmp"
+    tmp.write_text(json.dumps(_clean(result.summary), indent=2, default=_json_default) + "\n")
+    os.replace(tmp, summary)
     return written
