@@ -13,21 +13,67 @@
 * :mod:`boats.config`, :mod:`boats.keys`, :mod:`boats.frames`, :mod:`boats.errors`.
 
 Submodules that need pymavlink (``mavlink_driver``, ``vehicle_sim``) import it
-lazily; install it with the ``mavlink`` extra.
+lazily; install it with the ``mavlink`` extra. The names below load their
+module on first use, so ``import boats.commands`` (the command line's option
+definitions) loads neither the simulator nor the solvers.
 """
 
-from boats.config import BoatConfig, DriverConfig, LinkCheckConfig, load_boat_config
-from boats.driver import CommandMode, Driver, Health, VehicleState, estimate_from_state
-from boats.errors import BoatError, DriverError, PacketError
-from boats.keys import generate_key, link_key, load_key
-from boats.link import LinkReceiver, LinkStats, PeerLink, WireState, decode, encode
-from boats.mavlink_driver import MavlinkDriver
-from boats.node import Node, NodeResult, write_node_outputs
-from boats.rehearse import RehearsalResult, rehearse
-from boats.safety import SafetyConfig, SafetyEvent, SafetyMonitor
-from boats.sim_driver import SimDriver
-from boats.vehicle import Autopilot, AutopilotConfig, VehicleFleet
-from boats.vehicle_sim import VehicleSimulator
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from boats.config import BoatConfig, DriverConfig, LinkCheckConfig, load_boat_config
+    from boats.driver import CommandMode, Driver, Health, VehicleState, estimate_from_state
+    from boats.errors import BoatError, DriverError, PacketError
+    from boats.keys import generate_key, link_key, load_key
+    from boats.link import LinkReceiver, LinkStats, PeerLink, WireState, decode, encode
+    from boats.mavlink_driver import MavlinkDriver
+    from boats.node import Node, NodeResult, write_node_outputs
+    from boats.rehearse import RehearsalResult, rehearse
+    from boats.safety import SafetyConfig, SafetyEvent, SafetyMonitor
+    from boats.sim_driver import SimDriver
+    from boats.vehicle import Autopilot, AutopilotConfig, VehicleFleet
+    from boats.vehicle_sim import VehicleSimulator
+
+_LAZY = {
+    "BoatConfig": "boats.config",
+    "DriverConfig": "boats.config",
+    "LinkCheckConfig": "boats.config",
+    "load_boat_config": "boats.config",
+    "CommandMode": "boats.driver",
+    "Driver": "boats.driver",
+    "Health": "boats.driver",
+    "VehicleState": "boats.driver",
+    "estimate_from_state": "boats.driver",
+    "BoatError": "boats.errors",
+    "DriverError": "boats.errors",
+    "PacketError": "boats.errors",
+    "generate_key": "boats.keys",
+    "link_key": "boats.keys",
+    "load_key": "boats.keys",
+    "LinkReceiver": "boats.link",
+    "LinkStats": "boats.link",
+    "PeerLink": "boats.link",
+    "WireState": "boats.link",
+    "decode": "boats.link",
+    "encode": "boats.link",
+    "MavlinkDriver": "boats.mavlink_driver",
+    "Node": "boats.node",
+    "NodeResult": "boats.node",
+    "write_node_outputs": "boats.node",
+    "RehearsalResult": "boats.rehearse",
+    "rehearse": "boats.rehearse",
+    "SafetyConfig": "boats.safety",
+    "SafetyEvent": "boats.safety",
+    "SafetyMonitor": "boats.safety",
+    "SimDriver": "boats.sim_driver",
+    "Autopilot": "boats.vehicle",
+    "AutopilotConfig": "boats.vehicle",
+    "VehicleFleet": "boats.vehicle",
+    "VehicleSimulator": "boats.vehicle_sim",
+}
 
 __all__ = [
     "Autopilot",
@@ -66,3 +112,13 @@ __all__ = [
     "rehearse",
     "write_node_outputs",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Load a lazily exported name from its module."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'boats' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

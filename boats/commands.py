@@ -11,6 +11,8 @@ import logging
 import sys
 from pathlib import Path
 
+from hqp_caging.app.options import positive_float, seed
+
 __all__ = ["add_boat_arguments", "add_rehearse_arguments", "boat_main", "rehearse_main"]
 
 
@@ -44,14 +46,16 @@ def add_boat_arguments(p: argparse.ArgumentParser) -> None:
 def add_rehearse_arguments(p: argparse.ArgumentParser) -> None:
     """Options of ``hqp-caging rehearse``."""
     p.add_argument("scenario", nargs="?", type=Path, help="scenario TOML (default: Echo Park)")
-    p.add_argument("--speedup", type=float, default=10.0, help="vehicle clock speed-up (10)")
+    p.add_argument(
+        "--speedup", type=positive_float, default=10.0, help="vehicle clock speed-up (10)"
+    )
     p.add_argument("--out", type=Path, default=None, help="output directory")
     p.add_argument("--controller", choices=("nsb", "hqp"), default=None)
     p.add_argument("--solver", default=None, help="HQP backend (default: the scenario's)")
     p.add_argument(
         "--command", choices=("setpoint", "manual_control", "rc_override"), default="setpoint"
     )
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="random seed (default 0)")
     p.add_argument(
         "--kill",
         default=None,
@@ -60,7 +64,7 @@ def add_rehearse_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--gps-outage", action="append", default=[], metavar="ROLE:T0:T1")
     p.add_argument("--silence", action="append", default=[], metavar="ROLE:T0[:T1]")
-    p.add_argument("--timeout", type=float, default=None, help="wall-clock bound [s]")
+    p.add_argument("--timeout", type=positive_float, default=None, help="wall-clock bound [s]")
 
 
 def boat_main(args: argparse.Namespace) -> int:
@@ -70,12 +74,14 @@ def boat_main(args: argparse.Namespace) -> int:
     from boats.keys import link_key, load_key
     from boats.link import PeerLink, parse_address
     from boats.node import Node, write_node_outputs
-    from hqp_caging.app.scenario import default_scenario, load_scenario
+    from hqp_caging.app.cli import check_solver, default_out, resolve_scenario
+    from hqp_caging.app.outdir import check_writable_dir
     from hqp_caging.errors import ConfigError
 
     if args.verbose:
         logging.getLogger().setLevel(logging.INFO)
-    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    scenario = resolve_scenario(args.scenario)
+    check_solver(args.solver, scenario)
     config = load_boat_config(args.config)
     if args.command is not None:
         config = config.model_copy(
@@ -89,6 +95,8 @@ def boat_main(args: argparse.Namespace) -> int:
     key = link_key(load_key(args.key, "--key"))
     signing_path = args.signing_key or (config.driver.signing_key or None)
     signing = load_key(signing_path, "--signing-key") if signing_path else None
+    out = args.out or default_out(Path("runs"), f"{scenario.name}-{args.role}")
+    check_writable_dir(out, "--out")
     driver: Driver
     if args.driver.startswith("mavlink:"):
         from boats.mavlink_driver import MavlinkDriver
@@ -114,7 +122,6 @@ def boat_main(args: argparse.Namespace) -> int:
         max_future_s=lc.max_future_s,
     )
     node = Node(args.role, scenario, driver, link, config, args.controller, args.solver)
-    out = args.out or Path("runs") / f"{scenario.name}-{args.role}"
     print(
         f"hqp-caging boat: {args.role}, {driver.name}, {mode.value}, link {listen[0]}:"
         f"{link.address[1]} -> {peer[0]}:{peer[1]}",
@@ -134,13 +141,32 @@ def boat_main(args: argparse.Namespace) -> int:
 
 
 def rehearse_main(args: argparse.Namespace) -> int:
-    """Run a rehearsal; returns 0 when it ran (its success is in ``summary.json``)."""
-    from boats.rehearse import parse_kill, rehearse
-    from hqp_caging.app.scenario import default_scenario, load_scenario
+    """Run a rehearsal; returns 0 when it ran (its success is in ``summary.json``).
 
-    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
+    The scenario and every option are validated (:func:`boats.rehearse.check_rehearsal`)
+    before anything is printed or started.
+    """
+    from boats.rehearse import check_rehearsal, parse_kill, rehearse
+    from hqp_caging.app.cli import default_out, print_warnings
+    from hqp_caging.app.outdir import check_run_dir
+
+    kill = parse_kill(args.kill) if args.kill else None
+    scenario = check_rehearsal(
+        args.scenario,
+        speedup=args.speedup,
+        controller=args.controller,
+        solver=args.solver,
+        command=args.command,
+        seed=args.seed,
+        kill=kill,
+        gps_outages=args.gps_outage,
+        silences=args.silence,
+        timeout_s=args.timeout,
+    )
+    print_warnings(scenario)
     controller = args.controller or scenario.controller.kind
-    out = args.out or Path("runs") / f"rehearse-{scenario.name}-{controller}"
+    out = args.out or default_out(Path("runs"), f"rehearse-{scenario.name}-{controller}")
+    check_run_dir(out, "--out", what="rehearse")
     if scenario.rope.enabled:
         print(
             "rope and object simulated by the vehicle simulator; the nodes hear the object's "
@@ -160,7 +186,7 @@ def rehearse_main(args: argparse.Namespace) -> int:
         solver=args.solver,
         command=args.command,
         seed=args.seed,
-        kill=parse_kill(args.kill) if args.kill else None,
+        kill=kill,
         gps_outages=args.gps_outage,
         silences=args.silence,
         timeout_s=args.timeout,

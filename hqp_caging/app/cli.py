@@ -1,44 +1,157 @@
-"""Command-line interface: ``hqp-caging bench | ...``.
+"""Command-line interface: ``hqp-caging run | bench | compare | boat | rehearse``.
 
-Errors in the user's input (unknown backend, invalid scenario field) print one
-line on stderr and exit with status 2.
+Every input is checked before any work starts: option values by the parser
+(:mod:`hqp_caging.app.options`), the scenario by its schema
+(:mod:`hqp_caging.app.scenario`), output paths by creating and removing a
+probe (:mod:`hqp_caging.app.outdir`). An invalid input prints one line on
+stderr naming the option or the scenario field and exits with status 2,
+creating nothing. An unusual but valid scenario value prints one
+``warning:`` line and runs.
+
+``run`` writes its results into a staging directory beside ``--out`` and
+renames it into place at the end; a run that fails is marked
+``"complete": false`` in its ``summary.json``; a killed one leaves only the
+hidden staging directory, marked the same way (:class:`~hqp_caging.app.outdir.StagedOutput`).
+
+Exit status: 0 the command ran; 2 invalid input; 3 the simulation diverged
+(a vessel state became non-finite; ``stop_reason`` says where); 1 any other
+failure (one line); 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from types import FrameType
+from typing import TYPE_CHECKING
 
-from hqp_caging.errors import HqpCagingError
+from hqp_caging.app.options import OneLineParser, count, positive_float, seed
+from hqp_caging.errors import ConfigError, HqpCagingError
 
-__all__ = ["main"]
+if TYPE_CHECKING:
+    from hqp_caging.app.scenario import Scenario
+
+__all__ = [
+    "EXIT_DIVERGED",
+    "build_parser",
+    "check_solver",
+    "default_out",
+    "main",
+    "print_warnings",
+    "resolve_scenario",
+]
+
+#: Exit status of a run whose simulation diverged.
+EXIT_DIVERGED = 3
+#: Largest ``bench --states`` (bounds the benchmark's work).
+MAX_BENCH_STATES = 1_000_000
+#: Largest counts of ``compare`` (seeds, scenarios, runs, workers): bound the work.
+MAX_COMPARE_COUNT = 100_000
+#: Default output root of ``run``.
+RUNS_ROOT = Path("runs")
+
+
+def print_warnings(scenario: Scenario) -> None:
+    """Print the scenario's warnings on stderr, one line each."""
+    from hqp_caging.app.scenario import scenario_warnings
+
+    for w in scenario_warnings(scenario):
+        print(f"hqp-caging: warning: {w}", file=sys.stderr)
+
+
+def resolve_scenario(path: Path | None, warn: bool = True) -> Scenario:
+    """Load (or build the default) scenario, printing its warnings on stderr.
+
+    Raises:
+        ConfigError: for an unreadable file or an invalid field.
+    """
+    from hqp_caging.app.scenario import default_scenario, load_scenario
+
+    scenario = load_scenario(path) if path is not None else default_scenario()
+    if warn:
+        print_warnings(scenario)
+    return scenario
+
+
+def check_solver(solver: str | None, scenario: Scenario, option: str = "--solver") -> None:
+    """An installed backend that the scenario's speed model can use (None: nothing to check).
+
+    Raises:
+        ConfigError: naming ``option``.
+    """
+    if solver is None:
+        return
+    from hqp_caging.control.hqp.backends import get_spec
+
+    get_spec(solver, field=option)  # unknown solver: exit 2 naming it
+    if scenario.controller.speed_model == "cone" and solver != "clarabel-cone":
+        raise ConfigError(option, solver, "the scenario's speed_model = 'cone' needs clarabel-cone")
+
+
+def default_out(root: Path, name: str) -> Path:
+    """``root / name``, refused if ``name`` would leave ``root``.
+
+    Raises:
+        ConfigError: on ``name`` (the schema already refuses separators; this
+            is the last guard).
+    """
+    out = root / name
+    if out.resolve().parent != root.resolve():
+        raise ConfigError("name", name, f"the output directory would leave {root}/")
+    return out
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from hqp_caging.app.outdir import check_writable_file
+
+    if args.json is not None:
+        check_writable_file(args.json, "--json")
     from hqp_caging.app.bench import main as bench_main
 
     return bench_main(args.states, args.seed, args.json)
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from hqp_caging.app.report import write_outputs
-    from hqp_caging.app.runner import run_mission
-    from hqp_caging.app.scenario import default_scenario, load_scenario
-    from hqp_caging.control.hqp.backends import get_spec
+def _on_sigterm(signum: int, frame: FrameType | None) -> None:
+    raise SystemExit(128 + signum)
 
-    scenario = load_scenario(args.scenario) if args.scenario else default_scenario()
-    if args.solver is not None:
-        get_spec(args.solver, field="--solver")  # unknown solver: exit 2 naming it
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from hqp_caging.app.outdir import StagedOutput
+
+    scenario = resolve_scenario(args.scenario)
+    check_solver(args.solver, scenario)
     controller = args.controller or scenario.controller.kind
     solver = args.solver or scenario.controller.solver
-    out = args.out or Path("runs") / f"{scenario.name}-{controller}"
-    label = controller + (f"/{solver}" if controller == "hqp" else "")
-    print(f"hqp-caging run: {scenario.name}, {label}, seed {args.seed}")
-    result = run_mission(scenario, controller=controller, solver=solver, seed=args.seed)
-    files = write_outputs(result, out)
+    out = args.out or default_out(RUNS_ROOT, f"{scenario.name}-{controller}")
+    staged = StagedOutput.prepare(out, "--out", what="run")
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        from hqp_caging.app.report import write_outputs
+        from hqp_caging.app.runner import run_mission
+
+        label = controller + (f"/{solver}" if controller == "hqp" else "")
+        print(f"hqp-caging run: {scenario.name}, {label}, seed {args.seed}", flush=True)
+        result = run_mission(
+            scenario, controller=controller, solver=solver, seed=args.seed, progress=sys.stderr
+        )
+        files = write_outputs(result, staged.path)
+        staged.commit()
+    except KeyboardInterrupt:
+        staged.fail("interrupted (SIGINT) before the run ended")
+        print("hqp-caging: error: interrupted; --out marked incomplete", file=sys.stderr)
+        return 130
+    except SystemExit as exc:
+        staged.fail(f"terminated (exit status {exc.code}) before the run ended")
+        raise
+    except BaseException as exc:
+        staged.fail(f"failed before the run ended: {type(exc).__name__}: {exc}")
+        raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     s = result.summary
     print(
         f"success={s['success']} captured={s['captured']} delivered={s['delivered']} "
@@ -51,12 +164,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"merge {s['tick_us']:.0f} us, {s['realtime_factor']:.0f}x real time"
     )
     print(f"wrote {len(files)} files to {out}/")
+    if result.diverged:
+        print(f"hqp-caging: error: {_one_line(s['stop_reason'])}", file=sys.stderr)
+        return EXIT_DIVERGED
     return 0
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from hqp_caging.errors import ConfigError
+    from hqp_caging.app.outdir import check_writable_dir
 
+    if args.resume and args.fresh:
+        raise ConfigError("--fresh", True, "contradicts --resume")
+    check_writable_dir(args.out, "--out")
     try:
         from hqp_caging.app.campaign.compare import CompareOptions, compare, parse_list
     except ImportError as exc:
@@ -101,8 +220,8 @@ def _cmd_rehearse(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``hqp-caging``."""
-    parser = argparse.ArgumentParser(
+    """The argument parser of ``hqp-caging`` (errors: one line, exit 2)."""
+    parser = OneLineParser(
         prog="hqp-caging",
         description="Two-boat caging with NSB and lexicographic-QP task priority control.",
     )
@@ -112,23 +231,31 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", choices=("nsb", "hqp"), default=None)
     run.add_argument("--solver", default=None, help="HQP backend (default: the scenario's)")
     run.add_argument("--out", type=Path, default=None, help="output directory")
-    run.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    run.add_argument("--seed", type=seed, default=0, help="random seed (default 0)")
     run.set_defaults(func=_cmd_run)
     bench = sub.add_parser("bench", help="benchmark NSB and every HQP backend")
-    bench.add_argument("--states", type=int, default=1000, help="formation states (default 1000)")
-    bench.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    bench.add_argument(
+        "--states",
+        type=count(1, MAX_BENCH_STATES),
+        default=1000,
+        help="formation states (default 1000)",
+    )
+    bench.add_argument("--seed", type=seed, default=0, help="random seed (default 0)")
     bench.add_argument("--json", type=Path, default=None, help="write the report to FILE")
     bench.set_defaults(func=_cmd_bench)
     cmp = sub.add_parser("compare", help="campaign: scenarios x controllers x solvers x seeds")
+    n = count(1, MAX_COMPARE_COUNT)
     cmp.add_argument("scenarios", nargs="*", type=Path, help="scenario TOML files or directories")
     cmp.add_argument("--controllers", default="nsb,hqp", help="comma-separated (default nsb,hqp)")
     cmp.add_argument("--solvers", default="daqp-hier", help="HQP backends, comma-separated")
-    cmp.add_argument("--seeds", type=int, default=1, help="seeds 0..N-1 per scenario (default 1)")
+    cmp.add_argument("--seeds", type=n, default=1, help="seeds 0..N-1 per scenario (default 1)")
     cmp.add_argument("--out", type=Path, default=Path("out/compare"), help="output directory")
     cmp.add_argument("--generator", default=None, help="scenario generator (paper, sweep, ...)")
-    cmp.add_argument("--count", type=int, default=None, help="scenarios to generate")
-    cmp.add_argument("--generator-seed", type=int, default=0, help="seed of the generated set")
-    cmp.add_argument("--duration", type=float, default=None, help="mission duration override [s]")
+    cmp.add_argument("--count", type=n, default=None, help="scenarios to generate")
+    cmp.add_argument("--generator-seed", type=seed, default=0, help="seed of the generated set")
+    cmp.add_argument(
+        "--duration", type=positive_float, default=None, help="mission duration override [s]"
+    )
     cmp.add_argument(
         "--no-rope",
         dest="rope",
@@ -138,12 +265,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="run every scenario without rope and object (the paper's rehearsal)",
     )
     cmp.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
-    cmp.add_argument("--scheduler-timeout", type=float, default=10.0, help="connect timeout [s]")
-    cmp.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
-    cmp.add_argument("--timeout", type=float, default=120.0, help="wall budget per run [s]")
+    cmp.add_argument(
+        "--scheduler-timeout", type=positive_float, default=10.0, help="connect timeout [s]"
+    )
+    cmp.add_argument("--workers", type=n, default=None, help="local processes (default: cores)")
+    cmp.add_argument(
+        "--timeout", type=positive_float, default=120.0, help="wall budget per run [s]"
+    )
     cmp.add_argument("--resume", action="store_true", help="require and resume earlier results")
     cmp.add_argument("--fresh", action="store_true", help="discard earlier results in --out")
-    cmp.add_argument("--max-runs", type=int, default=None, help="stop after N runs (resume later)")
+    cmp.add_argument("--max-runs", type=n, default=None, help="stop after N runs (resume later)")
     cmp.add_argument("--metrics", default=None, help="metrics for the box plots, comma-separated")
     cmp.add_argument("--no-figures", action="store_true", help="write the report without figures")
     cmp.set_defaults(func=_cmd_compare)
@@ -161,13 +292,22 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``hqp-caging``; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
     try:
+        args = parser.parse_args(argv)
+        logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
         return int(args.func(args))
     except HqpCagingError as exc:
-        print(f"hqp-caging: error: {exc}", file=sys.stderr)
+        print(f"hqp-caging: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"hqp-caging: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 1
+
+
+def _one_line(text: str, limit: int = 600) -> str:
+    """``text`` on one line, at most ``limit`` characters (a huge value is cut)."""
+    line = " ".join(text.split())
+    return line if len(line) <= limit else line[: limit - 5] + " ...)"
 
 
 if __name__ == "__main__":
