@@ -30,6 +30,7 @@ import json
 import math
 import os
 import queue
+import shutil
 import signal
 import socket
 import subprocess
@@ -39,20 +40,30 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, TextIO, cast
-
-import numpy as np
+from typing import IO, TYPE_CHECKING, Any, TextIO, cast
 
 from boats.keys import generate_key
-from hqp_caging.app.results import MissionResult, summarize
-from hqp_caging.app.runner import object_outcome
+from hqp_caging.app.outdir import StagedOutput
 from hqp_caging.app.scenario import Scenario, default_scenario, load_scenario
 from hqp_caging.errors import ConfigError
-from hqp_caging.mission.agent import Agent
 
-__all__ = ["RehearsalResult", "free_udp_port", "parse_kill", "rehearse"]
+if TYPE_CHECKING:
+    from hqp_caging.app.results import MissionResult
+    from hqp_caging.mission.agent import Agent
+
+__all__ = [
+    "COMMANDS",
+    "RehearsalResult",
+    "check_rehearsal",
+    "free_udp_port",
+    "parse_fault",
+    "parse_kill",
+    "rehearse",
+]
 
 ROLES = ("port", "starboard")
+#: The nodes' command paths (``--command``).
+COMMANDS = ("setpoint", "manual_control", "rc_override")
 
 
 @dataclass
@@ -81,7 +92,7 @@ class _NodeRecord:
 
 
 def parse_kill(text: str) -> tuple[str, float]:
-    """``ROLE@T`` -> (role, T [s]).
+    """``ROLE@T`` -> (role, T [s]), T finite and >= 0.
 
     Raises:
         ConfigError: if malformed.
@@ -91,9 +102,94 @@ def parse_kill(text: str) -> tuple[str, float]:
         value = float(t)
     except ValueError:
         value = math.nan
-    if role not in ROLES or not value >= 0.0:
+    if role not in ROLES or not (math.isfinite(value) and value >= 0.0):
         raise ConfigError("--kill", text, "expected ROLE@T, e.g. starboard@60")
     return role, value
+
+
+def parse_fault(text: str, option: str, open_end: bool = True) -> tuple[str, float, float]:
+    """``ROLE:T0[:T1]`` -> (role, T0, T1) [s]: 0 <= T0 < T1, T1 = inf when omitted.
+
+    The form the vehicle simulator's ``--silence`` (``open_end``) and
+    ``--gps-outage`` (T1 required) take.
+
+    Raises:
+        ConfigError: naming ``option``, if malformed.
+    """
+    parts = text.split(":")
+    form = "ROLE:T0[:T1]" if open_end else "ROLE:T0:T1"
+    try:
+        if len(parts) not in ((2, 3) if open_end else (3,)) or parts[0] not in ROLES:
+            raise ValueError
+        t0 = float(parts[1])
+        t1 = float(parts[2]) if len(parts) == 3 else math.inf
+        if not (math.isfinite(t0) and 0.0 <= t0 < t1 and (len(parts) == 2 or math.isfinite(t1))):
+            raise ValueError
+    except ValueError:
+        raise ConfigError(
+            option, text, f"expected {form} (ROLE port or starboard, 0 <= T0 < T1 [s])"
+        ) from None
+    return parts[0], t0, t1
+
+
+def check_rehearsal(
+    scenario_path: Path | None,
+    *,
+    speedup: float = 10.0,
+    controller: str | None = None,
+    solver: str | None = None,
+    command: str = "setpoint",
+    seed: int = 0,
+    kill: tuple[str, float] | None = None,
+    gps_outages: Sequence[str] = (),
+    silences: Sequence[str] = (),
+    timeout_s: float | None = None,
+) -> Scenario:
+    """Validate a rehearsal's scenario and options before any process starts.
+
+    The child processes are given only what passed here, so a bad input is
+    refused by this process, with one line naming it, not by a child.
+
+    Returns:
+        The validated scenario.
+
+    Raises:
+        ConfigError: naming the scenario field or the option.
+    """
+    from hqp_caging.app.cli import check_solver
+
+    scenario = load_scenario(scenario_path) if scenario_path else default_scenario()
+    if not (math.isfinite(speedup) and speedup > 0.0):
+        raise ConfigError("--speedup", speedup, "must be a finite number > 0")
+    if controller is not None and controller not in ("nsb", "hqp"):
+        raise ConfigError("--controller", controller, "must be nsb or hqp")
+    check_solver(solver, scenario)
+    if command not in COMMANDS:
+        raise ConfigError("--command", command, f"must be one of {', '.join(COMMANDS)}")
+    if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
+        raise ConfigError("--seed", seed, "must be an integer >= 0")
+    if kill is not None:
+        parse_kill(f"{kill[0]}@{kill[1]}")
+    for text in gps_outages:
+        parse_fault(text, "--gps-outage", open_end=False)
+    for text in silences:
+        parse_fault(text, "--silence")
+    if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0.0):
+        raise ConfigError("--timeout", timeout_s, "must be a finite number > 0 [s]")
+    return scenario
+
+
+def _child_reason(log: Path) -> str:
+    """The last error line a child process logged (else its last line), one line."""
+    try:
+        lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
+    except OSError:
+        return f"no log ({log.name})"
+    if not lines:
+        return f"nothing logged ({log.name})"
+    errors = [ln for ln in lines if "error" in ln.lower()]
+    text = (errors or lines)[-1]
+    return text if len(text) <= 300 else text[:297] + "..."
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:
@@ -194,22 +290,76 @@ def rehearse(
         progress: stream for progress lines.
         python: interpreter for the child processes.
 
+    The scenario and every option are checked first (:func:`check_rehearsal`),
+    and ``out`` is written through a staging directory
+    (:class:`~hqp_caging.app.outdir.StagedOutput`): complete when this returns;
+    after a failure marked ``"complete": false`` with the reason (the keys
+    removed, the logs kept).
+
     Raises:
-        ConfigError: invalid arguments, the simulator did not start, or it
-            recorded nothing (the nodes never connected).
+        ConfigError: invalid arguments (nothing started), or the simulator did
+            not start, or it recorded nothing (the nodes never connected): the
+            message carries the child's own error line.
     """
-    scenario = load_scenario(scenario_path) if scenario_path else default_scenario()
-    if not (math.isfinite(speedup) and speedup > 0.0):
-        raise ConfigError("--speedup", speedup, "must be a finite number > 0")
-    out.mkdir(parents=True, exist_ok=True)
-    # A previous rehearsal's records in the same directory would read as this
-    # run's nodes having finished (and stop the vehicle simulator at once).
-    for stale in (
-        *(out / role / "node.json" for role in ROLES),
-        out / "vehicles" / "vehicles.json",
-        out / "vehicles" / "vehicles.npz",
-    ):
-        stale.unlink(missing_ok=True)
+    scenario = check_rehearsal(
+        scenario_path,
+        speedup=speedup,
+        controller=controller,
+        solver=solver,
+        command=command,
+        seed=seed,
+        kill=kill,
+        gps_outages=gps_outages,
+        silences=silences,
+        timeout_s=timeout_s,
+    )
+    staged = StagedOutput.prepare(out, "--out", what="rehearse")
+    try:
+        result = _rehearse(
+            scenario,
+            scenario_path,
+            staged.path,
+            out,
+            speedup=speedup,
+            controller=controller,
+            solver=solver,
+            command=command,
+            seed=seed,
+            kill=kill,
+            gps_outages=gps_outages,
+            silences=silences,
+            timeout_s=timeout_s,
+            progress=progress,
+            python=python,
+        )
+        staged.commit()
+    except BaseException as exc:
+        shutil.rmtree(staged.path / "keys", ignore_errors=True)  # no secrets left behind
+        staged.fail(f"rehearsal failed: {type(exc).__name__}: {exc}")
+        raise
+    result.files = [out / f.relative_to(staged.path) for f in result.files]
+    return result
+
+
+def _rehearse(
+    scenario: Scenario,
+    scenario_path: Path | None,
+    out: Path,
+    final: Path,
+    *,
+    speedup: float,
+    controller: str | None,
+    solver: str | None,
+    command: str,
+    seed: int,
+    kill: tuple[str, float] | None,
+    gps_outages: Sequence[str],
+    silences: Sequence[str],
+    timeout_s: float | None,
+    progress: TextIO | None,
+    python: str,
+) -> RehearsalResult:
+    """:func:`rehearse` in the staging directory ``out`` (messages name ``final``)."""
     keys = out / "keys"
     keys.mkdir(exist_ok=True)
     link_key, signing_key = keys / "link.key", keys / "signing.key"
@@ -261,7 +411,14 @@ def rehearse(
         t_ready = time.monotonic() + 60.0
         while reader.ready is None:
             if vsim.poll() is not None or time.monotonic() > t_ready:
-                raise ConfigError("vehicle_sim", vsim.returncode, "did not start (vehicles.log)")
+                reader.join(1.0)  # the rest of its output, into the log
+                vlog.flush()
+                raise ConfigError(
+                    "vehicle_sim",
+                    f"exit status {vsim.returncode}",
+                    f"did not start: {_child_reason(out / 'vehicles.log')} "
+                    f"(log: {final / 'vehicles.log'})",
+                )
             time.sleep(0.05)
         ready = reader.ready
         say(f"vehicle simulator up: {ready['ports']}")
@@ -343,7 +500,7 @@ def rehearse(
         timing["clock_started"] = reader.started_wall - wall0
     say(f"all processes ended: {exit_codes}")
     result = _merge(
-        scenario, out, controller, solver, seed, wall, exit_codes, killed, speedup, command
+        scenario, out, final, controller, solver, seed, wall, exit_codes, killed, speedup, command
     )
     result.summary["rehearsal"]["wall_times_s"] = {k: round(v, 2) for k, v in timing.items()}
     from hqp_caging.app.report import write_outputs
@@ -355,6 +512,7 @@ def rehearse(
 def _merge(
     scenario: Scenario,
     out: Path,
+    final: Path,
     controller: str | None,
     solver: str | None,
     seed: int,
@@ -364,9 +522,21 @@ def _merge(
     speedup: float,
     command: str,
 ) -> MissionResult:
+    import numpy as np
+
+    from hqp_caging.app.results import MissionResult, summarize
+    from hqp_caging.app.runner import object_outcome
+
     vinfo = _load_json(out / "vehicles" / "vehicles.json") or {}
     unix0 = float(vinfo.get("unix0", 0.0))
-    with np.load(out / "vehicles" / "vehicles.npz") as npz:
+    npz_path = out / "vehicles" / "vehicles.npz"
+    if not npz_path.is_file():
+        raise ConfigError(
+            "vehicle_sim",
+            exit_codes,
+            f"wrote no record: {_child_reason(out / 'vehicles.log')} (logs in {final})",
+        )
+    with np.load(npz_path) as npz:
         truth = {role: np.asarray(npz[role]) for role in ROLES}
         for name in ("rope", "rope_nodes"):
             if name in npz.files:
@@ -426,18 +596,21 @@ def _merge(
         else "; ".join(f"{role}: {why}" for role, why in reasons.items())
     )
     if any(len(truth[role]) == 0 for role in ROLES):
+        why = "; ".join(
+            f"{name}: {_child_reason(out / f'{name}.log')}"
+            for name in ("port", "starboard", "vehicles")
+        )
         raise ConfigError(
             "vehicle_sim",
             exit_codes,
-            "recorded no vehicle states (the nodes never connected: see "
-            f"{out / 'port.log'}, {out / 'starboard.log'} and {out / 'vehicles.log'})",
+            f"recorded no vehicle states (the nodes never connected): {why} (logs in {final})",
         )
     goal = scenario.local(scenario.goal)
     summary = summarize(
         scenario,
         kind,
         backend,
-        cast(dict[str, Agent], records),
+        cast("dict[str, Agent]", records),
         truth,
         transitions,
         stop_reason,
