@@ -55,6 +55,7 @@ __all__ = [
     "COMMANDS",
     "RehearsalResult",
     "check_rehearsal",
+    "default_timeout",
     "free_udp_port",
     "parse_fault",
     "parse_kill",
@@ -62,6 +63,8 @@ __all__ = [
 ]
 
 ROLES = ("port", "starboard")
+#: Longest rehearsal without an explicit ``--timeout`` [s] (a day of wall time).
+MAX_WALL_S = 86_400.0
 #: The nodes' command paths (``--command``).
 COMMANDS = ("setpoint", "manual_control", "rc_override")
 
@@ -176,7 +179,24 @@ def check_rehearsal(
         parse_fault(text, "--silence")
     if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0.0):
         raise ConfigError("--timeout", timeout_s, "must be a finite number > 0 [s]")
+    if timeout_s is None and default_timeout(scenario, speedup) > MAX_WALL_S:
+        raise ConfigError(
+            "--speedup",
+            speedup,
+            f"the mission ({scenario.mission.duration_s:g} s of vehicle time) would take "
+            f"{default_timeout(scenario, speedup) / 3600.0:.3g} h of wall time; at most "
+            f"{MAX_WALL_S / 3600.0:g} h unless --timeout bounds it",
+        )
     return scenario
+
+
+def default_timeout(scenario: Scenario, speedup: float) -> float:
+    """Wall-clock bound of a rehearsal without ``--timeout`` [s].
+
+    Start-up, then the mission and a minute of margin at the vehicle clock's
+    speed-up, with 50 % to spare.
+    """
+    return 90.0 + 1.5 * (scenario.mission.duration_s + 60.0) / speedup
 
 
 def _child_reason(log: Path) -> str:
@@ -460,7 +480,7 @@ def _rehearse(
         say("nodes started")
         limit = timeout_s
         if limit is None:
-            limit = 90.0 + 1.5 * (scenario.mission.duration_s + 60.0) / speedup
+            limit = default_timeout(scenario, speedup)
         deadline = time.monotonic() + limit
         next_note = 0.0
         while any(p.poll() is None for p in nodes.values()):

@@ -186,9 +186,10 @@ class Target(Point):
     """The floating object: initial position, body and (for an active target) its reports.
 
     Attributes:
-        radius_m: object radius [m]; with the rope, its circumference must be
-            shorter than the rope.
-        mass_kg: object mass [kg].
+        radius_m: object radius [m]; with the rope, at least the rope's
+            diameter and a circumference shorter than the rope.
+        mass_kg: object mass [kg]; with the rope, the object floats no deeper
+            (m / (rho_w pi r^2)) than its diameter.
         active: the object broadcasts its own noisy GPS position (else the vessels
             only know its initial position).
         report_rate_hz: report rate of an active target [Hz], at most one per
@@ -478,6 +479,27 @@ def _stern(pose: Pose, xy: tuple[float, float]) -> tuple[float, float]:
     )
 
 
+def _given(table: object, name: str) -> bool:
+    """Whether the scenario set ``table.name``.
+
+    A pydantic model knows its fields set; for another class (a dataclass), a
+    value different from the class default counts as set.
+    """
+    fields_set = getattr(table, "model_fields_set", None)
+    if isinstance(fields_set, set):
+        return name in fields_set
+    try:
+        default = getattr(type(table)(), name)
+    except (TypeError, ValueError):
+        return True
+    return bool(getattr(table, name) != default)
+
+
+def _draft(target: Target) -> float:
+    """Flotation draft of the object, m / (rho_w pi r^2) [m]."""
+    return target.mass_kg / (_WATER.rho_water * math.pi * target.radius_m**2)
+
+
 def _period_ticks(rate_hz: float) -> int:
     """A layer's period as the scheduler rounds it [us]."""
     return round(TICKS_PER_SECOND / rate_hz)
@@ -537,6 +559,23 @@ def _check_geometry(scn: Scenario) -> None:
                 f"the sterns start {gap:.2f} m apart, more than the rope's length "
                 f"({rope.length_m} m, rope.length_m)",
             )
+        tg = scn.target
+        if tg.radius_m < rope.diameter_m:
+            raise ConfigError(
+                "target.radius_m",
+                tg.radius_m,
+                f"smaller than the rope is thick ({rope.diameter_m} m, rope.diameter_m): "
+                "the rope cannot cage it",
+            )
+        draft = _draft(tg)
+        if not draft <= 2.0 * tg.radius_m:
+            raise ConfigError(
+                "target.mass_kg",
+                tg.mass_kg,
+                f"the object would float {draft:.3g} m deep, deeper than its diameter "
+                f"({2.0 * tg.radius_m:g} m): not a floating disc (at most "
+                f"{_WATER.rho_water * math.pi * 2.0 * tg.radius_m**3:.4g} kg at this radius)",
+            )
         if 2.0 * math.pi * scn.target.radius_m >= rope.length_m:
             raise ConfigError(
                 "target.radius_m",
@@ -560,9 +599,10 @@ def _check_rope(scn: Scenario) -> None:
             f"(supervisor.distance_bound_m): the rope ({rope.length_m} m) must be longer",
         )
     if rope.length_m / rope.segments < rope.diameter_m:
+        thick = _given(rope, "diameter_m") and not _given(rope, "segments")
         raise ConfigError(
-            "rope.segments",
-            rope.segments,
+            "rope.diameter_m" if thick else "rope.segments",
+            rope.diameter_m if thick else rope.segments,
             f"segments of {rope.length_m / rope.segments:.4g} m are shorter than the rope is "
             f"thick ({rope.diameter_m} m)",
         )
@@ -680,20 +720,32 @@ def _check_timing(scn: Scenario) -> None:
             "stop the boats",
         )
     timeout = scn.supervisor.peer_timeout_s
+    # the supervisor's timeout is named when the file changed it and not the link's value
+    by_timeout = _given(scn.supervisor, "peer_timeout_s")
     if 1.0 / lk.rate_hz >= timeout:
+        named = by_timeout and not _given(lk, "rate_hz")
         raise ConfigError(
-            "link.rate_hz",
-            lk.rate_hz,
-            f"at least one message per peer timeout ({timeout} s, supervisor.peer_timeout_s)",
+            "supervisor.peer_timeout_s" if named else "link.rate_hz",
+            timeout if named else lk.rate_hz,
+            f"at least one message (link.rate_hz = {lk.rate_hz} Hz) per peer timeout "
+            f"({timeout} s, supervisor.peer_timeout_s)",
         )
     median = lk.latency_s + _HALF_NORMAL_MEDIAN * lk.jitter_s
     if median >= timeout:
         field = "link.latency_s" if lk.latency_s >= timeout or lk.jitter_s == 0 else "link.jitter_s"
+        if by_timeout and not _given(lk, field.split(".")[1]):
+            field = "supervisor.peer_timeout_s"
+        value = {
+            "link.latency_s": lk.latency_s,
+            "link.jitter_s": lk.jitter_s,
+            "supervisor.peer_timeout_s": timeout,
+        }[field]
         raise ConfigError(
             field,
-            lk.latency_s if field == "link.latency_s" else lk.jitter_s,
-            f"most messages would arrive after the peer timeout ({timeout} s, "
-            "supervisor.peer_timeout_s): the vessels would hold",
+            value,
+            f"most messages (latency {lk.latency_s} s, jitter {lk.jitter_s} s) would arrive "
+            f"after the peer timeout ({timeout} s, supervisor.peer_timeout_s): the vessels "
+            "would hold",
         )
     for field, delay in (
         ("sensors.gps_latency_s", scn.sensors.gps_latency_s),
@@ -753,8 +805,10 @@ def check_scenario(scn: Scenario) -> Scenario:
       the goal radius;
     * with the rope: the sterns' start gap at most the rope's length; the
       rope longer than the distance task's bound and than the object's
-      circumference; floating; segments longer than thick; stiffer than one
-      hull's thrust and soft enough for the stern coupling at ``dt``;
+      circumference; the object at least as wide as the rope is thick and
+      floating no deeper than its diameter; the rope floating, its segments
+      longer than thick, stiffer than one hull's thrust and soft enough for
+      the stern coupling at ``dt``;
     * ``dt`` a whole number of microseconds dividing every acting layer's
       period; at most :data:`MAX_STEPS` steps; reports at most one per step;
     * the merger faster than the low-level loop's command timeout, the
@@ -819,8 +873,7 @@ def scenario_warnings(scn: Scenario) -> list[ScenarioWarning]:
             )
         )
     tg = scn.target
-    draft = tg.mass_kg / (_WATER.rho_water * math.pi * tg.radius_m**2)
-    if scn.rope.enabled and draft > tg.radius_m:
+    if scn.rope.enabled and (draft := _draft(tg)) > tg.radius_m:
         out.append(
             ScenarioWarning(
                 "target.mass_kg",

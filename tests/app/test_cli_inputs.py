@@ -175,6 +175,19 @@ CATALOGUE: list[Case] = [
         "object-too-big", _edit("[target]\n", "[target]\nradius_m = 4.0\n"), "target.radius_m"
     ),
     scenario(
+        "object-thinner-than-rope",
+        _edit("[target]\n", "[target]\nradius_m = 1e-300\n"),
+        "target.radius_m",
+    ),
+    scenario(
+        "object-too-heavy", _edit("[target]\n", "[target]\nmass_kg = 1e30\n"), "target.mass_kg"
+    ),
+    scenario(
+        "peer-timeout-below-link-period",
+        _with("[supervisor]", "peer_timeout_s = 0.1"),
+        "supervisor.peer_timeout_s",
+    ),
+    scenario(
         "rope-sinks", _with("[rope]", "mass_per_length_kg_m = 1.0"), "rope.mass_per_length_kg_m"
     ),
     scenario(
@@ -288,6 +301,7 @@ CATALOGUE: list[Case] = [
     option("rehearse-seed-negative", "rehearse", "--seed", "-1", needle="--seed"),
     option("rehearse-kill", "rehearse", "--kill", "port@-1", needle="--kill"),
     option("rehearse-speedup-0", "rehearse", "--speedup", "0", needle="--speedup"),
+    option("rehearse-speedup-tiny", "rehearse", "--speedup", "1e-300", needle="--speedup"),
     # --- boat
     option(
         "boat-listen",
