@@ -1012,6 +1012,10 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError("scenario", str(p), f"invalid TOML: {exc}") from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise ConfigError("scenario", str(p), f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError("scenario", str(p), "invalid TOML: nested too deeply") from None
     return parse_scenario(data, name=p.stem)
 
 

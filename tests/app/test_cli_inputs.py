@@ -89,6 +89,8 @@ CATALOGUE: list[Case] = [
     scenario("utf8-bom", b"\xef\xbb\xbf" + GOOD.encode(), "scenario"),
     scenario("invalid-toml", _with("[[broken"), "scenario"),
     scenario("empty-file", b"", "port"),
+    scenario("nested-too-deep", b"a = " + b"[" * 100_000 + b"]" * 100_000 + b"\n", "scenario"),
+    scenario("integer-too-long", _edit("x = -5.0", "x = 1" + "0" * 5000), "scenario"),
     Case("directory", ("run", "adir"), "scenario", dirs=("adir",)),
     Case("missing-path", ("run", "nope.toml"), "scenario"),
     Case("device", ("run", "/dev/zero"), "scenario"),
