@@ -80,8 +80,10 @@ __all__ = [
     "check_scenario",
     "default_scenario",
     "drift_speed_made_good",
+    "head_wind_speed",
     "load_scenario",
     "parse_scenario",
+    "read_scenario_text",
     "scenario_warnings",
 ]
 
