@@ -313,9 +313,11 @@ def write_outputs(
     """Write ``summary.json``, ``timeseries.csv``, the figures and ``log.mcap`` into ``out``.
 
     With ``figures`` (started earlier), the figures are drawn by that worker
-    while the other files are written. ``summary.json`` is written atomically
-    (:func:`hqp_caging.app.logio.write_json_atomic`). With ``mcap=False`` the
-    log is left to whoever streamed it during the run.
+    while the other files are written. With ``mcap=False`` the log is left to
+    whoever streamed it during the run. ``summary.json`` is written last and
+    atomically (:func:`hqp_caging.app.logio.write_json_atomic`), so until every
+    other file is complete it is absent or whatever marker the caller left
+    there (see :class:`hqp_caging.app.outdir.StagedOutput`).
     """
     from hqp_caging.app.logio import write_json_atomic
     from hqp_caging.app.mcaplog import write_mcap
@@ -323,12 +325,11 @@ def write_outputs(
     out.mkdir(parents=True, exist_ok=True)
     if figures is not None:
         figures.submit(result, out)
-    written = []
     summary = out / "summary.json"
-    write_json_atomic(summary, _clean(result.summary), indent=2, default=_json_default)
-    written.append(summary)
+    written = [summary]
     written.append(write_timeseries(result, out / "timeseries.csv"))
     if mcap:
         written.append(write_mcap(result, out / "log.mcap"))
     written.extend(figures.paths() if figures is not None else write_figures(result, out))
+    write_json_atomic(summary, _clean(result.summary), indent=2, default=_json_default)
     return written
