@@ -29,6 +29,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
+from hqp_caging.app.compare_options import CompareOptions
 from hqp_caging.app.options import OneLineParser, count, positive_float, seed
 from hqp_caging.errors import ConfigError, HqpCagingError
 
@@ -188,7 +189,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         raise ConfigError("--fresh", True, "contradicts --resume")
     check_writable_dir(args.out, "--out")
     try:
-        from hqp_caging.app.campaign.compare import CompareOptions, compare, parse_list
+        from hqp_caging.app.campaign.compare import compare, parse_list
     except ImportError as exc:
         raise ConfigError(
             "compare", exc.name, "needs the campaign extra: pip install 'hqp-caging[campaign]'"
@@ -257,36 +258,68 @@ def build_parser() -> argparse.ArgumentParser:
     cmp = sub.add_parser("compare", help="campaign: scenarios x controllers x solvers x seeds")
     n = count(1, MAX_COMPARE_COUNT)
     cmp.add_argument("scenarios", nargs="*", type=Path, help="scenario TOML files or directories")
-    cmp.add_argument("--controllers", default="nsb,hqp", help="comma-separated (default nsb,hqp)")
-    cmp.add_argument("--solvers", default="daqp-hier", help="HQP backends, comma-separated")
-    cmp.add_argument("--seeds", type=n, default=1, help="seeds 0..N-1 per scenario (default 1)")
-    cmp.add_argument("--out", type=Path, default=Path("out/compare"), help="output directory")
-    cmp.add_argument("--generator", default=None, help="scenario generator (paper, sweep, ...)")
-    cmp.add_argument("--count", type=n, default=None, help="scenarios to generate")
-    cmp.add_argument("--generator-seed", type=seed, default=0, help="seed of the generated set")
+    d = CompareOptions()  # the one source of the campaign's defaults
     cmp.add_argument(
-        "--duration", type=positive_float, default=None, help="mission duration override [s]"
+        "--controllers",
+        default=",".join(d.controllers),
+        help=f"comma-separated (default {','.join(d.controllers)})",
+    )
+    cmp.add_argument(
+        "--solvers",
+        default=",".join(d.solvers),
+        help=f"HQP backends, comma-separated (default {','.join(d.solvers)})",
+    )
+    cmp.add_argument(
+        "--seeds", type=n, default=d.seeds, help=f"seeds 0..N-1 per scenario (default {d.seeds})"
+    )
+    cmp.add_argument("--out", type=Path, default=d.out, help=f"output directory (default {d.out})")
+    cmp.add_argument(
+        "--generator", default=d.generator, help="scenario generator (paper, sweep, ...)"
+    )
+    cmp.add_argument("--count", type=n, default=d.count, help="scenarios to generate")
+    cmp.add_argument(
+        "--generator-seed", type=seed, default=d.generator_seed, help="seed of the generated set"
+    )
+    cmp.add_argument(
+        "--duration",
+        type=positive_float,
+        default=d.duration_s,
+        help="mission duration override [s]",
     )
     cmp.add_argument(
         "--no-rope",
         dest="rope",
         action="store_const",
         const=False,
-        default=None,
+        default=d.rope,
         help="run every scenario without rope and object (the paper's rehearsal)",
     )
-    cmp.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
+    cmp.add_argument("--scheduler", default=d.scheduler, help="Dask scheduler tcp://host:port")
     cmp.add_argument(
-        "--scheduler-timeout", type=positive_float, default=10.0, help="connect timeout [s]"
+        "--scheduler-timeout",
+        type=positive_float,
+        default=d.scheduler_timeout_s,
+        help=f"connect timeout [s] (default {d.scheduler_timeout_s:g})",
     )
-    cmp.add_argument("--workers", type=n, default=None, help="local processes (default: cores)")
     cmp.add_argument(
-        "--timeout", type=positive_float, default=120.0, help="wall budget per run [s]"
+        "--workers", type=n, default=d.workers, help="local processes (default: cores)"
+    )
+    cmp.add_argument(
+        "--timeout",
+        type=positive_float,
+        default=d.timeout_s,
+        help=f"wall budget per run [s] (default {d.timeout_s:g})",
     )
     cmp.add_argument("--resume", action="store_true", help="require and resume earlier results")
     cmp.add_argument("--fresh", action="store_true", help="discard earlier results in --out")
-    cmp.add_argument("--max-runs", type=n, default=None, help="stop after N runs (resume later)")
-    cmp.add_argument("--metrics", default=None, help="metrics for the box plots, comma-separated")
+    cmp.add_argument(
+        "--max-runs", type=n, default=d.max_runs, help="stop after N runs (resume later)"
+    )
+    cmp.add_argument(
+        "--metrics",
+        default=None,
+        help="metrics for the box plots, comma-separated (default: a set)",
+    )
     cmp.add_argument("--no-figures", action="store_true", help="write the report without figures")
     cmp.set_defaults(func=_cmd_compare)
     from boats.commands import add_boat_arguments, add_rehearse_arguments

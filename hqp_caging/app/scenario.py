@@ -60,6 +60,7 @@ from pydantic import (
     model_validator,
 )
 
+from hqp_caging.control.merger import DEFAULT_BACKEND
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE, WGS84_SEMI_MAJOR_M, GeoOrigin
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT, HullFigures, qboat_params
@@ -238,7 +239,7 @@ class ControllerConfig(_Model):
     """
 
     kind: Literal["nsb", "hqp"] = "hqp"
-    solver: StrictStr = "daqp-hier"
+    solver: StrictStr = DEFAULT_BACKEND
     v_max: Real = Field(default=1.5, gt=0.0, le=TOP_SPEED_MPS)
     polygon_sides: Count = Field(default=16, ge=3, le=MAX_POLYGON_SIDES)
     speed_model: Literal["polygon", "cone"] = "polygon"

@@ -23,6 +23,7 @@ from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geometry import PORT, STARBOARD, as_vec4
 
 __all__ = [
+    "DEFAULT_BACKEND",
     "FallbackEvent",
     "MergeResult",
     "Merger",
@@ -30,6 +31,10 @@ __all__ = [
     "VelocityLimits",
     "evaluate_tasks",
 ]
+
+#: The HQP backend used unless one is named (verified against the reference; see
+#: :mod:`hqp_caging.control.hqp.backends`).
+DEFAULT_BACKEND = "daqp-hier"
 
 Role = Literal["port", "starboard"]
 SpeedModel = Literal["polygon", "cone"]

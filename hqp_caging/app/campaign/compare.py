@@ -26,7 +26,6 @@ from hqp_caging.app.campaign.campaign import CampaignStats, run_campaign
 from hqp_caging.app.campaign.executor import DaskExecutor, Executor, make_executor
 from hqp_caging.app.campaign.generators import generate, with_overrides
 from hqp_caging.app.campaign.report import (
-    DEFAULT_BOX_METRICS,
     FIGURES,
     check_metrics,
     summary_table,
@@ -34,69 +33,18 @@ from hqp_caging.app.campaign.report import (
 )
 from hqp_caging.app.campaign.runner import plan_runs
 from hqp_caging.app.campaign.store import ResultStore, identity_digest
+from hqp_caging.app.compare_options import CONTROLLERS, CompareOptions
 from hqp_caging.app.scenario import Scenario, load_scenario
-from hqp_caging.control.hqp.backends import DEFAULT_BACKEND, get_spec
+from hqp_caging.control.hqp.backends import get_spec
 from hqp_caging.errors import ConfigError
 
 __all__ = ["CONTROLLERS", "CompareOptions", "CompareOutcome", "compare", "parse_list"]
-
-CONTROLLERS = ("nsb", "hqp")
 
 
 def parse_list(text: str | Sequence[str]) -> list[str]:
     """``"a,b"`` or ``["a", "b,c"]`` -> ``["a", "b", "c"]`` (blanks dropped, order kept)."""
     parts = [text] if isinstance(text, str) else list(text)
     return [x.strip() for p in parts for x in p.split(",") if x.strip()]
-
-
-@dataclass
-class CompareOptions:
-    """What to compare and where (the command line's options).
-
-    Attributes:
-        scenarios: scenario TOML files or directories of them.
-        controllers: ``nsb`` and/or ``hqp``.
-        solvers: HQP backends.
-        seeds: number of seeds per scenario (0 .. seeds-1).
-        out: output directory.
-        generator: a generator name (:data:`~hqp_caging.app.campaign.generators.GENERATORS`).
-        count: scenarios to generate (default per generator).
-        generator_seed: seed of the generated set.
-        duration_s: override of ``mission.duration_s`` for every scenario [s].
-        rope: override of ``rope.enabled`` for every scenario (None: as given;
-            False: the paper's rehearsal without rope and object).
-        scheduler: Dask scheduler address; None: the local pool.
-        scheduler_timeout_s: time to wait for the scheduler [s].
-        workers: local pool size (default: every core).
-        timeout_s: wall-time budget per run [s].
-        resume: require earlier results in ``out`` (they are resumed anyway).
-        fresh: discard earlier results in ``out``.
-        max_runs: stop after this many runs this session (the rest on resume).
-        metrics: metrics drawn as box plots.
-        figures: draw the report's figures.
-        title: the report's title.
-    """
-
-    scenarios: Sequence[Path] = ()
-    controllers: Sequence[str] = CONTROLLERS
-    solvers: Sequence[str] = (DEFAULT_BACKEND,)
-    seeds: int = 1
-    out: Path = Path("out/compare")
-    generator: str | None = None
-    count: int | None = None
-    generator_seed: int = 0
-    duration_s: float | None = None
-    rope: bool | None = None
-    scheduler: str | None = None
-    scheduler_timeout_s: float = 10.0
-    workers: int | None = None
-    timeout_s: float = 120.0
-    resume: bool = False
-    fresh: bool = False
-    max_runs: int | None = None
-    metrics: Sequence[str] = DEFAULT_BOX_METRICS
-    figures: bool = True
-    title: str = "hqp-caging: NSB vs HQP"
 
 
 @dataclass

@@ -36,6 +36,7 @@ import pandas as pd
 
 from hqp_caging.app.campaign.metrics import BACKWARD_THRESHOLD, METRICS
 from hqp_caging.app.campaign.store import identity_digest
+from hqp_caging.app.compare_options import DEFAULT_BOX_METRICS
 from hqp_caging.errors import ConfigError
 
 __all__ = [
@@ -50,21 +51,6 @@ __all__ = [
     "write_report",
 ]
 
-#: Metrics drawn as box plots unless ``--metrics`` says otherwise.
-DEFAULT_BOX_METRICS = (
-    "time_to_deliver_s",
-    "path_length_m",
-    "energy_J",
-    "min_distance_m",
-    "max_distance_m",
-    "final_goal_distance_m",
-    "max_backward_speed_mps",
-    "backward_ticks",
-    "set_activations",
-    "duration_s",
-    "merge_us_median",
-    "merge_us_p95",
-)
 FIGURES = ("boxplots.png", "paths.png", "success_vs_current.png", "success_vs_bearing.png")
 
 

@@ -20,6 +20,7 @@ from hqp_caging.control.hqp.backends.registry import (
     register_backend,
     registered_backends,
 )
+from hqp_caging.control.merger import DEFAULT_BACKEND
 
 __all__ = [
     "DEFAULT_BACKEND",
@@ -33,7 +34,6 @@ __all__ = [
 ]
 
 #: First backend of the HQP merger.
-DEFAULT_BACKEND = "daqp-hier"
 #: Fallback order, fastest first (see ``hqp-caging bench``). OSQP is accurate
 #: when it converges, but at the tolerances that keep hard bounds to 1e-7 it
 #: often does not, and it is the slowest: registered, left out of the chain.
