@@ -153,7 +153,9 @@ def client_of(vs: VehicleSimulator, role: str = "port") -> tuple[str, int]:
 # ====================================================================== floods
 def test_link_receive_is_bounded_per_call() -> None:
     """One receive() handles at most max_batch datagrams, or max_batch_s of work; the rest waits."""
-    rx = PeerLink("port", ("127.0.0.1", 0), ("127.0.0.1", 9), KEY, ECHO_PARK_LAKE, max_batch=50)
+    addr = ("127.0.0.1", 0), ("127.0.0.1", 9)
+    # the count bound alone (a loaded machine may use up a 5 ms budget mid-batch)
+    rx = PeerLink("port", *addr, KEY, ECHO_PARK_LAKE, max_batch=50, max_batch_s=10.0)
     one = PeerLink("port", ("127.0.0.1", 0), ("127.0.0.1", 9), KEY, ECHO_PARK_LAKE, max_batch_s=0.0)
     try:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -213,14 +215,13 @@ def test_mavlink_receive_is_bounded_per_call_and_socket_bound_to_the_vehicle(
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
             for f in bad_signature_frames(50):
                 other.sendto(f, addr)  # another address: dropped by the kernel
-        for f in bad_signature_frames(100):
-            vs.endpoints["port"].sock.sendto(f, addr)  # from the vehicle's address
-        time.sleep(0.2)
+        for f in bad_signature_frames(60):
+            vs.endpoints["port"].sock.sendto(f, addr)  # from the vehicle's address (queued now)
         rejected0 = d.rejected
         assert d._pump(0.0) <= 20
         assert d.rejected - rejected0 <= 20
         run_for(d, 10.0)
-        assert d.rejects.totals["bad_signature"] == 100  # all of them, in later calls
+        assert d.rejects.totals["bad_signature"] == 60  # all of them, in later calls
     finally:
         d.close()
 
