@@ -21,7 +21,11 @@ nodes' merger ticks and phase transitions on the simulator's time axis
 MAVLink counters, safety stops, autopilot messages, achieved speed-up).
 
 The processes' own outputs stay in ``out/vehicles``, ``out/port``,
-``out/starboard`` (and their logs in ``out/*.log``); the keys in ``out/keys``.
+``out/starboard`` (and their logs in ``out/*.log``); the keys in ``out/keys``
+(new for every rehearsal). A process killed during the run (``--kill``)
+leaves the records it wrote as it ran, which the merge reads instead:
+``vehicles.jsonl`` (:func:`boats.vehicle_sim.load_records`) and a node's
+``node.jsonl`` (its ticks and transitions).
 """
 
 from __future__ import annotations
@@ -207,9 +211,10 @@ def rehearse(
     # A previous rehearsal's records in the same directory would read as this
     # run's nodes having finished (and stop the vehicle simulator at once).
     for stale in (
-        *(out / role / "node.json" for role in ROLES),
+        *(out / role / name for role in ROLES for name in ("node.json", "node.jsonl")),
         out / "vehicles" / "vehicles.json",
         out / "vehicles" / "vehicles.npz",
+        out / "vehicles" / "vehicles.jsonl",
     ):
         stale.unlink(missing_ok=True)
     keys = out / "keys"
