@@ -373,7 +373,7 @@ def test_a_partial_frame_does_not_swallow_the_next_datagram() -> None:
         for i in range(5)
     ]
     partial = b"\xfd\xff\x00"  # MAVLink 2 start, payload length 255, then nothing
-    d = MavlinkDriver("udpout:127.0.0.1:9", signing_key=key)
+    d = MavlinkDriver("udpout:127.0.0.1:9", signing_key=key, max_batch_s=10.0)  # count only
     d.conn, d.mavlink = _Datagrams(parser, [x for g in genuine for x in (partial, g)]), m
     d.target_system, d.target_component, d._connected = 1, 1, True
     d._pump(0.0)
