@@ -21,7 +21,11 @@ nodes' merger ticks and phase transitions on the simulator's time axis
 MAVLink counters, safety stops, autopilot messages, achieved speed-up).
 
 The processes' own outputs stay in ``out/vehicles``, ``out/port``,
-``out/starboard`` (and their logs in ``out/*.log``); the keys in ``out/keys``.
+``out/starboard`` (and their logs in ``out/*.log``); the keys in ``out/keys``
+(new for every rehearsal). A process killed during the run (``--kill``)
+leaves the records it wrote as it ran, which the merge reads instead:
+``vehicles.jsonl`` (:func:`boats.vehicle_sim.load_records`) and a node's
+``node.jsonl`` (its ticks and transitions).
 """
 
 from __future__ import annotations
