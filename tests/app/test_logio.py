@@ -151,7 +151,11 @@ def test_run_killed_mid_mission_leaves_a_readable_log(tmp_path: Path) -> None:
     log = out / "log.mcap"
     try:
         deadline = time.monotonic() + 120.0
-        while not (log.exists() and log.stat().st_size > 20_000):
+        while True:  # the run writes into its staging directory beside --out
+            logs = list(tmp_path.glob(".out.*.partial/log.mcap"))
+            if logs and logs[0].stat().st_size > 20_000:
+                log = logs[0]
+                break
             assert proc.poll() is None and time.monotonic() < deadline
             time.sleep(0.05)
         shutil.copy(log, tmp_path / "earlier.mcap")

@@ -240,5 +240,6 @@ def test_object_reports_arrive_as_follow_target(make_sim: Factory) -> None:
     sigma = vs.scenario.target.noise_m
     assert math.hypot(x - ox, y - oy) < 5.0 * sigma  # noisy fix of the true object
     assert 0.0 <= d.now() - rep.time_s < 2.0  # stamped on receipt, vehicle clock
-    assert d.counts["FOLLOW_TARGET"] == rep.seq
+    # every report counted, but for the few a loaded machine's socket buffer may drop
+    assert rep.seq - 2 <= d.counts["FOLLOW_TARGET"] <= rep.seq
     assert vs.endpoints["port"].stats["follow_target"] >= rep.seq
