@@ -19,6 +19,7 @@ from hqp_caging.control.hqp.backends.daqp_hier import (
     DaqpHierarchicalSolver,
     dependent_active_rows,
     sense_and_breaks,
+    without_zero_rows,
 )
 from hqp_caging.control.hqp.backends.registry import _REGISTRY
 from hqp_caging.control.hqp.problem import HierarchicalProblem
@@ -202,6 +203,31 @@ def test_default_backend_matches_reference_without_fallback(state: BenchState) -
     res = HQPMerger(fallback=[]).merge_evaluated(evs, state.limits)
     assert res.fallbacks == ()
     assert np.max(np.abs(res.v - solve_reference(prob))) <= 1e-5
+
+
+def test_coincident_vessels_are_solved_in_one_call() -> None:
+    """With the vessels on top of each other the orientation row is all zeros: it is left
+    out of the DAQP call (every other row kept, its level dropped from the break points), it
+    does not count as a dependent active row, and the one-call answer matches the
+    reference."""
+    coincident = [s for s in make_states(300, seed=0) if s.category == "coincident"]
+    zero = 0
+    for state in coincident:
+        evs = evaluate_tasks(state.tasks, state.p)
+        prob = build_problem(evs, state.limits)
+        if not prob.has_zero_row:
+            continue
+        zero += 1
+        M, ub, lb, sense, breaks = without_zero_rows(prob)
+        assert ub.size == lb.size == M.shape[0]
+        assert M.shape[0] == prob.M.shape[0] - 1
+        assert not np.any(np.all(M[prob.n_hard :] == 0.0, axis=1))
+        assert breaks[-1] == M.shape[0] == sense.size
+        assert len(breaks) == len(prob.spans)  # n_hard, then one per non-empty level
+        sol = DaqpHierarchicalSolver().solve(prob)
+        assert sol.qp_calls == 1
+        assert np.max(np.abs(sol.v - solve_reference(prob))) <= 1e-6
+    assert zero >= 3
 
 
 def test_daqp_leaves_its_input_arrays_unchanged() -> None:

@@ -44,6 +44,7 @@ __all__ = [
 DEFAULT_REGULARIZATION = 1e-8
 
 _INF = math.inf
+_ZERO_ROW: Row = (0.0, 0.0, 0.0, 0.0)
 
 
 class Level(NamedTuple):
@@ -117,6 +118,8 @@ class HierarchicalProblem:
         regularization: Tikhonov weight on |v|^2 used by the sequential solver.
         bounds: the task rows as plain floats ``(row, lower, upper)``, for
             checks that are cheaper without numpy.
+        has_zero_row: True when a task row is all zeros (a task that asks
+            nothing of the velocity, e.g. the orientation of coincident vessels).
     """
 
     __slots__ = (
@@ -127,6 +130,7 @@ class HierarchicalProblem:
         "bounds",
         "cone",
         "hard_names",
+        "has_zero_row",
         "lb",
         "n_hard",
         "n_speed",
@@ -161,6 +165,7 @@ class HierarchicalProblem:
         self.cone = cone
         self.regularization = regularization
         self.bounds = bounds
+        self.has_zero_row = any(row == _ZERO_ROW for row, _, _ in bounds)
         #: (K, normals, offset) when the first n_speed hard rows are the
         #: K-gon of :func:`speed_polygon` (then checked without numpy).
         self._polygon: tuple[int, tuple[tuple[float, float], ...], float] | None = None

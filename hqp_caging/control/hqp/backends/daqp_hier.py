@@ -50,11 +50,13 @@ __all__ = [
     "DaqpLevelSolver",
     "dependent_active_rows",
     "sense_and_breaks",
+    "without_zero_rows",
 ]
 
 _SOFT = 8  # DAQP sense flag: soft constraint
 _HARD = 0
 _ACTIVE_TOL = 1e-7
+_ZERO_ROW = (0.0, 0.0, 0.0, 0.0)
 
 
 @functools.lru_cache(maxsize=256)
@@ -70,14 +72,40 @@ def sense_and_breaks(problem: HierarchicalProblem) -> tuple[IntArray, IntArray]:
     return _sense(problem.n_hard, tuple([e - s for _, _, s, e in problem.spans]))
 
 
+def without_zero_rows(
+    problem: HierarchicalProblem,
+) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray]:
+    """``(M, ub, lb, sense, breaks)`` for DAQP with the all-zero task rows left out.
+
+    A zero row constrains nothing: leaving it out does not change the
+    lexicographic problem, and keeps DAQP from seeing a degenerate row. A
+    level left with no row is dropped from the break points.
+    """
+    keep = [True] * problem.n_hard
+    sizes: list[int] = []
+    for _, _, start, stop in problem.spans:
+        size = 0
+        for row, _, _ in problem.bounds[start:stop]:
+            nonzero = row != _ZERO_ROW
+            keep.append(nonzero)
+            size += nonzero
+        if size:
+            sizes.append(size)
+    mask = np.array(keep, dtype=bool)
+    sense, breaks = _sense(problem.n_hard, tuple(sizes))
+    return problem.M[mask], problem.ub[mask], problem.lb[mask], sense, breaks
+
+
 def dependent_active_rows(problem: HierarchicalProblem, v: FloatArray) -> bool:
     """True when the task rows active at ``v`` are linearly dependent.
 
     Active rows: every equality row, and every set-based row at or past its
     bound. This is the configuration in which DAQP's hierarchical mode can
-    skip a level.
+    skip a level. A zero row (a task that asks nothing) constrains nothing and
+    is not counted; the solver does not pass it to DAQP
+    (:func:`without_zero_rows`).
     """
-    active = problem.task_status(v, _ACTIVE_TOL).rows
+    active = [r for r in problem.task_status(v, _ACTIVE_TOL).rows if r != _ZERO_ROW]
     if len(active) > 4:
         return True
     if len(active) < 2:
@@ -150,7 +178,11 @@ class DaqpHierarchicalSolver:
         """Solve the stack; raises SolverError on a bad exit flag or a suspect answer."""
         if problem.cone:
             raise SolverError(self.name, "the exact speed cone is not supported")
-        sense, breaks = sense_and_breaks(problem)
+        if problem.has_zero_row:
+            M, ub, lb, sense, breaks = without_zero_rows(problem)
+        else:
+            M, ub, lb = problem.M, problem.ub, problem.lb
+            sense, breaks = sense_and_breaks(problem)
         # DAQP reads its arrays without writing them (a test checks it), so
         # the cached sense and break-point arrays are passed as they are.
         t0 = time.perf_counter()
@@ -158,9 +190,9 @@ class DaqpHierarchicalSolver:
             x, _, exitflag, _ = self._daqp.solve(
                 None,
                 None,
-                problem.M,
-                problem.ub,
-                problem.lb,
+                M,
+                ub,
+                lb,
                 sense,
                 breaks,
                 primal_tol=self.primal_tol,
