@@ -42,6 +42,7 @@ from hqp_caging.control.linalg import (
     extend_basis,
 )
 from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks
+from hqp_caging.control.tasks.barycenter import BARYCENTER_ROWS
 from hqp_caging.control.tasks.task import Row, Task, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError
 
@@ -82,6 +83,16 @@ def saturation_scale(base: Sequence[float], contribution: Sequence[float], v_max
 
 def _pinv(rows: Sequence[Row], target: Sequence[float]) -> Vec:
     """J^+ target with variable damping (closed form for one and two rows)."""
+    if rows is BARYCENTER_ROWS:
+        # The two-row formula below with its constants substituted (Gram
+        # matrix I/2, no damping, determinant 1/4): the same operations on
+        # the same floats, so the same bits.
+        x0, x1 = target[0], target[1]
+        y0 = (0.5 * x0 - 0.0 * x1) / 0.25
+        y1 = (0.5 * x1 - 0.0 * x0) / 0.25
+        u = y0 * 0.5 + y1 * 0.0
+        w = y0 * 0.0 + y1 * 0.5
+        return (u, w, u, w)
     m = len(rows)
     if m == 1:
         r0, r1, r2, r3 = rows[0]

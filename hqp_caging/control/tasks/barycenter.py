@@ -5,9 +5,10 @@ from __future__ import annotations
 from hqp_caging.control.tasks.task import EqualityTask, Row
 from hqp_caging.interfaces.geometry import Vec4
 
-__all__ = ["BarycenterTask"]
+__all__ = ["BARYCENTER_ROWS", "BarycenterTask"]
 
-_ROWS: tuple[Row, Row] = ((0.5, 0.0, 0.5, 0.0), (0.0, 0.5, 0.0, 0.5))
+#: The constant Jacobian 1/2 [I2 I2]; every evaluation returns this very object.
+BARYCENTER_ROWS: tuple[Row, Row] = ((0.5, 0.0, 0.5, 0.0), (0.0, 0.5, 0.0, 0.5))
 
 
 class BarycenterTask(EqualityTask):
@@ -37,4 +38,4 @@ class BarycenterTask(EqualityTask):
 
     def rows(self, q: Vec4) -> tuple[Row, Row]:
         """Constant rows 1/2 [I2 I2]."""
-        return _ROWS
+        return BARYCENTER_ROWS
