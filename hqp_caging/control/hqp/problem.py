@@ -153,6 +153,7 @@ class HierarchicalProblem:
         cone: bool,
         regularization: float = DEFAULT_REGULARIZATION,
         bounds: tuple[tuple[Row, float, float], ...] = (),
+        has_zero_row: bool | None = None,
     ) -> None:
         self.M = M
         self.lb = lb
@@ -165,7 +166,9 @@ class HierarchicalProblem:
         self.cone = cone
         self.regularization = regularization
         self.bounds = bounds
-        self.has_zero_row = any(row == _ZERO_ROW for row, _, _ in bounds)
+        self.has_zero_row = (
+            _ZERO_ROW in [row for row, _, _ in bounds] if has_zero_row is None else has_zero_row
+        )
         #: (K, normals, offset) when the first n_speed hard rows are the
         #: K-gon of :func:`speed_polygon` (then checked without numpy).
         self._polygon: tuple[int, tuple[tuple[float, float], ...], float] | None = None
@@ -224,6 +227,7 @@ class HierarchicalProblem:
             False,
             self.regularization,
             self.bounds,
+            self.has_zero_row,
         )
 
     def task_status(self, v: FloatArray, tol: float = 1e-7) -> TaskStatus:
@@ -395,56 +399,59 @@ def build_problem(
     names: tuple[str, ...]
     names = () if cone else _speed_block(limits.v_max, limits.polygon_sides)[2]
     n_speed = len(names)
-    rows: list[Row] = []
+    flat: list[float] = []
     lb: list[float] = []
     ub: list[float] = []
     if limits.backward_axis is not None:
         ax, ay = math.cos(limits.backward_axis), math.sin(limits.backward_axis)
         tol = limits.backward_tolerance
-        rows += [(-ax, -ay, 0.0, 0.0), (0.0, 0.0, -ax, -ay)]
-        lb += [-_INF, -_INF]
-        ub += [tol, tol]
+        flat += (-ax, -ay, 0.0, 0.0, 0.0, 0.0, -ax, -ay)
+        lb += (-_INF, -_INF)
+        ub += (tol, tol)
         names = (*names, "backward:port", "backward:starboard")
-    n_hard = n_speed + len(rows)
+    n_hard = n_speed + len(ub)
     spans: list[tuple[str, TaskKind, int, int]] = []
-    bounds: list[tuple[Row, float, float]] = []
+    task_rows: list[Row] = []
+    lo_all: list[float] = []
+    up_all: list[float] = []
+    equality = TaskKind.EQUALITY
+    upper = TaskKind.UPPER
     start = 0
     for ev in evaluations:
         kind = ev.kind
         ev_rows = ev.rows
         m = len(ev_rows)
-        tgt: Sequence[float] = ev.target
-        lo: Sequence[float]
-        up: Sequence[float]
-        if kind is TaskKind.EQUALITY:
-            lo = up = tgt
-        elif kind is TaskKind.UPPER:
-            lo, up = (-_INF,) * m, tgt
+        tgt = ev.target
+        if kind is equality:
+            lo_all += tgt
+            up_all += tgt
+        elif kind is upper:
+            lo_all += (-_INF,) * m
+            up_all += tgt
         else:
-            lo, up = tgt, (_INF,) * m
-        rows.extend(ev_rows)
-        lb.extend(lo)
-        ub.extend(up)
-        bounds.extend(zip(ev_rows, lo, up, strict=False))
-        spans.append((ev.name, kind, start, start + m))
-        start += m
-    m = len(rows)
-    k = n_speed + m
+            lo_all += tgt
+            up_all += (_INF,) * m
+        task_rows += ev_rows
+        stop = start + m
+        spans.append((ev.name, kind, start, stop))
+        start = stop
+    for row in task_rows:
+        flat += row
+    lb += lo_all
+    ub += up_all
+    k = n_speed + len(ub)
     # One buffer [M (k x 4) | ub (k) | lb (k)]: the speed rows come from a
     # cached template, the other rows are written once.
-    buf = _template(limits.v_max, limits.polygon_sides, m) if n_speed else np.empty(6 * k)
+    buf = _template(limits.v_max, limits.polygon_sides, k - n_speed) if n_speed else np.empty(6 * k)
     e = 4 * k
-    if m:
-        buf[4 * n_speed : e] = [x for row in rows for x in row]
+    if k > n_speed:
+        buf[4 * n_speed : e] = flat
         buf[e + n_speed : e + k] = ub
         buf[e + k + n_speed :] = lb
-    M = buf[:e].reshape(k, 4)
-    ubv = buf[e : e + k]
-    lbv = buf[e + k :]
     problem = HierarchicalProblem(
-        M,
-        lbv,
-        ubv,
+        buf[:e].reshape(k, 4),
+        buf[e + k :],
+        buf[e : e + k],
         n_hard,
         n_speed,
         tuple(spans),
@@ -452,7 +459,8 @@ def build_problem(
         limits.v_max,
         cone,
         regularization,
-        tuple(bounds),
+        tuple(zip(task_rows, lo_all, up_all, strict=True)),
+        _ZERO_ROW in task_rows,
     )
     if n_speed:
         problem._polygon = _polygon(limits.v_max, limits.polygon_sides)

@@ -105,7 +105,9 @@ def dependent_active_rows(problem: HierarchicalProblem, v: FloatArray) -> bool:
     is not counted; the solver does not pass it to DAQP
     (:func:`without_zero_rows`).
     """
-    active = [r for r in problem.task_status(v, _ACTIVE_TOL).rows if r != _ZERO_ROW]
+    active = problem.task_status(v, _ACTIVE_TOL).rows
+    if problem.has_zero_row:
+        active = [r for r in active if r != _ZERO_ROW]
     if len(active) > 4:
         return True
     if len(active) < 2:
