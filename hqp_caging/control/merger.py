@@ -29,6 +29,7 @@ __all__ = [
     "Role",
     "VelocityLimits",
     "evaluate_tasks",
+    "make_result",
 ]
 
 Role = Literal["port", "starboard"]
@@ -121,6 +122,36 @@ class MergeResult:
     def speeds(self) -> tuple[float, float]:
         """Commanded speeds (port, starboard) [m/s]."""
         return (float(math.hypot(self.v[0], self.v[1])), float(math.hypot(self.v[2], self.v[3])))
+
+
+_new = object.__new__
+
+
+def make_result(
+    v: FloatArray,
+    merger: str,
+    backend: str,
+    active: tuple[str, ...],
+    saturated: bool,
+    fallbacks: tuple[FallbackEvent, ...],
+    residuals: dict[str, float],
+) -> MergeResult:
+    """The same object as ``MergeResult(v, merger, backend, ...)``, built faster.
+
+    The frozen dataclass's ``__init__`` sets each field through
+    ``object.__setattr__``; the mergers' hot path fills the instance dict at once.
+    """
+    res: MergeResult = _new(MergeResult)
+    res.__dict__.update(
+        v=v,
+        merger=merger,
+        backend=backend,
+        active=active,
+        saturated=saturated,
+        fallbacks=fallbacks,
+        residuals=residuals,
+    )
+    return res
 
 
 class Merger(Protocol):

@@ -41,7 +41,7 @@ from hqp_caging.control.linalg import (
     damped_pinv_apply,
     extend_basis,
 )
-from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks
+from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks, make_result
 from hqp_caging.control.tasks.barycenter import BARYCENTER_ROWS
 from hqp_caging.control.tasks.task import Row, Task, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError
@@ -297,11 +297,12 @@ class NSBMerger:
                 err = (r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3) - t
                 acc += err * err
             residuals[name] = math.sqrt(acc)
-        return MergeResult(
-            v=np.array(v),
-            merger=self.name,
-            backend="nsb",
-            active=tuple([name for name, _, _ in blocks]),
-            saturated=saturated,
-            residuals=residuals,
+        return make_result(
+            np.array(v),
+            self.name,
+            "nsb",
+            tuple([name for name, _, _ in blocks]),
+            saturated,
+            (),
+            residuals,
         )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Literal
 
@@ -11,7 +12,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hqp_caging.app.bench import BenchState
-from hqp_caging.control.merger import VelocityLimits, evaluate_tasks
+from hqp_caging.control.merger import (
+    FallbackEvent,
+    MergeResult,
+    VelocityLimits,
+    evaluate_tasks,
+    make_result,
+)
 from hqp_caging.control.nsb import NSBMerger, compose
 from hqp_caging.control.tasks import (
     BarycenterTask,
@@ -160,3 +167,18 @@ def test_same_answers_as_the_generic_composition(
     assert new.active == old.active
     assert new.saturated == old.saturated
     assert new.residuals == old.residuals
+
+
+def test_make_result_is_an_ordinary_frozen_merge_result() -> None:
+    """The mergers' fast constructor gives an object equal to the dataclass's own, with
+    the same fields, and still frozen."""
+    v = np.array([0.1, -0.2, 0.3, 0.0])
+    events = (FallbackEvent("daqp-hier", "exit flag -1"),)
+    args = (v, "hqp", "nsb", ("distance", "barycenter"), True, events, {"barycenter": 0.5})
+    fast = make_result(*args)
+    slow = MergeResult(*args)
+    assert type(fast) is MergeResult
+    assert fast == slow
+    assert dataclasses.astuple(fast)[1:] == dataclasses.astuple(slow)[1:]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.backend = "zero"  # type: ignore[misc]

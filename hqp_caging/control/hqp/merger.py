@@ -26,6 +26,7 @@ from hqp_caging.control.merger import (
     MergeResult,
     VelocityLimits,
     evaluate_tasks,
+    make_result,
     zero_velocity,
 )
 from hqp_caging.control.nsb import NSBMerger
@@ -104,14 +105,14 @@ class HQPMerger:
             return None
         status = problem.task_status(sol.v)
         self.last_solution = sol
-        return MergeResult(
-            v=sol.v,
-            merger=self.name,
-            backend=sol.backend,
-            active=status.active,
-            saturated=saturated,
-            fallbacks=tuple(events),
-            residuals=status.residuals,
+        return make_result(
+            sol.v,
+            self.name,
+            sol.backend,
+            status.active,
+            saturated,
+            tuple(events),
+            status.residuals,
         )
 
     def merge_evaluated(
