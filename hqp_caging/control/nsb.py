@@ -41,7 +41,8 @@ from hqp_caging.control.linalg import (
     damped_pinv_apply,
     extend_basis,
 )
-from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks
+from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks, make_result
+from hqp_caging.control.tasks.barycenter import BARYCENTER_ROWS
 from hqp_caging.control.tasks.task import Row, Task, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError
 
@@ -82,6 +83,16 @@ def saturation_scale(base: Sequence[float], contribution: Sequence[float], v_max
 
 def _pinv(rows: Sequence[Row], target: Sequence[float]) -> Vec:
     """J^+ target with variable damping (closed form for one and two rows)."""
+    if rows is BARYCENTER_ROWS:
+        # The two-row formula below with its constants substituted (Gram
+        # matrix I/2, no damping, determinant 1/4): the same operations on
+        # the same floats, so the same bits.
+        x0, x1 = target[0], target[1]
+        y0 = (0.5 * x0 - 0.0 * x1) / 0.25
+        y1 = (0.5 * x1 - 0.0 * x0) / 0.25
+        u = y0 * 0.5 + y1 * 0.0
+        w = y0 * 0.0 + y1 * 0.5
+        return (u, w, u, w)
     m = len(rows)
     if m == 1:
         r0, r1, r2, r3 = rows[0]
@@ -286,11 +297,12 @@ class NSBMerger:
                 err = (r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3) - t
                 acc += err * err
             residuals[name] = math.sqrt(acc)
-        return MergeResult(
-            v=np.array(v),
-            merger=self.name,
-            backend="nsb",
-            active=tuple([name for name, _, _ in blocks]),
-            saturated=saturated,
-            residuals=residuals,
+        return make_result(
+            np.array(v),
+            self.name,
+            "nsb",
+            tuple([name for name, _, _ in blocks]),
+            saturated,
+            (),
+            residuals,
         )
