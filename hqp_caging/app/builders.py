@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from hqp_caging.app.scenario import Scenario
+from hqp_caging.app.scenario import Scenario, guidance_setup
 from hqp_caging.control.lowlevel import LowLevelConfig
 from hqp_caging.control.merger import Merger
 from hqp_caging.errors import ConfigError
@@ -73,6 +73,7 @@ def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
         caging=scenario.rope.enabled,
         rope_length_m=scenario.rope.length_m,
         stern_offset_m=-STERN_ATTACHMENT[0],
+        guidance=guidance_setup(scenario),
     )
 
 

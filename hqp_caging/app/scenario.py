@@ -15,7 +15,15 @@ Velocities (``current``, ``wind``) are ``[east, north]`` in m/s.
 [goal]        x = 45.0, y = 60.0
 [environment] current = [0.05, 0.02]  wind = [1.5, -1.0]
 [controller]  kind = "hqp", solver = "daqp-hier"
+[guidance]    mode = "planned", turning_radius_m = 20.0   # optional; default "point"
+[[obstacles]] x = 20.0, y = 55.0, radius_m = 3.0          # optional, any number
+[boundary]    vertices = [[-40, -20], [90, -20], [90, 120], [-40, 120]]   # optional
 ```
+
+With obstacles, a boundary or planned guidance, the scenario is also checked
+for flyability at load time: no obstacle on the goal, the target or a start,
+the boundary containing the starts, the target and the goal, and a first
+approach and transport path planned (:mod:`hqp_caging.mission.supervisor.guided`).
 
 Every table and key is validated: a missing key, a wrong type, NaN or inf,
 an unknown key, vessels on top of each other or an unknown solver raise
@@ -30,18 +38,25 @@ import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from hqp_caging.errors import ConfigError
+from hqp_caging.errors import ConfigError, GuidanceError
+from hqp_caging.guidance import Boundary, Circle, GuidanceConfig, formation_pose
+from hqp_caging.guidance import Pose as PathPose
 from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE, GeoOrigin
 from hqp_caging.interfaces.rope_line import ROPE_LINE
-from hqp_caging.mission.config import GainConfig, SupervisorConfig
+from hqp_caging.mission.config import GainConfig, SupervisorConfig, SupervisorTuning
+from hqp_caging.mission.supervisor.setup import GuidanceMode, GuidanceSetup
 
 __all__ = [
+    "BoundarySection",
     "ControllerConfig",
     "EnvironmentConfig",
+    "GuidanceSection",
     "LinkConfig",
     "MissionConfig",
+    "ObstacleSection",
     "Point",
     "Pose",
     "RopeSection",
@@ -49,6 +64,7 @@ __all__ = [
     "SensorConfig",
     "SupervisorConfig",
     "default_scenario",
+    "guidance_setup",
     "load_scenario",
     "parse_scenario",
 ]
@@ -188,6 +204,41 @@ class MissionConfig(_Model):
     stop_speed_mps: float = Field(default=0.15, ge=0.0)
 
 
+class GuidanceSection(_Model):
+    """``[guidance]``: ``mode`` and the :class:`~hqp_caging.guidance.GuidanceConfig` fields.
+
+    ``mode = "point"`` (the default) aims the barycenter at points (the
+    target, the goal); ``"planned"`` follows planned flyable paths. The other
+    keys of the table are the planner's and follower's parameters.
+    """
+
+    mode: GuidanceMode = "point"
+    params: GuidanceConfig = GuidanceConfig()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _split(cls, data: object) -> object:
+        """The table's keys other than ``mode`` are the parameters."""
+        if isinstance(data, dict) and "params" not in data:
+            rest = {k: v for k, v in data.items() if k != "mode"}
+            return {"mode": data.get("mode", "point"), "params": rest}
+        return data
+
+
+class ObstacleSection(_Model):
+    """One ``[[obstacles]]`` entry: a circle, local centre (x, y) [m] and radius [m]."""
+
+    x: float
+    y: float
+    radius_m: float = Field(gt=0.0)
+
+
+class BoundarySection(_Model):
+    """``[boundary]``: the polygon the formation stays inside, local (x, y) vertices [m]."""
+
+    vertices: tuple[tuple[float, float], ...] = Field(min_length=3)
+
+
 class Scenario(_Model):
     """A complete mission scenario (see the module docstring for the TOML form)."""
 
@@ -205,6 +256,9 @@ class Scenario(_Model):
     link: LinkConfig = LinkConfig()
     sensors: SensorConfig = SensorConfig()
     mission: MissionConfig = MissionConfig()
+    guidance: GuidanceSection = GuidanceSection()
+    obstacles: tuple[ObstacleSection, ...] = ()
+    boundary: BoundarySection | None = None
 
     @property
     def geo_origin(self) -> GeoOrigin:
@@ -229,11 +283,79 @@ def _field_of(err: ValidationError) -> tuple[str, str, object]:
     """
     first = err.errors()[0]
     loc = ".".join(str(x) for x in first["loc"] if not str(x).startswith("function-"))
+    loc = loc.replace("guidance.params", "guidance")
     cause = first.get("ctx", {}).get("error")
     if isinstance(cause, ConfigError):
+        if cause.field == loc or cause.field.startswith(loc + "."):
+            return cause.field, cause.reason, cause.value
         return ".".join(x for x in (loc, cause.field) if x), cause.reason, cause.value
     msg = str(first["msg"]).removeprefix("Value error, ")
     return loc or "scenario", msg, first.get("input")
+
+
+def guidance_setup(scn: Scenario) -> GuidanceSetup:
+    """The supervisors' guidance for ``scn``: mode, parameters, obstacles, boundary, current.
+
+    Raises:
+        ConfigError: a boundary whose edges cross (``boundary.vertices``).
+    """
+    boundary = None
+    if scn.boundary is not None:
+        try:
+            boundary = Boundary(scn.boundary.vertices)
+        except ConfigError as exc:
+            raise ConfigError("boundary.vertices", scn.boundary.vertices, exc.reason) from None
+    return GuidanceSetup(
+        mode=scn.guidance.mode,
+        config=scn.guidance.params,
+        obstacles=tuple(Circle(o.x, o.y, o.radius_m) for o in scn.obstacles),
+        boundary=boundary,
+        current=scn.environment.current,
+        object_radius_m=scn.target.radius_m,
+    )
+
+
+def _check_guidance(scn: Scenario) -> None:
+    """Obstacles and boundary clear of the starts, target and goal; first paths exist.
+
+    Raises:
+        ConfigError: naming the obstacle, ``boundary.vertices``, ``target`` (no
+            approach path) or ``goal`` (no transport path).
+    """
+    from hqp_caging.mission.supervisor.guided import plan_approach, plan_transport
+
+    g = guidance_setup(scn)
+    places = {
+        "port start": (scn.local(scn.port), 0.0),
+        "starboard start": (scn.local(scn.starboard), 0.0),
+        "target": (scn.local(scn.target), scn.target.radius_m),
+        "goal": (scn.local(scn.goal), scn.goal.radius_m),
+    }
+    for i, ob in enumerate(scn.obstacles):
+        for what, (point, radius) in places.items():
+            if math.dist(point, (ob.x, ob.y)) < ob.radius_m + radius:
+                raise ConfigError(
+                    f"obstacles[{i}]", {"x": ob.x, "y": ob.y}, f"obstacle covers the {what}"
+                )
+    if g.boundary is not None:
+        inside = g.boundary.contains(np.array([p for p, _ in places.values()], dtype=float))
+        for what, ok in zip(places, inside, strict=True):
+            if not ok:
+                raise ConfigError("boundary.vertices", scn.boundary, f"does not contain the {what}")
+    p = np.array([*scn.local(scn.port), *scn.local(scn.starboard)], dtype=float)
+    target, goal = scn.local(scn.target), scn.local(scn.goal)
+    try:
+        approach = plan_approach(g, formation_pose(p), target, goal)
+    except GuidanceError as exc:
+        raise ConfigError("target", target, f"no flyable approach path: {exc.reason}") from None
+    h = approach.approach_heading
+    past = scn.supervisor.overtake_past_m
+    start = PathPose(target[0] + past * math.cos(h), target[1] + past * math.sin(h), h)
+    depth = SupervisorTuning().steer_depth_rope_fraction * scn.rope.length_m
+    try:
+        plan_transport(g, start, target, goal, depth if scn.rope.enabled else 0.0)
+    except GuidanceError as exc:
+        raise ConfigError("goal", goal, f"goal unreachable: {exc.reason}") from None
 
 
 def _check(scn: Scenario) -> Scenario:
@@ -255,6 +377,8 @@ def _check(scn: Scenario) -> Scenario:
             {"x": sx, "y": sy},
             f"vessels on top of each other (closer than {MIN_START_SEPARATION} m to port)",
         )
+    if scn.guidance.mode == "planned" or scn.obstacles or scn.boundary is not None:
+        _check_guidance(scn)
     return scn
 
 

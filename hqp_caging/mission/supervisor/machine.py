@@ -18,7 +18,7 @@ from hqp_caging.mission.supervisor.formation import (
 )
 from hqp_caging.mission.supervisor.phases import HANDLERS
 from hqp_caging.mission.supervisor.plans import limits
-from hqp_caging.mission.supervisor.setup import SupervisorSetup
+from hqp_caging.mission.supervisor.setup import GuidanceSetup, SupervisorSetup
 from hqp_caging.mission.supervisor.state import SupervisorState
 
 __all__ = ["Supervisor"]
@@ -43,6 +43,7 @@ class Supervisor:
         rope_length_m: rope length [m].
         stern_offset_m: distance of the rope's attachment behind each vessel's position [m].
         tuning: thresholds of the judgements.
+        guidance: point or planned guidance, obstacles and boundary.
 
     Raises:
         ConfigError: an argument out of range (see :class:`SupervisorSetup`).
@@ -61,6 +62,7 @@ class Supervisor:
         rope_length_m: float = _D.rope_length_m,
         stern_offset_m: float = _D.stern_offset_m,
         tuning: SupervisorTuning = _D.tuning,
+        guidance: GuidanceSetup = _D.guidance,
     ) -> None:
         self._setup = SupervisorSetup(
             role=role,
@@ -74,6 +76,7 @@ class Supervisor:
             caging=caging,
             rope_length_m=rope_length_m,
             stern_offset_m=stern_offset_m,
+            guidance=guidance,
         )
         self._state = SupervisorState()
 

@@ -25,6 +25,7 @@ from hqp_caging.mission.supervisor.formation import (
     goal_behind,
     passed_between,
 )
+from hqp_caging.mission.supervisor.guided import guided_plan
 from hqp_caging.mission.supervisor.plans import (
     aim_at,
     formation_plan,
@@ -127,8 +128,13 @@ class ApproachHandler(PhaseHandler):
         return ""
 
     def plan(self, m: Machine, k: Tick, reason: str) -> Plan:
-        """Barycenter to the target, turning first if it is far off the formation's heading."""
+        """Barycenter to the target, turning first if it is far off the formation's heading.
+
+        With planned guidance: along the approach path (:mod:`.guided`).
+        """
         s, st = m.setup, m.state
+        if s.guidance.planned and (guided := guided_plan(m, k, Phase.APPROACH, reason)):
+            return guided
         goal = k.target
         return formation_plan(s, st, k, Phase.APPROACH, goal, aim_at(s, st, k, goal), True, reason)
 
@@ -164,8 +170,13 @@ class OvertakeHandler(PhaseHandler):
         return ""
 
     def plan(self, m: Machine, k: Tick, reason: str) -> Plan:
-        """Barycenter to a point ``overtake_past_m + overtake_lead_m`` ahead of the reference."""
+        """Barycenter to a point ``overtake_past_m + overtake_lead_m`` ahead of the reference.
+
+        With planned guidance: on along the approach path's extension (:mod:`.guided`).
+        """
         s, st = m.setup, m.state
+        if s.guidance.planned and (guided := guided_plan(m, k, Phase.OVERTAKE, reason)):
+            return guided
         ux, uy = unit_tuple(st.advance_dir)
         lead = s.config.overtake_past_m + s.config.overtake_lead_m
         ref = st.overtake_ref
@@ -177,8 +188,8 @@ class TransportHandler(PhaseHandler):
     """TRANSPORT: the object (the barycenter without one) to the goal.
 
     Ends in RELEASE (:meth:`release_reason`), back in APPROACH when the object
-    is lost, or in a new pass (OVERTAKE, a new attempt) when it stalls near
-    the goal.
+    is lost, or (point guidance) in a new pass (OVERTAKE, a new attempt) when
+    it stalls near the goal.
     """
 
     def on_enter(self, m: Machine, k: Tick) -> None:
@@ -198,7 +209,8 @@ class TransportHandler(PhaseHandler):
         why = self.release_reason(m, k, point, gap)
         if why:
             return m.enter(k, Phase.RELEASE, why)
-        return self._stall(m, k, gap) if s.caging else ""
+        # planned guidance re-plans instead of starting a new pass (:mod:`.guided`)
+        return self._stall(m, k, gap) if s.caging and not s.guidance.planned else ""
 
     def release_reason(self, m: Machine, k: Tick, point: tuple[float, float], gap: float) -> str:
         """Why ``point`` (object or barycenter), ``gap`` [m] from the goal, is released, or "".
@@ -312,8 +324,13 @@ class TransportHandler(PhaseHandler):
         return mean < c.release_radius_m + c.release_pass_margin_m
 
     def plan(self, m: Machine, k: Tick, reason: str) -> Plan:
-        """Barycenter to the goal; with an object, aimed past it by the object's depth."""
+        """Barycenter to the goal; with an object, aimed past it by the object's depth.
+
+        With planned guidance: along the transport path (:mod:`.guided`).
+        """
         s, st = m.setup, m.state
+        if s.guidance.planned and (guided := guided_plan(m, k, Phase.TRANSPORT, reason)):
+            return guided
         goal = self._object_goal(s, k) if s.caging else s.goal
         return formation_plan(s, st, k, Phase.TRANSPORT, goal, aim_at(s, st, k, goal), True, reason)
 

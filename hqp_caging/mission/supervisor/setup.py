@@ -3,13 +3,56 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 from hqp_caging.control.merger import Role, SpeedModel, VelocityLimits
 from hqp_caging.errors import ConfigError, require_finite, require_positive
+from hqp_caging.guidance import Boundary, Circle, GuidanceConfig
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT
 from hqp_caging.mission.config import GainConfig, SupervisorConfig, SupervisorTuning
 
-__all__ = ["SupervisorSetup"]
+__all__ = ["GuidanceMode", "GuidanceSetup", "SupervisorSetup"]
+
+#: ``"point"``: the barycenter task aims at a point (the target, the goal);
+#: ``"planned"``: it follows a planned flyable path (:mod:`hqp_caging.guidance`).
+GuidanceMode = Literal["point", "planned"]
+
+
+@dataclass(frozen=True)
+class GuidanceSetup:
+    """How the moving phases are guided, and what the planner keeps clear of.
+
+    Attributes:
+        mode: ``"point"`` or ``"planned"``.
+        config: the planner's and the follower's parameters.
+        obstacles: circular obstacles [m].
+        boundary: the polygon the formation stays inside, or None.
+        current: the water current the final leg follows [m/s] (east, north).
+        object_radius_m: the object's radius [m] (kept clear of before the
+            approach leg).
+
+    Raises:
+        ConfigError: an unknown mode, a non-finite current or a non-positive radius.
+    """
+
+    mode: GuidanceMode = "point"
+    config: GuidanceConfig = field(default=GuidanceConfig())
+    obstacles: tuple[Circle, ...] = ()
+    boundary: Boundary | None = None
+    current: tuple[float, float] = (0.0, 0.0)
+    object_radius_m: float = 0.4
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("point", "planned"):
+            raise ConfigError("guidance.mode", self.mode, "must be 'point' or 'planned'")
+        require_finite("environment.current[0]", self.current[0])
+        require_finite("environment.current[1]", self.current[1])
+        require_positive("target.radius_m", self.object_radius_m)
+
+    @property
+    def planned(self) -> bool:
+        """Whether the moving phases follow planned paths."""
+        return self.mode == "planned"
 
 
 @dataclass(frozen=True)
@@ -48,6 +91,7 @@ class SupervisorSetup:
     caging: bool = False
     rope_length_m: float = 20.0
     stern_offset_m: float = -STERN_ATTACHMENT[0]
+    guidance: GuidanceSetup = field(default=GuidanceSetup())
 
     def __post_init__(self) -> None:
         if self.role not in ("port", "starboard"):

@@ -5,10 +5,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from hqp_caging.guidance import GuidanceReference, LosFollower, PlannedPath, ProgressMonitor
 from hqp_caging.interfaces.geometry import wrap_angle
 from hqp_caging.interfaces.phase import Phase
 
-__all__ = ["Evidence", "OrientationReference", "SupervisorState", "TransportProgress"]
+__all__ = [
+    "Evidence",
+    "GuidedState",
+    "OrientationReference",
+    "PathRecord",
+    "SupervisorState",
+    "TransportProgress",
+]
 
 
 @dataclass
@@ -99,6 +107,66 @@ class TransportProgress:
         self.gap_window = []
 
 
+@dataclass(frozen=True)
+class PathRecord:
+    """One planned path, as it was planned.
+
+    Attributes:
+        t: when it was planned [s].
+        phase: the phase it serves (APPROACH, which OVERTAKE follows on, or TRANSPORT).
+        attempt: the capture attempt.
+        reason: why it was planned (entering the phase, or the re-plan's reason).
+        replan: planned within a phase (not on entering it or a new attempt).
+        start: the formation's pose it starts from (x [m], y [m], sigma_o [rad]).
+        goal: where it ends [m].
+        heading: its final leg's heading [rad].
+        length: its length [m].
+        points: the path sampled every metre or so [m] (plots and logs).
+    """
+
+    t: float
+    phase: Phase
+    attempt: int
+    reason: str
+    replan: bool
+    start: tuple[float, float, float]
+    goal: tuple[float, float]
+    heading: float
+    length: float
+    points: tuple[tuple[float, float], ...]
+
+
+@dataclass
+class GuidedState:
+    """Planned guidance: the path being followed and the history of plans.
+
+    Attributes:
+        key: (phase, attempt) the current path serves, None before the first.
+        planned: the current path.
+        follower: its line-of-sight follower.
+        monitor: its progress monitor.
+        reference: the last reference the follower gave.
+        retry_t: a plan failed: when to try again [s] (NaN: none failed).
+        moved_t: when to look again at an object that moved off the approach
+            path's end [s] (NaN: not yet).
+        records: every path planned, in order.
+    """
+
+    key: tuple[Phase, int] | None = None
+    planned: PlannedPath | None = None
+    follower: LosFollower | None = None
+    monitor: ProgressMonitor | None = None
+    reference: GuidanceReference | None = None
+    retry_t: float = math.nan
+    moved_t: float = math.nan
+    records: list[PathRecord] = field(default_factory=list)
+
+    @property
+    def replans(self) -> list[PathRecord]:
+        """The paths planned within a phase or on a recapture."""
+        return [r for r in self.records if r.replan]
+
+
 @dataclass
 class SupervisorState:
     """Everything the supervisor changes as the mission goes.
@@ -125,6 +193,7 @@ class SupervisorState:
         reference: the orientation reference.
         evidence: consecutive ticks of the capture, loss and twist judgements.
         progress: TRANSPORT's progress toward the goal.
+        guided: planned guidance's path and plans (unused with point guidance).
     """
 
     phase: Phase = Phase.INIT
@@ -141,6 +210,7 @@ class SupervisorState:
     reference: OrientationReference = field(default_factory=OrientationReference)
     evidence: Evidence = field(default_factory=Evidence)
     progress: TransportProgress = field(default_factory=TransportProgress)
+    guided: GuidedState = field(default_factory=GuidedState)
 
     def new_attempt(self, attempt: int) -> None:
         """Start capture attempt ``attempt``: forget the advancing direction and the capture."""
