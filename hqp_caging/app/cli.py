@@ -86,6 +86,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         generator_seed=args.generator_seed,
         duration_s=args.duration,
         rope=args.rope,
+        guidance=args.guidance,
         scheduler=args.scheduler,
         scheduler_timeout_s=args.scheduler_timeout,
         workers=args.workers,
@@ -152,6 +153,12 @@ def build_parser(boats: bool = True) -> argparse.ArgumentParser:
         const=False,
         default=None,
         help="run every scenario without rope and object (the paper's rehearsal)",
+    )
+    cmp.add_argument(
+        "--guidance",
+        choices=("point", "planned"),
+        default=None,
+        help="guidance mode for every scenario (default: the scenario's)",
     )
     cmp.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
     cmp.add_argument("--scheduler-timeout", type=float, default=10.0, help="connect timeout [s]")

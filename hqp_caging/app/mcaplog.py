@@ -9,6 +9,8 @@ Topics:
 * ``/port/state``, ``/starboard/state``: each merger tick of each vessel
   (phase, estimate, command, active tasks, backend, notes);
 * ``/mission/transitions``: each phase change with its reason;
+* ``/guidance/plan``: each planned path (planned guidance): vessel, phase, attempt,
+  reason, whether a re-plan, length and the polyline (local x, y and lat/lon);
 * ``/object/fix`` (``foxglove.LocationFix``, 2 Hz) and ``/rope`` (node
   latitudes/longitudes and the largest tension, 1 Hz) when the run has a rope.
 
@@ -84,6 +86,8 @@ def write_mcap(result: MissionResult, path: Path, fix_rate_hz: float = 2.0) -> P
             ch["/rope"] = w.register_channel("/rope", "json", free_schema)
         for topic in ("/port/state", "/starboard/state", "/mission/transitions"):
             ch[topic] = w.register_channel(topic, "json", free_schema)
+        if result.plans:
+            ch["/guidance/plan"] = w.register_channel("/guidance/plan", "json", free_schema)
 
         def fix(topic: str, t: float, x: float, y: float, sigma: float) -> None:
             ns, stamp = _stamp(t)
@@ -127,5 +131,20 @@ def write_mcap(result: MissionResult, path: Path, fix_rate_hz: float = 2.0) -> P
         for tr in result.transitions:
             ns, _ = _stamp(float(tr["t"]))
             w.add_message(ch["/mission/transitions"], ns, json.dumps(tr).encode(), ns)
+        for vessel, r in result.plans:
+            ns, _ = _stamp(r.t)
+            msg = {
+                "t": r.t,
+                "vessel": vessel,
+                "phase": r.phase.name,
+                "attempt": r.attempt,
+                "reason": r.reason,
+                "replan": r.replan,
+                "length_m": r.length,
+                "heading_rad": r.heading if math.isfinite(r.heading) else None,
+                "points_xy": r.points,
+                "points_latlon": [origin.to_geodetic(x, y) for x, y in r.points],
+            }
+            w.add_message(ch["/guidance/plan"], ns, json.dumps(msg).encode(), ns)
         w.finish()  # type: ignore[no-untyped-call]
     return path

@@ -2,7 +2,8 @@
 
 Figures reproduce the paper's Figures 8-11 from a :class:`MissionResult`:
 
-* ``paths.png``: both vessels' true paths, the target's initial position
+* ``paths.png``: the planned paths (planned guidance), obstacles and
+  boundary, both vessels' true paths, the target's initial position
   (green) and the goal (blue), with the phase switches marked;
 * ``barycenter_error.png``: |sigma_b,d - sigma_b| [m] over time;
 * ``orientation_error.png``: wrap(sigma_o,d - sigma_o) [deg] over time;
@@ -153,6 +154,7 @@ def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Pat
                 alpha=0.6,
                 label="rope (snapshots)" if k == 0 else None,
             )
+    _draw_guidance(ax, result)
     ax.plot(*target, "o", color="green", ms=9, label="target (initial)")
     ax.add_patch(Circle(goal, scn.goal.radius_m, color="blue", alpha=0.15))
     ax.plot(*goal, "o", color="blue", ms=9, label="goal")
@@ -214,6 +216,37 @@ def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Pat
     ax.legend(fontsize=7, loc="best")
     paths.append(_save(fig, out / "distance.png"))
     return paths
+
+
+def _draw_guidance(ax: Any, result: MissionResult) -> None:
+    """The obstacles, the boundary and the port vessel's planned paths (the starboard's agree)."""
+    from matplotlib.patches import Circle, Polygon
+
+    scn = result.scenario
+    for i, ob in enumerate(scn.obstacles):
+        ax.add_patch(
+            Circle(
+                (ob.x, ob.y),
+                ob.radius_m,
+                color="0.3",
+                alpha=0.5,
+                label="obstacle" if i == 0 else None,
+            )
+        )
+    if scn.boundary is not None:
+        ax.add_patch(Polygon(scn.boundary.vertices, closed=True, fill=False, color="0.2", lw=1.2))
+    drawn = [r for vessel, r in result.plans if vessel == "port" and r.points]
+    for k, r in enumerate(drawn):
+        xy = np.asarray(r.points, dtype=float)
+        ax.plot(
+            xy[:, 0],
+            xy[:, 1],
+            color="tab:purple",
+            lw=1.0,
+            ls=":" if r.replan else "-",
+            alpha=0.8,
+            label="planned path (dotted: re-plan)" if k == 0 else None,
+        )
 
 
 def _save(fig: Any, path: Path) -> Path:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import statistics
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -21,8 +21,9 @@ from hqp_caging.app.scenario import Scenario
 from hqp_caging.interfaces.phase import MOVING_PHASES, Phase
 from hqp_caging.mission.agent import Agent
 from hqp_caging.mission.supervisor import twisted
+from hqp_caging.mission.supervisor.state import PathRecord
 
-__all__ = ["MissionResult", "summarize"]
+__all__ = ["MissionResult", "replan_rows", "summarize"]
 
 
 @dataclass
@@ -38,6 +39,8 @@ class MissionResult:
             (:data:`hqp_caging.control.lowlevel.TELEMETRY_COLUMNS`) and, with a rope,
             ``"rope"`` (:attr:`RopeCoupling.columns`) and ``"rope_nodes"``.
         transitions: ``[{t, vessel, state, reason}]``.
+        plans: planned guidance's paths, (vessel, record) in time order
+            (empty with point guidance).
     """
 
     scenario: Scenario
@@ -45,6 +48,26 @@ class MissionResult:
     ticks: list[dict[str, Any]]
     truth: dict[str, FloatArray]
     transitions: list[dict[str, Any]]
+    plans: list[tuple[str, PathRecord]] = field(default_factory=list)
+
+
+def replan_rows(plans: list[tuple[str, PathRecord]]) -> list[dict[str, Any]]:
+    """The ``replans`` of ``summary.json``: ``[{t, vessel, phase, attempt, reason}]``.
+
+    Every path planned within a phase or on a recapture (and every plan that
+    failed), in time order.
+    """
+    return [
+        {
+            "t": round(r.t, 3),
+            "vessel": vessel,
+            "phase": r.phase.name,
+            "attempt": r.attempt,
+            "reason": r.reason,
+        }
+        for vessel, r in plans
+        if r.replan
+    ]
 
 
 def summarize(

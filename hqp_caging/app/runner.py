@@ -33,7 +33,7 @@ from hqp_caging.app.builders import (
     lowlevel_config,
     mission_seeds,
 )
-from hqp_caging.app.results import MissionResult, summarize
+from hqp_caging.app.results import MissionResult, replan_rows, summarize
 from hqp_caging.app.scenario import Scenario
 from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import DeadlineError
@@ -225,7 +225,13 @@ def run_mission(
     summary["link"] = {"sent": link.sent, "lost": link.lost, "delivered": link.delivered}
     if rig is not None:
         rig.summarize(summary, transitions, goal)
-    return MissionResult(scenario, summary, ticks, truth, transitions)
+    plans = sorted(
+        ((role, r) for role, a in agents.items() for r in a.supervisor.state.guided.records),
+        key=lambda vr: (vr[1].t, vr[0]),
+    )
+    if scenario.guidance.mode == "planned":
+        summary["replans"] = replan_rows(plans)
+    return MissionResult(scenario, summary, ticks, truth, transitions, plans)
 
 
 class ObjectRig:

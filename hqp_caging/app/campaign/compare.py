@@ -65,6 +65,8 @@ class CompareOptions:
         duration_s: override of ``mission.duration_s`` for every scenario [s].
         rope: override of ``rope.enabled`` for every scenario (None: as given;
             False: the paper's rehearsal without rope and object).
+        guidance: override of ``guidance.mode`` for every scenario (None: as
+            given; ``"point"`` or ``"planned"``).
         scheduler: Dask scheduler address; None: the local pool.
         scheduler_timeout_s: time to wait for the scheduler [s].
         workers: local pool size (default: every core).
@@ -87,6 +89,7 @@ class CompareOptions:
     generator_seed: int = 0
     duration_s: float | None = None
     rope: bool | None = None
+    guidance: str | None = None
     scheduler: str | None = None
     scheduler_timeout_s: float = 10.0
     workers: int | None = None
@@ -146,6 +149,8 @@ def _scenarios(opts: CompareOptions) -> list[tuple[Scenario, str]]:
         overrides["mission"] = {"duration_s": opts.duration_s}
     if opts.rope is not None:
         overrides["rope"] = {"enabled": opts.rope}
+    if opts.guidance is not None:
+        overrides["guidance"] = {"mode": opts.guidance}
     out: list[tuple[Scenario, str]] = []
     for entry in opts.scenarios:
         p = Path(entry)
