@@ -29,8 +29,11 @@ and builds the barycenter and orientation tasks from the follower's reference.
   the release radius). A recapture plans a new approach.
 
 Both vessels plan at the same phase and attempt changes from their
-synchronised beliefs (the formation's pose as each sees it, the goal, the
-scenario's current, the object), so their paths agree up to their estimates.
+synchronised beliefs (the formation's pose as each sees it, rounded to
+``SHARED_POSITION_M`` and ``SHARED_ANGLE_RAD`` so that small differences of
+their estimates rarely change the planner's discrete choices; the goal; the
+scenario's current; the object's first known position), so their paths agree
+unless their views straddle a rounding step.
 A plan that fails mid-mission keeps the previous path (or, without one, the
 point guidance of the phase) and is tried again ``RETRY_S`` later.
 """
@@ -70,6 +73,7 @@ __all__ = [
     "guided_plan",
     "plan_approach",
     "plan_transport",
+    "shared_pose",
     "tow_depth",
 ]
 
@@ -77,6 +81,11 @@ __all__ = [
 APPROACH_REPLAN_M = 5.0
 #: A failed plan is tried again this much later [s].
 RETRY_S = 10.0
+#: The start pose is rounded to these steps before planning [m], [rad], so that
+#: both vessels, whose views of the formation differ by their estimates, make
+#: the planner's discrete choices (the approach heading) alike.
+SHARED_POSITION_M = 1.0
+SHARED_ANGLE_RAD = math.radians(5.0)
 #: Spacing of the recorded path polylines [m].
 RECORD_STEP_M = 1.0
 
@@ -134,6 +143,23 @@ def plan_transport(
     return plan_best(g.config, start, end, heading, g.obstacles, g.boundary)
 
 
+def shared_pose(pose: Pose) -> Pose:
+    """``pose`` rounded to ``SHARED_POSITION_M`` and ``SHARED_ANGLE_RAD``: the plan's start.
+
+    The follower starts from the closest point of the path, so the rounding
+    (at most half a step) costs nothing but a small initial cross-track error.
+    """
+
+    def snap(v: float, step: float) -> float:
+        return round(v / step) * step
+
+    return Pose(
+        snap(pose.x, SHARED_POSITION_M),
+        snap(pose.y, SHARED_POSITION_M),
+        snap(pose.heading, SHARED_ANGLE_RAD),
+    )
+
+
 def tow_depth(s: SupervisorSetup, k: Tick) -> float:
     """How far the object trails behind the barycenter along the formation's axis [m].
 
@@ -182,7 +208,7 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
     """Plan the path of ``key`` from the formation's pose; False when planning failed."""
     s, st = m.setup, m.state
     gs, g = st.guided, s.guidance
-    start = formation_pose(k.p)
+    start = shared_pose(formation_pose(k.p))
     try:
         if key[0] is Phase.TRANSPORT:
             pp = plan_transport(g, start, k.target, s.goal, tow_depth(s, k))

@@ -1,0 +1,136 @@
+"""Scenario's [guidance], [[obstacles]] and [boundary]: validation, exit status, clearance."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hqp_caging.app.builders import build_supervisor
+from hqp_caging.app.cli import main
+from hqp_caging.app.runner import run_mission
+from hqp_caging.app.scenario import default_scenario, load_scenario, parse_scenario
+from hqp_caging.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+
+BASE = """
+[port]
+x = -5.0
+y = 0.0
+[starboard]
+x = 5.0
+y = 0.0
+[target]
+x = 0.0
+y = 30.0
+[goal]
+x = 20.0
+y = 60.0
+"""
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "scn.toml"
+    path.write_text(BASE + text)
+    return path
+
+
+def test_default_guidance_is_point_without_obstacles() -> None:
+    """The default scenario keeps point guidance: no obstacles, no boundary."""
+    scn = default_scenario()
+    assert scn.guidance.mode == "point"
+    assert scn.obstacles == ()
+    assert scn.boundary is None
+    assert not build_supervisor(scn, "port").setup.guidance.planned
+
+
+def test_guidance_table_sets_the_mode_and_parameters(tmp_path: Path) -> None:
+    """[guidance] mode and GuidanceConfig keys reach the supervisor's guidance setup."""
+    scn = load_scenario(write(tmp_path, '[guidance]\nmode = "planned"\nturning_radius_m = 25.0\n'))
+    g = build_supervisor(scn, "starboard").setup.guidance
+    assert g.planned
+    assert g.config.turning_radius_m == 25.0
+    assert g.current == scn.environment.current
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ('[guidance]\nmode = "orbit"\n', "guidance.mode"),
+        ("[guidance]\nturning_radius_m = -1.0\n", "guidance.turning_radius_m: must be > 0"),
+        ("[guidance]\nwobble = 1.0\n", "guidance.wobble"),
+        (
+            "[[obstacles]]\nx = 20.0\ny = 61.0\nradius_m = 2.0\n",
+            "obstacles[0]: obstacle covers the goal",
+        ),
+        (
+            "[[obstacles]]\nx = 0.0\ny = 30.0\nradius_m = 1.0\n",
+            "obstacles[0]: obstacle covers the target",
+        ),
+        ("[[obstacles]]\nx = -5.0\ny = 1.0\nradius_m = 2.0\n", "obstacle covers the port start"),
+        ("[[obstacles]]\nx = 0.0\ny = -0.5\nradius_m = 0.0\n", "obstacles.0.radius_m"),
+        (
+            "[boundary]\nvertices = [[-20.0, 10.0], [50.0, 10.0], [50.0, 90.0], [-20.0, 90.0]]\n",
+            "boundary.vertices: does not contain the port start",
+        ),
+        (
+            "[boundary]\nvertices = [[-20.0, -10.0], [50.0, -10.0], [50.0, 50.0], [-20.0, 50.0]]\n",
+            "boundary.vertices: does not contain the goal",
+        ),
+        ("[[obstacles]]\nx = 20.0\ny = 66.0\nradius_m = 1.0\n", "goal: goal unreachable"),
+    ],
+)
+def test_bad_guidance_input_exits_2_naming_the_field(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, needle: str
+) -> None:
+    """`hqp-caging run BAD.toml` exits with status 2 and one line naming the field."""
+    code = main(["run", str(write(tmp_path, text)), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1
+    assert needle in err
+
+
+def test_obstacles_are_checked_with_point_guidance_too() -> None:
+    """An obstacle on the goal is refused whatever the mode."""
+    data = {
+        "port": {"x": -5.0, "y": 0.0},
+        "starboard": {"x": 5.0, "y": 0.0},
+        "target": {"x": 0.0, "y": 30.0},
+        "goal": {"x": 20.0, "y": 60.0},
+        "obstacles": [{"x": 20.0, "y": 60.0, "radius_m": 1.0}],
+    }
+    with pytest.raises(ConfigError) as exc:
+        parse_scenario(data)
+    assert exc.value.field == "obstacles[0]"
+
+
+def test_shipped_obstacle_scenario_paths_keep_clearance() -> None:
+    """scenarios/obstacles.toml, 60 s: every planned path keeps the clearance, inside the shore."""
+    scn = load_scenario(ROOT / "scenarios" / "obstacles.toml")
+    assert scn.guidance.mode == "planned"
+    assert scn.obstacles
+    assert scn.boundary is not None
+    short = scn.model_copy(update={"mission": scn.mission.model_copy(update={"duration_s": 60.0})})
+    result = run_mission(short, controller="nsb", progress=None)
+    g = build_supervisor(scn, "port").setup.guidance
+    drawn = [r for _, r in result.plans if r.points]
+    assert {v for v, _ in result.plans} == {"port", "starboard"}
+    assert drawn
+    need = g.config.clearance_m - 0.5 * 1.0  # the polyline's spacing
+    for rec in drawn:
+        pts = np.asarray(rec.points, dtype=float)
+        for ob in scn.obstacles:
+            gaps = np.hypot(pts[:, 0] - ob.x, pts[:, 1] - ob.y) - ob.radius_m
+            assert gaps.min() >= need
+        assert g.boundary is not None
+        assert g.boundary.contains(pts).all()
+    for role in ("port", "starboard"):
+        xy = result.truth[role][:, 1:3]
+        for ob in scn.obstacles:
+            assert np.hypot(xy[:, 0] - ob.x, xy[:, 1] - ob.y).min() > ob.radius_m
+    assert isinstance(result.summary["replans"], list)
+    assert math.isfinite(result.summary["duration_s"])

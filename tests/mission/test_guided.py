@@ -1,0 +1,142 @@
+"""Planned guidance in the supervisor: paths, re-plans, both vessels' agreement."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from hqp_caging.control.tasks import BarycenterTask, OrientationTask
+from hqp_caging.guidance import Path
+from hqp_caging.interfaces.phase import Phase
+from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo
+from hqp_caging.mission.supervisor.setup import GuidanceSetup
+
+TARGET = (0.0, 40.0)
+GOAL = (30.0, 80.0)
+PLANNED = GuidanceSetup(mode="planned")
+
+
+def belief(
+    t: float,
+    bary: tuple[float, float],
+    heading: float,
+    role: str = "port",
+    peer_offset: tuple[float, float] = (0.0, 0.0),
+    peer_phase: Phase = Phase.APPROACH,
+) -> Belief:
+    """A belief of ``role`` with the formation 10 m wide at ``bary`` facing ``heading``.
+
+    The peer's report is off by ``peer_offset`` [m] (its estimate differs).
+    """
+    lx, ly = -math.sin(heading), math.cos(heading)  # the formation's left
+    port = (bary[0] + 5.0 * lx, bary[1] + 5.0 * ly)
+    stbd = (bary[0] - 5.0 * lx, bary[1] - 5.0 * ly)
+    own, peer = (port, stbd) if role == "port" else (stbd, port)
+    peer = (peer[0] + peer_offset[0], peer[1] + peer_offset[1])
+    return Belief(
+        t=t,
+        own=VesselInfo(own, (0.0, 0.0), heading),
+        peer=VesselInfo(peer, (0.0, 0.0), heading, phase=peer_phase),
+        peer_silent_s=0.2,
+        target=TARGET,
+    )
+
+
+def phase(sup: Supervisor) -> Phase:
+    """The current phase (a call, so that type checkers do not narrow it)."""
+    return sup.phase
+
+
+def to_transport(sup: Supervisor) -> None:
+    """APPROACH from the start, OVERTAKE near the target, TRANSPORT 5.5 m past it."""
+    north = math.pi / 2
+    sup.step(belief(0.0, (0.0, 0.0), north))
+    sup.step(belief(1.0, (0.0, 38.0), north))
+    assert phase(sup) is Phase.OVERTAKE
+    sup.step(belief(2.0, (0.0, 45.5), north))
+    assert phase(sup) is Phase.TRANSPORT
+
+
+def test_planned_approach_follows_a_path_that_starts_at_the_formation() -> None:
+    """APPROACH: the barycenter task tracks the path's closest point with the path's velocity."""
+    sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED)
+    plan = sup.step(belief(0.0, (0.0, 0.0), math.pi / 2))
+    rec = sup.state.guided.records[0]
+    assert rec.phase is Phase.APPROACH
+    assert not rec.replan
+    assert rec.start[:2] == pytest.approx((0.0, 0.0), abs=0.5)  # the shared (rounded) pose
+    assert rec.goal == pytest.approx(TARGET, abs=1e-6)
+    bary = next(t for t in plan.tasks if isinstance(t, BarycenterTask))
+    orient = next(t for t in plan.tasks if isinstance(t, OrientationTask))
+    ref = sup.state.guided.reference
+    assert ref is not None
+    assert tuple(bary.desired) == pytest.approx(ref.point)
+    assert tuple(bary.desired_rate) == pytest.approx(ref.velocity)
+    assert math.hypot(*ref.velocity) > 0.0
+    assert float(orient.desired[0]) == pytest.approx(ref.orientation)
+
+
+def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
+    """Flying the transport path to its end 5 m off the goal plans a new path; no new pass."""
+    sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED)
+    to_transport(sup)
+    gs = sup.state.guided
+    rec = gs.records[-1]
+    assert rec.phase is Phase.TRANSPORT
+    assert gs.planned is not None
+    path: Path = gs.planned.path
+    t, s = 3.0, 0.0
+    while s <= path.length + 10.0:  # 5 m to the left of the path, 1 m/s
+        q, h = path.point(s), path.heading(s)
+        if s > path.length:  # on along the final leg's extension
+            q = (q[0] + (s - path.length) * math.cos(h), q[1] + (s - path.length) * math.sin(h))
+        bary = (q[0] - 5.0 * math.sin(h), q[1] + 5.0 * math.cos(h))
+        sup.step(belief(t, bary, h, peer_phase=Phase.TRANSPORT))
+        if len(gs.records) > 2:
+            break
+        t, s = t + 2.0, s + 2.0
+    replans = gs.replans
+    assert len(replans) == 1
+    assert "passed the goal" in replans[0].reason
+    assert phase(sup) is Phase.TRANSPORT
+    assert sup.attempt == 0  # not a new pass (a new attempt)
+    assert not any(ph is Phase.OVERTAKE and t > 2.0 for t, ph, _ in sup.transitions)
+    assert replans[0].start[:2] == pytest.approx(bary, abs=0.75)
+
+
+def test_off_the_path_replans() -> None:
+    """A barycenter more than replan_cross_track_m off the path gets a new path from there."""
+    sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED)
+    sup.step(belief(0.0, (0.0, 0.0), math.pi / 2))
+    sup.step(belief(1.0, (-12.0, 3.0), math.pi / 2))
+    replans = sup.state.guided.replans
+    assert len(replans) == 1
+    assert replans[0].reason.startswith("off the path")
+    assert replans[0].start[:2] == pytest.approx((-12.0, 3.0), abs=0.75)
+
+
+def test_both_vessels_plan_the_same_paths() -> None:
+    """Port and starboard, with peer reports 0.3 m off, plan paths that agree within 0.5 m."""
+    sups = {r: Supervisor(role=r, goal=GOAL, guidance=PLANNED) for r in ("port", "starboard")}
+    north = math.pi / 2
+    steps = [(0.0, (0.0, 0.0)), (1.0, (0.0, 38.0)), (2.0, (0.0, 45.5)), (3.0, (0.0, 46.0))]
+    for t, bary in steps:
+        for role, sup in sups.items():
+            sup.step(belief(t, bary, north, role, peer_offset=(0.3, -0.2)))
+    port, stbd = (sups[r].state.guided.records for r in ("port", "starboard"))
+    assert [r.phase for r in port] == [Phase.APPROACH, Phase.TRANSPORT]
+    assert [r.phase for r in stbd] == [r.phase for r in port]
+    for a, b in zip(port, stbd, strict=True):
+        assert math.dist(a.start[:2], b.start[:2]) < 0.5
+        assert math.dist(a.goal, b.goal) < 0.5
+        assert a.heading == pytest.approx(b.heading, abs=0.05)
+        assert a.length == pytest.approx(b.length, abs=1.0)
+
+
+def test_point_guidance_plans_nothing() -> None:
+    """The default (point) guidance records no path and aims at the target."""
+    sup = Supervisor(role="port", goal=GOAL)
+    plan = sup.step(belief(0.0, (0.0, 0.0), math.pi / 2))
+    assert sup.state.guided.records == []
+    assert plan.barycenter_goal == TARGET
