@@ -205,6 +205,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         generator_seed=args.generator_seed,
         duration_s=args.duration,
         rope=args.rope,
+        guidance=args.guidance,
         scheduler=args.scheduler,
         scheduler_timeout_s=args.scheduler_timeout,
         workers=args.workers,
@@ -293,6 +294,12 @@ def build_parser() -> argparse.ArgumentParser:
         const=False,
         default=d.rope,
         help="run every scenario without rope and object (the paper's rehearsal)",
+    )
+    cmp.add_argument(
+        "--guidance",
+        choices=("point", "planned"),
+        default=d.guidance,
+        help="guidance mode for every scenario (default: the scenario's)",
     )
     cmp.add_argument("--scheduler", default=d.scheduler, help="Dask scheduler tcp://host:port")
     cmp.add_argument(

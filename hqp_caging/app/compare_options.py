@@ -50,6 +50,8 @@ class CompareOptions:
         duration_s: override of ``mission.duration_s`` for every scenario [s].
         rope: override of ``rope.enabled`` for every scenario (None: as given;
             False: the paper's rehearsal without rope and object).
+        guidance: override of ``guidance.mode`` for every scenario (None: as
+            given; ``"point"`` or ``"planned"``).
         scheduler: Dask scheduler address; None: the local pool.
         scheduler_timeout_s: time to wait for the scheduler [s].
         workers: local pool size (default: every core).
@@ -72,6 +74,7 @@ class CompareOptions:
     generator_seed: int = 0
     duration_s: float | None = None
     rope: bool | None = None
+    guidance: str | None = None
     scheduler: str | None = None
     scheduler_timeout_s: float = 10.0
     workers: int | None = None

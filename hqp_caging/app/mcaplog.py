@@ -9,6 +9,8 @@ Topics:
 * ``/port/state``, ``/starboard/state``: each merger tick of each vessel
   (phase, estimate, command, active tasks, backend, notes);
 * ``/mission/transitions``: each phase change with its reason;
+* ``/guidance/plan``: each planned path (planned guidance): vessel, phase, attempt,
+  reason, whether a re-plan, length and the polyline (local x, y and lat/lon);
 * ``/object/fix`` (``foxglove.LocationFix``, 2 Hz) and ``/rope`` (node
   latitudes/longitudes and the largest tension, 1 Hz) when the run has a rope.
 
@@ -122,6 +124,7 @@ class MissionLog:
         for topic in ("/port/state", "/starboard/state", "/mission/transitions"):
             ch[topic] = w.register_channel(topic, "json", free_schema)
         self.channels = ch
+        self._free_schema = free_schema
         self._truth_next = {"port": 0, "starboard": 0}
         self._truth_step: dict[str, int] = {}
         self._rope_seen = 0
@@ -232,6 +235,28 @@ class MissionLog:
             self._record("/rope", t, msg)
             self._nodes_next += 1
 
+    def plans(self, plans: Sequence[tuple[str, Any]]) -> None:
+        """Write planned guidance's paths, ``(vessel, PathRecord)`` in time order."""
+        if not plans:
+            return
+        topic = "/guidance/plan"
+        if topic not in self.channels:
+            self.channels[topic] = self.stream.register_channel(topic, "json", self._free_schema)
+        for vessel, r in plans:
+            msg = {
+                "t": r.t,
+                "vessel": vessel,
+                "phase": r.phase.name,
+                "attempt": r.attempt,
+                "reason": r.reason,
+                "replan": r.replan,
+                "length_m": r.length,
+                "heading_rad": r.heading if math.isfinite(r.heading) else None,
+                "points_xy": r.points,
+                "points_latlon": [self.origin.to_geodetic(x, y) for x, y in r.points],
+            }
+            self._record(topic, float(r.t), msg)
+
     def flush(self) -> None:
         """Hand everything written so far to the operating system."""
         self.stream.flush()
@@ -258,6 +283,7 @@ def write_mcap(result: MissionResult, path: Path, fix_rate_hz: float = 2.0) -> P
     log = MissionLog(path, result.scenario, "rope" in result.truth, fix_rate_hz)
     try:
         log.feed(result.truth, [result.ticks], [result.transitions], final=True)
+        log.plans(result.plans)
     finally:
         log.close()
     return path

@@ -40,8 +40,9 @@ from hqp_caging.app.builders import (
     lowlevel_config,
     mission_seeds,
 )
-from hqp_caging.app.results import MissionResult, summarize
+from hqp_caging.app.results import MissionResult, replan_rows, summarize
 from hqp_caging.app.scenario import RECEIVE_RATE_HZ, Scenario
+from hqp_caging.mission.supervisor.state import PathRecord
 from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import DeadlineError, StateError
 from hqp_caging.interfaces.estimate import StateEstimate
@@ -235,7 +236,20 @@ def run_mission(
     summary["link"] = {"sent": link.sent, "lost": link.lost, "delivered": link.delivered}
     if rig is not None:
         rig.summarize(summary, transitions, goal, truth["rope"])
-    return MissionResult(scenario, summary, ticks, truth, transitions, diverged=diverged)
+    plans = _plans(agents)
+    if scenario.guidance.mode == "planned":
+        summary["replans"] = replan_rows(plans)
+    return MissionResult(
+        scenario, summary, ticks, truth, transitions, diverged=diverged, plans=plans
+    )
+
+
+def _plans(agents: dict[str, Agent]) -> list[tuple[str, PathRecord]]:
+    """Every path the vessels' planned guidance made, ``(vessel, record)`` in time order."""
+    return sorted(
+        ((role, r) for role, a in agents.items() for r in a.supervisor.state.guided.records),
+        key=lambda vr: (vr[1].t, vr[0]),
+    )
 
 
 #: The divergence check runs first among the layers due at the same time.
@@ -339,6 +353,7 @@ class _LogFeed:
     def close(self) -> None:
         try:
             self.feed(final=True)
+            self.log.plans(_plans(self.agents))
         finally:
             self.log.close()
 

@@ -15,7 +15,15 @@ Velocities (``current``, ``wind``) are ``[east, north]`` in m/s.
 [goal]        x = 45.0, y = 60.0
 [environment] current = [0.05, 0.02]  wind = [1.5, -1.0]
 [controller]  kind = "hqp", solver = "daqp-hier"
+[guidance]    mode = "planned", turning_radius_m = 20.0   # optional; default "point"
+[[obstacles]] x = 20.0, y = 55.0, radius_m = 3.0          # optional, any number
+[boundary]    vertices = [[-40, -20], [90, -20], [90, 120], [-40, 120]]   # optional
 ```
+
+With obstacles, a boundary or planned guidance, the scenario is also checked
+for flyability at load time: no obstacle on the goal, the target or a start,
+the boundary containing the starts, the target and the goal, and a first
+approach and transport path planned (:mod:`hqp_caging.mission.supervisor.guided`).
 
 Validation happens before anything runs, in three passes, and every failure
 raises :class:`~hqp_caging.errors.ConfigError` whose field is the dotted path
@@ -47,6 +55,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -61,13 +70,20 @@ from pydantic import (
 )
 
 from hqp_caging.control.merger import DEFAULT_BACKEND
-from hqp_caging.errors import ConfigError
+from hqp_caging.errors import ConfigError, GuidanceError
+from hqp_caging.guidance import Boundary, Circle, GuidanceConfig, formation_pose
+from hqp_caging.guidance import Pose as PathPose
 from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE, WGS84_SEMI_MAJOR_M, GeoOrigin
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT, HullFigures, qboat_params
 from hqp_caging.interfaces.rope_line import ROPE_LINE
-from hqp_caging.mission.config import GainConfig, SupervisorConfig
+from hqp_caging.mission.config import GainConfig, SupervisorConfig, SupervisorTuning
+from hqp_caging.mission.supervisor.setup import GuidanceMode, GuidanceSetup
 
 __all__ = [
+    "guidance_setup",
+    "ObstacleSection",
+    "GuidanceSection",
+    "BoundarySection",
     "ControllerConfig",
     "EnvironmentConfig",
     "LinkConfig",
@@ -315,6 +331,41 @@ def _check_name(value: str) -> str:
     return value
 
 
+class GuidanceSection(_Model):
+    """``[guidance]``: ``mode`` and the :class:`~hqp_caging.guidance.GuidanceConfig` fields.
+
+    ``mode = "point"`` (the default) aims the barycenter at points (the
+    target, the goal); ``"planned"`` follows planned flyable paths. The other
+    keys of the table are the planner's and follower's parameters.
+    """
+
+    mode: GuidanceMode = "point"
+    params: GuidanceConfig = GuidanceConfig()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _split(cls, data: object) -> object:
+        """The table's keys other than ``mode`` are the parameters."""
+        if isinstance(data, dict) and "params" not in data:
+            rest = {k: v for k, v in data.items() if k != "mode"}
+            return {"mode": data.get("mode", "point"), "params": rest}
+        return data
+
+
+class ObstacleSection(_Model):
+    """One ``[[obstacles]]`` entry: a circle, local centre (x, y) [m] and radius [m]."""
+
+    x: Real = Field(ge=-LOCAL_RANGE_M, le=LOCAL_RANGE_M)
+    y: Real = Field(ge=-LOCAL_RANGE_M, le=LOCAL_RANGE_M)
+    radius_m: Real = Field(gt=0.0, le=LOCAL_RANGE_M)
+
+
+class BoundarySection(_Model):
+    """``[boundary]``: the polygon the formation stays inside, local (x, y) vertices [m]."""
+
+    vertices: tuple[tuple[float, float], ...] = Field(min_length=3)
+
+
 class Scenario(_Model):
     """A complete mission scenario (see the module docstring for the TOML form).
 
@@ -336,6 +387,9 @@ class Scenario(_Model):
     link: LinkConfig = LinkConfig()
     sensors: SensorConfig = SensorConfig()
     mission: MissionConfig = MissionConfig()
+    guidance: GuidanceSection = GuidanceSection()
+    obstacles: tuple[ObstacleSection, ...] = ()
+    boundary: BoundarySection | None = None
 
     @field_validator("name")
     @classmethod
@@ -799,6 +853,71 @@ def _check_solver(scn: Scenario) -> None:
         raise ConfigError("controller.speed_model", "cone", "needs solver = 'clarabel-cone'")
 
 
+def guidance_setup(scn: Scenario) -> GuidanceSetup:
+    """The supervisors' guidance for ``scn``: mode, parameters, obstacles, boundary, current.
+
+    Raises:
+        ConfigError: a boundary whose edges cross (``boundary.vertices``).
+    """
+    boundary = None
+    if scn.boundary is not None:
+        try:
+            boundary = Boundary(scn.boundary.vertices)
+        except ConfigError as exc:
+            raise ConfigError("boundary.vertices", scn.boundary.vertices, exc.reason) from None
+    return GuidanceSetup(
+        mode=scn.guidance.mode,
+        config=scn.guidance.params,
+        obstacles=tuple(Circle(o.x, o.y, o.radius_m) for o in scn.obstacles),
+        boundary=boundary,
+        current=scn.environment.current,
+        object_radius_m=scn.target.radius_m,
+    )
+
+
+def _check_guidance(scn: Scenario) -> None:
+    """Obstacles and boundary clear of the starts, target and goal; first paths exist.
+
+    Raises:
+        ConfigError: naming the obstacle, ``boundary.vertices``, ``target`` (no
+            approach path) or ``goal`` (no transport path).
+    """
+    from hqp_caging.mission.supervisor.guided import plan_approach, plan_transport
+
+    g = guidance_setup(scn)
+    places = {
+        "port start": (scn.local(scn.port), 0.0),
+        "starboard start": (scn.local(scn.starboard), 0.0),
+        "target": (scn.local(scn.target), scn.target.radius_m),
+        "goal": (scn.local(scn.goal), scn.goal.radius_m),
+    }
+    for i, ob in enumerate(scn.obstacles):
+        for what, (point, radius) in places.items():
+            if math.dist(point, (ob.x, ob.y)) < ob.radius_m + radius:
+                raise ConfigError(
+                    f"obstacles[{i}]", {"x": ob.x, "y": ob.y}, f"obstacle covers the {what}"
+                )
+    if g.boundary is not None:
+        inside = g.boundary.contains(np.array([p for p, _ in places.values()], dtype=float))
+        for what, ok in zip(places, inside, strict=True):
+            if not ok:
+                raise ConfigError("boundary.vertices", scn.boundary, f"does not contain the {what}")
+    p = np.array([*scn.local(scn.port), *scn.local(scn.starboard)], dtype=float)
+    target, goal = scn.local(scn.target), scn.local(scn.goal)
+    try:
+        approach = plan_approach(g, formation_pose(p), target, goal)
+    except GuidanceError as exc:
+        raise ConfigError("target", target, f"no flyable approach path: {exc.reason}") from None
+    h = approach.approach_heading
+    past = scn.supervisor.overtake_past_m
+    start = PathPose(target[0] + past * math.cos(h), target[1] + past * math.sin(h), h)
+    depth = SupervisorTuning().steer_depth_rope_fraction * scn.rope.length_m
+    try:
+        plan_transport(g, start, target, goal, depth if scn.rope.enabled else 0.0)
+    except GuidanceError as exc:
+        raise ConfigError("goal", goal, f"goal unreachable: {exc.reason}") from None
+
+
 def check_scenario(scn: Scenario) -> Scenario:
     """The whole-mission checks of a scenario whose fields are valid.
 
@@ -821,7 +940,10 @@ def check_scenario(scn: Scenario) -> Scenario:
       than the mission;
     * the boats can make way against current and wind
       (:func:`drift_speed_made_good`);
-    * the solver installed, whatever ``controller.kind``.
+    * the solver installed, whatever ``controller.kind``;
+    * with obstacles, a boundary or planned guidance: no obstacle on a start,
+      the target or the goal, the boundary containing them, and a first
+      approach and transport path (:func:`_check_guidance`).
 
     Raises:
         ConfigError: naming the field of the first violated bound.
@@ -832,6 +954,8 @@ def check_scenario(scn: Scenario) -> Scenario:
     _check_timing(scn)
     _check_drift(scn)
     _check_solver(scn)
+    if scn.guidance.mode == "planned" or scn.obstacles or scn.boundary is not None:
+        _check_guidance(scn)
     return scn
 
 
@@ -919,8 +1043,11 @@ def _field_of(err: ValidationError) -> tuple[str, str, object]:
     """
     first = err.errors()[0]
     loc = ".".join(str(x) for x in first["loc"] if not str(x).startswith("function-"))
+    loc = loc.replace("guidance.params", "guidance")
     cause = first.get("ctx", {}).get("error")
     if isinstance(cause, ConfigError):
+        if cause.field == loc or cause.field.startswith(loc + "."):
+            return cause.field, cause.reason, cause.value
         return ".".join(x for x in (loc, cause.field) if x), cause.reason, cause.value
     msg = str(first["msg"]).removeprefix("Value error, ")
     return loc or "scenario", msg, first.get("input")

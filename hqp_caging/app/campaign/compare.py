@@ -94,6 +94,8 @@ def _scenarios(opts: CompareOptions) -> list[tuple[Scenario, str]]:
         overrides["mission"] = {"duration_s": opts.duration_s}
     if opts.rope is not None:
         overrides["rope"] = {"enabled": opts.rope}
+    if opts.guidance is not None:
+        overrides["guidance"] = {"mode": opts.guidance}
     out: list[tuple[Scenario, str]] = []
     for entry in opts.scenarios:
         p = Path(entry)
