@@ -42,13 +42,13 @@ from hqp_caging.app.builders import (
 )
 from hqp_caging.app.results import MissionResult, replan_rows, summarize
 from hqp_caging.app.scenario import RECEIVE_RATE_HZ, Scenario
-from hqp_caging.mission.supervisor.state import PathRecord
 from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import DeadlineError, StateError
 from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.interfaces.geometry import compass_deg_to_yaw
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.agent import Agent
+from hqp_caging.mission.supervisor.state import PathRecord
 from hqp_caging.mission.tracking import TargetTracker
 from hqp_caging.sim.capture import CaptureConfig, CaptureMonitor
 from hqp_caging.sim.environment import Environment, GustyWind, VaryingCurrent

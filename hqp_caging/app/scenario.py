@@ -80,14 +80,13 @@ from hqp_caging.mission.config import GainConfig, SupervisorConfig, SupervisorTu
 from hqp_caging.mission.supervisor.setup import GuidanceMode, GuidanceSetup
 
 __all__ = [
-    "guidance_setup",
-    "ObstacleSection",
-    "GuidanceSection",
     "BoundarySection",
     "ControllerConfig",
     "EnvironmentConfig",
+    "GuidanceSection",
     "LinkConfig",
     "MissionConfig",
+    "ObstacleSection",
     "Point",
     "Pose",
     "RopeSection",
@@ -98,6 +97,7 @@ __all__ = [
     "check_scenario",
     "default_scenario",
     "drift_speed_made_good",
+    "guidance_setup",
     "head_wind_speed",
     "load_scenario",
     "parse_scenario",
