@@ -22,25 +22,12 @@ from pathlib import Path
 
 import pytest
 
+from tests.scenario_text import scenario_toml
+
 ROOT = Path(__file__).resolve().parents[2]
 
 #: A valid scenario; each case edits it.
-GOOD = """\
-[port]
-x = -5.0
-y = 0.0
-heading_deg = 0.0
-[starboard]
-x = 5.0
-y = 0.0
-heading_deg = 0.0
-[target]
-x = 8.0
-y = 40.0
-[goal]
-x = 40.0
-y = 75.0
-"""
+GOOD = scenario_toml()
 
 
 def _with(*tables: str) -> bytes:

@@ -24,6 +24,7 @@ from hqp_caging.app.logio import (
 from hqp_caging.app.mcaplog import LOG_EPOCH_S, MissionLog, write_mcap
 from hqp_caging.app.runner import run_mission
 from hqp_caging.app.scenario import default_scenario, load_scenario
+from tests.scenario_text import scenario_toml
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -118,24 +119,7 @@ def test_mission_log_fed_a_second_at_a_time_equals_the_one_shot_log(tmp_path: Pa
 _FED = ("port", "starboard", "rope", "rope_nodes")
 
 #: A mission that takes long enough to be killed in the middle (a far goal).
-LONG = """
-[port]
-x = -5.0
-y = 0.0
-heading_deg = 0.0
-[starboard]
-x = 5.0
-y = 0.0
-heading_deg = 0.0
-[target]
-x = 0.0
-y = 40.0
-[goal]
-x = 0.0
-y = 450.0
-[mission]
-duration_s = 600.0
-"""
+LONG = scenario_toml(target=(0.0, 40.0), goal=(0.0, 450.0), extra="[mission]\nduration_s = 600.0\n")
 
 
 def test_run_killed_mid_mission_leaves_a_readable_log(tmp_path: Path) -> None:

@@ -15,6 +15,7 @@ import pytest
 from boats.rehearse import parse_kill, rehearse
 from hqp_caging.app.report import FIGURES
 from hqp_caging.errors import ConfigError
+from tests.scenario_text import scenario_toml
 
 pytest.importorskip("pymavlink")
 
@@ -24,24 +25,7 @@ def _all_zero(counts: dict[str, int]) -> bool:
 
 
 #: The built-in scenario, with the run capped at 250 s (a normal run takes 110-280 s).
-SCENARIO = """
-[port]
-x = -5.0
-y = 0.0
-heading_deg = 0.0
-[starboard]
-x = 5.0
-y = 0.0
-heading_deg = 0.0
-[target]
-x = 8.0
-y = 40.0
-[goal]
-x = 40.0
-y = 75.0
-[mission]
-duration_s = 250.0
-"""
+SCENARIO = scenario_toml(extra="[mission]\nduration_s = 250.0\n")
 
 
 @pytest.mark.filterwarnings("ignore:No artists with labels")
