@@ -165,7 +165,7 @@ class Node:
             command=self._command,
             send=self._send,
             supervisor=build_supervisor(scenario, role),
-            merger=build_merger(self.controller, self.solver),
+            merger=build_merger(sc, self.controller, self.solver),
             target=scenario.local(scenario.target),
             target_tracker=TargetTracker(noise_m=scenario.target.noise_m),
         )

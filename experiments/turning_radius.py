@@ -107,8 +107,6 @@ class PathSupervisor(Supervisor):
         )
         limits = VelocityLimits(
             v_max=self.setup.v_max,
-            polygon_sides=self.setup.polygon_sides,
-            speed_model=self.setup.speed_model,
             backward_axis=axis,
         )
         return Plan(
@@ -218,7 +216,7 @@ def run(
             command=boat.command,
             send=link.send,
             supervisor=sup,
-            merger=build_merger(controller, scn.controller.solver),
+            merger=build_merger(scn.controller, controller),
             target=scn.local(scn.target),
             target_tracker=TargetTracker(noise_m=scn.target.noise_m),
         )

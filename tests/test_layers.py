@@ -209,6 +209,8 @@ def _matching(mods: set[str], prefixes: tuple[str, ...]) -> list[str]:
         # what the node loads when it writes its outputs at the end of a mission
         ("import hqp_caging.app.report, hqp_caging.app.mcaplog", ("numba", "hqp_caging.sim")),
         ("import hqp_caging.control.nsb", ("numba", "hqp_caging.sim", "matplotlib", *HEAVY)),
+        # the HQP merger's options, read by the scenario schema
+        ("import hqp_caging.control.hqp.speed", (*HEAVY, "numba", "scipy", "hqp_caging.sim")),
     ],
 )
 def test_imports_stay_light(statement: str, forbidden: tuple[str, ...]) -> None:
@@ -218,4 +220,4 @@ def test_imports_stay_light(statement: str, forbidden: tuple[str, ...]) -> None:
 
 def test_light_import_check_sees_heavy_modules() -> None:
     """The subprocess check does see a heavy module when one is loaded."""
-    assert "daqp" in _matching(_loaded_after("import hqp_caging.control.hqp"), HEAVY)
+    assert "daqp" in _matching(_loaded_after("import hqp_caging.control.hqp.merger"), HEAVY)

@@ -48,7 +48,6 @@ Per-category medians are reported too.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import statistics
@@ -69,6 +68,7 @@ from hqp_caging.control.hqp.backends.daqp_hier import DaqpHierarchicalSolver, se
 from hqp_caging.control.hqp.merger import HQPMerger
 from hqp_caging.control.hqp.problem import HierarchicalProblem, build_problem
 from hqp_caging.control.hqp.reference import solve_reference
+from hqp_caging.control.hqp.speed import SpeedBound
 from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks
 from hqp_caging.control.nsb import NSBMerger
 from hqp_caging.control.tasks import (
@@ -84,6 +84,9 @@ from hqp_caging.control.tasks import (
 from hqp_caging.interfaces.geometry import unit, wrap_angle
 
 __all__ = ["CATEGORIES", "BenchState", "format_table", "make_states", "run_benchmark"]
+
+#: The exact speed cone, for the cone backends and their reference.
+_CONE = SpeedBound("cone")
 
 #: Category name -> weight in the state mix.
 CATEGORIES: dict[str, float] = {
@@ -275,9 +278,8 @@ def _run(
         prob = build_problem(evs, st.limits)
         ref = solve_reference(prob)
         refs.append(ref)
-        cone_lim = dataclasses.replace(st.limits, speed_model="cone")
         cone_refs.append(
-            solve_reference(build_problem(evs, cone_lim))
+            solve_reference(build_problem(evs, st.limits, speed=_CONE))
             if need_cone and i % cone_every == 0
             else None
         )
@@ -324,7 +326,9 @@ def _run(
     }
     for name in names:
         spec = get_spec(name)
-        merger = HQPMerger(backend=name, fallback=[])
+        merger = HQPMerger(
+            backend=name, fallback=[], speed_model="cone" if spec.supports_cone else "polygon"
+        )
         repeats = 3 if name == DEFAULT_BACKEND else 1
         times: list[float] = []
         solver_times: list[float] = []
@@ -332,12 +336,7 @@ def _run(
         devs: list[float] = []
         fails = 0
         for i, (st, evs) in enumerate(zip(states, evals, strict=True)):
-            lim = (
-                dataclasses.replace(st.limits, speed_model="cone")
-                if spec.supports_cone
-                else (st.limits)
-            )
-            res, dt = _best_of(partial(merger.merge_evaluated, evs, lim), repeats)
+            res, dt = _best_of(partial(merger.merge_evaluated, evs, st.limits), repeats)
             times.append(dt)
             if res.fallbacks:
                 fails += 1

@@ -11,7 +11,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from hqp_caging.app.scenario import Scenario, guidance_setup
+from hqp_caging.app.scenario import ControllerConfig, Scenario, guidance_setup
 from hqp_caging.control.lowlevel import LowLevelConfig
 from hqp_caging.control.merger import Merger
 from hqp_caging.errors import ConfigError
@@ -31,32 +31,45 @@ __all__ = [
 HOLD_ABORT_S = 30.0
 
 
-def _nsb(solver: str) -> Merger:
+def _nsb(config: ControllerConfig, solver: str) -> Merger:
     from hqp_caging.control.nsb import NSBMerger
 
     return NSBMerger()
 
 
-def _hqp(solver: str) -> Merger:
+def _hqp(config: ControllerConfig, solver: str) -> Merger:
     from hqp_caging.control.hqp import HQPMerger
 
-    return HQPMerger(backend=solver)
+    return HQPMerger(
+        backend=solver,
+        polygon_sides=config.polygon_sides,
+        speed_model=config.speed_model,
+    )
 
 
-#: Merger factories by controller name; each takes the HQP backend name.
-MERGERS: dict[str, Callable[[str], Merger]] = {"nsb": _nsb, "hqp": _hqp}
+#: Merger factories by controller name; each takes the scenario's
+#: ``[controller]`` section (its merger-specific options) and the HQP backend.
+MERGERS: dict[str, Callable[[ControllerConfig, str], Merger]] = {"nsb": _nsb, "hqp": _hqp}
 
 
-def build_merger(controller: str, solver: str) -> Merger:
-    """The merger ``controller`` (``"nsb"`` or ``"hqp"`` with backend ``solver``).
+def build_merger(
+    config: ControllerConfig, controller: str | None = None, solver: str | None = None
+) -> Merger:
+    """The merger of the scenario's ``[controller]`` section ``config``.
+
+    Args:
+        config: the section (kind, HQP backend, the HQP's speed polygon).
+        controller: ``"nsb"`` or ``"hqp"`` instead of ``config.kind``.
+        solver: the HQP backend instead of ``config.solver``.
 
     Raises:
         ConfigError: for an unknown controller or solver.
     """
-    factory = MERGERS.get(controller)
+    kind = config.kind if controller is None else controller
+    factory = MERGERS.get(kind)
     if factory is None:
-        raise ConfigError("controller.kind", controller, f"must be one of {sorted(MERGERS)}")
-    return factory(solver)
+        raise ConfigError("controller.kind", kind, f"must be one of {sorted(MERGERS)}")
+    return factory(config, config.solver if solver is None else solver)
 
 
 def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
@@ -68,8 +81,6 @@ def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
         config=scenario.supervisor,
         gains=scenario.gains,
         v_max=sc.v_max,
-        polygon_sides=sc.polygon_sides,
-        speed_model=sc.speed_model,
         caging=scenario.rope.enabled,
         rope_length_m=scenario.rope.length_m,
         stern_offset_m=-STERN_ATTACHMENT[0],

@@ -163,7 +163,7 @@ def run_mission(
             command=boat.command,
             send=link.send,
             supervisor=build_supervisor(scenario, role),
-            merger=build_merger(kind, backend),
+            merger=build_merger(scenario.controller, kind, backend),
             target=target,
             target_tracker=TargetTracker(noise_m=scenario.target.noise_m),
         )

@@ -69,6 +69,7 @@ from pydantic import (
     model_validator,
 )
 
+from hqp_caging.control.hqp.speed import SpeedBound, SpeedModel
 from hqp_caging.control.merger import DEFAULT_BACKEND
 from hqp_caging.errors import ConfigError, GuidanceError
 from hqp_caging.guidance import Boundary, Circle, GuidanceConfig, formation_pose
@@ -257,8 +258,8 @@ class ControllerConfig(_Model):
     kind: Literal["nsb", "hqp"] = "hqp"
     solver: StrictStr = DEFAULT_BACKEND
     v_max: Real = Field(default=1.5, gt=0.0, le=TOP_SPEED_MPS)
-    polygon_sides: Count = Field(default=16, ge=3, le=MAX_POLYGON_SIDES)
-    speed_model: Literal["polygon", "cone"] = "polygon"
+    polygon_sides: Count = Field(default=SpeedBound.polygon_sides, ge=3, le=MAX_POLYGON_SIDES)
+    speed_model: SpeedModel = SpeedBound.speed_model
 
 
 class LinkConfig(_Model):

@@ -38,7 +38,6 @@ __all__ = [
 DEFAULT_BACKEND = "daqp-hier"
 
 Role = Literal["port", "starboard"]
-SpeedModel = Literal["polygon", "cone"]
 
 
 @dataclass(frozen=True)
@@ -46,13 +45,9 @@ class VelocityLimits:
     """Hard limits on the stacked velocity, kept above every task.
 
     Attributes:
-        v_max: per-vessel speed bound |v_i| <= v_max [m/s] (QBoat-I: 1.5).
-        polygon_sides: K, sides of the inscribed polygon that replaces the disk
-            |v_i| <= v_max in QP backends; the polygon lies inside the disk, so
-            the bound always holds, at the price of at most
-            ``v_max (1 - cos(pi/K))`` of reachable speed (1.9 % for K = 16).
-        speed_model: ``"polygon"`` or ``"cone"`` (exact second-order cone, for
-            backends that take one).
+        v_max: per-vessel speed bound |v_i| <= v_max [m/s] (QBoat-I: 1.5); how
+            a QP writes this disk is the HQP merger's own option
+            (:class:`~hqp_caging.control.hqp.speed.SpeedBound`).
         backward_axis: if not None, the formation's advancing direction [rad]
             (ENU): each vessel's velocity component along it must be
             >= -backward_tolerance (no backward motion, paper section VI).
@@ -60,18 +55,12 @@ class VelocityLimits:
     """
 
     v_max: float = 1.5
-    polygon_sides: int = 16
-    speed_model: SpeedModel = "polygon"
     backward_axis: float | None = None
     backward_tolerance: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.v_max) and self.v_max > 0.0):
             raise ConfigError("v_max", self.v_max, "must be a finite speed > 0 [m/s]")
-        if not (isinstance(self.polygon_sides, int) and self.polygon_sides >= 3):
-            raise ConfigError("polygon_sides", self.polygon_sides, "must be an integer >= 3")
-        if self.speed_model not in ("polygon", "cone"):
-            raise ConfigError("speed_model", self.speed_model, "must be 'polygon' or 'cone'")
         if self.backward_axis is not None and not math.isfinite(self.backward_axis):
             raise ConfigError("backward_axis", self.backward_axis, "must be finite [rad]")
         if not (math.isfinite(self.backward_tolerance) and self.backward_tolerance >= 0.0):

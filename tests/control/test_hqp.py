@@ -3,7 +3,6 @@ hard bounds, HQP = NSB where no inequality is active, fallback chain, bad input.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Iterator
 from functools import partial
@@ -22,9 +21,10 @@ from hqp_caging.control.hqp.backends.daqp_hier import (
     without_zero_rows,
 )
 from hqp_caging.control.hqp.backends.registry import _REGISTRY
-from hqp_caging.control.hqp.problem import HierarchicalProblem
+from hqp_caging.control.hqp.problem import HierarchicalProblem, speed_polygon
 from hqp_caging.control.hqp.solver import HierarchySolution
-from hqp_caging.control.merger import VelocityLimits, evaluate_tasks
+from hqp_caging.control.hqp.speed import SpeedBound
+from hqp_caging.control.merger import DEFAULT_BACKEND, VelocityLimits, evaluate_tasks
 from hqp_caging.control.nsb import NSBMerger
 from hqp_caging.control.tasks import (
     BarycenterTask,
@@ -35,7 +35,7 @@ from hqp_caging.control.tasks import (
     Task,
 )
 from hqp_caging.control.tasks.task import TaskKind
-from hqp_caging.errors import HqpCagingError, SolverError, UnknownBackendError
+from hqp_caging.errors import ConfigError, HqpCagingError, SolverError, UnknownBackendError
 from tests.control.strategies import bench_states
 
 BACKENDS = available_backends()
@@ -44,8 +44,12 @@ CONE_BACKENDS = [b for b in BACKENDS if get_spec(b).supports_cone]
 FIXED_STATES = make_states(120, seed=7)
 
 
-def cone(state: BenchState) -> VelocityLimits:
-    return dataclasses.replace(state.limits, speed_model="cone")
+CONE = SpeedBound("cone")
+
+
+def speed_of(backend: str) -> SpeedBound:
+    """The speed bound a backend solves: the exact cone where it takes one."""
+    return CONE if get_spec(backend).supports_cone else SpeedBound()
 
 
 def solve_or_none(backend: str, prob: HierarchicalProblem) -> np.ndarray | None:
@@ -83,7 +87,7 @@ def test_backend_matches_reference_and_keeps_hard_bounds(backend: str, state: Be
 def test_cone_backend_matches_ipopt_reference(backend: str, state: BenchState) -> None:
     """The exact-cone backend keeps |v_i| <= v_max to 1e-6 and is within 1e-4 m/s of the
     IPOPT cone reference (documented as less accurate: not in the default chain)."""
-    prob = build_problem(evaluate_tasks(state.tasks, state.p), cone(state))
+    prob = build_problem(evaluate_tasks(state.tasks, state.p), state.limits, speed=CONE)
     v = solve_or_none(backend, prob)
     assume(v is not None)
     assert v is not None
@@ -98,8 +102,7 @@ def test_backends_solve_most_states(backend: str) -> None:
     tests above are not vacuous); quadprog, the chain's anchor, declines none."""
     fails = 0
     for st in FIXED_STATES:
-        lim = cone(st) if get_spec(backend).supports_cone else st.limits
-        prob = build_problem(evaluate_tasks(st.tasks, st.p), lim)
+        prob = build_problem(evaluate_tasks(st.tasks, st.p), st.limits, speed=speed_of(backend))
         fails += solve_or_none(backend, prob) is None
     assert fails <= len(FIXED_STATES) // 4
     if backend == "quadprog":
@@ -357,6 +360,44 @@ def test_no_backward_motion_is_a_hard_bound() -> None:
     held = HQPMerger().merge(tasks, P, VelocityLimits(backward_axis=math.pi / 2))
     assert free.v[1] < -0.5 and free.v[3] < -0.5
     assert held.v[1] >= -1e-6 and held.v[3] >= -1e-6
+
+
+@pytest.mark.parametrize("sides", [4, 6, 16])
+def test_polygon_sides_is_the_hqp_mergers_option(sides: int) -> None:
+    """A far goal saturates both vessels on the K-gon the merger was built with:
+    each velocity keeps that polygon's rows and touches one of them, so its
+    speed lies between the apothem v_max cos(pi/K) and v_max."""
+    merger = HQPMerger(polygon_sides=sides)
+    res = merger.merge([BarycenterTask(desired=(300.0, 170.0))], P)
+    assert res.backend == DEFAULT_BACKEND and res.saturated
+    v_max = VelocityLimits().v_max
+    normals, offset = speed_polygon(v_max, sides)
+    for u in (res.v[0:2], res.v[2:4]):
+        support = float(np.max(normals @ u))
+        assert abs(support - offset) <= 1e-6
+        assert v_max * math.cos(math.pi / sides) - 1e-6 <= math.hypot(*u) <= v_max + 1e-9
+
+
+def test_speed_cone_skips_polygon_only_backends() -> None:
+    """The exact cone is an HQP option: a chain of polygon-only backends says so
+    for each and ends on NSB, which keeps the disk itself."""
+    polygon_only = [b for b in BACKENDS if not get_spec(b).supports_cone]
+    merger = HQPMerger(backend=polygon_only[0], fallback=polygon_only[1:2], speed_model="cone")
+    res = merger.merge([BarycenterTask(desired=(300.0, 170.0))], P)
+    assert res.backend == "nsb"
+    reasons = [e.reason for e in res.fallbacks[:-1]]
+    assert reasons and all(r == "no exact speed cone support" for r in reasons)
+    assert max(res.speeds) <= VelocityLimits().v_max + 1e-9
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [({"polygon_sides": 2}, "polygon_sides"), ({"speed_model": "disk"}, "speed_model")],
+)
+def test_bad_speed_options_name_the_field(kwargs: dict[str, object], field: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        HQPMerger(**kwargs)  # type: ignore[arg-type]
+    assert field in str(info.value)
 
 
 def test_coincident_vessels_hqp_is_finite() -> None:

@@ -252,7 +252,8 @@ def test_implicit_step_solves_the_linearised_backward_euler_system() -> None:
     b = h * (f0 + h * kx @ v[1:-1].ravel())
     dv_ref = np.linalg.solve(a, b)
     rope = RopeModel(cfg, x, v)
-    rope.step(h, (*x[0], 0.0, 0.0), (*x[-1], 0.0, 0.0), current=(0.1, -0.2))
+    ends = [(float(x[i, 0]), float(x[i, 1]), 0.0, 0.0) for i in (0, -1)]
+    rope.step(h, ends[0], ends[1], current=(0.1, -0.2))
     assert np.all(rope.tensions > 0.0)
     dv = (rope.velocities - v)[1:-1].ravel()
     np.testing.assert_allclose(dv, dv_ref, rtol=1e-5, atol=1e-6 * np.abs(dv_ref).max())

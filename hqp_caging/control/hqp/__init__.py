@@ -1,15 +1,41 @@
-"""Lexicographic QP task hierarchy (HQP): problem, backends, fallback chain."""
+"""Lexicographic QP task hierarchy (HQP): problem, backends, fallback chain.
 
-from hqp_caging.control.hqp.backends import (
-    DEFAULT_BACKEND,
-    available_backends,
-    default_chain,
-    get_backend,
-)
-from hqp_caging.control.hqp.lexicographic import LexicographicSolver
-from hqp_caging.control.hqp.merger import HQPMerger
-from hqp_caging.control.hqp.problem import HierarchicalProblem, Level, build_problem
-from hqp_caging.control.hqp.reference import solve_reference
+The names below load their module on first use, so importing a light
+submodule (``hqp_caging.control.hqp.speed``, the HQP merger's options) loads
+no QP solver.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hqp_caging.control.hqp.backends import (
+        DEFAULT_BACKEND,
+        available_backends,
+        default_chain,
+        get_backend,
+    )
+    from hqp_caging.control.hqp.lexicographic import LexicographicSolver
+    from hqp_caging.control.hqp.merger import HQPMerger
+    from hqp_caging.control.hqp.problem import HierarchicalProblem, Level, build_problem
+    from hqp_caging.control.hqp.reference import solve_reference
+    from hqp_caging.control.hqp.speed import SpeedBound
+
+_LAZY = {
+    "DEFAULT_BACKEND": "hqp_caging.control.hqp.backends",
+    "available_backends": "hqp_caging.control.hqp.backends",
+    "default_chain": "hqp_caging.control.hqp.backends",
+    "get_backend": "hqp_caging.control.hqp.backends",
+    "LexicographicSolver": "hqp_caging.control.hqp.lexicographic",
+    "HQPMerger": "hqp_caging.control.hqp.merger",
+    "HierarchicalProblem": "hqp_caging.control.hqp.problem",
+    "Level": "hqp_caging.control.hqp.problem",
+    "build_problem": "hqp_caging.control.hqp.problem",
+    "solve_reference": "hqp_caging.control.hqp.reference",
+    "SpeedBound": "hqp_caging.control.hqp.speed",
+}
 
 __all__ = [
     "DEFAULT_BACKEND",
@@ -17,9 +43,20 @@ __all__ = [
     "HierarchicalProblem",
     "Level",
     "LexicographicSolver",
+    "SpeedBound",
     "available_backends",
     "build_problem",
     "default_chain",
     "get_backend",
     "solve_reference",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Load a lazily exported name from its module."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'hqp_caging.control.hqp' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

@@ -21,6 +21,7 @@ from hqp_caging.control.hqp.problem import (
     build_problem,
 )
 from hqp_caging.control.hqp.solver import HierarchySolution, HierarchySolver
+from hqp_caging.control.hqp.speed import SpeedBound, SpeedModel
 from hqp_caging.control.merger import (
     FallbackEvent,
     MergeResult,
@@ -51,9 +52,14 @@ class HQPMerger:
             installed backends of :func:`default_chain` other than ``backend``.
             NSB (saturated) and the zero velocity always close the chain.
         regularization: Tikhonov weight on |v|^2 in each level QP.
+        polygon_sides: K of the polygon inscribed in each vessel's speed disk.
+        speed_model: ``"polygon"`` or ``"cone"`` (the exact cone; only the
+            backends that take one can solve it, the others are skipped).
 
     Raises:
         UnknownBackendError: if a backend name is unknown or not installed.
+        ConfigError: a negative regularization, an unknown speed model or
+            fewer than 3 polygon sides.
     """
 
     name = "hqp"
@@ -63,9 +69,13 @@ class HQPMerger:
         backend: str = DEFAULT_BACKEND,
         fallback: Sequence[str] | None = None,
         regularization: float = DEFAULT_REGULARIZATION,
+        polygon_sides: int = SpeedBound.polygon_sides,
+        speed_model: SpeedModel = SpeedBound.speed_model,
     ) -> None:
         if not (regularization >= 0.0):
             raise ConfigError("regularization", regularization, "must be >= 0")
+        #: How the speed disk is written in every level QP.
+        self.speed = SpeedBound(speed_model, polygon_sides)
         get_spec(backend)
         for b in fallback or ():
             get_spec(b)
@@ -121,7 +131,7 @@ class HQPMerger:
         """Merge already evaluated tasks (highest priority first)."""
         lim = limits if limits is not None else _DEFAULT_LIMITS
         self.last_solution = None
-        problem = build_problem(evaluations, lim, self.regularization)
+        problem = build_problem(evaluations, lim, self.regularization, self.speed)
         first = self._first
         events: list[FallbackEvent] = []
         if not (problem.cone and not first.supports_cone):

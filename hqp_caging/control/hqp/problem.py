@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from hqp_caging._types import FloatArray
+from hqp_caging.control.hqp.speed import DEFAULT_SPEED_BOUND, SpeedBound
 from hqp_caging.control.merger import VelocityLimits
 from hqp_caging.control.tasks.task import Row, TaskEvaluation, TaskKind
 
@@ -393,11 +394,17 @@ def build_problem(
     evaluations: Sequence[TaskEvaluation],
     limits: VelocityLimits,
     regularization: float = DEFAULT_REGULARIZATION,
+    speed: SpeedBound = DEFAULT_SPEED_BOUND,
 ) -> HierarchicalProblem:
-    """Translate evaluated tasks and limits into a :class:`HierarchicalProblem`."""
-    cone = limits.speed_model == "cone"
+    """Translate evaluated tasks and limits into a :class:`HierarchicalProblem`.
+
+    ``speed`` says how the speed disk of ``limits.v_max`` is written (polygon
+    rows or the exact cone).
+    """
+    cone = speed.cone
+    sides = speed.polygon_sides
     names: tuple[str, ...]
-    names = () if cone else _speed_block(limits.v_max, limits.polygon_sides)[2]
+    names = () if cone else _speed_block(limits.v_max, sides)[2]
     n_speed = len(names)
     flat: list[float] = []
     lb: list[float] = []
@@ -442,7 +449,7 @@ def build_problem(
     k = n_speed + len(ub)
     # One buffer [M (k x 4) | ub (k) | lb (k)]: the speed rows come from a
     # cached template, the other rows are written once.
-    buf = _template(limits.v_max, limits.polygon_sides, k - n_speed) if n_speed else np.empty(6 * k)
+    buf = _template(limits.v_max, sides, k - n_speed) if n_speed else np.empty(6 * k)
     e = 4 * k
     if k > n_speed:
         buf[4 * n_speed : e] = flat
@@ -463,5 +470,5 @@ def build_problem(
         _ZERO_ROW in task_rows,
     )
     if n_speed:
-        problem._polygon = _polygon(limits.v_max, limits.polygon_sides)
+        problem._polygon = _polygon(limits.v_max, sides)
     return problem

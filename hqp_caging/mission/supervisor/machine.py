@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from hqp_caging.control.merger import Role, SpeedModel
+from hqp_caging.control.merger import Role
 from hqp_caging.interfaces.phase import MISSION_ORDER, MOVING_PHASES, Phase, peer_is_ahead
 from hqp_caging.mission.config import GainConfig, SupervisorConfig, SupervisorTuning
 from hqp_caging.mission.supervisor.belief import Belief, Plan
@@ -37,8 +37,6 @@ class Supervisor:
         config: thresholds.
         gains: task gains.
         v_max: speed bound [m/s].
-        polygon_sides: K of the speed polygon (HQP).
-        speed_model: ``"polygon"`` or ``"cone"``.
         caging: a rope and an object: capture is judged and the object steered to the goal.
         rope_length_m: rope length [m].
         stern_offset_m: distance of the rope's attachment behind each vessel's position [m].
@@ -56,8 +54,6 @@ class Supervisor:
         config: SupervisorConfig = _D.config,
         gains: GainConfig = _D.gains,
         v_max: float = _D.v_max,
-        polygon_sides: int = _D.polygon_sides,
-        speed_model: SpeedModel = _D.speed_model,
         caging: bool = _D.caging,
         rope_length_m: float = _D.rope_length_m,
         stern_offset_m: float = _D.stern_offset_m,
@@ -71,8 +67,6 @@ class Supervisor:
             gains=gains,
             tuning=tuning,
             v_max=v_max,
-            polygon_sides=polygon_sides,
-            speed_model=speed_model,
             caging=caging,
             rope_length_m=rope_length_m,
             stern_offset_m=stern_offset_m,

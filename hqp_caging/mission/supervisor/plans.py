@@ -48,8 +48,6 @@ def limits(s: SupervisorSetup, k: Tick | None, phase: Phase) -> VelocityLimits:
     axis = k.axis if k is not None and phase in s.config.backward_bounded else None
     return VelocityLimits(
         v_max=s.v_max,
-        polygon_sides=s.polygon_sides,
-        speed_model=s.speed_model,
         backward_axis=axis,
     )
 

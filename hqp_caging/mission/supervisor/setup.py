@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from hqp_caging.control.merger import Role, SpeedModel, VelocityLimits
+from hqp_caging.control.merger import Role, VelocityLimits
 from hqp_caging.errors import ConfigError, require_finite, require_positive
 from hqp_caging.guidance import Boundary, Circle, GuidanceConfig
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT
@@ -67,8 +67,6 @@ class SupervisorSetup:
         gains: task gains (the scenario's ``[gains]``).
         tuning: thresholds of the judgements (no scenario sets them).
         v_max: speed bound [m/s].
-        polygon_sides: K of the speed polygon (HQP).
-        speed_model: ``"polygon"`` or ``"cone"``.
         caging: a rope and an object: capture is judged and the object steered
             to the goal (else the barycenter is delivered).
         rope_length_m: rope length [m].
@@ -87,8 +85,6 @@ class SupervisorSetup:
     gains: GainConfig = field(default=GainConfig())
     tuning: SupervisorTuning = field(default=SupervisorTuning())
     v_max: float = VelocityLimits.v_max
-    polygon_sides: int = VelocityLimits.polygon_sides
-    speed_model: SpeedModel = VelocityLimits.speed_model
     caging: bool = False
     rope_length_m: float = ROPE_LINE.length_m
     stern_offset_m: float = -STERN_ATTACHMENT[0]
@@ -101,7 +97,7 @@ class SupervisorSetup:
         require_finite("goal.y", self.goal[1])
         require_positive("rope_length_m", self.rope_length_m)
         require_finite("stern_offset_m", self.stern_offset_m)
-        VelocityLimits(self.v_max, self.polygon_sides, self.speed_model)
+        VelocityLimits(self.v_max)
 
     @property
     def is_port(self) -> bool:
