@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 from pathlib import Path
 
@@ -153,9 +154,9 @@ def boat_main(args: argparse.Namespace) -> int:
     if result.status != 0:
         print(f"hqp-caging boat: error: {args.role}: {result.stop_reason}", file=sys.stderr)
         return result.status
-    s = result.mission.summary if result.mission is not None else {}
+    success = result.mission.summary.success if result.mission is not None else None
     print(
-        f"{args.role}: {result.stop_reason}; success={s.get('success')} "
+        f"{args.role}: {result.stop_reason}; success={success} "
         f"duration={result.record.get('duration_s', 0.0):.0f} s, link "
         f"{link.stats.accepted} accepted / {sum(link.stats.rejected.values())} rejected",
         flush=True,
@@ -218,21 +219,21 @@ def rehearse_main(args: argparse.Namespace) -> int:
     )
     s = result.summary
     print(
-        f"success={s['success']} captured={s['captured']} delivered={s['delivered']} "
-        f"crossed={s['crossed']} duration={s['duration_s']:.0f} s "
-        f"goal distance={s['final_goal_distance_m']:.2f} m ({s['stop_reason']})"
+        f"success={s.success} captured={s.captured} delivered={s.delivered} "
+        f"crossed={s.crossed} duration={s.duration_s:.0f} s "
+        f"goal distance={s.final_goal_distance_m:.2f} m ({s.stop_reason})"
     )
-    if "object_goal_distance_m" in s:
+    if s.object is not None:
         print(
-            f"object: lost={s['lost']} goal distance at release "
-            f"{s['object_goal_distance_m']:.2f} m, peak rope tension "
-            f"{s['max_rope_tension_n']:.0f} N"
+            f"object: lost={s.lost} goal distance at release "
+            f"{s.object.object_goal_distance_m:.2f} m, peak rope tension "
+            f"{s.object.max_rope_tension_n:.0f} N"
         )
-    r = s["rehearsal"]
+    r = s.rehearsal or {}
     print(
-        f"wall {s['wall_s']:.1f} s, vehicle clock {r['achieved_speedup']:.1f}x, "
-        f"distance {s['min_distance_m']:.1f}-{s['max_distance_m']:.1f} m, "
-        f"max commanded speed {s['max_speed_mps']:.2f} m/s, exits {r['exit_codes']}"
+        f"wall {s.wall_s:.1f} s, vehicle clock {r.get('achieved_speedup', math.nan):.1f}x, "
+        f"distance {s.min_distance_m:.1f}-{s.max_distance_m:.1f} m, "
+        f"max commanded speed {s.max_speed_mps:.2f} m/s, exits {r.get('exit_codes')}"
     )
     print(f"wrote {len(result.files)} files to {out}/")
     return 0

@@ -83,6 +83,7 @@ from hqp_caging.interfaces.hull import qboat_params
 from hqp_caging.interfaces.peer import PeerMessage
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.agent import Agent
+from hqp_caging.mission.records import Transition
 from hqp_caging.mission.tracking import TargetTracker
 
 __all__ = ["DONE_LINGER_S", "Node", "NodeResult", "write_node_outputs"]
@@ -495,7 +496,7 @@ class Node:
         lines, agent, cur = self._lines, self.agent, self._cursors
         if lines is not None:
             for row in agent.ticks[cur["ticks"] :]:
-                lines.write({"type": "tick", **row})
+                lines.write({"type": "tick", **row.as_dict()})
             cur["ticks"] = len(agent.ticks)
             for r in self.own_track[cur["own"] :]:
                 lines.write({"type": "own", "row": r})
@@ -505,18 +506,15 @@ class Node:
             cur["peer"] = len(self.peer_track)
             transitions = self._transitions()
             for tr in transitions[cur["transitions"] :]:
-                lines.write({"type": "transition", **tr})
+                lines.write({"type": "transition", **tr.as_dict()})
             cur["transitions"] = len(transitions)
         if self._mcap is not None:
             other = "starboard" if self.role == "port" else "port"
             truth = {self.role: self.own_track, other: self.peer_track}
             self._mcap.feed(truth, [agent.ticks], [self._transitions()], final=final)
 
-    def _transitions(self) -> list[dict[str, Any]]:
-        return [
-            {"t": round(t, 3), "vessel": self.role, "state": ph.name, "reason": why}
-            for t, ph, why in self.agent.supervisor.transitions
-        ]
+    def _transitions(self) -> list[Transition]:
+        return self.agent.transitions()
 
     def _record(self, t: float) -> None:
         peer = self.agent.tracker.latest
@@ -708,9 +706,9 @@ class Node:
             "controller": self.controller,
             "solver": self.solver,
             "events": self.events,
-            "transitions": transitions,
-            "ticks": agent.ticks,
-            "merge_us": agent.merge_us,
+            "transitions": [tr.as_dict() for tr in transitions],
+            "ticks": [row.as_dict() for row in agent.ticks],
+            "tick_us": agent.tick_us,
             "own_track": self.own_track,
             "peer_track": self.peer_track,
             "loop_periods": self.periods,
@@ -723,7 +721,7 @@ class Node:
     def _mission(
         self,
         truth: dict[str, Any],
-        transitions: list[dict[str, Any]],
+        transitions: list[Transition],
         reason: str,
         node_info: dict[str, Any],
     ) -> MissionResult | None:
@@ -745,7 +743,7 @@ class Node:
         except Exception:
             log.exception("%s: cannot summarize the run", self.role)
             return None
-        summary["node"] = node_info
+        summary.node = node_info
         return MissionResult(self.scenario, summary, self.agent.ticks, truth, transitions)
 
 
@@ -793,8 +791,8 @@ def _write_mission(role: str, mission: MissionResult, out: Path, mcap: bool) -> 
     if role == "port":
         return write_outputs(mission, out, mcap=mcap)
     # The figures draw the port vessel's plan; a starboard node has only its own.
-    own_plan = [{**r, "vessel": "port"} for r in mission.ticks]
-    own_tr = [{**r, "vessel": "port"} for r in mission.transitions]
+    own_plan = [replace(r, vessel="port") for r in mission.ticks]
+    own_tr = [replace(r, vessel="port") for r in mission.transitions]
     files = write_outputs(replace(mission, ticks=own_plan, transitions=own_tr), out, mcap=False)
     write_timeseries(mission, out / "timeseries.csv")
     if mcap:

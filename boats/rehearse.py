@@ -44,7 +44,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any, TextIO, cast
+from typing import IO, TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -53,10 +53,10 @@ from hqp_caging.app.logio import read_lines
 from hqp_caging.app.outdir import StagedOutput
 from hqp_caging.app.scenario import Scenario, default_scenario, load_scenario
 from hqp_caging.errors import ConfigError
+from hqp_caging.mission.records import TickRow, Transition
 
 if TYPE_CHECKING:
-    from hqp_caging.app.results import MissionResult
-    from hqp_caging.mission.agent import Agent
+    from hqp_caging.app.results import MissionResult, MissionSummary
 
 __all__ = [
     "COMMANDS",
@@ -87,18 +87,18 @@ class RehearsalResult:
         exit_codes: each process's exit status (negative: killed by that signal).
     """
 
-    summary: dict[str, Any]
+    summary: MissionSummary
     mission: MissionResult
     files: list[Path]
     exit_codes: dict[str, int | None]
 
 
 class _NodeRecord:
-    """Stands in for an :class:`Agent` in :func:`summarize` (ticks and merge times)."""
+    """A node's record as :func:`summarize` reads a vessel (ticks and tick times)."""
 
-    def __init__(self, ticks: list[dict[str, Any]], merge_us: list[float]) -> None:
+    def __init__(self, ticks: list[TickRow], tick_us: list[float]) -> None:
         self.ticks = ticks
-        self.merge_us = merge_us
+        self.tick_us = tick_us
 
 
 def parse_kill(text: str) -> tuple[str, float]:
@@ -530,31 +530,29 @@ def _rehearse(
     result = _merge(
         scenario, out, final, controller, solver, seed, wall, exit_codes, killed, speedup, command
     )
-    result.summary["rehearsal"]["wall_times_s"] = {k: round(v, 2) for k, v in timing.items()}
+    if result.summary.rehearsal is not None:
+        result.summary.rehearsal["wall_times_s"] = {k: round(v, 2) for k, v in timing.items()}
     from hqp_caging.app.report import write_outputs
 
     files = write_outputs(result, out)
     return RehearsalResult(result.summary, result, files, exit_codes)
 
 
-def _streamed_records(
-    path: Path, unix0: float
-) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+def _streamed_records(path: Path, unix0: float) -> tuple[list[TickRow], list[Transition]]:
     """Ticks and transitions a killed node left in ``node.jsonl``, on the simulator's time axis."""
     if not path.exists():
         return [], []
     shift = math.nan
-    ticks: list[dict[str, Any]] = []
-    transitions: list[dict[str, Any]] = []
+    ticks: list[TickRow] = []
+    transitions: list[Transition] = []
     for rec in read_lines(path):
         kind = rec.pop("type", None)
         if kind == "epoch":
             shift = float(rec["epoch_unix"]) - unix0
         elif kind == "tick" and math.isfinite(shift):
-            row = {k: (math.nan if v is None else v) for k, v in rec.items()}  # null: non-finite
-            ticks.append({**row, "t": float(rec["t"]) + shift})
+            ticks.append(TickRow.from_dict(rec).shifted(shift))  # null: non-finite
         elif kind == "transition" and math.isfinite(shift):
-            transitions.append({**rec, "t": round(float(rec["t"]) + shift, 3)})
+            transitions.append(Transition.from_dict(rec).shifted(shift))
     return ticks, transitions
 
 
@@ -589,8 +587,8 @@ def _merge(
         if name in arrays:
             truth[name] = arrays[name]
     records: dict[str, _NodeRecord] = {}
-    transitions: list[dict[str, Any]] = []
-    ticks: list[dict[str, Any]] = []
+    transitions: list[Transition] = []
+    ticks: list[TickRow] = []
     reasons: dict[str, str] = {}
     t_end = 0.0
     nodes: dict[str, Any] = {}
@@ -616,12 +614,10 @@ def _merge(
             }
             continue
         shift = float(rec["epoch_unix"]) - unix0
-        rows = [{**r, "t": float(r["t"]) + shift} for r in rec["ticks"]]
+        rows = [TickRow.from_dict(r).shifted(shift) for r in rec["ticks"]]
         ticks.extend(rows)
-        transitions.extend(
-            {**tr, "t": round(float(tr["t"]) + shift, 3)} for tr in rec["transitions"]
-        )
-        records[role] = _NodeRecord(rows, [float(x) for x in rec["merge_us"]])
+        transitions.extend(Transition.from_dict(tr).shifted(shift) for tr in rec["transitions"])
+        records[role] = _NodeRecord(rows, [float(x) for x in rec["tick_us"]])
         reasons[role] = str(rec["stop_reason"])
         t_end = max(t_end, float(rec["t_end"]) + shift)
         kind = str(rec.get("controller", kind))
@@ -637,8 +633,8 @@ def _merge(
             "health": rec["health"],
             "events": rec["events"],
         }
-    ticks.sort(key=lambda r: (r["t"], r["vessel"]))
-    transitions.sort(key=lambda r: (r["t"], r["vessel"]))
+    ticks.sort(key=lambda r: (r.t, r.vessel))
+    transitions.sort(key=lambda r: (r.t, r.vessel))
     if t_end <= 0.0:
         t_end = float(vinfo.get("t_end", 0.0))
     for name, arr in truth.items():
@@ -664,7 +660,7 @@ def _merge(
         scenario,
         kind,
         backend,
-        cast("dict[str, Agent]", records),
+        records,
         truth,
         transitions,
         stop_reason,
@@ -675,7 +671,7 @@ def _merge(
     )
     obj = vinfo.get("object")
     if isinstance(obj, dict) and "rope" in truth:
-        summary.update(
+        summary.with_object(
             object_outcome(truth["rope"], obj, transitions, goal, scenario.goal.radius_m)
         )
     final_speed = {
@@ -684,7 +680,7 @@ def _merge(
         else math.nan
         for role in ROLES
     }
-    summary["rehearsal"] = {
+    summary.rehearsal = {
         "processes": ["vehicle_sim", "port", "starboard"],
         "network": "UDP on 127.0.0.1 only",
         "command": command,

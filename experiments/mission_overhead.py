@@ -198,20 +198,20 @@ def measure(controller: str | None = None, seed: int = 0, repeats: int = 3) -> O
         finally:
             Supervisor.step = original  # type: ignore[method-assign]
         s = result.summary
-        duration = float(s["duration_s"])
-        walls.append(float(s["wall_s"]))
+        duration = float(s.duration_s)
+        walls.append(float(s.wall_s))
         sim_walls.append(scripted_world(scenario, seed, duration))
     mission_wall, sim_wall = min(walls), min(sim_walls)
-    merges = [r["merge_us"] for r in result.ticks if not math.isnan(r["merge_us"])]
+    merges = [r.merge_us for r in result.ticks if not math.isnan(r.merge_us)]
     return Overhead(
-        controller=str(s["controller"]),
-        solver=str(s["solver"]),
+        controller=str(s.controller),
+        solver=str(s.solver),
         sim_time_s=duration,
         mission_wall_s=mission_wall,
         sim_only_wall_s=sim_wall,
         mission_over_sim=mission_wall / sim_wall,
         ratios=tuple(w / x for w, x in zip(walls, sim_walls, strict=True)),
-        tick_us=float(s["tick_us"]),
+        tick_us=float(s.tick_us),
         merge_us=statistics.median(merges) if merges else math.nan,
         supervisor_us=statistics.median(steps) if steps else math.nan,
         mission_realtime_factor=duration / mission_wall,

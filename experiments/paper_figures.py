@@ -34,21 +34,22 @@ def main() -> int:
             out = args.out / setting / controller
             out.mkdir(parents=True, exist_ok=True)
             write_figures(res, out)
-            (out / "summary.json").write_text(json.dumps(_clean(res.summary), indent=2) + "\n")
+            summary = _clean(res.summary.to_dict())
+            (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
             s = res.summary
-            port = [t for t in s["transitions"] if t["vessel"] == "port"]
-            switches = ", ".join(f"{t['state'].lower()} {t['t']:.0f} s" for t in port)
+            port = [t for t in s.transitions if t.vessel == "port"]
+            switches = ", ".join(f"{t.state.lower()} {t.t:.0f} s" for t in port)
             extra = (
-                f"; object {s['object_goal_distance_m']:.1f} m from the goal, peak tension "
-                f"{s['max_rope_tension_n']:.1f} N"
-                if setting == "rope"
+                f"; object {s.object.object_goal_distance_m:.1f} m from the goal, peak tension "
+                f"{s.object.max_rope_tension_n:.1f} N"
+                if s.object is not None
                 else ""
             )
             print(
-                f"{setting}/{controller}: success={s['success']} ({switches}); distance "
-                f"{s['min_distance_m']:.1f}-{s['max_distance_m']:.1f} m; max commanded speed "
-                f"{s['max_speed_mps']:.2f} m/s; max backward {s['max_backward_speed_mps']:.2f} "
-                f"m/s; max SOG {s['max_sog_mps']:.2f} m/s{extra}"
+                f"{setting}/{controller}: success={s.success} ({switches}); distance "
+                f"{s.min_distance_m:.1f}-{s.max_distance_m:.1f} m; max commanded speed "
+                f"{s.max_speed_mps:.2f} m/s; max backward {s.max_backward_speed_mps:.2f} "
+                f"m/s; max SOG {s.max_sog_mps:.2f} m/s{extra}"
             )
     return 0
 

@@ -57,16 +57,14 @@ def run(mode: str, seeds: int) -> list[dict[str, Any]]:
         for seed in range(seeds):
             previous.clear()
             s = mission.run_mission(default_scenario(), seed=seed, progress=None).summary
-            overtake = min(
-                (t["t"] for t in s["transitions"] if t["state"] == "OVERTAKE"), default=math.nan
-            )
+            overtake = min((t.t for t in s.transitions if t.state == "OVERTAKE"), default=math.nan)
             rows.append(
                 {
                     "seed": seed,
-                    "success": s["success"],
-                    "crossed": s["crossed"],
+                    "success": s.success,
+                    "crossed": s.crossed,
                     "overtake_s": overtake,
-                    "duration_s": s["duration_s"],
+                    "duration_s": s.duration_s,
                 }
             )
     finally:

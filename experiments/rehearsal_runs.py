@@ -31,13 +31,13 @@ def run(scenario: Path | None, out: Path, controller: str, speedup: float) -> di
     s = res.summary
     return {
         "controller": controller,
-        "success": bool(s["success"]),
-        "captured": bool(s["captured"]),
-        "lost": bool(s.get("lost", False)),
-        "crossed": bool(s["crossed"]),
-        "duration_s": float(s["duration_s"]),
-        "object_goal_m": float(s.get("object_goal_distance_m", float("nan"))),
-        "stop_reason": str(s["stop_reason"]),
+        "success": bool(s.success),
+        "captured": bool(s.captured),
+        "lost": bool(s.lost),
+        "crossed": bool(s.crossed),
+        "duration_s": float(s.duration_s),
+        "object_goal_m": s.object.object_goal_distance_m if s.object else float("nan"),
+        "stop_reason": str(s.stop_reason),
         "wall_s": time.monotonic() - t0,
     }
 

@@ -121,21 +121,22 @@ def part_tracking(seeds: int) -> None:
 def _run(args: tuple[Scenario, str, bool]) -> dict[str, Any]:
     scn, controller, ff = args
     s = run_mission(variant(scn, True, ff), controller=controller, seed=0, progress=None).summary
+    obj = s.object
     return {
         "scenario": scn.name,
         "controller": controller,
         "feedforward": ff,
-        "success": s["success"],
-        "captured": s["captured"],
-        "delivered": s["delivered"],
-        "lost": s["lost"],
+        "success": s.success,
+        "captured": s.captured,
+        "delivered": s.delivered,
+        "lost": s.lost,
         "recaptures": sum(
-            1 for t in s["transitions"] if t["vessel"] == "port" and "recapture" in t["reason"]
+            1 for t in s.transitions if t.vessel == "port" and "recapture" in t.reason
         ),
-        "duration_s": s["duration_s"],
-        "object_goal_distance_m": round(s["object_goal_distance_m"], 2),
-        "max_rope_tension_n": round(s["max_rope_tension_n"], 1),
-        "realtime_factor": round(s["realtime_factor"], 1),
+        "duration_s": s.duration_s,
+        "object_goal_distance_m": round(obj.object_goal_distance_m, 2) if obj else math.nan,
+        "max_rope_tension_n": round(obj.max_rope_tension_n, 1) if obj else math.nan,
+        "realtime_factor": round(s.realtime_factor, 1),
     }
 
 

@@ -256,7 +256,7 @@ def run(
         inner_slow=float(np.mean(np.array(inner) < min_surge)) if inner else math.nan,
         separation=float(np.mean(seps)) if seps else math.nan,
         progress_speed=(arcs[-1] - arcs[0]) / (times[-1] - times[0]) if len(arcs) > 1 else 0.0,
-        backward=max(float(row["cmd_backward"]) for row in ticks),
+        backward=max(float(row.cmd_backward) for row in ticks),
         tension=float(record["max_rope_tension_n"]),
         lost=bool(record["lost"]),
     )

@@ -165,19 +165,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, previous)
     s = result.summary
     print(
-        f"success={s['success']} captured={s['captured']} delivered={s['delivered']} "
-        f"crossed={s['crossed']} duration={s['duration_s']:.0f} s "
-        f"goal distance={s['final_goal_distance_m']:.2f} m ({s['stop_reason']})"
+        f"success={s.success} captured={s.captured} delivered={s.delivered} "
+        f"crossed={s.crossed} duration={s.duration_s:.0f} s "
+        f"goal distance={s.final_goal_distance_m:.2f} m ({s.stop_reason})"
     )
     print(
-        f"distance {s['min_distance_m']:.1f}-{s['max_distance_m']:.1f} m, max commanded speed "
-        f"{s['max_speed_mps']:.2f} m/s, max backward speed {s['max_backward_speed_mps']:.2f} m/s, "
-        f"supervisor + merger tick median {s['tick_us']:.0f} us, "
-        f"mission loop {s['wall_s']:.2f} s ({s['realtime_factor']:.0f}x real time)"
+        f"distance {s.min_distance_m:.1f}-{s.max_distance_m:.1f} m, max commanded speed "
+        f"{s.max_speed_mps:.2f} m/s, max backward speed {s.max_backward_speed_mps:.2f} m/s, "
+        f"supervisor + merger tick median {s.tick_us:.0f} us (merge alone {s.merge_us:.0f} us), "
+        f"mission loop {s.wall_s:.2f} s ({s.realtime_factor:.0f}x real time)"
     )
     print(f"wrote {len(files)} files to {out}/")
     if result.diverged:
-        print(f"hqp-caging: error: {_one_line(s['stop_reason'])}", file=sys.stderr)
+        print(f"hqp-caging: error: {_one_line(s.stop_reason)}", file=sys.stderr)
         return EXIT_DIVERGED
     return 0
 

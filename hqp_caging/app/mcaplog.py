@@ -31,7 +31,7 @@ import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -39,8 +39,11 @@ from hqp_caging.app.logio import McapStream
 from hqp_caging.app.results import MissionResult
 from hqp_caging.app.scenario import Scenario
 from hqp_caging.interfaces.records import ROPE_RECORD_COLUMNS
+from hqp_caging.mission.records import TickRow, Transition
 
 __all__ = ["LOG_EPOCH_S", "MissionLog", "write_mcap"]
+
+_Row = TypeVar("_Row", TickRow, Transition)
 
 #: Unix time of the mission's t = 0 in the log [s].
 LOG_EPOCH_S = 1_700_000_000
@@ -160,8 +163,8 @@ class MissionLog:
     def feed(
         self,
         truth: Mapping[str, Rows],
-        ticks: Sequence[Sequence[dict[str, Any]]] = (),
-        transitions: Sequence[Sequence[dict[str, Any]]] = (),
+        ticks: Sequence[Sequence[TickRow]] = (),
+        transitions: Sequence[Sequence[Transition]] = (),
         final: bool = False,
     ) -> None:
         """Write what is new since the last call.
@@ -182,11 +185,11 @@ class MissionLog:
         if self.rope and "rope" in truth:
             self._feed_rope(truth["rope"], truth.get("rope_nodes", ()), final)
         new_ticks = _new_rows(ticks, self._ticks_next)
-        for row in sorted(new_ticks, key=lambda r: r["t"]):
-            self._record(f"/{row['vessel']}/state", float(row["t"]), _clean(row))
+        for row in sorted(new_ticks, key=lambda r: r.t):
+            self._record(f"/{row.vessel}/state", row.t, _clean(row.as_dict()))
         new_tr = _new_rows(transitions, self._transitions_next)
-        for tr in sorted(new_tr, key=lambda r: (r["t"], r["vessel"])):
-            self._record("/mission/transitions", float(tr["t"]), tr)
+        for tr in sorted(new_tr, key=lambda r: (r.t, r.vessel)):
+            self._record("/mission/transitions", tr.t, tr.as_dict())
         self.stream.poll()
 
     def _feed_truth(self, role: str, arr: Rows, final: bool) -> None:
@@ -266,12 +269,10 @@ class MissionLog:
         self.stream.close()
 
 
-def _new_rows(
-    sources: Sequence[Sequence[dict[str, Any]]], cursors: list[int]
-) -> list[dict[str, Any]]:
+def _new_rows(sources: Sequence[Sequence[_Row]], cursors: list[int]) -> list[_Row]:
     while len(cursors) < len(sources):
         cursors.append(0)
-    out: list[dict[str, Any]] = []
+    out: list[_Row] = []
     for i, rows in enumerate(sources):
         out.extend(rows[cursors[i] :])
         cursors[i] = len(rows)

@@ -31,6 +31,7 @@ from hqp_caging._types import FloatArray
 from hqp_caging.app.results import MissionResult
 from hqp_caging.errors import OutputError
 from hqp_caging.interfaces.records import ROPE_RECORD_COLUMNS
+from hqp_caging.mission.records import TICK_COLUMNS, Transition
 
 __all__ = ["FIGURES", "FigureWorker", "mission_series", "write_figures", "write_outputs"]
 
@@ -77,11 +78,11 @@ def mission_series(result: MissionResult) -> dict[str, FloatArray]:
     sep = np.hypot(d[:, 0], d[:, 1])
     bary = 0.5 * (port[:, 1:3] + stbd[:, 1:3])
     angle = np.arctan2(d[:, 1], d[:, 0]) + np.pi / 2
-    ticks = [r for r in result.ticks if r["vessel"] == "port"]
-    tt = np.array([r["t"] for r in ticks])
-    gx = np.array([r["goal_x"] for r in ticks])
-    gy = np.array([r["goal_y"] for r in ticks])
-    ga = np.array([r["goal_angle"] for r in ticks])
+    ticks = [r for r in result.ticks if r.vessel == "port"]
+    tt = np.array([r.t for r in ticks])
+    gx = np.array([r.goal_x for r in ticks])
+    gy = np.array([r.goal_y for r in ticks])
+    ga = np.array([r.goal_angle for r in ticks])
     idx = np.clip(np.searchsorted(tt, t, side="right") - 1, 0, max(len(tt) - 1, 0))
     if len(tt) == 0:
         nan = np.full(n, np.nan)
@@ -99,14 +100,14 @@ def mission_series(result: MissionResult) -> dict[str, FloatArray]:
     }
 
 
-def _mark_phases(ax: Any, transitions: Sequence[dict[str, Any]]) -> None:
+def _mark_phases(ax: Any, transitions: Sequence[Transition]) -> None:
     seen: set[str] = set()
     for tr in transitions:
-        if tr["vessel"] != "port" or tr["state"] not in _PHASE_COLORS:
+        if tr.vessel != "port" or tr.state not in _PHASE_COLORS:
             continue
-        label = tr["state"] if tr["state"] not in seen else None
-        seen.add(tr["state"])
-        ax.axvline(tr["t"], color=_PHASE_COLORS[tr["state"]], ls=":", lw=1, label=label)
+        label = tr.state if tr.state not in seen else None
+        seen.add(tr.state)
+        ax.axvline(tr.t, color=_PHASE_COLORS[tr.state], ls=":", lw=1, label=label)
 
 
 def _pyplot() -> Any:
@@ -128,7 +129,7 @@ def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Pat
     target = scn.local(scn.target)
     goal = scn.local(scn.goal)
     paths: list[Path] = []
-    tag = title or f"{result.summary['controller'].upper()} - {scn.name}"
+    tag = title or f"{result.summary.controller.upper()} - {scn.name}"
 
     fig, ax = plt.subplots(figsize=(6.4, 6.0))
     for role, color in (("port", "tab:red"), ("starboard", "tab:green")):
@@ -158,12 +159,12 @@ def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Pat
     ax.add_patch(Circle(goal, scn.goal.radius_m, color="blue", alpha=0.15))
     ax.plot(*goal, "o", color="blue", ms=9, label="goal")
     for tr in result.transitions:
-        if tr["vessel"] == "port" and tr["state"] in ("OVERTAKE", "TRANSPORT", "RELEASE"):
-            k = int(np.searchsorted(series["t"], tr["t"]))
+        if tr.vessel == "port" and tr.state in ("OVERTAKE", "TRANSPORT", "RELEASE"):
+            k = int(np.searchsorted(series["t"], tr.t))
             k = min(k, len(series["t"]) - 1)
             ax.plot(series["bary_x"][k], series["bary_y"][k], "x", color="k", ms=7)
             ax.annotate(
-                tr["state"].lower(),
+                tr.state.lower(),
                 (series["bary_x"][k], series["bary_y"][k]),
                 fontsize=7,
                 xytext=(4, 4),
@@ -331,9 +332,9 @@ def write_timeseries(result: MissionResult, path: Path) -> Path:
         path.write_text("")
         return path
     with path.open("w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(fh, fieldnames=TICK_COLUMNS)
         writer.writeheader()
-        writer.writerows(rows)
+        writer.writerows(row.as_dict() for row in rows)
     return path
 
 
@@ -364,5 +365,5 @@ def write_outputs(
     if mcap:
         written.append(write_mcap(result, out / "log.mcap"))
     written.extend(figures.paths() if figures is not None else write_figures(result, out))
-    write_json_atomic(summary, _clean(result.summary), indent=2, default=_json_default)
+    write_json_atomic(summary, _clean(result.summary.to_dict()), indent=2, default=_json_default)
     return written

@@ -8,10 +8,12 @@ module.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import statistics
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -19,11 +21,156 @@ import numpy.typing as npt
 from hqp_caging._types import FloatArray
 from hqp_caging.app.scenario import Scenario
 from hqp_caging.interfaces.phase import MOVING_PHASES, Phase
-from hqp_caging.mission.agent import Agent
+from hqp_caging.mission.records import TickRow, Transition
 from hqp_caging.mission.supervisor import twisted
 from hqp_caging.mission.supervisor.state import PathRecord
 
-__all__ = ["MissionResult", "replan_rows", "summarize"]
+__all__ = [
+    "LinkCounts",
+    "MissionResult",
+    "MissionSummary",
+    "ObjectOutcome",
+    "Replan",
+    "TickSource",
+    "replan_rows",
+    "summarize",
+]
+
+
+@dataclass(frozen=True)
+class LinkCounts:
+    """The radio link's message counts over the mission (both directions)."""
+
+    sent: int
+    lost: int
+    delivered: int
+
+
+@dataclass(frozen=True)
+class Replan:
+    """One path planned within a phase or on a recapture (or a plan that failed).
+
+    Attributes:
+        t: mission time [s], rounded to the millisecond.
+        vessel: who planned it.
+        phase: the phase it was planned in.
+        attempt: the capture attempt (0 for the first).
+        reason: why.
+    """
+
+    t: float
+    vessel: str
+    phase: str
+    attempt: int
+    reason: str
+
+
+@dataclass(frozen=True)
+class ObjectOutcome:
+    """How the towed object fared (judged on the object, runs with a rope).
+
+    Attributes:
+        captured: the capture monitor saw the object caged in the rope.
+        delivered: captured, released, and within the goal radius at the first RELEASE.
+        lost: the object left the rope and was never recaptured.
+        object_goal_distance_m: object to goal at the first RELEASE (else at the end) [m].
+        object_final_goal_distance_m: object to goal at the end [m].
+        max_rope_tension_n: the rope's peak tension [N].
+        capture_events: the monitor's events ``{t, event, since, depth_m}``.
+    """
+
+    captured: bool
+    delivered: bool
+    lost: bool
+    object_goal_distance_m: float
+    object_final_goal_distance_m: float
+    max_rope_tension_n: float
+    capture_events: list[dict[str, Any]]
+
+    @property
+    def success(self) -> bool:
+        """Delivered and never lost."""
+        return self.delivered and not self.lost
+
+
+@dataclass
+class MissionSummary:
+    """The ``summary.json`` of a run (every key documented in docs/mission.md).
+
+    Distances [m], speeds [m/s], times [s] on the mission clock, wall times on
+    the host's. Without a rope, ``captured``/``delivered`` judge the
+    barycenter; with one, :meth:`with_object` replaces them by the object's
+    outcome. The optional blocks are written only when set.
+
+    Attributes:
+        tick_us: median wall time of one supervisor + merger tick [us].
+        merge_us: median wall time of the merge alone [us].
+        wall_s: wall time of the mission loop [s].
+        realtime_factor: simulated over wall time.
+    """
+
+    scenario: str
+    controller: str
+    solver: str
+    seed: int
+    success: bool
+    captured: bool
+    delivered: bool
+    lost: bool
+    stop_reason: str
+    duration_s: float
+    time_to_deliver_s: float
+    final_goal_distance_m: float
+    release_goal_distance_m: float
+    min_distance_m: float
+    max_distance_m: float
+    crossed: bool
+    max_speed_mps: float
+    max_backward_speed_mps: float
+    max_sog_mps: float
+    transitions: list[Transition]
+    max_switch_gap_s: float
+    tick_us: float
+    merge_us: float
+    merger_fallbacks: int
+    wall_s: float
+    realtime_factor: float
+    link: LinkCounts | None = None
+    object: ObjectOutcome | None = None
+    replans: list[Replan] | None = None
+    rehearsal: dict[str, Any] | None = None
+    node: dict[str, Any] | None = None
+
+    def with_object(self, outcome: ObjectOutcome) -> None:
+        """Judge the run on the towed object: its outcome replaces the barycenter's."""
+        self.object = outcome
+        self.captured = outcome.captured
+        self.delivered = outcome.delivered
+        self.lost = outcome.lost
+        self.success = outcome.success
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON object of ``summary.json`` (the object outcome's keys at top level)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name in _BLOCKS:
+                if value is None:
+                    continue
+                if f.name == "object":
+                    out.update(dataclasses.asdict(value))
+                    continue
+                if f.name == "replans":
+                    value = [dataclasses.asdict(r) for r in value]
+                elif f.name == "link":
+                    value = dataclasses.asdict(value)
+            elif f.name == "transitions":
+                value = [tr.as_dict() for tr in value]
+            out[f.name] = value
+        return out
+
+
+_BLOCKS = frozenset({"link", "object", "replans", "rehearsal", "node"})
 
 
 @dataclass
@@ -32,61 +179,69 @@ class MissionResult:
 
     Attributes:
         scenario: the scenario that ran.
-        summary: the ``summary.json`` content (see :func:`summarize`).
-        ticks: one row per merger tick per vessel.
+        summary: what ``summary.json`` holds (see :func:`summarize`).
+        ticks: one row per merger tick per vessel, in time order.
         truth: recorded series: ``"port"``/``"starboard"`` (true states, columns
             :data:`hqp_caging.sim.simulation.TRUTH_COLUMNS`), ``"<role>.lowlevel"``
             (:data:`hqp_caging.control.lowlevel.TELEMETRY_COLUMNS`) and, with a rope,
             ``"rope"`` (:attr:`RopeCoupling.columns`) and ``"rope_nodes"``.
-        transitions: ``[{t, vessel, state, reason}]``.
-        diverged: the simulation stopped on a non-finite state (``summary["stop_reason"]``
+        transitions: both vessels' phase transitions, in time order.
+        diverged: the simulation stopped on a non-finite state (``summary.stop_reason``
             says where).
         plans: planned guidance's paths, (vessel, record) in time order
             (empty with point guidance).
     """
 
     scenario: Scenario
-    summary: dict[str, Any]
-    ticks: list[dict[str, Any]]
+    summary: MissionSummary
+    ticks: list[TickRow]
     truth: dict[str, FloatArray]
-    transitions: list[dict[str, Any]]
+    transitions: list[Transition]
     diverged: bool = False
     plans: list[tuple[str, PathRecord]] = field(default_factory=list)
 
 
-def replan_rows(plans: list[tuple[str, PathRecord]]) -> list[dict[str, Any]]:
-    """The ``replans`` of ``summary.json``: ``[{t, vessel, phase, attempt, reason}]``.
+def replan_rows(plans: list[tuple[str, PathRecord]]) -> list[Replan]:
+    """The ``replans`` of ``summary.json``, in time order.
 
     Every path planned within a phase or on a recapture (and every plan that
-    failed), in time order.
+    failed).
     """
     return [
-        {
-            "t": round(r.t, 3),
-            "vessel": vessel,
-            "phase": r.phase.name,
-            "attempt": r.attempt,
-            "reason": r.reason,
-        }
+        Replan(round(r.t, 3), vessel, r.phase.name, r.attempt, r.reason)
         for vessel, r in plans
         if r.replan
     ]
+
+
+class TickSource(Protocol):
+    """What :func:`summarize` reads of a vessel: its tick rows and tick times."""
+
+    @property
+    def ticks(self) -> list[TickRow]:
+        """One row per merger tick."""
+        ...
+
+    @property
+    def tick_us(self) -> list[float]:
+        """Wall time of each supervisor + merger tick that merged [us]."""
+        ...
 
 
 def summarize(
     scenario: Scenario,
     controller: str,
     solver: str,
-    agents: dict[str, Agent],
+    agents: Mapping[str, TickSource],
     truth: dict[str, FloatArray],
-    transitions: list[dict[str, Any]],
+    transitions: list[Transition],
     stop_reason: str,
     duration: float,
     wall: float,
     goal: tuple[float, float],
     seed: int,
-) -> dict[str, Any]:
-    """The ``summary.json`` of a run (keys documented in docs/mission.md)."""
+) -> MissionSummary:
+    """The summary of a run (its keys documented in docs/mission.md)."""
     port, stbd = truth["port"], truth["starboard"]
     n = min(len(port), len(stbd))
     port, stbd = port[:n], stbd[:n]
@@ -96,7 +251,7 @@ def summarize(
     # nu is over ground (Fossen): |(u, v)| is the speed over ground, current included
     sog = [np.hypot(arr[:, 4], arr[:, 5]) for arr in (port, stbd)]
     first = {
-        ph: min((r["t"] for r in transitions if r["state"] == ph), default=math.nan)
+        ph: min((r.t for r in transitions if r.state == ph), default=math.nan)
         for ph in Phase.__members__
     }
     # Crossing, on the true state, while the formation moves: starboard on port's left.
@@ -124,8 +279,9 @@ def summarize(
     dt_truth = float(t_truth[1] - t_truth[0]) if n > 1 else 0.1
     crossed = _longest_run(twist) * dt_truth >= 2.0
     ticks = [row for a in agents.values() for row in a.ticks]
-    transport = [r for r in ticks if r["phase"] == "TRANSPORT"]
-    merge_us = [x for a in agents.values() for x in a.merge_us]
+    transport = [r for r in ticks if r.phase == "TRANSPORT"]
+    tick_us = [x for a in agents.values() for x in a.tick_us]
+    merge_us = [r.merge_us for r in ticks if math.isfinite(r.merge_us)]
     captured = math.isfinite(first["TRANSPORT"])
     released = math.isfinite(first["RELEASE"])
     # Delivered: the (true) barycenter is within the goal radius when the vessels release.
@@ -134,34 +290,35 @@ def summarize(
     delivered = captured and released and release_goal <= scenario.goal.radius_m
     after = sep[moving] if moving.any() else sep
     sync = _sync_gaps(transitions)
-    fallbacks = sum(1 for r in ticks if r["fallback"])
-    return {
-        "scenario": scenario.name,
-        "controller": controller,
-        "solver": solver if controller == "hqp" else "",
-        "seed": seed,
-        "success": bool(delivered and not crossed),
-        "captured": captured,
-        "delivered": delivered,
-        "lost": False,
-        "stop_reason": stop_reason,
-        "duration_s": round(duration, 3),
-        "time_to_deliver_s": first["RELEASE"],
-        "final_goal_distance_m": final_goal,
-        "release_goal_distance_m": release_goal,
-        "min_distance_m": float(after.min()),
-        "max_distance_m": float(after.max()),
-        "crossed": crossed,
-        "max_speed_mps": max((r["cmd_speed"] for r in ticks), default=0.0),
-        "max_backward_speed_mps": max((r["cmd_backward"] for r in transport), default=0.0),
-        "max_sog_mps": float(max(s.max() for s in sog)),
-        "transitions": transitions,
-        "max_switch_gap_s": sync,
-        "tick_us": statistics.median(merge_us) if merge_us else math.nan,
-        "merger_fallbacks": fallbacks,
-        "wall_s": round(wall, 3),
-        "realtime_factor": duration / wall if wall > 0 else math.inf,
-    }
+    fallbacks = sum(1 for r in ticks if r.fallback)
+    return MissionSummary(
+        scenario=scenario.name,
+        controller=controller,
+        solver=solver if controller == "hqp" else "",
+        seed=seed,
+        success=bool(delivered and not crossed),
+        captured=captured,
+        delivered=delivered,
+        lost=False,
+        stop_reason=stop_reason,
+        duration_s=round(duration, 3),
+        time_to_deliver_s=first["RELEASE"],
+        final_goal_distance_m=final_goal,
+        release_goal_distance_m=release_goal,
+        min_distance_m=float(after.min()),
+        max_distance_m=float(after.max()),
+        crossed=crossed,
+        max_speed_mps=max((r.cmd_speed for r in ticks), default=0.0),
+        max_backward_speed_mps=max((r.cmd_backward for r in transport), default=0.0),
+        max_sog_mps=float(max(s.max() for s in sog)),
+        transitions=transitions,
+        max_switch_gap_s=sync,
+        tick_us=statistics.median(tick_us) if tick_us else math.nan,
+        merge_us=statistics.median(merge_us) if merge_us else math.nan,
+        merger_fallbacks=fallbacks,
+        wall_s=round(wall, 3),
+        realtime_factor=duration / wall if wall > 0 else math.inf,
+    )
 
 
 def _longest_run(mask: npt.NDArray[np.bool_]) -> int:
@@ -172,11 +329,11 @@ def _longest_run(mask: npt.NDArray[np.bool_]) -> int:
     return best
 
 
-def _sync_gaps(transitions: list[dict[str, Any]]) -> float:
+def _sync_gaps(transitions: list[Transition]) -> float:
     """Largest time between the two vessels entering the same mission phase [s]."""
     gaps = []
     for ph in (phase.name for phase in (*MOVING_PHASES, Phase.RELEASE)):
-        ts = {r["vessel"]: r["t"] for r in transitions if r["state"] == ph}
+        ts = {r.vessel: r.t for r in transitions if r.state == ph}
         if len(ts) == 2:
             gaps.append(abs(ts["port"] - ts["starboard"]))
     return max(gaps, default=0.0)

@@ -25,7 +25,7 @@ import logging
 import math
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from functools import partial
 from pathlib import Path
 from typing import Any, TextIO
@@ -40,7 +40,13 @@ from hqp_caging.app.builders import (
     lowlevel_config,
     mission_seeds,
 )
-from hqp_caging.app.results import MissionResult, replan_rows, summarize
+from hqp_caging.app.results import (
+    LinkCounts,
+    MissionResult,
+    ObjectOutcome,
+    replan_rows,
+    summarize,
+)
 from hqp_caging.app.scenario import RECEIVE_RATE_HZ, Scenario
 from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.errors import DeadlineError, StateError
@@ -48,6 +54,7 @@ from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.interfaces.geometry import compass_deg_to_yaw
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.agent import Agent
+from hqp_caging.mission.records import Transition
 from hqp_caging.mission.supervisor.state import PathRecord
 from hqp_caging.mission.tracking import TargetTracker
 from hqp_caging.sim.capture import CaptureConfig, CaptureMonitor
@@ -222,23 +229,18 @@ def run_mission(
     if diverged:
         truth = _before_divergence(truth, list(agents))
     transitions = sorted(
-        (
-            {"t": round(t, 3), "vessel": role, "state": ph.name, "reason": why}
-            for role, a in agents.items()
-            for t, ph, why in a.supervisor.transitions
-        ),
-        key=lambda r: (r["t"], r["vessel"]),
+        (tr for a in agents.values() for tr in a.transitions()), key=lambda r: (r.t, r.vessel)
     )
-    ticks = sorted((row for a in agents.values() for row in a.ticks), key=lambda r: r["t"])
+    ticks = sorted((row for a in agents.values() for row in a.ticks), key=lambda r: r.t)
     summary = summarize(
         scenario, kind, backend, agents, truth, transitions, stop_reason, sim.t, wall, goal, seed
     )
-    summary["link"] = {"sent": link.sent, "lost": link.lost, "delivered": link.delivered}
+    summary.link = LinkCounts(link.sent, link.lost, link.delivered)
     if rig is not None:
-        rig.summarize(summary, transitions, goal, truth["rope"])
+        summary.with_object(rig.outcome(transitions, goal, truth["rope"]))
     plans = _plans(agents)
     if scenario.guidance.mode == "planned":
-        summary["replans"] = replan_rows(plans)
+        summary.replans = replan_rows(plans)
     return MissionResult(
         scenario, summary, ticks, truth, transitions, diverged=diverged, plans=plans
     )
@@ -341,13 +343,7 @@ class _LogFeed:
         if self.rope:
             truth["rope"] = sim.series("rope").rows
             truth["rope_nodes"] = sim.series("rope.nodes").rows
-        transitions = [
-            [
-                {"t": round(t, 3), "vessel": role, "state": ph.name, "reason": why}
-                for t, ph, why in a.supervisor.transitions
-            ]
-            for role, a in self.agents.items()
-        ]
+        transitions = [a.transitions() for a in self.agents.values()]
         self.log.feed(truth, [a.ticks for a in self.agents.values()], transitions, final=final)
 
     def close(self) -> None:
@@ -485,65 +481,57 @@ class ObjectRig:
             "max_rope_tension_n": float(self.rope.peak_tension),
         }
 
-    def summarize(
+    def outcome(
         self,
-        summary: dict[str, Any],
-        transitions: list[dict[str, Any]],
+        transitions: list[Transition],
         goal: tuple[float, float],
         rope: FloatArray | None = None,
-    ) -> None:
-        """Add the object outcome to ``summary`` (see :func:`object_outcome`).
+    ) -> ObjectOutcome:
+        """The object's outcome (see :func:`object_outcome`).
 
         ``rope``: the rope's record to use (default: all of it).
         """
         record = self.sim.series("rope").array() if rope is None else rope
-        summary.update(object_outcome(record, self.record(), transitions, goal, self.goal_radius))
+        return object_outcome(record, self.record(), transitions, goal, self.goal_radius)
 
 
 def object_outcome(
     rope: FloatArray,
-    record: dict[str, Any],
-    transitions: list[dict[str, Any]],
+    record: Mapping[str, Any],
+    transitions: list[Transition],
     goal: tuple[float, float],
     goal_radius: float,
-) -> dict[str, Any]:
+) -> ObjectOutcome:
     """Object outcome: captured, delivered (within the goal radius at release), lost.
 
     Args:
         rope: the rope's record (columns :attr:`RopeCoupling.columns`).
-        record: :meth:`ObjectRig.record`.
-        transitions: the phase transitions ``[{t, vessel, state, reason}]``.
+        record: :meth:`ObjectRig.record` (``captured``, ``lost``, ``events``,
+            ``max_rope_tension_n``).
+        transitions: the phase transitions.
         goal: goal position [m].
         goal_radius: goal radius [m].
-
-    Returns:
-        the summary keys ``captured``, ``delivered``, ``lost``, ``success``,
-        ``object_goal_distance_m`` (at the first RELEASE, else at the end),
-        ``object_final_goal_distance_m``, ``max_rope_tension_n``, ``capture_events``.
     """
     t = rope[:, 0]
     cols = RopeCoupling.columns
     ox, oy = rope[:, cols.index("object_x")], rope[:, cols.index("object_y")]
     dist_end = float(math.hypot(ox[-1] - goal[0], oy[-1] - goal[1])) if len(t) else math.nan
-    release = [tr["t"] for tr in transitions if tr["state"] == "RELEASE"]
+    release = [tr.t for tr in transitions if tr.state == "RELEASE"]
     if release and len(t):
         k = min(int(np.searchsorted(t, min(release))), len(t) - 1)
         dist = float(math.hypot(ox[k] - goal[0], oy[k] - goal[1]))
     else:
         dist = dist_end
     captured = bool(record["captured"])
-    lost = bool(record["lost"])
-    delivered = captured and bool(release) and dist <= goal_radius
-    return {
-        "captured": captured,
-        "delivered": delivered,
-        "lost": lost,
-        "success": bool(delivered and not lost),
-        "object_goal_distance_m": dist,
-        "object_final_goal_distance_m": dist_end,
-        "max_rope_tension_n": float(record["max_rope_tension_n"]),
-        "capture_events": list(record["events"]),
-    }
+    return ObjectOutcome(
+        captured=captured,
+        delivered=captured and bool(release) and dist <= goal_radius,
+        lost=bool(record["lost"]),
+        object_goal_distance_m=dist,
+        object_final_goal_distance_m=dist_end,
+        max_rope_tension_n=float(record["max_rope_tension_n"]),
+        capture_events=list(record["events"]),
+    )
 
 
 def _estimate(boat: Boat) -> StateEstimate:

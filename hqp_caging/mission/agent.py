@@ -15,7 +15,6 @@ import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
 
 from hqp_caging.control.merger import Merger, MergeResult
 from hqp_caging.errors import HqpCagingError
@@ -23,6 +22,7 @@ from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.interfaces.peer import PeerMessage
 from hqp_caging.interfaces.phase import Phase, peer_is_ahead
 from hqp_caging.mission.peer import PeerTracker
+from hqp_caging.mission.records import TickRow, Transition
 from hqp_caging.mission.supervisor import Belief, Plan, Supervisor, VesselInfo
 from hqp_caging.mission.tracking import TargetTracker
 
@@ -56,8 +56,8 @@ class Agent:
     target: tuple[float, float]
     tracker: PeerTracker = field(default_factory=PeerTracker)
     seq: int = 0
-    ticks: list[dict[str, Any]] = field(default_factory=list)
-    merge_us: list[float] = field(default_factory=list)
+    ticks: list[TickRow] = field(default_factory=list)
+    tick_us: list[float] = field(default_factory=list)
     last_phase: Phase = Phase.INIT
     target_tracker: TargetTracker = field(default_factory=TargetTracker)
     last_attempt: int = 0
@@ -159,7 +159,7 @@ class Agent:
             log.warning("%s t=%.1f: %s", self.role, t, note)
         dt_us = (time.perf_counter() - t0) * 1e6
         if plan is not None and plan.override is None and not est.stale:
-            self.merge_us.append(dt_us)
+            self.tick_us.append(dt_us)
         self.command(t, cmd[0], cmd[1])
         phase = self.supervisor.phase
         if phase is not self.last_phase or self.supervisor.attempt != self.last_attempt:
@@ -170,9 +170,7 @@ class Agent:
             self.hold_since = t
         elif phase is not Phase.HOLD:
             self.hold_since = math.nan
-        row = self._row(t, est, plan, cmd, note)
-        row["merge_us"] = merge_us
-        self.ticks.append(row)
+        self.ticks.append(self._row(t, est, plan, cmd, note, merge_us))
 
     def _row(
         self,
@@ -181,31 +179,37 @@ class Agent:
         plan: Plan | None,
         cmd: tuple[float, float],
         note: str,
-    ) -> dict[str, Any]:
+        merge_us: float,
+    ) -> TickRow:
         res = self.last_result if plan is not None and plan.override is None else None
         p0, p1, p2, p3 = plan.p.tolist() if plan is not None else (math.nan,) * 4
         axis = math.atan2(p3 - p1, p2 - p0) + math.pi / 2.0
         backward = max(0.0, -(math.cos(axis) * cmd[0] + math.sin(axis) * cmd[1]))
-        return {
-            "t": t,
-            "vessel": self.role,
-            "phase": self.supervisor.phase.name,
-            "est_x": est.x,
-            "est_y": est.y,
-            "est_psi": est.psi,
-            "stale": est.stale,
-            "peer_x": p2 if self.role == "port" else p0,
-            "peer_y": p3 if self.role == "port" else p1,
-            "goal_x": plan.barycenter_goal[0] if plan is not None else math.nan,
-            "goal_y": plan.barycenter_goal[1] if plan is not None else math.nan,
-            "goal_angle": plan.orientation_goal if plan is not None else math.nan,
-            "cmd_vx": cmd[0],
-            "cmd_vy": cmd[1],
-            "cmd_speed": math.hypot(*cmd),
-            "cmd_backward": backward,
-            "backend": res.backend if res is not None else "",
-            "active": ",".join(res.active) if res is not None else "",
-            "saturated": bool(res.saturated) if res is not None else False,
-            "fallback": bool(res.fallbacks) if res is not None else False,
-            "note": note or (plan.reason if plan is not None else ""),
-        }
+        return TickRow(
+            t,
+            self.role,
+            self.supervisor.phase.name,
+            est.x,
+            est.y,
+            est.psi,
+            est.stale,
+            p2 if self.role == "port" else p0,
+            p3 if self.role == "port" else p1,
+            plan.barycenter_goal[0] if plan is not None else math.nan,
+            plan.barycenter_goal[1] if plan is not None else math.nan,
+            plan.orientation_goal if plan is not None else math.nan,
+            cmd[0],
+            cmd[1],
+            math.hypot(*cmd),
+            backward,
+            res.backend if res is not None else "",
+            ",".join(res.active) if res is not None else "",
+            bool(res.saturated) if res is not None else False,
+            bool(res.fallbacks) if res is not None else False,
+            note or (plan.reason if plan is not None else ""),
+            merge_us,
+        )
+
+    def transitions(self) -> list[Transition]:
+        """The phase transitions of this vessel so far, in time order."""
+        return [Transition.of(self.role, t, ph, why) for t, ph, why in self.supervisor.transitions]

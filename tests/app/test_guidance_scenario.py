@@ -132,5 +132,5 @@ def test_shipped_obstacle_scenario_paths_keep_clearance() -> None:
         xy = result.truth[role][:, 1:3]
         for ob in scn.obstacles:
             assert np.hypot(xy[:, 0] - ob.x, xy[:, 1] - ob.y).min() > ob.radius_m
-    assert isinstance(result.summary["replans"], list)
-    assert math.isfinite(result.summary["duration_s"])
+    assert isinstance(result.summary.replans, list)
+    assert math.isfinite(result.summary.duration_s)

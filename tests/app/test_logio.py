@@ -101,8 +101,8 @@ def test_mission_log_fed_a_second_at_a_time_equals_the_one_shot_log(tmp_path: Pa
         part: dict[str, Any] = {
             name: arr[arr[:, 0] <= k] for name, arr in res.truth.items() if name in _FED
         }
-        ticks = [r for r in res.ticks if r["t"] <= k]
-        trs = [r for r in res.transitions if r["t"] <= k]
+        ticks = [r for r in res.ticks if r.t <= k]
+        trs = [r for r in res.transitions if r.t <= k]
         log.feed(part, [ticks], [trs])
         k += 1.0
     log.feed(

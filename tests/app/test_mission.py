@@ -15,6 +15,7 @@ from hqp_caging.app.report import FIGURES, mission_series, write_outputs
 from hqp_caging.app.results import MissionResult
 from hqp_caging.app.runner import run_mission
 from hqp_caging.app.scenario import Scenario, default_scenario, parse_scenario
+from hqp_caging.mission.records import TICK_COLUMNS
 
 SUMMARY_KEYS = {
     "controller",
@@ -46,12 +47,12 @@ def run(request: pytest.FixtureRequest) -> MissionResult:
 def test_default_mission_succeeds(run: MissionResult) -> None:
     """Both controllers capture and deliver on the Echo Park Lake scenario, no crossing."""
     s = run.summary
-    assert set(s) >= SUMMARY_KEYS
-    assert s["success"] is True
-    assert s["captured"] and s["delivered"] and not s["lost"]
-    assert not s["crossed"]
-    assert s["stop_reason"] == "both vessels done"
-    phases = [t["state"] for t in s["transitions"] if t["vessel"] == "port"]
+    assert set(s.to_dict()) >= SUMMARY_KEYS
+    assert s.success is True
+    assert s.captured and s.delivered and not s.lost
+    assert not s.crossed
+    assert s.stop_reason == "both vessels done"
+    phases = [t.state for t in s.transitions if t.vessel == "port"]
     assert phases == ["APPROACH", "OVERTAKE", "TRANSPORT", "RELEASE", "DONE"]
 
 
@@ -60,7 +61,7 @@ def test_paper_pattern_in_the_time_series(run: MissionResult) -> None:
     steps up at the OVERTAKE and TRANSPORT switches; the distance stays within 8-20 m."""
     ser = mission_series(run)
     t = ser["t"]
-    tr = {r["state"]: r["t"] for r in run.transitions if r["vessel"] == "port"}
+    tr = {r.state: r.t for r in run.transitions if r.vessel == "port"}
     approach = (t >= tr["APPROACH"]) & (t < tr["OVERTAKE"])
     orient_ok = t[approach & (np.abs(ser["orientation_error"]) < 10.0)][0]
     assert orient_ok < 0.5 * (tr["OVERTAKE"] - tr["APPROACH"]) + tr["APPROACH"]
@@ -74,15 +75,15 @@ def test_paper_pattern_in_the_time_series(run: MissionResult) -> None:
 
 def test_vessels_switch_together(run: MissionResult) -> None:
     """Both vessels enter each phase within one link period (0.5 s at 2 Hz) of each other."""
-    assert run.summary["max_switch_gap_s"] <= 1.0 / run.scenario.link.rate_hz
+    assert run.summary.max_switch_gap_s <= 1.0 / run.scenario.link.rate_hz
 
 
 def test_hqp_keeps_hard_bounds() -> None:
     """HQP: commanded speed <= 1.5 m/s and no backward motion in TRANSPORT (<= 0.05 m/s)."""
     s = run_mission(default_scenario(), controller="hqp", seed=3, progress=None).summary
-    assert s["max_speed_mps"] <= 1.5 + 1e-6
-    assert s["max_backward_speed_mps"] <= 0.05
-    assert s["success"]
+    assert s.max_speed_mps <= 1.5 + 1e-6
+    assert s.max_backward_speed_mps <= 0.05
+    assert s.success
 
 
 def silent_scenario() -> Scenario:
@@ -97,15 +98,15 @@ def test_silent_peer_makes_the_other_hold_and_the_mission_report_it() -> None:
     """The starboard radio dies at 40 s: the port vessel holds, the run stops and says why."""
     res = run_mission(silent_scenario(), controller="hqp", seed=0, progress=None)
     s = res.summary
-    assert not s["success"]
-    assert "port lost its peer" in s["stop_reason"]
-    holds = [t for t in s["transitions"] if t["state"] == "HOLD"]
+    assert not s.success
+    assert "port lost its peer" in s.stop_reason
+    holds = [t for t in s.transitions if t.state == "HOLD"]
     assert holds
-    assert holds[0]["vessel"] == "port"
-    assert 40.0 < holds[0]["t"] < 40.0 + res.scenario.supervisor.peer_timeout_s + 2.0
+    assert holds[0].vessel == "port"
+    assert 40.0 < holds[0].t < 40.0 + res.scenario.supervisor.peer_timeout_s + 2.0
     # while holding, the port vessel's commands are slow returns to its hold point
-    held = [r for r in res.ticks if r["vessel"] == "port" and r["phase"] == "HOLD"]
-    assert max(r["cmd_speed"] for r in held) <= 0.5 * 1.5 + 1e-9
+    held = [r for r in res.ticks if r.vessel == "port" and r.phase == "HOLD"]
+    assert max(r.cmd_speed for r in held) <= 0.5 * 1.5 + 1e-9
 
 
 def test_outputs_are_written_and_readable(run: MissionResult, tmp_path: Path) -> None:
@@ -121,6 +122,20 @@ def test_outputs_are_written_and_readable(run: MissionResult, tmp_path: Path) ->
     assert "/mission/transitions" in topics
     lines = (tmp_path / "timeseries.csv").read_text().splitlines()
     assert len(lines) == len(run.ticks) + 1
+    assert lines[0].split(",") == list(TICK_COLUMNS)
+    # summary.json is the typed summary's dict, transitions included
+    assert list(summary) == list(run.summary.to_dict())
+    assert summary["transitions"] == [tr.as_dict() for tr in run.transitions]
+    assert run.summary.link is not None and summary["link"]["sent"] == run.summary.link.sent
+
+
+def test_tick_and_merge_times_are_both_reported(run: MissionResult) -> None:
+    """tick_us times the supervisor + merger tick, merge_us the merge alone: both are
+    medians of positive times, and a merge is part of its tick."""
+    s = run.summary
+    merges = [r.merge_us for r in run.ticks if math.isfinite(r.merge_us)]
+    assert merges and s.merge_us == pytest.approx(float(np.median(merges)))
+    assert 0.0 < s.merge_us < s.tick_us
 
 
 def test_cli_run_writes_results(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -166,6 +181,6 @@ def test_nan_estimate_gives_a_safe_stop_not_an_exception() -> None:
     est["x"] = math.nan
     agent.tick(2.0)
     assert commands[-1][1:] == (0.0, 0.0)
-    assert agent.ticks[-1]["note"] == "belief not used: own.position is not finite; stop"
+    assert agent.ticks[-1].note == "belief not used: own.position is not finite; stop"
     assert agent.supervisor.phase is Phase.APPROACH  # the phase stays
     assert sent  # the phase change was announced to the peer

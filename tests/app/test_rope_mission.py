@@ -22,11 +22,11 @@ def test_default_mission_captures_and_delivers_the_object(controller: str) -> No
     """Rope and object on (the default): captured, delivered within 3 m, never lost."""
     res = run_mission(default_scenario(), controller=controller, seed=1, progress=None)
     s = res.summary
-    assert s["captured"] is True
-    assert s["delivered"] is True
-    assert s["lost"] is False
-    assert s["object_goal_distance_m"] <= 3.0
-    assert 0.0 < s["max_rope_tension_n"] < 200.0
+    assert s.captured is True
+    assert s.delivered is True
+    assert s.lost is False
+    assert s.object is not None and s.object.object_goal_distance_m <= 3.0
+    assert 0.0 < s.object.max_rope_tension_n < 200.0
     assert "rope" in res.truth
     assert res.truth["rope_nodes"].shape[1] == 1 + 2 * (res.scenario.rope.segments + 1)
 
@@ -34,9 +34,10 @@ def test_default_mission_captures_and_delivers_the_object(controller: str) -> No
 def test_without_rope_the_barycenter_is_delivered() -> None:
     """[rope] enabled = false: the paper's rehearsal, success = barycenter delivered."""
     res = run_mission(default_scenario().without_rope(), controller="hqp", seed=0, progress=None)
-    assert res.summary["success"]
+    assert res.summary.success
     assert "rope" not in res.truth
-    assert "max_rope_tension_n" not in res.summary
+    assert res.summary.object is None
+    assert "max_rope_tension_n" not in res.summary.to_dict()
 
 
 def belief(

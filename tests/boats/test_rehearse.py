@@ -45,16 +45,17 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
     res = rehearse(scenario, tmp_path / "out", speedup=20.0, timeout_s=240.0)
     s = res.summary
     assert res.exit_codes == {"vehicle_sim": 0, "port": 0, "starboard": 0}
-    assert s["captured"], s["stop_reason"]
-    assert s["stop_reason"] in (
+    assert s.captured, s.stop_reason
+    assert s.stop_reason in (
         "both vessels done",
         "port: time limit reached; starboard: time limit reached",
     )
-    assert s["max_switch_gap_s"] <= 2.0 or any(
-        tr["state"] in ("EMERGENCY", "HOLD") for tr in s["transitions"]
+    assert s.max_switch_gap_s <= 2.0 or any(
+        tr.state in ("EMERGENCY", "HOLD") for tr in s.transitions
     )
-    assert s["max_speed_mps"] <= 1.5 + 1e-9
-    r = s["rehearsal"]
+    assert s.max_speed_mps <= 1.5 + 1e-9
+    r = s.rehearsal
+    assert r is not None
     assert r["network"] == "UDP on 127.0.0.1 only"
     for role in ("port", "starboard"):
         node = r["nodes"][role]
@@ -67,10 +68,10 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
     assert 0.0 < r["achieved_speedup"] <= 20.0 * 1.05
     # rope and object in the vehicle simulator; the object's fixes reach both nodes
     assert "rope" in res.mission.truth and "rope_nodes" in res.mission.truth
-    assert s["max_rope_tension_n"] > 0.0 and "object_goal_distance_m" in s
-    assert any(e["event"] == "captured" for e in s["capture_events"]), s["capture_events"]
+    assert s.object is not None and s.object.max_rope_tension_n > 0.0
+    assert any(e["event"] == "captured" for e in s.object.capture_events), s.object
     for role in ("port", "starboard"):
-        assert r["nodes"][role]["target_reports"] >= 0.8 * s["duration_s"]  # 1 Hz reports
+        assert r["nodes"][role]["target_reports"] >= 0.8 * s.duration_s  # 1 Hz reports
     written = {f.name for f in res.files}
     assert {"summary.json", "timeseries.csv", "log.mcap", *FIGURES} <= written
     on_disk = json.loads((tmp_path / "out" / "summary.json").read_text())
@@ -86,14 +87,15 @@ def test_killed_node_makes_the_peer_hold_and_stop(tmp_path: Path) -> None:
     res = rehearse(None, tmp_path, speedup=20.0, kill=("starboard", 30.0), timeout_s=240.0)
     s = res.summary
     assert res.exit_codes["starboard"] == -9 and res.exit_codes["port"] == 0
-    assert s["success"] is False
-    assert "starboard: killed at vehicle time" in s["stop_reason"]
-    assert "port lost its peer" in s["stop_reason"]
-    assert "held position for 30 s" in s["stop_reason"]
-    killed_at = s["rehearsal"]["killed"]["starboard"]
-    hold = [tr for tr in s["transitions"] if tr["vessel"] == "port" and tr["state"] == "HOLD"]
-    assert hold and killed_at < hold[0]["t"] < killed_at + 10.0  # peer_timeout_s = 5 s
-    events = s["rehearsal"]["vehicle_events"]
+    assert s.success is False
+    assert "starboard: killed at vehicle time" in s.stop_reason
+    assert "port lost its peer" in s.stop_reason
+    assert "held position for 30 s" in s.stop_reason
+    assert s.rehearsal is not None
+    killed_at = s.rehearsal["killed"]["starboard"]
+    hold = [tr for tr in s.transitions if tr.vessel == "port" and tr.state == "HOLD"]
+    assert hold and killed_at < hold[0].t < killed_at + 10.0  # peer_timeout_s = 5 s
+    events = s.rehearsal["vehicle_events"]
     stbd = [e["text"] for e in events if e["vehicle"] == "starboard" and e["t"] > killed_at]
     assert any("Guided: target timeout" in x for x in stbd)  # its autopilot stopped it
     port = [e["text"] for e in events if e["vehicle"] == "port"]

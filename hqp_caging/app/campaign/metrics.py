@@ -46,6 +46,7 @@ import numpy as np
 
 from hqp_caging.app.results import MissionResult
 from hqp_caging.interfaces.hull import qboat_params
+from hqp_caging.mission.records import TickRow, Transition
 
 __all__ = [
     "BACKWARD_THRESHOLD",
@@ -141,9 +142,9 @@ def thrust_power_full() -> float:
     return float(p.thrust_forward * p.top_speed)
 
 
-def _moving_mask(t: np.ndarray[Any, Any], transitions: list[dict[str, Any]]) -> Any:
+def _moving_mask(t: np.ndarray[Any, Any], transitions: list[Transition]) -> Any:
     def first(state: str) -> float:
-        return min((r["t"] for r in transitions if r["state"] == state), default=math.nan)
+        return min((r.t for r in transitions if r.state == state), default=math.nan)
 
     start, end = first("APPROACH"), first("RELEASE")
     if not math.isfinite(start):
@@ -151,14 +152,14 @@ def _moving_mask(t: np.ndarray[Any, Any], transitions: list[dict[str, Any]]) -> 
     return (t >= start) & (t < (end if math.isfinite(end) else math.inf))
 
 
-def _set_switches(ticks: list[dict[str, Any]]) -> tuple[int, int]:
+def _set_switches(ticks: list[TickRow]) -> tuple[int, int]:
     on = off = 0
     for vessel in ("port", "starboard"):
         prev: set[str] = set()
         for row in ticks:
-            if row["vessel"] != vessel or not row["backend"]:
+            if row.vessel != vessel or not row.backend:
                 continue  # no merge this tick (override, stale estimate)
-            cur = {x for x in str(row["active"]).split(",") if x in SET_TASKS}
+            cur = {x for x in row.active.split(",") if x in SET_TASKS}
             on += len(cur - prev)
             off += len(prev - cur)
             prev = cur
@@ -187,52 +188,52 @@ def run_metrics(result: MissionResult, merge_us: list[float] | None = None) -> d
     far_n = int(np.count_nonzero(moving & (sep > scn.rope.length_m)))
     ticks = result.ticks
     v_lim = scn.controller.v_max + SPEED_TOLERANCE
-    merged = [r for r in ticks if r["backend"]]
-    chosen = s["solver"]
-    if s["controller"] == "hqp":
-        fallbacks = sum(1 for r in merged if r["backend"] != chosen)
-        failures = sum(1 for r in merged if r["backend"] in ("nsb", "zero"))
+    merged = [r for r in ticks if r.backend]
+    chosen = s.solver
+    if s.controller == "hqp":
+        fallbacks = sum(1 for r in merged if r.backend != chosen)
+        failures = sum(1 for r in merged if r.backend in ("nsb", "zero"))
     else:
         fallbacks = 0
-        failures = sum(1 for r in merged if r["backend"] == "zero")
-    failures += sum(1 for r in ticks if str(r["note"]).startswith("tick failed safely"))
+        failures = sum(1 for r in merged if r.backend == "zero")
+    failures += sum(1 for r in ticks if r.note.startswith("tick failed safely"))
     on, off = _set_switches(ticks)
     times = np.asarray(merge_us if merge_us else [], dtype=float)
     return {
-        "success": bool(s["success"]),
-        "captured": bool(s["captured"]),
-        "delivered": bool(s["delivered"]),
-        "crossed": bool(s["crossed"]),
-        "stop_reason": str(s["stop_reason"]),
-        "duration_s": float(s["duration_s"]),
-        "time_to_deliver_s": float(s["time_to_deliver_s"]),
-        "final_goal_distance_m": float(s["final_goal_distance_m"]),
+        "success": bool(s.success),
+        "captured": bool(s.captured),
+        "delivered": bool(s.delivered),
+        "crossed": bool(s.crossed),
+        "stop_reason": str(s.stop_reason),
+        "duration_s": float(s.duration_s),
+        "time_to_deliver_s": float(s.time_to_deliver_s),
+        "final_goal_distance_m": float(s.final_goal_distance_m),
         "path_length_m": path,
         "energy_J": energy,
-        "min_distance_m": float(s["min_distance_m"]),
-        "max_distance_m": float(s["max_distance_m"]),
+        "min_distance_m": float(s.min_distance_m),
+        "max_distance_m": float(s.max_distance_m),
         "close": close_n > 0,
         "far": far_n > 0,
         "close_s": round(close_n * dt, 6),
         "far_s": round(far_n * dt, 6),
-        "max_speed_mps": float(s["max_speed_mps"]),
-        "speed_violations": sum(1 for r in ticks if r["cmd_speed"] > v_lim),
-        "max_backward_speed_mps": float(s["max_backward_speed_mps"]),
+        "max_speed_mps": float(s.max_speed_mps),
+        "speed_violations": sum(1 for r in ticks if r.cmd_speed > v_lim),
+        "max_backward_speed_mps": float(s.max_backward_speed_mps),
         "backward_ticks": sum(
-            1 for r in ticks if r["phase"] == "TRANSPORT" and r["cmd_backward"] > BACKWARD_THRESHOLD
+            1 for r in ticks if r.phase == "TRANSPORT" and r.cmd_backward > BACKWARD_THRESHOLD
         ),
-        "max_sog_mps": float(s["max_sog_mps"]),
+        "max_sog_mps": float(s.max_sog_mps),
         "set_activations": on,
         "set_deactivations": off,
         "merge_ticks": len(merged),
         "solver_fallbacks": fallbacks,
         "solver_failures": failures,
-        "max_switch_gap_s": float(s["max_switch_gap_s"]),
-        "link_lost": int(s.get("link", {}).get("lost", 0)),
+        "max_switch_gap_s": float(s.max_switch_gap_s),
+        "link_lost": s.link.lost if s.link is not None else 0,
         "merge_us_median": float(np.median(times)) if times.size else math.nan,
         "merge_us_p95": float(np.percentile(times, 95)) if times.size else math.nan,
-        "tick_us": float(s["tick_us"]),
-        "sim_wall_s": float(s["wall_s"]),
+        "tick_us": float(s.tick_us),
+        "sim_wall_s": float(s.wall_s),
     }
 
 

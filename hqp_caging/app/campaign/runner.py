@@ -159,7 +159,7 @@ def execute_run(spec: RunSpec, timeout_s: float | None = None) -> RunRecord:
             progress=None,
             deadline_s=timeout_s,
         )
-        times = [float(r["merge_us"]) for r in result.ticks if math.isfinite(r["merge_us"])]
+        times = [r.merge_us for r in result.ticks if math.isfinite(r.merge_us)]
         metrics = run_metrics(result, times)
         path = path_samples(result)
     except DeadlineError as exc:

@@ -13,48 +13,71 @@ from hqp_caging.app.campaign.metrics import (
     run_metrics,
     thrust_power_full,
 )
-from hqp_caging.app.results import MissionResult
+from hqp_caging.app.results import LinkCounts, MissionResult, MissionSummary
 from hqp_caging.app.runner import run_mission
 from hqp_caging.app.scenario import default_scenario
+from hqp_caging.mission.records import TickRow, Transition
 
 
-def _summary(controller: str = "hqp", solver: str = "daqp-hier") -> dict[str, Any]:
-    return {
-        "controller": controller,
-        "solver": solver,
-        "success": True,
-        "captured": True,
-        "delivered": True,
-        "crossed": False,
-        "stop_reason": "both vessels done",
-        "duration_s": 10.0,
-        "time_to_deliver_s": 8.0,
-        "final_goal_distance_m": 1.0,
-        "min_distance_m": 5.0,
-        "max_distance_m": 21.0,
-        "max_speed_mps": 1.6,
-        "max_backward_speed_mps": 0.3,
-        "max_sog_mps": 1.4,
-        "max_switch_gap_s": 0.0,
-        "tick_us": 100.0,
-        "wall_s": 0.1,
-        "link": {"lost": 2},
-    }
+def _summary(controller: str = "hqp", solver: str = "daqp-hier") -> MissionSummary:
+    return MissionSummary(
+        scenario="test",
+        controller=controller,
+        solver=solver,
+        seed=0,
+        success=True,
+        captured=True,
+        delivered=True,
+        lost=False,
+        stop_reason="both vessels done",
+        duration_s=10.0,
+        time_to_deliver_s=8.0,
+        final_goal_distance_m=1.0,
+        release_goal_distance_m=1.0,
+        min_distance_m=5.0,
+        max_distance_m=21.0,
+        crossed=False,
+        max_speed_mps=1.6,
+        max_backward_speed_mps=0.3,
+        max_sog_mps=1.4,
+        transitions=[],
+        max_switch_gap_s=0.0,
+        tick_us=100.0,
+        merge_us=50.0,
+        merger_fallbacks=0,
+        wall_s=0.1,
+        realtime_factor=100.0,
+        link=LinkCounts(sent=10, lost=2, delivered=8),
+    )
 
 
-def _tick(t: float, vessel: str, **kw: Any) -> dict[str, Any]:
-    row = {
+def _tick(t: float, vessel: str, **kw: Any) -> TickRow:
+    row: dict[str, Any] = {
         "t": t,
         "vessel": vessel,
         "phase": "APPROACH",
+        "est_x": 0.0,
+        "est_y": 0.0,
+        "est_psi": 0.0,
+        "stale": False,
+        "peer_x": 10.0,
+        "peer_y": 0.0,
+        "goal_x": 0.0,
+        "goal_y": 50.0,
+        "goal_angle": 1.5,
+        "cmd_vx": 0.0,
+        "cmd_vy": 1.0,
         "cmd_speed": 1.0,
         "cmd_backward": 0.0,
         "backend": "daqp-hier",
         "active": "orientation,barycenter",
+        "saturated": False,
+        "fallback": False,
         "note": "",
+        "merge_us": 40.0,
     }
     row.update(kw)
-    return row
+    return TickRow.from_dict(row)
 
 
 def _truth(sep: np.ndarray, motor: float) -> dict[str, np.ndarray]:
@@ -69,8 +92,8 @@ def _truth(sep: np.ndarray, motor: float) -> dict[str, np.ndarray]:
     return {"port": port, "starboard": stbd}
 
 
-def _result(ticks: list[dict[str, Any]], sep: np.ndarray, motor: float = 1.0) -> MissionResult:
-    transitions = [{"t": 0.0, "vessel": "port", "state": "APPROACH", "reason": ""}]
+def _result(ticks: list[TickRow], sep: np.ndarray, motor: float = 1.0) -> MissionResult:
+    transitions = [Transition(0.0, "port", "APPROACH", "")]
     return MissionResult(default_scenario(), _summary(), ticks, _truth(sep, motor), transitions)
 
 
