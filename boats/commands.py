@@ -171,13 +171,12 @@ def rehearse_main(args: argparse.Namespace) -> int:
     The scenario and every option are validated (:func:`boats.rehearse.check_rehearsal`)
     before anything is printed or started.
     """
-    from boats.rehearse import check_rehearsal, parse_kill, rehearse
+    from boats.rehearse import RehearsalOptions, check_rehearsal, parse_kill, rehearse
     from hqp_caging.app.cli import default_out, print_warnings
     from hqp_caging.app.outdir import check_run_dir
 
     kill = parse_kill(args.kill) if args.kill else None
-    scenario = check_rehearsal(
-        args.scenario,
+    options = RehearsalOptions(
         speedup=args.speedup,
         controller=args.controller,
         solver=args.solver,
@@ -188,6 +187,7 @@ def rehearse_main(args: argparse.Namespace) -> int:
         silences=args.silence,
         timeout_s=args.timeout,
     )
+    scenario = check_rehearsal(args.scenario, options)
     print_warnings(scenario)
     controller = args.controller or scenario.controller.kind
     out = args.out or default_out(Path("runs"), f"rehearse-{scenario.name}-{controller}")
@@ -203,20 +203,7 @@ def rehearse_main(args: argparse.Namespace) -> int:
         f"{args.command}",
         flush=True,
     )
-    result = rehearse(
-        args.scenario,
-        out,
-        speedup=args.speedup,
-        controller=args.controller,
-        solver=args.solver,
-        command=args.command,
-        seed=args.seed,
-        kill=kill,
-        gps_outages=args.gps_outage,
-        silences=args.silence,
-        timeout_s=args.timeout,
-        progress=sys.stderr,
-    )
+    result = rehearse(args.scenario, out, options, progress=sys.stderr)
     s = result.summary
     print(
         f"success={s.success} captured={s.captured} delivered={s.delivered} "

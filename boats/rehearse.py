@@ -142,18 +142,37 @@ def parse_fault(text: str, option: str, open_end: bool = True) -> tuple[str, flo
     return parts[0], t0, t1
 
 
+@dataclass(frozen=True)
+class RehearsalOptions:
+    """How a rehearsal runs (each field is the ``hqp-caging rehearse`` option of that name).
+
+    Attributes:
+        speedup: vehicle clock speed-up (> 0).
+        controller: ``"nsb"`` or ``"hqp"`` (None: the scenario's).
+        solver: HQP backend (None: the scenario's).
+        command: the nodes' command path (one of :data:`COMMANDS`).
+        seed: simulator seed (>= 0).
+        kill: (role, vehicle time [s]) at which that node gets SIGKILL.
+        gps_outages: ``ROLE:T0:T1`` faults for the simulator.
+        silences: ``ROLE:T0[:T1]`` autopilot-link cuts for the simulator.
+        timeout_s: wall-clock bound [s] (None: from the scenario's duration).
+
+    Validated against a scenario by :func:`check_rehearsal`.
+    """
+
+    speedup: float = 10.0
+    controller: str | None = None
+    solver: str | None = None
+    command: str = "setpoint"
+    seed: int = 0
+    kill: tuple[str, float] | None = None
+    gps_outages: Sequence[str] = ()
+    silences: Sequence[str] = ()
+    timeout_s: float | None = None
+
+
 def check_rehearsal(
-    scenario_path: Path | None,
-    *,
-    speedup: float = 10.0,
-    controller: str | None = None,
-    solver: str | None = None,
-    command: str = "setpoint",
-    seed: int = 0,
-    kill: tuple[str, float] | None = None,
-    gps_outages: Sequence[str] = (),
-    silences: Sequence[str] = (),
-    timeout_s: float | None = None,
+    scenario_path: Path | None, options: RehearsalOptions = RehearsalOptions()
 ) -> Scenario:
     """Validate a rehearsal's scenario and options before any process starts.
 
@@ -169,20 +188,28 @@ def check_rehearsal(
     from hqp_caging.app.cli import check_solver
 
     scenario = load_scenario(scenario_path) if scenario_path else default_scenario()
+    o = options
+    speedup, controller, command, seed, timeout_s = (
+        o.speedup,
+        o.controller,
+        o.command,
+        o.seed,
+        o.timeout_s,
+    )
     if not (math.isfinite(speedup) and speedup > 0.0):
         raise ConfigError("--speedup", speedup, "must be a finite number > 0")
     if controller is not None and controller not in ("nsb", "hqp"):
         raise ConfigError("--controller", controller, "must be nsb or hqp")
-    check_solver(solver, scenario)
+    check_solver(o.solver, scenario)
     if command not in COMMANDS:
         raise ConfigError("--command", command, f"must be one of {', '.join(COMMANDS)}")
     if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
         raise ConfigError("--seed", seed, "must be an integer >= 0")
-    if kill is not None:
-        parse_kill(f"{kill[0]}@{kill[1]}")
-    for text in gps_outages:
+    if o.kill is not None:
+        parse_kill(f"{o.kill[0]}@{o.kill[1]}")
+    for text in o.gps_outages:
         parse_fault(text, "--gps-outage", open_end=False)
-    for text in silences:
+    for text in o.silences:
         parse_fault(text, "--silence")
     if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0.0):
         raise ConfigError("--timeout", timeout_s, "must be a finite number > 0 [s]")
@@ -287,16 +314,8 @@ def _load_json(path: Path) -> dict[str, Any] | None:
 def rehearse(
     scenario_path: Path | None,
     out: Path,
+    options: RehearsalOptions = RehearsalOptions(),
     *,
-    speedup: float = 10.0,
-    controller: str | None = None,
-    solver: str | None = None,
-    command: str = "setpoint",
-    seed: int = 0,
-    kill: tuple[str, float] | None = None,
-    gps_outages: Sequence[str] = (),
-    silences: Sequence[str] = (),
-    timeout_s: float | None = None,
     progress: TextIO | None = None,
     python: str = sys.executable,
 ) -> RehearsalResult:
@@ -305,15 +324,7 @@ def rehearse(
     Args:
         scenario_path: scenario TOML (None: the built-in one).
         out: output directory.
-        speedup: vehicle clock speed-up.
-        controller: ``"nsb"`` or ``"hqp"`` (default: the scenario's).
-        solver: HQP backend (default: the scenario's).
-        command: the nodes' command path.
-        seed: simulator seed.
-        kill: (role, vehicle time [s]) at which that node gets SIGKILL.
-        gps_outages: ``ROLE:T0:T1`` faults for the simulator.
-        silences: ``ROLE:T0[:T1]`` autopilot-link cuts for the simulator.
-        timeout_s: wall-clock bound [s] (default: from the scenario's duration).
+        options: speed-up, controller, faults, time bound.
         progress: stream for progress lines.
         python: interpreter for the child processes.
 
@@ -328,37 +339,10 @@ def rehearse(
             not start, or it recorded nothing (the nodes never connected): the
             message carries the child's own error line.
     """
-    scenario = check_rehearsal(
-        scenario_path,
-        speedup=speedup,
-        controller=controller,
-        solver=solver,
-        command=command,
-        seed=seed,
-        kill=kill,
-        gps_outages=gps_outages,
-        silences=silences,
-        timeout_s=timeout_s,
-    )
+    scenario = check_rehearsal(scenario_path, options)
     staged = StagedOutput.prepare(out, "--out", what="rehearse")
     try:
-        result = _rehearse(
-            scenario,
-            scenario_path,
-            staged.path,
-            out,
-            speedup=speedup,
-            controller=controller,
-            solver=solver,
-            command=command,
-            seed=seed,
-            kill=kill,
-            gps_outages=gps_outages,
-            silences=silences,
-            timeout_s=timeout_s,
-            progress=progress,
-            python=python,
-        )
+        result = _rehearse(scenario, scenario_path, staged.path, out, options, progress, python)
         staged.commit()
     except BaseException as exc:
         shutil.rmtree(staged.path / "keys", ignore_errors=True)  # no secrets left behind
@@ -373,20 +357,20 @@ def _rehearse(
     scenario_path: Path | None,
     out: Path,
     final: Path,
-    *,
-    speedup: float,
-    controller: str | None,
-    solver: str | None,
-    command: str,
-    seed: int,
-    kill: tuple[str, float] | None,
-    gps_outages: Sequence[str],
-    silences: Sequence[str],
-    timeout_s: float | None,
+    options: RehearsalOptions,
     progress: TextIO | None,
     python: str,
 ) -> RehearsalResult:
     """:func:`rehearse` in the staging directory ``out`` (messages name ``final``)."""
+    speedup, controller, solver, command, seed = (
+        options.speedup,
+        options.controller,
+        options.solver,
+        options.command,
+        options.seed,
+    )
+    kill, timeout_s = options.kill, options.timeout_s
+    gps_outages, silences = options.gps_outages, options.silences
     keys = out / "keys"
     keys.mkdir(mode=0o700, exist_ok=True)
     link_key, signing_key = keys / "link.key", keys / "signing.key"

@@ -21,13 +21,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from boats.rehearse import rehearse
+from boats.rehearse import RehearsalOptions, rehearse
 
 
 def run(scenario: Path | None, out: Path, controller: str, speedup: float) -> dict[str, Any]:
     """One rehearsal; the summary's key figures and the wall time [s]."""
     t0 = time.monotonic()
-    res = rehearse(scenario, out, speedup=speedup, controller=controller)
+    res = rehearse(scenario, out, RehearsalOptions(speedup=speedup, controller=controller))
     s = res.summary
     return {
         "controller": controller,

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from boats.rehearse import parse_kill, rehearse
+from boats.rehearse import RehearsalOptions, parse_kill, rehearse
 from hqp_caging.app.report import FIGURES
 from hqp_caging.errors import ConfigError
 from tests.scenario_text import scenario_toml
@@ -42,7 +42,7 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
     for role in ("port", "starboard"):
         (tmp_path / "out" / role).mkdir(parents=True)
         (tmp_path / "out" / role / "node.json").write_text('{"stale": true}')
-    res = rehearse(scenario, tmp_path / "out", speedup=20.0, timeout_s=240.0)
+    res = rehearse(scenario, tmp_path / "out", RehearsalOptions(speedup=20.0, timeout_s=240.0))
     s = res.summary
     assert res.exit_codes == {"vehicle_sim": 0, "port": 0, "starboard": 0}
     assert s.captured, s.stop_reason
@@ -84,7 +84,11 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
 @pytest.mark.filterwarnings("ignore:No artists with labels")
 def test_killed_node_makes_the_peer_hold_and_stop(tmp_path: Path) -> None:
     """SIGKILL the starboard node: the port node holds and stops its boat; both stop; reported."""
-    res = rehearse(None, tmp_path, speedup=20.0, kill=("starboard", 30.0), timeout_s=240.0)
+    res = rehearse(
+        None,
+        tmp_path,
+        RehearsalOptions(speedup=20.0, kill=("starboard", 30.0), timeout_s=240.0),
+    )
     s = res.summary
     assert res.exit_codes["starboard"] == -9 and res.exit_codes["port"] == 0
     assert s.success is False
