@@ -130,9 +130,22 @@ def _add(
     """One block of eq. 2-3: ``v + alpha N_{1,k-1} J_k^+ target``; also whether alpha < 1.
 
     ``basis`` is the orthonormal row basis of the blocks added so far (not
-    extended here: see :func:`_extend`).
+    extended here: the caller extends it). The one-row pseudo-inverse and the
+    per-vessel saturation are written out (the operations of :func:`_pinv`
+    and :func:`saturation_scale` in the same order, so the same bits).
     """
-    c0, c1, c2, c3 = _pinv(rows, target)
+    if len(rows) == 1 and rows is not BARYCENTER_ROWS:
+        r0, r1, r2, r3 = rows[0]
+        s2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
+        if s2 > 0.0:
+            smin = math.sqrt(s2)
+            lam2 = 0.0 if smin >= DAMPING_EPS else (1.0 - (smin / DAMPING_EPS) ** 2) * LAM2
+            k = target[0] / (s2 + lam2)
+            c0, c1, c2, c3 = k * r0, k * r1, k * r2, k * r3
+        else:
+            c0 = c1 = c2 = c3 = 0.0
+    else:
+        c0, c1, c2, c3 = _pinv(rows, target)
     for q0, q1, q2, q3 in basis:
         d = q0 * c0 + q1 * c1 + q2 * c2 + q3 * c3
         c0 -= d * q0
@@ -140,24 +153,32 @@ def _add(
         c2 -= d * q2
         c3 -= d * q3
     v0, v1, v2, v3 = v
-    cut = False
-    if v_max is not None:
-        alpha = 1.0
-        vv = v_max * v_max
-        for ux, uy, cx, cy in ((v0, v1, c0, c1), (v2, v3, c2, c3)):
-            cc = cx * cx + cy * cy
-            if cc <= 1e-30:
-                continue
-            uc = ux * cx + uy * cy
-            slack = vv - (ux * ux + uy * uy)
-            root = (-uc + math.sqrt(uc * uc + cc * (0.0 if slack < 0.0 else slack))) / cc
-            r = 0.0 if root < 0.0 else root
-            if r < alpha:
-                alpha = r
-        if alpha < 1.0 - 1e-12:
-            cut = True
-            c0, c1, c2, c3 = alpha * c0, alpha * c1, alpha * c2, alpha * c3
-    return (v0 + c0, v1 + c1, v2 + c2, v3 + c3), cut
+    if v_max is None:
+        return (v0 + c0, v1 + c1, v2 + c2, v3 + c3), False
+    alpha = 1.0
+    vv = v_max * v_max
+    cc = c0 * c0 + c1 * c1
+    if not cc <= 1e-30:
+        uc = v0 * c0 + v1 * c1
+        slack = vv - (v0 * v0 + v1 * v1)
+        root = (-uc + math.sqrt(uc * uc + cc * (0.0 if slack < 0.0 else slack))) / cc
+        if root < alpha:
+            alpha = 0.0 if root < 0.0 else root
+    cc = c2 * c2 + c3 * c3
+    if not cc <= 1e-30:
+        uc = v2 * c2 + v3 * c3
+        slack = vv - (v2 * v2 + v3 * v3)
+        root = (-uc + math.sqrt(uc * uc + cc * (0.0 if slack < 0.0 else slack))) / cc
+        if root < alpha:
+            alpha = 0.0 if root < 0.0 else root
+    if alpha < 1.0 - 1e-12:
+        return (
+            v0 + alpha * c0,
+            v1 + alpha * c1,
+            v2 + alpha * c2,
+            v3 + alpha * c3,
+        ), True
+    return (v0 + c0, v1 + c1, v2 + c2, v3 + c3), False
 
 
 def compose(blocks: Sequence[Block], v_max: float | None = None) -> tuple[Vec, bool]:
@@ -230,24 +251,20 @@ class NSBMerger:
         # equality task or violated set-based task.
         last_set = -1
         last_any = -1
-        for k, e in enumerate(evaluations):
-            if e.kind is equality:
+        for k, (_, kind, _, _, _, violated) in enumerate(evaluations):
+            if kind is equality:
                 last_any = k
-            elif True in e.violated:
+            elif True in violated:
                 last_set = last_any = k
         directional = self.activation == "directional"
-        for k, ev in enumerate(evaluations):
+        rows: Sequence[Row]
+        target: Sequence[float]
+        for k, (name, kind, _, rows, target, violated) in enumerate(evaluations):
             if k > last_any:
                 break
-            rows: Sequence[Row]
-            target: Sequence[float]
-            if ev.kind is equality:
-                rows, target = ev.rows, ev.target
-            else:
-                violated = ev.violated
+            if kind is not equality:
                 if True not in violated:
                     continue
-                rows, target = ev.rows, ev.target
                 idx = [0] if len(violated) == 1 else [i for i, bad in enumerate(violated) if bad]
                 if directional:
                     pv, psat = v, saturated
@@ -260,7 +277,7 @@ class NSBMerger:
                         if j != n_lower - 1:
                             extend_basis(pbasis, e.rows)
                     p0, p1, p2, p3 = pv
-                    upper = ev.kind is TaskKind.UPPER
+                    upper = kind is TaskKind.UPPER
                     keep = []
                     for i in idx:
                         r0, r1, r2, r3 = rows[i]
@@ -276,7 +293,7 @@ class NSBMerger:
                 if len(idx) != len(rows):
                     rows = [rows[i] for i in idx]
                     target = [target[i] for i in idx]
-            blocks.append((ev.name, rows, target))
+            blocks.append((name, rows, target))
             v, cut = _add(v, basis, rows, target, v_max)
             saturated = saturated or cut
             if k != last_any:
