@@ -250,7 +250,8 @@ class HierarchicalProblem:
             acc = 0.0
             on = False
             for row, lo, up in bounds[start:stop]:
-                a = row[0] * v0 + row[1] * v1 + row[2] * v2 + row[3] * v3
+                r0, r1, r2, r3 = row
+                a = r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3
                 if lo == up or a >= up - tol or a <= lo + tol:
                     rows.append(row)
                     on = True
@@ -289,12 +290,15 @@ class HierarchicalProblem:
                 saturated = saturated or bool(slack[: self.n_speed].max() >= -tol)
             return worst, saturated
         sides, normals, offset = poly
-        speed = max(
-            _polygon_support(v0, v1, sides, normals), _polygon_support(v2, v3, sides, normals)
-        )
-        speed -= offset
-        worst = max(worst, speed)
-        saturated = saturated or speed >= -tol
+        # Below the apothem (with margin) no polygon row is near its bound:
+        # n_j . u <= |u|, so neither the excess nor the flag can change.
+        if top >= offset - tol:
+            speed = max(
+                _polygon_support(v0, v1, sides, normals), _polygon_support(v2, v3, sides, normals)
+            )
+            speed -= offset
+            worst = max(worst, speed)
+            saturated = saturated or speed >= -tol
         M, ub = self.M, self.ub
         for i in range(self.n_speed, n):  # backward rows
             r0, r1, r2, r3 = M[i].tolist()
@@ -417,11 +421,8 @@ def build_problem(
     equality = TaskKind.EQUALITY
     upper = TaskKind.UPPER
     start = 0
-    for ev in evaluations:
-        kind = ev.kind
-        ev_rows = ev.rows
+    for name, kind, _, ev_rows, tgt, _ in evaluations:
         m = len(ev_rows)
-        tgt = ev.target
         if kind is equality:
             lo_all += tgt
             up_all += tgt
@@ -433,7 +434,7 @@ def build_problem(
             up_all += (_INF,) * m
         task_rows += ev_rows
         stop = start + m
-        spans.append((ev.name, kind, start, stop))
+        spans.append((name, kind, start, stop))
         start = stop
     for row in task_rows:
         flat += row
