@@ -85,18 +85,23 @@ def _reduce_rows(G: FloatArray, h: FloatArray, relax: float) -> tuple[FloatArray
         G, h, norms = G[keep], h[keep], norms[keep]
     Gn = G / norms[:, None]
     hn = np.maximum(h / norms, 0.0) + relax
-    if Gn.shape[0] > 1:
+    n = Gn.shape[0]
+    if n > 1:
         # Group the rows that agree to 1e-10 (rounding may miss a pair:
-        # harmless), tightest right-hand side first in each group, and keep
-        # the first of each group.
-        key = np.round(Gn, 10)
-        order = np.lexsort((hn, *key.T[::-1]))
-        ks = key[order]
-        first = np.empty(order.size, dtype=bool)
-        first[0] = True
-        np.any(ks[1:] != ks[:-1], axis=1, out=first[1:])
-        if not first.all():
-            idx = np.sort(order[first])
+        # harmless) and keep, in row order, the one with the tightest
+        # right-hand side of each group (the earliest on a tie). Adding 0.0
+        # turns -0.0 into 0.0, so that equal keys have equal bytes.
+        key = (np.round(Gn, 10) + 0.0).tobytes()
+        width = len(key) // n
+        hs = hn.tolist()
+        best: dict[bytes, int] = {}
+        for i in range(n):
+            k = key[i * width : (i + 1) * width]
+            j = best.get(k)
+            if j is None or hs[i] < hs[j]:
+                best[k] = i
+        if len(best) < n:
+            idx = sorted(best.values())
             Gn, hn = Gn[idx], hn[idx]
     return Gn, hn
 
