@@ -258,9 +258,10 @@ _DIVERGENCE_PRIORITY = Priority.ESTIMATOR - 50
 
 def _check_finite(sim: Simulation, t: float) -> None:
     """Layer: raise StateError naming the vessel whose true state is not finite."""
+    isfinite = math.isfinite
     for name, boat in sim.boats.items():
         state = boat.vessel.state
-        if not np.all(np.isfinite(state)):
+        if not all(map(isfinite, state)):
             raise StateError(f"{name}.state", [float(x) for x in state], "vessel state non-finite")
 
 

@@ -28,6 +28,7 @@ studies, so subclasses implement their maths on plain floats
 from __future__ import annotations
 
 import enum
+import functools
 import math
 from abc import ABC, abstractmethod
 from typing import NamedTuple
@@ -134,11 +135,16 @@ def finite_vector(field: str, value: object, dim: int) -> tuple[float, ...]:
     return tuple(float(x) for x in arr)
 
 
+@functools.lru_cache(maxsize=128)
+def _scalar_gain(g: float, dim: int) -> tuple[tuple[float, ...], ...]:
+    """G I as a row tuple (shared: the tuples are immutable)."""
+    return tuple(tuple([g if i == j else 0.0 for j in range(dim)]) for i in range(dim))
+
+
 def gain_matrix(field: str, value: object, dim: int) -> tuple[tuple[float, ...], ...]:
     """Return a positive-definite gain (scalar, diagonal or full) as a row tuple."""
     if isinstance(value, float | int):
-        g = positive_scalar(field, value)
-        return tuple(tuple([g if i == j else 0.0 for j in range(dim)]) for i in range(dim))
+        return _scalar_gain(positive_scalar(field, value), dim)
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
