@@ -36,7 +36,9 @@ from hqp_caging.guidance.los import (
     PathStatus,
     ProgressMonitor,
     SpeedProfile,
+    VirtualTarget,
     los_reference,
+    point_at,
 )
 from hqp_caging.guidance.obstacles import Boundary, Circle, ClearanceReport, path_clearance
 from hqp_caging.guidance.path import Path, Pose, Projection, Segment, arc, line
@@ -64,6 +66,7 @@ __all__ = [
     "Projection",
     "Segment",
     "SpeedProfile",
+    "VirtualTarget",
     "arc",
     "barycenter_goal",
     "dubins_paths",
@@ -77,5 +80,6 @@ __all__ = [
     "plan",
     "plan_best",
     "plan_with",
+    "point_at",
     "shortest_dubins",
 ]

@@ -27,7 +27,16 @@ class GuidanceConfig:
             at ``cruise_speed_mps``, with the rope and the object in tow, that
             keeps both boats moving forward (no reversal) and on the path.
         cruise_speed_mps: planned speed of the barycenter along the path [m/s].
+        approach_speed_mps: planned barycenter speed along the approach path
+            [m/s] (no object in tow yet), >= ``arrival_speed_mps``.
         arrival_speed_mps: speed at the end of the path [m/s], <= cruise.
+        boat_speed_mps: the fastest a boat is asked to go on a turn [m/s]:
+            the planned speed on a turn of radius r is capped at
+            boat_speed_mps r / (r + formation_half_width_m) (the outer boat's
+            speed), below the boats' speed bound so that the merger keeps
+            room to correct.
+        max_lead_m: largest lead of the virtual target (the barycenter task's
+            desired point) over the closest point of the path [m].
         final_leg_m: length of the straight final leg that ends at the goal [m].
         approach_leg_m: length of the straight leg that ends at the object [m].
         slowdown_m: distance before the end of the path over which the speed
@@ -60,7 +69,10 @@ class GuidanceConfig:
 
     turning_radius_m: float = 20.0
     cruise_speed_mps: float = 0.8
+    approach_speed_mps: float = 1.2
     arrival_speed_mps: float = 0.2
+    boat_speed_mps: float = 1.2
+    max_lead_m: float = 10.0
     final_leg_m: float = 15.0
     approach_leg_m: float = 12.0
     slowdown_m: float = 12.0
@@ -77,12 +89,15 @@ class GuidanceConfig:
     heading_step_rad: float = math.pi / 12.0
     heading_max_deviation_rad: float = math.pi / 2.0
     heading_cost_m_per_rad: float = 40.0
+    goal_heading_cost_m_per_rad: float = 10.0
 
     def __post_init__(self) -> None:
         for name in (
             "turning_radius_m",
             "cruise_speed_mps",
+            "approach_speed_mps",
             "arrival_speed_mps",
+            "boat_speed_mps",
             "final_leg_m",
             "approach_leg_m",
             "slowdown_m",
@@ -97,10 +112,12 @@ class GuidanceConfig:
             require_positive(f"guidance.{name}", getattr(self, name))
         for name in (
             "formation_half_width_m",
+            "max_lead_m",
             "clearance_margin_m",
             "current_threshold_mps",
             "heading_max_deviation_rad",
             "heading_cost_m_per_rad",
+            "goal_heading_cost_m_per_rad",
         ):
             require_nonnegative(f"guidance.{name}", getattr(self, name))
         if isinstance(self.via_angles, bool) or not (
@@ -110,6 +127,12 @@ class GuidanceConfig:
         if self.arrival_speed_mps > self.cruise_speed_mps:
             raise ConfigError(
                 "guidance.arrival_speed_mps", self.arrival_speed_mps, "must be <= cruise_speed_mps"
+            )
+        if self.arrival_speed_mps > self.approach_speed_mps:
+            raise ConfigError(
+                "guidance.arrival_speed_mps",
+                self.arrival_speed_mps,
+                "must be <= approach_speed_mps",
             )
         if self.slowdown_m > self.final_leg_m:
             raise ConfigError("guidance.slowdown_m", self.slowdown_m, "must be <= final_leg_m")

@@ -53,7 +53,9 @@ __all__ = [
     "PathStatus",
     "ProgressMonitor",
     "SpeedProfile",
+    "VirtualTarget",
     "los_reference",
+    "point_at",
 ]
 
 
@@ -63,17 +65,24 @@ class SpeedProfile:
 
     Cruise speed until ``slowdown_m`` before the end, then a linear fall with
     the distance to go to the arrival speed at the end, and the arrival speed
-    past it.
+    past it. On a turn of curvature kappa the outer boat, ``half_width_m``
+    out from the barycenter's path, moves at U (1 + |kappa| half_width_m):
+    the speed is capped at ``boat_speed_mps`` / (1 + |kappa| half_width_m) so
+    that it stays within ``boat_speed_mps`` (never below the arrival speed).
 
     Attributes:
         cruise_mps: cruise speed [m/s], > 0.
         arrival_mps: speed at the end of the path [m/s], in (0, cruise].
         slowdown_m: length of the slow-down before the end [m], > 0.
+        boat_speed_mps: the fastest a boat is asked to go on a turn [m/s] (inf: no cap).
+        half_width_m: the boats' distance from the barycenter's path [m].
     """
 
     cruise_mps: float
     arrival_mps: float
     slowdown_m: float
+    boat_speed_mps: float = math.inf
+    half_width_m: float = 0.0
 
     def __post_init__(self) -> None:
         require_positive("speed.cruise_mps", self.cruise_mps)
@@ -81,19 +90,31 @@ class SpeedProfile:
         require_positive("speed.slowdown_m", self.slowdown_m)
         if self.arrival_mps > self.cruise_mps:
             raise StateError("speed.arrival_mps", self.arrival_mps, "must be <= cruise_mps")
+        if not self.boat_speed_mps > 0.0:  # inf: no cap
+            raise StateError("speed.boat_speed_mps", self.boat_speed_mps, "must be > 0")
+        require_nonnegative("speed.half_width_m", self.half_width_m)
 
     @classmethod
     def from_config(cls, config: GuidanceConfig) -> SpeedProfile:
-        """The profile of ``config``'s cruise and arrival speeds and slow-down length."""
-        return cls(config.cruise_speed_mps, config.arrival_speed_mps, config.slowdown_m)
+        """The profile of ``config``'s cruise and arrival speeds, slow-down and turn cap."""
+        return cls(
+            config.cruise_speed_mps,
+            config.arrival_speed_mps,
+            config.slowdown_m,
+            config.boat_speed_mps,
+            config.formation_half_width_m,
+        )
 
-    def speed(self, to_go_m: float) -> float:
-        """Speed [m/s] with ``to_go_m`` [m] left to the end of the path (<= 0 past it)."""
+    def speed(self, to_go_m: float, curvature: float = 0.0) -> float:
+        """Speed [m/s] with ``to_go_m`` [m] left (<= 0 past the end), on ``curvature`` [1/m]."""
         if to_go_m <= 0.0:
-            return self.arrival_mps
-        if to_go_m >= self.slowdown_m:
-            return self.cruise_mps
-        return self.arrival_mps + (self.cruise_mps - self.arrival_mps) * to_go_m / self.slowdown_m
+            u = self.arrival_mps
+        elif to_go_m >= self.slowdown_m:
+            u = self.cruise_mps
+        else:
+            u = self.arrival_mps + (self.cruise_mps - self.arrival_mps) * to_go_m / self.slowdown_m
+        cap = self.boat_speed_mps / (1.0 + abs(curvature) * self.half_width_m)
+        return max(min(u, cap), min(self.arrival_mps, u))
 
 
 @dataclass(frozen=True)
@@ -166,7 +187,7 @@ def los_reference(
     px = proj.point[0] + proj.along_track * tx
     py = proj.point[1] + proj.along_track * ty
     to_go = path.length - s_ext
-    u = profile.speed(to_go)
+    u = profile.speed(to_go, kappa)
     chi = gamma - math.atan2(e, delta)
     vx, vy = u * math.cos(chi), u * math.sin(chi)
     # the path's turn rate at the closest point, and the course's (+ line-of-sight term)
@@ -188,6 +209,62 @@ def los_reference(
         to_go=to_go,
         aim=(px + delta * tx, py + delta * ty),
     )
+
+
+def point_at(path: Path, s: float) -> tuple[float, float]:
+    """The point at arc length ``s`` [m] of ``path``, extended straight past its ends."""
+    if 0.0 <= s <= path.length:
+        return path.point(s)
+    end = 0.0 if s < 0.0 else path.length
+    x, y = path.point(end)
+    tx, ty = path.tangent(end)
+    return (x + (s - end) * tx, y + (s - end) * ty)
+
+
+class VirtualTarget:
+    """sigma_b,d(t): a point that moves along the path at the speed profile's U.
+
+    The line-of-sight reference's closest point only steers the barycenter
+    *onto* the path; along it, only the velocity feed-forward drives the
+    formation, and a formation with the rope and the object in tow delivers
+    part of a commanded velocity (drag the low-level loop does not fully
+    compensate). The virtual target is the time-parametrised reference of
+    the barycenter task (the paper's sigma_d(t) with sigma_dot_d(t)): its arc
+    length s_v advances at U(s_v) and is kept between the closest point s and
+    s + ``max_lead_m``. When the formation lags, s_v - s grows and the task's
+    gain adds Lambda (s_v - s) along the path, until the formation keeps up
+    (an along-track integral action, bounded by Lambda ``max_lead_m``); a
+    formation ahead of it pushes it on (it is never behind the closest point).
+
+    Args:
+        path: the path.
+        profile: the speed profile.
+        max_lead_m: the largest lead over the closest point [m], >= 0.
+    """
+
+    def __init__(self, path: Path, profile: SpeedProfile, max_lead_m: float) -> None:
+        self.path = path
+        self.profile = profile
+        self.max_lead_m = require_nonnegative("los.max_lead_m", max_lead_m)
+        self.s: float | None = None
+        self._t = math.nan
+
+    def update(self, t: float, closest_s: float) -> tuple[float, float]:
+        """Advance to time ``t`` [s] with the closest point at ``closest_s`` [m]; the point [m].
+
+        Raises:
+            StateError: ``t`` goes back in time.
+        """
+        if self.s is None:
+            s = closest_s
+        else:
+            if t < self._t:
+                raise StateError("virtual_target.t", t, "time went back")
+            ahead = self.path.curvature(self.s) if 0.0 <= self.s <= self.path.length else 0.0
+            s = self.s + self.profile.speed(self.path.length - self.s, ahead) * (t - self._t)
+        s = min(max(s, closest_s), closest_s + self.max_lead_m)
+        self.s, self._t = s, t
+        return point_at(self.path, s)
 
 
 class LosFollower:

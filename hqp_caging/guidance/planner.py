@@ -351,6 +351,8 @@ def plan_best(
     *,
     final_leg_m: float | None = None,
     keep_clear_before_leg: Sequence[Circle] = (),
+    cost_m_per_rad: float | None = None,
+    max_deviation_rad: float | None = None,
 ) -> PlannedPath:
     """The cheapest clear plan over approach headings around ``preferred_heading``.
 
@@ -361,6 +363,7 @@ def plan_best(
     little, a nearby one where the preferred one is blocked or would need a
     loop. Candidates whose deviation alone, plus the straight distance to the
     goal, already costs more than the best plan are not planned.
+    ``cost_m_per_rad`` and ``max_deviation_rad`` override the configuration's.
 
     Raises:
         GuidanceError: no heading gives a clear path (the preferred heading's reason).
@@ -368,10 +371,9 @@ def plan_best(
     first: GuidanceError | None = None
     best: tuple[float, PlannedPath] | None = None
     chord = math.dist(start.point, goal)
-    w = config.heading_cost_m_per_rad
-    for heading in heading_candidates(
-        preferred_heading, config.heading_step_rad, config.heading_max_deviation_rad
-    ):
+    w = config.heading_cost_m_per_rad if cost_m_per_rad is None else cost_m_per_rad
+    spread = config.heading_max_deviation_rad if max_deviation_rad is None else max_deviation_rad
+    for heading in heading_candidates(preferred_heading, config.heading_step_rad, spread):
         dev = abs(wrap_angle(heading - preferred_heading))
         if best is not None and chord + w * dev >= best[0]:
             break  # candidates come nearest first: no later one can be cheaper

@@ -30,6 +30,8 @@ POSITIVE = [
         "current_threshold_mps",
         "heading_max_deviation_rad",
         "heading_cost_m_per_rad",
+        "goal_heading_cost_m_per_rad",
+        "max_lead_m",
         "via_angles",
     )
 ]

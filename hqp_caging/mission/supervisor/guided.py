@@ -41,24 +41,29 @@ point guidance of the phase) and is tried again ``RETRY_S`` later.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Protocol
 
 from hqp_caging.control.tasks import BarycenterTask, ObstacleTask, OrientationTask, Task
 from hqp_caging.errors import GuidanceError
 from hqp_caging.guidance import (
     Circle,
+    GuidanceReference,
     LosFollower,
-    Path,
+    PathStatus,
     PlannedPath,
     Pose,
     ProgressMonitor,
     SpeedProfile,
+    VirtualTarget,
     barycenter_goal,
     formation_pose,
     goal_approach_heading,
     object_approach_heading,
     plan_best,
+    plan_with,
 )
+from hqp_caging.interfaces.geometry import wrap_angle
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor.belief import Plan
 from hqp_caging.mission.supervisor.formation import DEGENERATE_M, Tick
@@ -67,18 +72,16 @@ from hqp_caging.mission.supervisor.setup import GuidanceSetup, SupervisorSetup
 from hqp_caging.mission.supervisor.state import GuidedState, PathRecord, SupervisorState
 
 __all__ = [
-    "APPROACH_REPLAN_M",
     "RETRY_S",
     "GuidedMachine",
     "guided_plan",
     "plan_approach",
     "plan_transport",
+    "shared_point",
     "shared_pose",
     "tow_depth",
 ]
 
-#: The object this far from the approach path's end [m] calls for a new approach path.
-APPROACH_REPLAN_M = 5.0
 #: A failed plan is tried again this much later [s].
 RETRY_S = 10.0
 #: The start pose is rounded to these steps before planning [m], [rad], so that
@@ -139,8 +142,36 @@ def plan_transport(
         GuidanceError: no clear path.
     """
     heading = goal_approach_heading(goal, obj, g.current, g.config.current_threshold_mps)
-    end = barycenter_goal(goal, heading, depth_m)
-    return plan_best(g.config, start, end, heading, g.obstacles, g.boundary)
+    # a final leg that arrives from the other side of the goal costs a loop of
+    # several turning radii: every heading is tried, the current's preferred
+    best = plan_best(
+        g.config,
+        start,
+        barycenter_goal(goal, heading, depth_m),
+        heading,
+        g.obstacles,
+        g.boundary,
+        cost_m_per_rad=g.config.goal_heading_cost_m_per_rad,
+        max_deviation_rad=math.pi,
+    )
+    h = best.approach_heading
+    if abs(wrap_angle(h - heading)) < 1e-9 or depth_m <= 0.0:
+        return best
+    try:  # the object trails along the chosen leg: end the path that far past the goal
+        return plan_with(
+            g.config, start, barycenter_goal(goal, h, depth_m), h, g.obstacles, g.boundary
+        )
+    except GuidanceError:
+        return best
+
+
+def _snap(v: float, step: float) -> float:
+    return round(v / step) * step
+
+
+def shared_point(p: tuple[float, float]) -> tuple[float, float]:
+    """``p`` [m] rounded to ``SHARED_POSITION_M`` (a plan's shared input)."""
+    return (_snap(p[0], SHARED_POSITION_M), _snap(p[1], SHARED_POSITION_M))
 
 
 def shared_pose(pose: Pose) -> Pose:
@@ -149,14 +180,10 @@ def shared_pose(pose: Pose) -> Pose:
     The follower starts from the closest point of the path, so the rounding
     (at most half a step) costs nothing but a small initial cross-track error.
     """
-
-    def snap(v: float, step: float) -> float:
-        return round(v / step) * step
-
     return Pose(
-        snap(pose.x, SHARED_POSITION_M),
-        snap(pose.y, SHARED_POSITION_M),
-        snap(pose.heading, SHARED_ANGLE_RAD),
+        _snap(pose.x, SHARED_POSITION_M),
+        _snap(pose.y, SHARED_POSITION_M),
+        _snap(pose.heading, SHARED_ANGLE_RAD),
     )
 
 
@@ -194,14 +221,18 @@ def _record(
     )
 
 
-def _follower(g: GuidanceSetup, path: Path, phase: Phase) -> LosFollower:
-    """The follower of ``path``: cruise all along to the object, slowing on the goal's leg."""
+def _profile(g: GuidanceSetup, phase: Phase) -> SpeedProfile:
+    """The speed profile: the approach speed all along to the object, slowing on the goal's leg."""
     c = g.config
     if phase is Phase.TRANSPORT:
-        profile = SpeedProfile.from_config(c)
-    else:
-        profile = SpeedProfile(c.cruise_speed_mps, c.cruise_speed_mps, c.slowdown_m)
-    return LosFollower(path, c.lookahead_m, profile, window_m=c.projection_window_m)
+        return SpeedProfile.from_config(c)
+    return SpeedProfile(
+        c.approach_speed_mps,
+        c.approach_speed_mps,
+        c.slowdown_m,
+        c.boat_speed_mps,
+        c.formation_half_width_m,
+    )
 
 
 def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, replan: bool) -> bool:
@@ -209,35 +240,30 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
     s, st = m.setup, m.state
     gs, g = st.guided, s.guidance
     start = shared_pose(formation_pose(k.p))
+    anchor: tuple[float, float] | None = None
     try:
         if key[0] is Phase.TRANSPORT:
             pp = plan_transport(g, start, k.target, s.goal, tow_depth(s, k))
         else:
             obj = st.target0 if st.target0 is not None and not replan else k.target
-            if replan:  # lead the drifting object by the time to get there
-                lead = math.dist(start.point, obj) / g.config.cruise_speed_mps
-                v = k.b.target_velocity
-                obj = (obj[0] + v[0] * lead, obj[1] + v[1] * lead)
-            pp = plan_approach(g, start, obj, s.goal)
-            old, ref = gs.planned, gs.reference
-            if reason.startswith("object moved") and old is not None and ref is not None:
-                budget = (
-                    ref.to_go
-                    + g.config.turning_radius_m
-                    + math.dist(obj, old.path.point(old.path.length))
-                )
-                if pp.path.length > budget:
-                    return False  # keep the old path: the new one would loop
+            anchor = shared_point(obj)
+            pp = plan_approach(g, start, anchor, s.goal)
     except GuidanceError as exc:
         gs.retry_t = k.t + RETRY_S
         if gs.key != key:  # the previous phase's path does not serve this one
-            gs.planned = gs.follower = gs.monitor = gs.reference = None
+            gs.planned = gs.follower = gs.monitor = gs.reference = gs.virtual = None
+            gs.anchor, gs.offset = None, (0.0, 0.0)
         _record_failure(gs, k.t, key, f"{reason}; plan failed: {exc.reason}")
         gs.key = key
         return False
     gs.key, gs.planned, gs.retry_t = key, pp, math.nan
-    gs.follower = _follower(g, pp.path, key[0])
-    gs.monitor = ProgressMonitor.from_config(g.config)
+    profile = _profile(g, key[0])
+    c = g.config
+    gs.follower = LosFollower(pp.path, c.lookahead_m, profile, window_m=c.projection_window_m)
+    gs.virtual = VirtualTarget(pp.path, profile, c.max_lead_m)
+    gs.monitor = ProgressMonitor.from_config(c)
+    gs.anchor = anchor if s.caging else None
+    gs.offset = (0.0, 0.0)
     _record(gs, k.t, key, reason, replan, pp)
     return True
 
@@ -273,31 +299,76 @@ def _entry_reason(gs: GuidedState, key: tuple[Phase, int]) -> tuple[str, bool]:
 
 def _due(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> tuple[str, bool] | None:
     """The reason to plan anew at this tick, or None to keep the path."""
-    s, gs = m.setup, m.state.guided
+    gs = m.state.guided
     if gs.key != key:
         return _entry_reason(gs, key)
     if gs.planned is None:
         return ("retrying a failed plan", True) if k.t >= gs.retry_t else None
-    if not math.isnan(gs.retry_t) and k.t < gs.retry_t:
-        return None
-    if key[0] is Phase.APPROACH and s.caging and m.state.phase is Phase.APPROACH:
-        end = gs.planned.path.point(gs.planned.path.length)
-        moved = math.dist(end, k.target)
-        if moved > APPROACH_REPLAN_M and (math.isnan(gs.moved_t) or k.t >= gs.moved_t):
-            gs.moved_t = k.t + RETRY_S
-            return f"object moved {moved:.1f} m from the approach path's end", True
     return None
 
 
-def _status_reason(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> str:
-    """A re-plan reason from the follower's progress, or ""."""
-    s, gs = m.setup, m.state.guided
+@dataclass(frozen=True)
+class _Track:
+    """Where the formation is on its path at this tick, in the path's frame.
+
+    Attributes:
+        ref: the follower's reference for the (shifted) barycenter.
+        status: the progress monitor's verdict.
+        shift: what was added to the barycenter to get the followed point [m]
+            (the path frame's offset removed, the object's lateral offset added
+            on the goal's leg); the references are shifted back by it.
+        drift: the path frame's velocity [m/s] (the object's, while the
+            approach path moves with it).
+    """
+
+    ref: GuidanceReference
+    status: PathStatus
+    shift: tuple[float, float]
+    drift: tuple[float, float]
+
+
+def _track(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> _Track:
+    """Follow the path from this tick's barycenter (see :func:`guided_plan`)."""
+    s, st = m.setup, m.state
+    gs = st.guided
     assert gs.follower is not None
     assert gs.monitor is not None
-    ref = gs.follower.reference(k.bary)
-    gs.reference = ref
+    assert gs.planned is not None
+    drift = (0.0, 0.0)
+    if gs.anchor is not None and st.phase is Phase.APPROACH:
+        # the approach path moves with the object (frozen once it is in the U)
+        gs.offset = (k.target[0] - gs.anchor[0], k.target[1] - gs.anchor[1])
+        drift = k.b.target_velocity
+    ox, oy = gs.offset
+    q = (k.bary[0] - ox, k.bary[1] - oy)
+    sx, sy = -ox, -oy
+    if key[0] is Phase.TRANSPORT and s.caging:
+        w = _leg_weight(gs.planned, gs.follower.last_s, s.guidance.config.lookahead_m)
+        if w > 0.0:
+            # on the goal's leg the object, not the barycenter, is steered onto the line
+            h = gs.planned.approach_heading
+            nx, ny = -math.sin(h), math.cos(h)
+            lateral = w * ((k.target[0] - k.bary[0]) * nx + (k.target[1] - k.bary[1]) * ny)
+            q = (q[0] + lateral * nx, q[1] + lateral * ny)
+            sx, sy = sx + lateral * nx, sy + lateral * ny
+    ref = gs.follower.reference(q)
     status = gs.monitor.update(k.t, ref)
-    if m.state.phase is Phase.OVERTAKE:
+    return _Track(ref, status, (sx, sy), drift)
+
+
+def _leg_weight(pp: PlannedPath, s_last: float | None, ramp_m: float) -> float:
+    """0 before the goal's final leg, rising to 1 over ``ramp_m`` [m] into it."""
+    if s_last is None:
+        return 0.0
+    leg_start = pp.path.length - pp.final_leg.length
+    return min(max((s_last - leg_start) / ramp_m, 0.0), 1.0)
+
+
+def _status_reason(m: GuidedMachine, k: Tick, key: tuple[Phase, int], tr: _Track) -> str:
+    """A re-plan reason from the follower's progress, or ""."""
+    s, st = m.setup, m.state
+    status = tr.status
+    if st.phase is Phase.OVERTAKE:
         return ""  # runs on along the approach path's extension
     if status.off_path:
         return f"off the path by {abs(status.cross_track):.1f} m"
@@ -306,20 +377,41 @@ def _status_reason(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> str:
         return f"stalled: {status.progress:.1f} m of progress in {window:.0f} s"
     if key[0] is Phase.APPROACH and status.finished:
         return "approach path flown to its end without the object"
-    if key[0] is Phase.TRANSPORT and status.finished:
-        point = k.target if s.caging else k.bary
-        gap = math.dist(point, s.goal)
-        c = s.config
-        if gap > c.release_radius_m + c.release_pass_margin_m:
-            what = "object" if s.caging else "barycenter"
-            return f"{what} passed the goal {gap:.1f} m off, outside the release radius"
+    if key[0] is Phase.TRANSPORT:
+        return _missed(m, k)
+    return ""
+
+
+def _missed(m: GuidedMachine, k: Tick) -> str:
+    """Why the transport path must be planned anew at the goal (a miss), or "".
+
+    A miss: on the final leg (or its extension), the object (the barycenter
+    without one) has gone past the goal along the leg by more than the
+    release radius, outside the release radius plus margin.
+    """
+    s, gs = m.setup, m.state.guided
+    assert gs.planned is not None
+    assert gs.follower is not None
+    if _leg_weight(gs.planned, gs.follower.last_s, 1e-9) < 1.0:
+        return ""
+    point = k.target if s.caging else k.bary
+    h = gs.planned.approach_heading
+    past = (point[0] - s.goal[0]) * math.cos(h) + (point[1] - s.goal[1]) * math.sin(h)
+    gap = math.dist(point, s.goal)
+    c = s.config
+    if past > c.release_radius_m and gap > c.release_radius_m + c.release_pass_margin_m:
+        what = "object" if s.caging else "barycenter"
+        return f"{what} passed the goal {gap:.1f} m off, outside the release radius"
     return ""
 
 
 def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | None:
     """The plan of a moving phase following its path; None when there is no path (use point).
 
-    Plans, re-plans and records as the module docstring says.
+    Plans, re-plans and records as the module docstring says. The barycenter
+    task's desired point is the virtual target (:class:`VirtualTarget`, up to
+    ``max_lead_m`` ahead of the closest point), its rate the line-of-sight
+    velocity plus the path frame's drift.
     """
     s, st = m.setup, m.state
     gs = st.guided
@@ -329,17 +421,24 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
         _replan(m, k, key, due[0], due[1])
     if gs.planned is None or gs.follower is None:
         return None
-    why = _status_reason(m, k, key)
+    tr = _track(m, k, key)
+    why = _status_reason(m, k, key, tr)
     if why and (math.isnan(gs.retry_t) or k.t >= gs.retry_t) and _replan(m, k, key, why, True):
-        assert gs.follower is not None
-        assert gs.monitor is not None
-        gs.reference = gs.follower.reference(k.bary)
-        gs.monitor.update(k.t, gs.reference)
-    ref = gs.reference
-    assert ref is not None
-    st.reference.angle, st.reference.t = ref.orientation, k.t
+        tr = _track(m, k, key)
+    ref = gs.reference = tr.ref
+    assert gs.virtual is not None
+    vx, vy = gs.virtual.update(k.t, ref.s)
+    desired = (vx - tr.shift[0], vy - tr.shift[1])
+    velocity = (ref.velocity[0] + tr.drift[0], ref.velocity[1] + tr.drift[1])
+    # the orientation reference leads the formation's angle by at most
+    # orientation_lead_rad, as in point guidance: a reference far ahead would
+    # make the orientation task (above the barycenter) ask for large opposite
+    # velocities of the boats, which they answer by turning away from the path
+    lead = s.config.orientation_lead_rad
+    angle = wrap_angle(k.axis + max(-lead, min(lead, wrap_angle(ref.orientation - k.axis))))
+    st.reference.angle, st.reference.t = angle, k.t
     g = s.gains
-    tasks: list[Task] = safety_tasks(s, k, ref.orientation)
+    tasks: list[Task] = safety_tasks(s, k, angle)
     tasks += [
         ObstacleTask(
             center=(c.x, c.y), radius=c.radius, margin=s.guidance.config.clearance_margin_m
@@ -347,17 +446,16 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
         for c in s.guidance.obstacles
     ]
     tasks += [
-        OrientationTask(
-            desired=ref.orientation, gain=g.orientation, desired_rate=ref.orientation_rate
-        ),
-        BarycenterTask(desired=ref.point, gain=g.barycenter, desired_rate=ref.velocity),
+        OrientationTask(desired=angle, gain=g.orientation, desired_rate=ref.orientation_rate),
+        BarycenterTask(desired=desired, gain=g.barycenter, desired_rate=velocity),
     ]
+    end = gs.planned.path.point(gs.planned.path.length)
     return Plan(
         phase,
         tuple(tasks),
         limits(s, k, phase),
         k.p,
         reason=reason,
-        barycenter_goal=gs.planned.path.point(gs.planned.path.length),
-        orientation_goal=ref.orientation,
+        barycenter_goal=(end[0] - tr.shift[0], end[1] - tr.shift[1]),
+        orientation_goal=angle,
     )

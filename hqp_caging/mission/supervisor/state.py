@@ -5,7 +5,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from hqp_caging.guidance import GuidanceReference, LosFollower, PlannedPath, ProgressMonitor
+from hqp_caging.guidance import (
+    GuidanceReference,
+    LosFollower,
+    PlannedPath,
+    ProgressMonitor,
+    VirtualTarget,
+)
 from hqp_caging.interfaces.geometry import wrap_angle
 from hqp_caging.interfaces.phase import Phase
 
@@ -147,8 +153,12 @@ class GuidedState:
         monitor: its progress monitor.
         reference: the last reference the follower gave.
         retry_t: a plan failed: when to try again [s] (NaN: none failed).
-        moved_t: when to look again at an object that moved off the approach
-            path's end [s] (NaN: not yet).
+        virtual: the barycenter task's moving desired point on the path.
+        anchor: where the object was when the approach path was planned [m]
+            (None for a transport path): the approach path moves with the object.
+        offset: the path frame's displacement [m]: the object's motion since
+            the approach path was planned (frozen once the object is in the U),
+            zero for a transport path.
         records: every path planned, in order.
     """
 
@@ -158,7 +168,9 @@ class GuidedState:
     monitor: ProgressMonitor | None = None
     reference: GuidanceReference | None = None
     retry_t: float = math.nan
-    moved_t: float = math.nan
+    virtual: VirtualTarget | None = None
+    anchor: tuple[float, float] | None = None
+    offset: tuple[float, float] = (0.0, 0.0)
     records: list[PathRecord] = field(default_factory=list)
 
     @property
