@@ -72,7 +72,7 @@ class GuidanceConfig:
     approach_speed_mps: float = 1.2
     arrival_speed_mps: float = 0.2
     boat_speed_mps: float = 1.2
-    max_lead_m: float = 10.0
+    max_lead_m: float = 4.0
     final_leg_m: float = 15.0
     approach_leg_m: float = 12.0
     slowdown_m: float = 12.0
@@ -90,6 +90,7 @@ class GuidanceConfig:
     heading_max_deviation_rad: float = math.pi / 2.0
     heading_cost_m_per_rad: float = 40.0
     goal_heading_cost_m_per_rad: float = 10.0
+    approach_heading_cost_m_per_rad: float = 20.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -118,6 +119,7 @@ class GuidanceConfig:
             "heading_max_deviation_rad",
             "heading_cost_m_per_rad",
             "goal_heading_cost_m_per_rad",
+            "approach_heading_cost_m_per_rad",
         ):
             require_nonnegative(f"guidance.{name}", getattr(self, name))
         if isinstance(self.via_angles, bool) or not (

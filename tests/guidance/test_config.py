@@ -31,6 +31,7 @@ POSITIVE = [
         "heading_max_deviation_rad",
         "heading_cost_m_per_rad",
         "goal_heading_cost_m_per_rad",
+        "approach_heading_cost_m_per_rad",
         "max_lead_m",
         "via_angles",
     )

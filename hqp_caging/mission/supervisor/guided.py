@@ -126,6 +126,8 @@ def plan_approach(
         g.boundary,
         final_leg_m=g.config.approach_leg_m,
         keep_clear_before_leg=[Circle(obj[0], obj[1], g.object_radius_m)],
+        cost_m_per_rad=g.config.approach_heading_cost_m_per_rad,
+        max_deviation_rad=math.pi,
     )
 
 
