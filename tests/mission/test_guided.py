@@ -7,9 +7,10 @@ import math
 import pytest
 
 from hqp_caging.control.tasks import BarycenterTask, OrientationTask
-from hqp_caging.guidance import Path
+from hqp_caging.guidance import Path, Pose
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo
+from hqp_caging.mission.supervisor.guided import plan_transport
 from hqp_caging.mission.supervisor.setup import GuidanceSetup
 
 TARGET = (0.0, 40.0)
@@ -24,6 +25,8 @@ def belief(
     role: str = "port",
     peer_offset: tuple[float, float] = (0.0, 0.0),
     peer_phase: Phase = Phase.APPROACH,
+    target: tuple[float, float] = TARGET,
+    target_velocity: tuple[float, float] = (0.0, 0.0),
 ) -> Belief:
     """A belief of ``role`` with the formation 10 m wide at ``bary`` facing ``heading``.
 
@@ -39,7 +42,8 @@ def belief(
         own=VesselInfo(own, (0.0, 0.0), heading),
         peer=VesselInfo(peer, (0.0, 0.0), heading, phase=peer_phase),
         peer_silent_s=0.2,
-        target=TARGET,
+        target=target,
+        target_velocity=target_velocity,
     )
 
 
@@ -140,3 +144,81 @@ def test_point_guidance_plans_nothing() -> None:
     plan = sup.step(belief(0.0, (0.0, 0.0), math.pi / 2))
     assert sup.state.guided.records == []
     assert plan.barycenter_goal == TARGET
+
+
+def test_the_approach_path_moves_with_the_object() -> None:
+    """The object drifted 3 m east: the desired barycenter moves 3 m east, its rate by the drift."""
+    still = Supervisor(role="port", goal=GOAL, guidance=PLANNED, caging=True)
+    drifted = Supervisor(role="port", goal=GOAL, guidance=PLANNED, caging=True)
+    north = math.pi / 2
+    for sup in (still, drifted):
+        sup.step(belief(0.0, (0.0, 0.0), north))
+    moved = (TARGET[0] + 3.0, TARGET[1])
+    a = still.step(belief(1.0, (0.0, 1.0), north))
+    # the formation 3 m east too: in the object's frame the same place
+    b = drifted.step(belief(1.0, (3.0, 1.0), north, target=moved, target_velocity=(0.1, 0.0)))
+    ta = next(t for t in a.tasks if isinstance(t, BarycenterTask))
+    tb = next(t for t in b.tasks if isinstance(t, BarycenterTask))
+    assert float(tb.desired[0] - ta.desired[0]) == pytest.approx(3.0, abs=1e-9)
+    assert float(tb.desired[1] - ta.desired[1]) == pytest.approx(0.0, abs=1e-9)
+    assert float(tb.desired_rate[0] - ta.desired_rate[0]) == pytest.approx(0.1, abs=1e-9)
+    assert len(drifted.state.guided.records) == 1  # the same path, not a new plan
+
+
+def test_the_desired_barycenter_leads_the_closest_point_by_at_most_max_lead() -> None:
+    """A formation that does not move: the desired point runs ahead along the path, max_lead_m."""
+    sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED)
+    north = math.pi / 2
+    for t in range(20):
+        plan = sup.step(belief(float(t), (0.0, 0.0), north))
+    ref = sup.state.guided.reference
+    assert ref is not None
+    bary = next(t for t in plan.tasks if isinstance(t, BarycenterTask))
+    lead = math.dist((float(bary.desired[0]), float(bary.desired[1])), ref.point)
+    assert lead == pytest.approx(PLANNED.config.max_lead_m, abs=0.2)
+
+
+def test_on_the_goal_leg_the_object_is_steered_onto_the_line() -> None:
+    """An object 2 m left of the barycenter on the final leg shifts the desired point 2 m right."""
+    sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED, caging=True)
+    north = math.pi / 2
+    sup.step(belief(0.0, (0.0, 0.0), north))
+    sup.step(belief(1.0, (0.0, 38.0), north))
+    t = 2.0
+    while phase(sup) is not Phase.TRANSPORT and t < 10.0:  # the object caged 5.5 m behind
+        sup.step(belief(t, (0.0, 45.5), north, target=(0.0, 40.0)))
+        t += 1.0
+    assert phase(sup) is Phase.TRANSPORT
+    gs = sup.state.guided
+    assert gs.planned is not None
+    path: Path = gs.planned.path
+    s_leg = path.length - 0.5 * gs.planned.final_leg.length
+    for s in (s_leg - 20.0, s_leg - 10.0, s_leg, s_leg):  # walk the follower on to the leg
+        q, h = path.point(s), path.heading(s)
+        behind = (q[0] - 4.0 * math.cos(h), q[1] - 4.0 * math.sin(h))
+        left = (-math.sin(h), math.cos(h))
+        obj = (behind[0] + 2.0 * left[0], behind[1] + 2.0 * left[1])
+        plan = sup.step(belief(t, q, h, peer_phase=Phase.TRANSPORT, target=obj))
+        t += 1.0
+    bary = next(x for x in plan.tasks if isinstance(x, BarycenterTask))
+    off = (float(bary.desired[0]) - q[0]) * left[0] + (float(bary.desired[1]) - q[1]) * left[1]
+    assert off == pytest.approx(-2.0, abs=0.3)
+
+
+def test_the_transport_leg_avoids_a_loop_against_the_current() -> None:
+    """A current flowing back towards the start would need a loop; a shorter leg is taken.
+
+    Along its chosen heading the path ends the tow depth past the goal.
+    """
+    g = GuidanceSetup(mode="planned", current=(0.0, -0.1))  # the current flows south
+    start = Pose(0.0, 0.0, math.pi / 2)  # facing north, the goal 40 m ahead
+    pp = plan_transport(g, start, (0.0, -5.0), (0.0, 40.0), 5.0)
+    assert abs(pp.approach_heading - math.pi / 2) < math.pi / 2  # not the current's (south)
+    end = pp.path.point(pp.path.length)
+    h = pp.approach_heading
+    assert end == pytest.approx((5.0 * math.cos(h), 40.0 + 5.0 * math.sin(h)), abs=1e-6)
+    assert pp.path.length < 60.0
+    along = GuidanceSetup(mode="planned", current=(0.0, 0.1))  # the current flows north
+    assert plan_transport(along, start, (0.0, -5.0), (0.0, 40.0), 5.0).approach_heading == (
+        pytest.approx(math.pi / 2)
+    )
