@@ -7,26 +7,37 @@ progress monitor (:class:`~hqp_caging.mission.supervisor.state.GuidedState`),
 and builds the barycenter and orientation tasks from the follower's reference.
 
 * **APPROACH** (a new attempt): a path from the formation's pose to the object
-  ending on a straight leg of ``approach_leg_m`` on the heading object -> goal
-  (or a nearby one, :func:`~hqp_caging.guidance.plan_best`), keeping clear of
-  the object before that leg. The first attempt plans to the object's first
-  known position (the same for both vessels); a recapture to its tracked one.
+  ending on a straight leg of ``approach_leg_m``, its heading chosen over
+  every heading at ``approach_heading_cost_m_per_rad`` per radian of
+  deviation from the bearing object -> goal
+  (:func:`~hqp_caging.guidance.plan_best`), keeping clear of the object
+  before that leg. The first attempt plans to the object's first known
+  position (the same for both vessels); a recapture to its tracked one. The
+  path moves with the object: it is followed in the frame displaced by the
+  object's motion since the plan (its tracked position minus the planned
+  one), with the object's estimated velocity added to the rate, so that a
+  drifting object does not leave the path's end behind.
 * **OVERTAKE** follows the approach path on, along its straight extension
-  past the object.
+  past the object, the frame frozen where it was when the object entered the U.
 * **TRANSPORT** (entering it): a path from the formation's pose to the point
-  the object's tow depth past the goal, its final leg along the current
-  (:func:`~hqp_caging.guidance.goal_approach_heading`), slowing on it.
+  the object's tow depth past the goal along the final leg, the leg's heading
+  chosen over every heading at ``goal_heading_cost_m_per_rad`` per radian of
+  deviation from the current's (:func:`~hqp_caging.guidance.goal_approach_heading`),
+  slowing on it. On the final leg the object, not the barycenter, is
+  steered onto the line: the object's lateral offset from the barycenter is
+  added to the followed point (ramped in over the look-ahead distance).
 * **Re-plans**, from the formation's pose: when the progress monitor says so
-  (off the path, or stalled), when the object has moved more than
-  ``APPROACH_REPLAN_M`` from the approach path's end (tried every
-  ``RETRY_S``; the new path, to where the object will be at the cruise speed,
-  is taken only if it is no longer than the rest of the old one plus a
-  turning radius and the distance moved: closer in, the capture rules and a
-  recapture take over from a path that would loop), when the approach path
-  has been flown to its end without the object between the vessels, and when
-  the path has
-  been flown to its end without a release (the object passed the goal outside
-  the release radius). A recapture plans a new approach.
+  (off the path, or stalled), when the approach path has been flown to its
+  end without the object between the vessels, and when, on the final leg,
+  the object has gone past the goal along it by more than the release
+  radius without a release (a miss). A recapture plans a new approach.
+
+The barycenter task's desired point is a virtual target on the path
+(:class:`~hqp_caging.guidance.VirtualTarget`, at most ``max_lead_m`` ahead of
+the closest point), its rate the line-of-sight velocity; the orientation
+task's desired value is the path's tangent, led at most
+``orientation_lead_rad`` ahead of the formation's angle (as in point
+guidance), with the path's turn rate as its rate.
 
 Both vessels plan at the same phase and attempt changes from their
 synchronised beliefs (the formation's pose as each sees it, rounded to
