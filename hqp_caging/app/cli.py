@@ -170,6 +170,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"goal distance={s.final_goal_distance_m:.2f} m ({s.stop_reason})"
     )
     print(
+        f"made good: approach {s.approach_made_good_mps:.2f} m/s, "
+        f"transport {s.transport_made_good_mps:.2f} m/s"
+    )
+    print(
         f"distance {s.min_distance_m:.1f}-{s.max_distance_m:.1f} m, max commanded speed "
         f"{s.max_speed_mps:.2f} m/s, max backward speed {s.max_backward_speed_mps:.2f} m/s, "
         f"supervisor + merger tick median {s.tick_us:.0f} us (merge alone {s.merge_us:.0f} us), "

@@ -21,6 +21,7 @@ import numpy.typing as npt
 from hqp_caging._types import FloatArray
 from hqp_caging.app.scenario import Scenario
 from hqp_caging.interfaces.phase import MOVING_PHASES, Phase
+from hqp_caging.interfaces.records import ROPE_RECORD_COLUMNS
 from hqp_caging.mission.records import TickRow, Transition
 from hqp_caging.mission.supervisor import twisted
 from hqp_caging.mission.supervisor.state import PathRecord
@@ -32,6 +33,7 @@ __all__ = [
     "ObjectOutcome",
     "Replan",
     "TickSource",
+    "made_good",
     "replan_rows",
     "summarize",
 ]
@@ -103,6 +105,10 @@ class MissionSummary:
     outcome. The optional blocks are written only when set.
 
     Attributes:
+        approach_made_good_mps: speed made good on the approach [m/s] (see
+            :func:`made_good`; NaN if TRANSPORT was never reached).
+        transport_made_good_mps: speed made good on the transport [m/s] (NaN
+            without a RELEASE).
         tick_us: median wall time of one supervisor + merger tick [us].
         merge_us: median wall time of the merge alone [us].
         wall_s: wall time of the mission loop [s].
@@ -128,6 +134,8 @@ class MissionSummary:
     max_speed_mps: float
     max_backward_speed_mps: float
     max_sog_mps: float
+    approach_made_good_mps: float
+    transport_made_good_mps: float
     transitions: list[Transition]
     max_switch_gap_s: float
     tick_us: float
@@ -290,6 +298,11 @@ def summarize(
     delivered = captured and released and release_goal <= scenario.goal.radius_m
     after = sep[moving] if moving.any() else sep
     sync = _sync_gaps(transitions)
+    bary_track = np.column_stack([t_truth, bary])
+    carried = _object_track(truth.get("rope"))
+    if carried is None:  # without a rope the barycenter is what is carried
+        carried = bary_track
+    approach_mg, transport_mg = made_good(first, bary_track, carried, goal)
     fallbacks = sum(1 for r in ticks if r.fallback)
     return MissionSummary(
         scenario=scenario.name,
@@ -311,6 +324,8 @@ def summarize(
         max_speed_mps=max((r.cmd_speed for r in ticks), default=0.0),
         max_backward_speed_mps=max((r.cmd_backward for r in transport), default=0.0),
         max_sog_mps=float(max(s.max() for s in sog)),
+        approach_made_good_mps=approach_mg,
+        transport_made_good_mps=transport_mg,
         transitions=transitions,
         max_switch_gap_s=sync,
         tick_us=statistics.median(tick_us) if tick_us else math.nan,
@@ -319,6 +334,56 @@ def summarize(
         wall_s=round(wall, 3),
         realtime_factor=duration / wall if wall > 0 else math.inf,
     )
+
+
+def _object_track(rope: FloatArray | None) -> FloatArray | None:
+    """Rows ``t, x, y`` of the towed object (None without a rope record)."""
+    if rope is None or len(rope) == 0:
+        return None
+    cols = ROPE_RECORD_COLUMNS
+    return np.column_stack(
+        [rope[:, 0], rope[:, cols.index("object_x")], rope[:, cols.index("object_y")]]
+    )
+
+
+def _at(track: FloatArray, t: float) -> FloatArray:
+    """The row of ``track`` (time in column 0) at or just after ``t``, clamped to its end."""
+    k = min(int(np.searchsorted(track[:, 0], t)), len(track) - 1)
+    return np.asarray(track[k, 1:3], dtype=np.float64)
+
+
+def made_good(
+    first: Mapping[str, float],
+    bary: FloatArray,
+    carried: FloatArray,
+    goal: tuple[float, float],
+) -> tuple[float, float]:
+    """Speeds made good on the approach and on the transport [m/s].
+
+    * approach: from the formation's barycenter when APPROACH began to where
+      the carried thing (the object with a rope, else the barycenter) was when
+      TRANSPORT began, over the time between;
+    * transport: from that point to the goal, over the time from TRANSPORT to
+      the first RELEASE.
+
+    Straight-line distances over elapsed time: a detour or a stall lowers them.
+    NaN where a phase was not reached.
+
+    Args:
+        first: first time [s] each phase (by name) was entered, NaN if never.
+        bary: rows ``t, x, y`` of the true barycenter [s, m].
+        carried: rows ``t, x, y`` of what is carried [s, m].
+        goal: goal position [m].
+    """
+    t_a, t_t, t_r = first["APPROACH"], first["TRANSPORT"], first["RELEASE"]
+    if not (math.isfinite(t_a) and math.isfinite(t_t) and t_t > t_a and len(bary)):
+        return math.nan, math.nan
+    caught = _at(carried, t_t)
+    approach = float(np.hypot(*(caught - _at(bary, t_a)))) / (t_t - t_a)
+    if not (math.isfinite(t_r) and t_r > t_t):
+        return approach, math.nan
+    transport = float(np.hypot(*(np.asarray(goal) - caught))) / (t_r - t_t)
+    return approach, transport
 
 
 def _longest_run(mask: npt.NDArray[np.bool_]) -> int:

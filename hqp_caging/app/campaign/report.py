@@ -149,6 +149,8 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
                 "success_hi": hi,
                 "captured_rate": float(g["captured"].fillna(False).mean()) if n else math.nan,
                 "time_to_deliver_s": _stat(succ["time_to_deliver_s"], "median"),
+                "approach_made_good_mps": _stat(succ["approach_made_good_mps"], "median"),
+                "transport_made_good_mps": _stat(succ["transport_made_good_mps"], "median"),
                 "path_length_m": _stat(succ["path_length_m"], "median"),
                 "energy_J": _stat(succ["energy_J"], "median"),
                 "min_distance_m": _stat(ok["min_distance_m"], "min"),
@@ -233,6 +235,7 @@ def _tables(st: pd.DataFrame) -> list[str]:
             "success [95 % CI]",
             "captured",
             "time to deliver [s]",
+            "made good: approach / transport [m/s]",
             "path length [m]",
             "thrust energy [J]",
         ],
@@ -245,6 +248,7 @@ def _tables(st: pd.DataFrame) -> list[str]:
                 f"[{100 * r.success_lo:.1f}, {100 * r.success_hi:.1f}]",
                 f"{100 * r.captured_rate:.1f} %",
                 _f(r.time_to_deliver_s),
+                f"{_f(r.approach_made_good_mps, 2)} / {_f(r.transport_made_good_mps, 2)}",
                 _f(r.path_length_m),
                 _f(r.energy_J, 0),
             ]
@@ -253,7 +257,9 @@ def _tables(st: pd.DataFrame) -> list[str]:
     )
     lines += [
         "",
-        "Time, path (both boats) and energy: medians over the successful runs. "
+        "Time, speeds made good (straight-line distance over the phase's time: the "
+        "barycenter to the object's position at capture, then that point to the goal), "
+        "path (both boats) and energy: medians over the successful runs. "
         "Failed runs (error, timeout, crashed) count as unsuccessful.",
         "",
         "## Constraints",

@@ -40,6 +40,8 @@ def _summary(controller: str = "hqp", solver: str = "daqp-hier") -> MissionSumma
         max_speed_mps=1.6,
         max_backward_speed_mps=0.3,
         max_sog_mps=1.4,
+        approach_made_good_mps=0.8,
+        transport_made_good_mps=0.6,
         transitions=[],
         max_switch_gap_s=0.0,
         tick_us=100.0,
