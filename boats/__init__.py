@@ -20,8 +20,7 @@ vehicle simulator nor the simulator it runs on.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from hqp_caging._lazy import lazy_getattr
 
 _LAZY = {
     "CommandEvent": "boats.driver",
@@ -68,11 +67,4 @@ _LAZY = {
 __all__ = sorted(_LAZY)
 
 
-def __getattr__(name: str) -> Any:
-    """Load a lazily exported name from its module."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'boats' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _LAZY)

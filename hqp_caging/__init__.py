@@ -24,9 +24,9 @@ no QP solver, numba, scipy, pydantic or matplotlib.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from hqp_caging._lazy import lazy_getattr
 from hqp_caging.errors import ConfigError, HqpCagingError, SolverError, StateError
 
 if TYPE_CHECKING:
@@ -80,11 +80,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    """Load a lazily exported name from its layer."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'hqp_caging' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _LAZY)

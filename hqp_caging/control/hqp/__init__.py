@@ -7,8 +7,9 @@ no QP solver.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from hqp_caging._lazy import lazy_getattr
 
 if TYPE_CHECKING:
     from hqp_caging.control.hqp.backends import (
@@ -52,11 +53,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
-    """Load a lazily exported name from its module."""
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'hqp_caging.control.hqp' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_getattr(__name__, _LAZY)
