@@ -14,6 +14,7 @@ Integer-valued floats are stored as floats.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields
 
 from hqp_caging.errors import (
@@ -165,7 +166,7 @@ class SupervisorConfig:
             )
         object.__setattr__(self, "no_backward_phases", tuple(names))
 
-    @property
+    @functools.cached_property
     def backward_bounded(self) -> frozenset[Phase]:
         """The phases in which the no-backward-motion bound is on."""
         return frozenset(Phase[n] for n in self.no_backward_phases)

@@ -37,15 +37,15 @@ class VesselInfo:
 
     def invalid_field(self, name: str) -> str | None:
         """``name.field`` of the first non-finite number of this record, or None."""
-        values = {
-            "position": self.position,
-            "velocity": self.velocity,
-            "heading": (self.heading,),
-            "age_s": (self.age_s,),
-        }
-        for key, numbers in values.items():
-            if not all(math.isfinite(x) for x in numbers):
-                return f"{name}.{key}"
+        isfinite = math.isfinite
+        if not all(map(isfinite, self.position)):
+            return f"{name}.position"
+        if not all(map(isfinite, self.velocity)):
+            return f"{name}.velocity"
+        if not isfinite(self.heading):
+            return f"{name}.heading"
+        if not isfinite(self.age_s):
+            return f"{name}.age_s"
         return None
 
 
@@ -87,9 +87,9 @@ class Belief:
             return bad
         if math.isnan(self.peer_silent_s) or self.peer_silent_s == -math.inf:
             return "peer_silent_s"
-        if not all(math.isfinite(x) for x in self.target):
+        if not all(map(math.isfinite, self.target)):
             return "target"
-        if not all(math.isfinite(x) for x in self.target_velocity):
+        if not all(map(math.isfinite, self.target_velocity)):
             return "target_velocity"
         return None
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hqp_caging._types import FloatArray
-from hqp_caging.interfaces.geometry import PORT, STARBOARD, formation_angle
+from hqp_caging.interfaces.geometry import Vec4, wrap_angle
 from hqp_caging.mission.supervisor.belief import Belief
 from hqp_caging.mission.supervisor.setup import SupervisorSetup
 
@@ -50,6 +50,7 @@ class Tick:
         d: p_starboard - p_port [m].
         r: |d| [m].
         axis: the formation's advancing direction, d rotated by +90 deg [rad].
+        q: ``p`` as four floats [m].
     """
 
     b: Belief
@@ -59,6 +60,7 @@ class Tick:
     d: tuple[float, float]
     r: float
     axis: float
+    q: Vec4
 
     @property
     def t(self) -> float:
@@ -78,33 +80,45 @@ def stack(b: Belief, setup: SupervisorSetup) -> tuple[FloatArray, tuple[float, f
     most ``peer_extrapolation_max_s``); without a peer, the own state stands
     for it. Never raises on non-finite numbers.
     """
+    q, headings = _stacked(b, setup)
+    return np.array(q), headings
+
+
+def _stacked(b: Belief, setup: SupervisorSetup) -> tuple[Vec4, tuple[float, float]]:
+    """:func:`stack` with the positions as four floats [m] and headings [rad]."""
     own = b.own.position
     peer = b.peer.position if b.peer is not None else own
     if b.peer is not None and b.peer.age_s > 0.0:  # extrapolate the peer's report
         age = min(b.peer.age_s, setup.tuning.peer_extrapolation_max_s)
         peer = (peer[0] + b.peer.velocity[0] * age, peer[1] + b.peer.velocity[1] * age)
-    pp, ps = (own, peer) if setup.is_port else (peer, own)
     peer_heading = b.peer.heading if b.peer is not None else b.own.heading
-    headings = (b.own.heading, peer_heading) if setup.is_port else (peer_heading, b.own.heading)
-    return np.array([pp[0], pp[1], ps[0], ps[1]]), headings
+    if setup.is_port:
+        q = (float(own[0]), float(own[1]), float(peer[0]), float(peer[1]))
+        return q, (b.own.heading, peer_heading)
+    q = (float(peer[0]), float(peer[1]), float(own[0]), float(own[1]))
+    return q, (peer_heading, b.own.heading)
 
 
 def observe(b: Belief, setup: SupervisorSetup) -> Tick:
     """The tick of belief ``b`` (finite) on the vessel of ``setup``."""
-    p, headings = stack(b, setup)
-    d = p[STARBOARD] - p[PORT]
+    q, headings = _stacked(b, setup)
+    x0, y0, x1, y1 = q
+    dx, dy = x1 - x0, y1 - y0
     return Tick(
         b=b,
-        p=p,
+        p=np.array(q),
         headings=headings,
-        bary=(0.5 * (p[0] + p[2]), 0.5 * (p[1] + p[3])),
-        d=(float(d[0]), float(d[1])),
-        r=float(np.hypot(d[0], d[1])),
-        axis=formation_angle(p),
+        bary=(0.5 * (x0 + x1), 0.5 * (y0 + y1)),
+        d=(dx, dy),
+        r=float(np.hypot(dx, dy)),
+        axis=wrap_angle(math.atan2(dy, dx) + math.pi / 2.0),
+        q=q,
     )
 
 
-def twisted(p: FloatArray, port_heading: float, starboard_heading: float, margin: float) -> bool:
+def twisted(
+    p: FloatArray | Vec4, port_heading: float, starboard_heading: float, margin: float
+) -> bool:
     """True when each vessel sees the other on the wrong side of its own heading.
 
     The rope is attached at the sterns: it twists when the starboard vessel
@@ -115,7 +129,7 @@ def twisted(p: FloatArray, port_heading: float, starboard_heading: float, margin
     return cross_value(p, port_heading) > margin and cross_value(p, starboard_heading) > margin
 
 
-def cross_value(p: FloatArray, port_heading: float) -> float:
+def cross_value(p: FloatArray | Vec4, port_heading: float) -> float:
     """Lateral coordinate of the starboard vessel in the port vessel's frame [m].
 
     Negative when the starboard vessel is on the port's right (healthy), positive
@@ -180,11 +194,11 @@ def escape_margin(
     :func:`cage_margin` it does not assume the U stays within the vessels'
     span, which it does not in turns, when the bight swings outward.
     """
-    p, headings, off = k.p, k.headings, stern_offset_m
-    spx = float(p[0]) - off * math.cos(headings[0])
-    spy = float(p[1]) - off * math.sin(headings[0])
-    ssx = float(p[2]) - off * math.cos(headings[1])
-    ssy = float(p[3]) - off * math.sin(headings[1])
+    p, headings, off = k.q, k.headings, stern_offset_m
+    spx = p[0] - off * math.cos(headings[0])
+    spy = p[1] - off * math.sin(headings[0])
+    ssx = p[2] - off * math.cos(headings[1])
+    ssy = p[3] - off * math.sin(headings[1])
     dx, dy = ssx - spx, ssy - spy
     r = math.hypot(dx, dy)
     front = -math.inf

@@ -114,7 +114,7 @@ class Supervisor:
         and the plan is a stop.
         """
         st = self._state
-        if st.target0 is None and all(math.isfinite(x) for x in b.target):
+        if st.target0 is None and all(map(math.isfinite, b.target)):
             st.target0 = b.target
         bad = b.invalid_field()
         if bad is not None:
@@ -204,7 +204,7 @@ class Supervisor:
     def _check_twist(self, k: Tick) -> str:
         """EMERGENCY once the vessels are crossed for ``twist_confirm_ticks``; resume untwisted."""
         st, ev = self._state, self._state.evidence
-        is_twisted = twisted(k.p, k.headings[0], k.headings[1], self._setup.config.cross_margin_m)
+        is_twisted = twisted(k.q, k.headings[0], k.headings[1], self._setup.config.cross_margin_m)
         ev.twist_ticks = ev.twist_ticks + 1 if is_twisted else 0
         if st.phase in MOVING_PHASES and ev.twist_ticks >= self._setup.tuning.twist_confirm_ticks:
             st.interrupted.append(st.phase)
