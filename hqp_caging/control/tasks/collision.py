@@ -34,7 +34,7 @@ class CollisionTask(SetTask):
         name: str = "collision",
     ) -> None:
         super().__init__(name, 1, TaskKind.LOWER, bound, gain)
-        self.fallback = check_fallback(f"{name}.fallback", fallback)
+        self.fallback = check_fallback(name, fallback)
 
     def value(self, q: Vec4) -> tuple[float]:
         """Separation r [m]."""

@@ -32,7 +32,7 @@ class DistanceTask(SetTask):
         name: str = "distance",
     ) -> None:
         super().__init__(name, 1, TaskKind.UPPER, bound, gain)
-        self.fallback = check_fallback(f"{name}.fallback", fallback)
+        self.fallback = check_fallback(name, fallback)
 
     def value(self, q: Vec4) -> tuple[float]:
         """Separation r [m]."""

@@ -11,17 +11,23 @@ from hqp_caging.interfaces.geometry import SEPARATION_EPS, Vec4
 __all__ = ["check_fallback", "separation_row", "separation_value"]
 
 
-def check_fallback(field: str, fallback: object) -> tuple[float, float]:
-    """Validate and normalise a fallback direction (2 finite numbers, not zero)."""
+def check_fallback(name: str, fallback: object) -> tuple[float, float]:
+    """Validate and normalise task ``name``'s fallback direction (2 finite numbers, not zero)."""
     if fallback is None:
         return (1.0, 0.0)
+    if type(fallback) is tuple and len(fallback) == 2:
+        fx, fy = fallback
+        if type(fx) is float and type(fy) is float:  # what the supervisor passes every tick
+            n = math.hypot(fx, fy)
+            if math.isfinite(n) and n != 0.0:
+                return (fx / n, fy / n)
     try:
         fx, fy = (float(c) for c in fallback)  # type: ignore[attr-defined]
     except (TypeError, ValueError) as exc:
-        raise ConfigError(field, fallback, "must be two numbers") from exc
+        raise ConfigError(f"{name}.fallback", fallback, "must be two numbers") from exc
     n = math.hypot(fx, fy)
     if not math.isfinite(n) or n == 0.0:
-        raise ConfigError(field, fallback, "must be a finite non-zero vector")
+        raise ConfigError(f"{name}.fallback", fallback, "must be a finite non-zero vector")
     return (fx / n, fy / n)
 
 

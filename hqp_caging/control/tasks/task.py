@@ -141,6 +141,33 @@ def _scalar_gain(g: float, dim: int) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple([g if i == j else 0.0 for j in range(dim)]) for i in range(dim))
 
 
+def _plain_vector(value: object, dim: int) -> tuple[float, ...] | None:
+    """``value`` as ``dim`` floats if it is a finite float or a tuple of them, else None."""
+    if type(value) is float:
+        return (value,) * dim if math.isfinite(value) else None
+    if type(value) is tuple and len(value) == dim:
+        for v in value:
+            if type(v) is not float or not math.isfinite(v):
+                return None
+        return value
+    return None
+
+
+def _plain_positive(value: object) -> float | None:
+    """``value`` if it is a float in (0, inf), else None."""
+    if type(value) is float and 0.0 < value < math.inf:
+        return value
+    return None
+
+
+@functools.lru_cache(maxsize=128)
+def _gain_diagonal(gain: tuple[tuple[float, ...], ...]) -> tuple[float, ...] | None:
+    """The diagonal of a gain matrix if it is diagonal, else None (shared: immutable)."""
+    dim = len(gain)
+    diagonal = all(gain[i][j] == 0.0 for i in range(dim) for j in range(dim) if i != j)
+    return tuple(gain[i][i] for i in range(dim)) if diagonal else None
+
+
 def gain_matrix(field: str, value: object, dim: int) -> tuple[tuple[float, ...], ...]:
     """Return a positive-definite gain (scalar, diagonal or full) as a row tuple."""
     if isinstance(value, float | int):
@@ -229,11 +256,19 @@ class EqualityTask(Task):
     ) -> None:
         super().__init__(name)
         self.dim = dim
-        self.gain = gain_matrix(f"{name}.gain", gain, dim)
-        self.desired = finite_vector(f"{name}.desired", desired, dim)
-        self.desired_rate = finite_vector(f"{name}.desired_rate", desired_rate, dim)
-        diagonal = all(self.gain[i][j] == 0.0 for i in range(dim) for j in range(dim) if i != j)
-        self._gain_diag = tuple(self.gain[i][i] for i in range(dim)) if diagonal else None
+        # Plain floats (what the supervisor passes every tick) are checked without
+        # building the error messages' field names; anything else takes the general path.
+        g = _plain_positive(gain)
+        self.gain = (
+            _scalar_gain(g, dim) if g is not None else gain_matrix(f"{name}.gain", gain, dim)
+        )
+        des = _plain_vector(desired, dim)
+        self.desired = des if des is not None else finite_vector(f"{name}.desired", desired, dim)
+        rate = _plain_vector(desired_rate, dim)
+        self.desired_rate = (
+            rate if rate is not None else finite_vector(f"{name}.desired_rate", desired_rate, dim)
+        )
+        self._gain_diag = _gain_diagonal(self.gain)
         self._no_violation = (False,) * dim
 
     def error(self, q: Vec4) -> tuple[float, ...]:
@@ -284,14 +319,18 @@ class SetTask(Task):
             raise ConfigError(f"{name}.kind", kind, "a set-based task needs an upper/lower bound")
         self.dim = dim
         self.kind = kind
-        try:
-            b = float(bound)
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{name}.bound", bound, "must be a number") from exc
-        if not math.isfinite(b):
-            raise ConfigError(f"{name}.bound", bound, "must be finite")
+        if type(bound) is float and math.isfinite(bound):
+            b = bound
+        else:
+            try:
+                b = float(bound)
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f"{name}.bound", bound, "must be a number") from exc
+            if not math.isfinite(b):
+                raise ConfigError(f"{name}.bound", bound, "must be finite")
         self.bound = b
-        self.gain = positive_scalar(f"{name}.gain", gain)
+        g = _plain_positive(gain)
+        self.gain = g if g is not None else positive_scalar(f"{name}.gain", gain)
 
     def evaluate_at(self, q: Vec4) -> TaskEvaluation:
         """Evaluate at ``q`` [m]: target = lambda (bound - sigma) per row."""
