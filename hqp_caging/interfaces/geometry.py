@@ -108,10 +108,13 @@ def as_vec4(p: object, field: str = "p") -> Vec4:
     Raises:
         StateError: if ``p`` is not 4 finite numbers.
     """
-    try:
-        x0, x1, x2, x3 = (float(c) for c in p)  # type: ignore[attr-defined]
-    except (TypeError, ValueError) as exc:
-        raise StateError(field, p, "expected 4 coordinates [x_p, y_p, x_s, y_s]") from exc
+    if type(p) is np.ndarray and p.shape == (4,) and p.dtype.kind == "f":
+        x0, x1, x2, x3 = p.tolist()  # the same floats as float() of each entry
+    else:
+        try:
+            x0, x1, x2, x3 = (float(c) for c in p)  # type: ignore[attr-defined]
+        except (TypeError, ValueError) as exc:
+            raise StateError(field, p, "expected 4 coordinates [x_p, y_p, x_s, y_s]") from exc
     if not (math.isfinite(x0) and math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3)):
         raise StateError(field, p, "coordinates must be finite")
     return (x0, x1, x2, x3)

@@ -82,8 +82,9 @@ class TargetTracker:
         dt = t - self.t
         if dt <= 0.0:
             return False
-        f = np.eye(4)
-        f[0, 2] = f[1, 3] = dt
+        f = np.array(
+            [[1.0, 0.0, dt, 0.0], [0.0, 1.0, 0.0, dt], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+        )
         q = self.accel_psd
         q11, q12, q22 = q * dt**3 / 3.0, q * dt**2 / 2.0, q * dt
         qm = np.array(
@@ -91,7 +92,7 @@ class TargetTracker:
         )
         xp = f @ self.x
         pp = f @ self.cov @ f.T + qm
-        s = pp[:2, :2] + r * np.eye(2)
+        s = pp[:2, :2] + np.array([[r, 0.0], [0.0, r]])  # + r I
         gain = pp[:, :2] @ np.linalg.inv(s)
         self.x = xp + gain @ (np.array([x, y]) - xp[:2])
         self.cov = pp - gain @ pp[:2, :]
@@ -102,9 +103,11 @@ class TargetTracker:
     def position(self, t: float) -> tuple[float, float]:
         """Estimated position at ``t`` [s] [m] (extrapolated at most ``max_extrapolation_s``)."""
         h = min(max(t - self.t, 0.0), self.max_extrapolation_s) if self.has_fix else 0.0
-        return (float(self.x[0] + self.x[2] * h), float(self.x[1] + self.x[3] * h))
+        x, y, vx, vy = self.x.tolist()
+        return (x + vx * h, y + vy * h)
 
     @property
     def velocity(self) -> tuple[float, float]:
         """Estimated velocity over ground (east, north) [m/s]."""
-        return (float(self.x[2]), float(self.x[3]))
+        _, _, vx, vy = self.x.tolist()
+        return (vx, vy)
