@@ -12,7 +12,8 @@ Figures reproduce the paper's Figures 8-11 from a :class:`MissionResult`:
 
 matplotlib is imported only to draw. :class:`FigureWorker` draws in a child
 process started before the mission, so that importing matplotlib and
-rendering overlap the mission and the other outputs.
+rendering overlap the mission and the other outputs; with a second core, that
+child draws half of the figures in a forked helper.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from __future__ import annotations
 import csv
 import math
 import multiprocessing
-from collections.abc import Sequence
+import os
+from collections.abc import Collection, Sequence
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
@@ -119,18 +121,55 @@ def _pyplot() -> Any:
     return plt
 
 
-def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Path]:
-    """Write the four figures into ``out``; returns their paths."""
+def write_figures(
+    result: MissionResult, out: Path, title: str = "", only: Collection[str] | None = None
+) -> list[Path]:
+    """Write the four figures (those of the file names :data:`FIGURES` in ``only``) into ``out``.
+
+    Returns their paths, in the order of :data:`FIGURES`.
+    """
+    want = set(FIGURES if only is None else only)
+    unknown = want - set(FIGURES)
+    if unknown:
+        raise OutputError("figures", f"unknown figures {sorted(unknown)}")
     plt = _pyplot()
+    series = mission_series(result)
+    paths: list[Path] = []
+    tag = title or f"{result.summary.controller.upper()} - {result.scenario.name}"
+
+    if "paths.png" in want:
+        paths.append(_paths_figure(plt, result, series, out / "paths.png", tag))
+    for name, ylabel, fname, fig_no in (
+        ("barycenter_error", "barycenter error [m]", "barycenter_error.png", 9),
+        ("orientation_error", "orientation error [deg]", "orientation_error.png", 10),
+    ):
+        if fname not in want:
+            continue
+        fig, ax = plt.subplots(figsize=(6.4, 3.2))
+        ax.plot(series["t"], series[name], color="k", lw=1.2)
+        _mark_phases(ax, result.transitions)
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(
+            f"{ylabel.split(' [')[0].capitalize()} (paper Fig. {fig_no}) - {tag}", fontsize=10
+        )
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+        paths.append(_save(fig, out / fname))
+    if "distance.png" in want:
+        paths.append(_distance_figure(plt, result, series, out / "distance.png", tag))
+    return paths
+
+
+def _paths_figure(
+    plt: Any, result: MissionResult, series: dict[str, Any], path: Path, tag: str
+) -> Path:
+    """The paths figure (paper Fig. 8) written to ``path``."""
     from matplotlib.patches import Circle
 
-    series = mission_series(result)
     scn = result.scenario
     target = scn.local(scn.target)
     goal = scn.local(scn.goal)
-    paths: list[Path] = []
-    tag = title or f"{result.summary.controller.upper()} - {scn.name}"
-
     fig, ax = plt.subplots(figsize=(6.4, 6.0))
     for role, color in (("port", "tab:red"), ("starboard", "tab:green")):
         arr = result.truth[role]
@@ -176,24 +215,14 @@ def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Pat
     ax.set_title(f"Paths (paper Fig. 8) - {tag}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    paths.append(_save(fig, out / "paths.png"))
+    return _save(fig, path)
 
-    for name, ylabel, fname, fig_no in (
-        ("barycenter_error", "barycenter error [m]", "barycenter_error.png", 9),
-        ("orientation_error", "orientation error [deg]", "orientation_error.png", 10),
-    ):
-        fig, ax = plt.subplots(figsize=(6.4, 3.2))
-        ax.plot(series["t"], series[name], color="k", lw=1.2)
-        _mark_phases(ax, result.transitions)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(ylabel)
-        ax.set_title(
-            f"{ylabel.split(' [')[0].capitalize()} (paper Fig. {fig_no}) - {tag}", fontsize=10
-        )
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
-        paths.append(_save(fig, out / fname))
 
+def _distance_figure(
+    plt: Any, result: MissionResult, series: dict[str, Any], path: Path, tag: str
+) -> Path:
+    """The inter-vessel distance figure (paper Fig. 11) written to ``path``."""
+    scn = result.scenario
     sup = scn.supervisor
     fig, ax = plt.subplots(figsize=(6.4, 3.2))
     ax.plot(series["t"], series["distance"], color="k", lw=1.2, label="distance")
@@ -214,8 +243,7 @@ def write_figures(result: MissionResult, out: Path, title: str = "") -> list[Pat
     ax.set_title(f"Distance (paper Fig. 11) - {tag}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    paths.append(_save(fig, out / "distance.png"))
-    return paths
+    return _save(fig, path)
 
 
 def _draw_guidance(ax: Any, result: MissionResult) -> None:
@@ -258,6 +286,43 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
+#: How the figures are shared between two drawing processes (about equal drawing times).
+_FIGURE_SHARES = (("paths.png", "barycenter_error.png"), ("orientation_error.png", "distance.png"))
+
+
+def _draw_shared(result: MissionResult, out: Path) -> list[str]:
+    """Draw the figures, half of them in a forked helper when there is a second core.
+
+    Raises:
+        OutputError: the helper failed.
+    """
+    if (os.cpu_count() or 1) < 2:
+        return [str(p) for p in write_figures(result, out)]
+    read_fd, write_fd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # the helper: draw the second share, report, leave without cleanup
+        os.close(read_fd)
+        status = 0
+        try:
+            names = [str(p) for p in write_figures(result, out, only=_FIGURE_SHARES[1])]
+            message = "\n".join(names)
+        except Exception as exc:  # reported to the drawing process, which raises
+            message, status = f"error: {type(exc).__name__}: {exc}", 1
+        with os.fdopen(write_fd, "w") as fh:
+            fh.write(message)
+        os._exit(status)
+    os.close(write_fd)
+    try:
+        mine = [str(p) for p in write_figures(result, out, only=_FIGURE_SHARES[0])]
+    finally:
+        with os.fdopen(read_fd) as fh:
+            answer = fh.read()
+        os.waitpid(pid, 0)
+    if answer.startswith("error: ") or not answer:
+        raise OutputError("figures", answer[len("error: ") :] or "the helper drew nothing")
+    return mine + answer.split("\n")
+
+
 def _draw_in_child(conn: Connection) -> None:
     """Child of :class:`FigureWorker`: import matplotlib, then draw what the parent sends."""
     try:
@@ -266,7 +331,7 @@ def _draw_in_child(conn: Connection) -> None:
         if job is None:
             return
         result, out = job
-        conn.send([str(p) for p in write_figures(result, out)])
+        conn.send(_draw_shared(result, out))
     except Exception as exc:  # reported to the parent, which raises
         conn.send(f"{type(exc).__name__}: {exc}")
     finally:

@@ -11,10 +11,11 @@ import pytest
 from mcap.reader import make_reader
 
 from hqp_caging.app.cli import main
-from hqp_caging.app.report import FIGURES, mission_series, write_outputs
+from hqp_caging.app.report import FIGURES, mission_series, write_figures, write_outputs
 from hqp_caging.app.results import MissionResult
 from hqp_caging.app.runner import run_mission
 from hqp_caging.app.scenario import Scenario, default_scenario, parse_scenario
+from hqp_caging.errors import OutputError
 from hqp_caging.mission.records import TICK_COLUMNS
 
 SUMMARY_KEYS = {
@@ -107,6 +108,15 @@ def test_silent_peer_makes_the_other_hold_and_the_mission_report_it() -> None:
     # while holding, the port vessel's commands are slow returns to its hold point
     held = [r for r in res.ticks if r.vessel == "port" and r.phase == "HOLD"]
     assert max(r.cmd_speed for r in held) <= 0.5 * 1.5 + 1e-9
+
+
+def test_write_figures_draws_only_the_named_ones(run: MissionResult, tmp_path: Path) -> None:
+    """``only`` selects figures by file name, returned in the order of FIGURES."""
+    paths = write_figures(run, tmp_path, only=("distance.png", "paths.png"))
+    assert [p.name for p in paths] == ["paths.png", "distance.png"]
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["distance.png", "paths.png"]
+    with pytest.raises(OutputError, match="unknown figures"):
+        write_figures(run, tmp_path, only=("paths",))
 
 
 def test_outputs_are_written_and_readable(run: MissionResult, tmp_path: Path) -> None:
