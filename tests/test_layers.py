@@ -220,4 +220,5 @@ def test_imports_stay_light(statement: str, forbidden: tuple[str, ...]) -> None:
 
 def test_light_import_check_sees_heavy_modules() -> None:
     """The subprocess check does see a heavy module when one is loaded."""
-    assert "daqp" in _matching(_loaded_after("import hqp_caging.control.hqp.merger"), HEAVY)
+    loaded = _loaded_after("import hqp_caging.control.hqp.backends.qpsolvers_backend")
+    assert "qpsolvers" in _matching(loaded, HEAVY)

@@ -71,7 +71,7 @@ from pydantic import (
 
 from hqp_caging.control.hqp.speed import SpeedBound, SpeedModel
 from hqp_caging.control.merger import DEFAULT_BACKEND
-from hqp_caging.errors import ConfigError, GuidanceError
+from hqp_caging.errors import ConfigError, GuidanceError, UnknownBackendError
 from hqp_caging.guidance import Boundary, Circle, GuidanceConfig, formation_pose
 from hqp_caging.guidance import Pose as PathPose
 from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE, WGS84_SEMI_MAJOR_M, GeoOrigin
@@ -841,15 +841,16 @@ def _check_drift(scn: Scenario) -> None:
 
 
 def _check_solver(scn: Scenario) -> None:
-    from hqp_caging.control.hqp.backends import available_backends
+    from hqp_caging.control.hqp.backends import available_backends, get_spec
 
-    avail = available_backends()
-    if scn.controller.solver not in avail:
+    try:
+        get_spec(scn.controller.solver)  # lists (and loads) every backend only if unknown
+    except UnknownBackendError:
         raise ConfigError(
             "controller.solver",
             scn.controller.solver,
-            "unknown solver backend; available: " + ", ".join(avail),
-        )
+            "unknown solver backend; available: " + ", ".join(available_backends()),
+        ) from None
     if scn.controller.speed_model == "cone" and scn.controller.solver != "clarabel-cone":
         raise ConfigError("controller.speed_model", "cone", "needs solver = 'clarabel-cone'")
 

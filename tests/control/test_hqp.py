@@ -20,7 +20,12 @@ from hqp_caging.control.hqp.backends.daqp_hier import (
     sense_and_breaks,
     without_zero_rows,
 )
-from hqp_caging.control.hqp.backends.registry import _REGISTRY
+from hqp_caging.control.hqp.backends.registry import (
+    _PROVIDERS,
+    _REGISTRY,
+    register_provider,
+    registered_backends,
+)
 from hqp_caging.control.hqp.problem import HierarchicalProblem, speed_polygon
 from hqp_caging.control.hqp.solver import HierarchySolution
 from hqp_caging.control.hqp.speed import SpeedBound
@@ -304,6 +309,31 @@ def fake_backends() -> Iterator[None]:
     yield
     for name in ("broken", "liar"):
         _REGISTRY.pop(name)
+
+
+def test_provider_registers_on_first_need_and_yields_to_earlier_names() -> None:
+    """A provider runs once, at the first listing or miss; earlier names keep their spec."""
+    calls: list[int] = []
+    mine = BackendSpec("lazy-mine", partial(_Broken, "lazy-mine"), lambda: True, "mine")
+
+    def load() -> None:
+        calls.append(1)
+        register_backend(BackendSpec("lazy-new", partial(_Broken, "lazy-new"), lambda: True, "p"))
+        register_backend(BackendSpec("lazy-mine", partial(_Liar, "lazy-mine"), lambda: True, "p"))
+
+    register_provider(load)
+    try:
+        register_backend(mine)
+        assert calls == []  # registering does not run it
+        assert get_spec("lazy-mine") is mine and calls == []  # a known name does not either
+        assert get_spec("lazy-new").description == "p"  # a miss runs it
+        assert get_spec("lazy-mine") is mine  # the earlier registration kept its spec
+        registered_backends()
+        assert calls == [1]
+    finally:
+        _PROVIDERS[:] = [f for f in _PROVIDERS if f is not load]
+        for name in ("lazy-mine", "lazy-new"):
+            _REGISTRY.pop(name, None)
 
 
 def paper_tasks() -> list[Task]:

@@ -1,4 +1,4 @@
-"""HQP backends, registered by name (import registers them).
+"""HQP backends, registered by name (import registers them; the qpsolvers ones on first need).
 
 ``DEFAULT_BACKEND`` is the fastest backend that is verified against the
 reference; :func:`default_chain` lists the accurate installed backends,
@@ -6,11 +6,12 @@ fastest first (``hqp-caging bench`` prints the timings), as the fallback
 chain.
 """
 
+import importlib
+
 from hqp_caging.control.hqp.backends import (  # noqa: F401  (imported to register)
     casadi_backend,
     clarabel_cone,
     daqp_hier,
-    qpsolvers_backend,
 )
 from hqp_caging.control.hqp.backends.registry import (
     BackendSpec,
@@ -18,9 +19,15 @@ from hqp_caging.control.hqp.backends.registry import (
     get_backend,
     get_spec,
     register_backend,
+    register_provider,
     registered_backends,
 )
 from hqp_caging.control.merger import DEFAULT_BACKEND
+
+# The qpsolvers backends (importing qpsolvers loads scipy.sparse) register on first need.
+register_provider(
+    lambda: importlib.import_module("hqp_caging.control.hqp.backends.qpsolvers_backend")
+)
 
 __all__ = [
     "DEFAULT_BACKEND",

@@ -19,6 +19,7 @@ __all__ = [
     "get_backend",
     "get_spec",
     "register_backend",
+    "register_provider",
     "registered_backends",
 ]
 
@@ -47,6 +48,26 @@ class BackendSpec:
 
 
 _REGISTRY: dict[str, BackendSpec] = {}
+#: Loaders of backends registered on first need (see :func:`register_provider`).
+_PROVIDERS: list[Callable[[], object]] = []
+
+
+def register_provider(load: Callable[[], object]) -> None:
+    """Register backends later: ``load`` runs before the registry is next listed or misses a name.
+
+    For backends whose registration needs a heavy import (qpsolvers and
+    scipy): a mission on the default backend never pays for it. Names
+    registered before ``load`` runs keep their spec, as if ``load`` had run first.
+    """
+    _PROVIDERS.append(load)
+
+
+def _load_providers() -> None:
+    while _PROVIDERS:
+        load = _PROVIDERS.pop(0)
+        earlier = dict(_REGISTRY)
+        load()
+        _REGISTRY.update(earlier)
 
 
 def register_backend(spec: BackendSpec) -> None:
@@ -56,11 +77,13 @@ def register_backend(spec: BackendSpec) -> None:
 
 def registered_backends() -> list[str]:
     """Every registered name, installed or not, in registration order."""
+    _load_providers()
     return list(_REGISTRY)
 
 
 def available_backends() -> list[str]:
     """Registered backends whose solver package is installed."""
+    _load_providers()
     return [name for name, spec in _REGISTRY.items() if spec.installed()]
 
 
@@ -75,6 +98,9 @@ def get_spec(name: str, field: str = "backend") -> BackendSpec:
         UnknownBackendError: if ``name`` is not registered or not installed.
     """
     spec = _REGISTRY.get(name)
+    if spec is None and _PROVIDERS:
+        _load_providers()
+        spec = _REGISTRY.get(name)
     if spec is None or not spec.installed():
         raise UnknownBackendError(name, available_backends(), field=field)
     return spec
