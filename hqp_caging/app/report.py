@@ -323,11 +323,20 @@ def _draw_shared(result: MissionResult, out: Path) -> list[str]:
     return mine + answer.split("\n")
 
 
-def _draw_in_child(conn: Connection) -> None:
-    """Child of :class:`FigureWorker`: import matplotlib, then draw what the parent sends."""
+def _draw_in_child(conn: Connection, parent_end: Connection) -> None:
+    """Child of :class:`FigureWorker`: import matplotlib, then draw what the parent sends.
+
+    ``parent_end`` (the parent's end of the pipe, inherited by the fork) is
+    closed first, so that a parent that dies without a word (SIGKILL) ends
+    the wait with EOF instead of leaving this process waiting for ever.
+    """
+    parent_end.close()
     try:
         _pyplot()
-        job = conn.recv()
+        try:
+            job = conn.recv()
+        except EOFError:  # the parent ended without a word
+            return
         if job is None:
             return
         result, out = job
@@ -353,7 +362,7 @@ class FigureWorker:
         if "fork" in multiprocessing.get_all_start_methods():
             ctx = multiprocessing.get_context("fork")
             parent, child = ctx.Pipe()
-            self._proc = ctx.Process(target=_draw_in_child, args=(child,), daemon=True)
+            self._proc = ctx.Process(target=_draw_in_child, args=(child, parent), daemon=True)
             self._proc.start()
             child.close()
             self._conn = parent

@@ -11,7 +11,13 @@ import pytest
 from mcap.reader import make_reader
 
 from hqp_caging.app.cli import main
-from hqp_caging.app.report import FIGURES, mission_series, write_figures, write_outputs
+from hqp_caging.app.report import (
+    FIGURES,
+    FigureWorker,
+    mission_series,
+    write_figures,
+    write_outputs,
+)
 from hqp_caging.app.results import MissionResult
 from hqp_caging.app.runner import run_mission
 from hqp_caging.app.scenario import Scenario, default_scenario, parse_scenario
@@ -117,6 +123,15 @@ def test_write_figures_draws_only_the_named_ones(run: MissionResult, tmp_path: P
     assert sorted(f.name for f in tmp_path.iterdir()) == ["distance.png", "paths.png"]
     with pytest.raises(OutputError, match="unknown figures"):
         write_figures(run, tmp_path, only=("paths",))
+
+
+def test_figure_child_ends_when_its_parent_goes_silent() -> None:
+    """A parent that closes its end without a word (as a killed one does) lets the child end."""
+    worker = FigureWorker()
+    assert worker._conn is not None  # fork is available on every platform the tests run on
+    worker._conn.close()
+    worker._proc.join(timeout=60.0)
+    assert worker._proc.exitcode == 0
 
 
 def test_outputs_are_written_and_readable(run: MissionResult, tmp_path: Path) -> None:
