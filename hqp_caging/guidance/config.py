@@ -26,6 +26,9 @@ class GuidanceConfig:
         turning_radius_m: smallest turning radius of the barycenter's path [m]
             at ``cruise_speed_mps``, with the rope and the object in tow, that
             keeps both boats moving forward (no reversal) and on the path.
+        approach_turning_radius_m: smallest turning radius of the approach
+            path [m] (no object in tow yet, at ``approach_speed_mps``), <=
+            ``turning_radius_m``.
         cruise_speed_mps: planned speed of the barycenter along the path [m/s].
         approach_speed_mps: planned barycenter speed along the approach path
             [m/s] (no object in tow yet), >= ``arrival_speed_mps``.
@@ -68,6 +71,7 @@ class GuidanceConfig:
     """
 
     turning_radius_m: float = 20.0
+    approach_turning_radius_m: float = 12.0
     cruise_speed_mps: float = 0.8
     approach_speed_mps: float = 1.2
     arrival_speed_mps: float = 0.2
@@ -95,6 +99,7 @@ class GuidanceConfig:
     def __post_init__(self) -> None:
         for name in (
             "turning_radius_m",
+            "approach_turning_radius_m",
             "cruise_speed_mps",
             "approach_speed_mps",
             "arrival_speed_mps",
@@ -135,6 +140,12 @@ class GuidanceConfig:
                 "guidance.arrival_speed_mps",
                 self.arrival_speed_mps,
                 "must be <= approach_speed_mps",
+            )
+        if self.approach_turning_radius_m > self.turning_radius_m:
+            raise ConfigError(
+                "guidance.approach_turning_radius_m",
+                self.approach_turning_radius_m,
+                "must be <= turning_radius_m",
             )
         if self.slowdown_m > self.final_leg_m:
             raise ConfigError("guidance.slowdown_m", self.slowdown_m, "must be <= final_leg_m")

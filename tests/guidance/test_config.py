@@ -68,12 +68,14 @@ def test_nonnegative_fields(name: str) -> None:
         ({"arrival_speed_mps": 0.8, "cruise_speed_mps": 0.5}, "arrival_speed_mps"),
         ({"slowdown_m": 20.0, "final_leg_m": 15.0}, "slowdown_m"),
         ({"heading_max_deviation_rad": 4.0}, "heading_max_deviation_rad"),
+        ({"approach_turning_radius_m": 25.0}, "approach_turning_radius_m"),
         ({"via_angles": 3}, "via_angles"),
         ({"via_angles": True}, "via_angles"),
         ({"via_angles": 8.0}, "via_angles"),
     ],
 )
 def test_cross_field_rules(kwargs: dict[str, object], field: str) -> None:
-    """Arrival <= cruise, slow-down on the final leg, deviation <= pi, integer via count."""
+    """Arrival <= cruise, slow-down on the final leg, deviation <= pi, approach radius <= towing
+    radius, integer via count."""
     with pytest.raises(ConfigError, match=field):
         GuidanceConfig(**kwargs)  # type: ignore[arg-type]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -10,7 +11,7 @@ from hqp_caging.control.tasks import BarycenterTask, OrientationTask
 from hqp_caging.guidance import Path, Pose
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo
-from hqp_caging.mission.supervisor.guided import plan_transport
+from hqp_caging.mission.supervisor.guided import plan_approach, plan_transport
 from hqp_caging.mission.supervisor.setup import GuidanceSetup
 
 TARGET = (0.0, 40.0)
@@ -222,3 +223,21 @@ def test_the_transport_leg_avoids_a_loop_against_the_current() -> None:
     assert plan_transport(along, start, (0.0, -5.0), (0.0, 40.0), 5.0).approach_heading == (
         pytest.approx(math.pi / 2)
     )
+
+
+def test_the_approach_path_turns_at_the_approach_radius() -> None:
+    """No object in tow yet: the approach path turns at approach_turning_radius_m, no tighter.
+
+    Turning round to an object behind the formation is shorter than at the towing radius.
+    """
+    start = Pose(0.0, 0.0, math.pi / 2)  # facing north, the object 30 m behind
+    obj, goal = (0.0, -30.0), (0.0, -80.0)
+    pp = plan_approach(PLANNED, start, obj, goal)
+    c = PLANNED.config
+    assert c.approach_turning_radius_m < c.turning_radius_m
+    assert pp.path.max_curvature == pytest.approx(1.0 / c.approach_turning_radius_m)
+    towing = GuidanceSetup(
+        mode="planned",
+        config=dataclasses.replace(c, approach_turning_radius_m=c.turning_radius_m),
+    )
+    assert pp.path.length < plan_approach(towing, start, obj, goal).path.length - 10.0

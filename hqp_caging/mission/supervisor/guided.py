@@ -52,7 +52,7 @@ point guidance of the phase) and is tried again ``RETRY_S`` later.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 from hqp_caging.control.tasks import BarycenterTask, ObstacleTask, OrientationTask, Task
@@ -128,8 +128,10 @@ def plan_approach(
     """
     fallback = math.atan2(obj[1] - start.y, obj[0] - start.x)
     heading = object_approach_heading(obj, goal, fallback)
+    # no object in tow yet: the formation turns tighter than with it
+    config = replace(g.config, turning_radius_m=g.config.approach_turning_radius_m)
     return plan_best(
-        g.config,
+        config,
         start,
         obj,
         heading,
