@@ -77,7 +77,7 @@ class GuidanceConfig:
     arrival_speed_mps: float = 0.2
     boat_speed_mps: float = 1.2
     max_lead_m: float = 4.0
-    final_leg_m: float = 15.0
+    final_leg_m: float = 30.0
     approach_leg_m: float = 12.0
     slowdown_m: float = 12.0
     lookahead_m: float = 8.0

@@ -104,10 +104,14 @@ def test_paths_keep_clearance_from_obstacles_and_boundary(
 
 
 def test_a_blocked_direct_path_goes_round_the_obstacle() -> None:
-    """An obstacle on the straight line makes the path leave it (via-poses or another word)."""
+    """An obstacle on the straight line makes the path leave it (via-poses or another word).
+
+    With a 15 m final leg: the path has 36 m past the obstacle's clearance to get back on line.
+    """
     obstacle = Circle(0.0, 50.0, 5.0)
-    planned = plan_with(CFG, Pose(0.0, 0.0, math.pi / 2), (0.0, 100.0), math.pi / 2, [obstacle])
-    free = plan_with(CFG, Pose(0.0, 0.0, math.pi / 2), (0.0, 100.0), math.pi / 2)
+    cfg = GuidanceConfig(final_leg_m=15.0)
+    planned = plan_with(cfg, Pose(0.0, 0.0, math.pi / 2), (0.0, 100.0), math.pi / 2, [obstacle])
+    free = plan_with(cfg, Pose(0.0, 0.0, math.pi / 2), (0.0, 100.0), math.pi / 2)
     assert free.path.length == pytest.approx(100.0)
     assert planned.path.length > free.path.length
     assert path_clearance(planned.path, [obstacle], step=0.02).gap >= CFG.clearance_m - 1e-9

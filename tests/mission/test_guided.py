@@ -241,3 +241,19 @@ def test_the_approach_path_turns_at_the_approach_radius() -> None:
         config=dataclasses.replace(c, approach_turning_radius_m=c.turning_radius_m),
     )
     assert pp.path.length < plan_approach(towing, start, obj, goal).path.length - 10.0
+
+
+def test_a_goal_close_ahead_shortens_the_final_leg_instead_of_looping() -> None:
+    """A full final leg would start behind the formation (a loop); a shorter one is taken.
+
+    A goal far ahead keeps the full leg.
+    """
+    g = GuidanceSetup(mode="planned")
+    leg = g.config.final_leg_m
+    start = Pose(0.0, 0.0, math.pi / 2)  # facing north
+    near = plan_transport(g, start, (0.0, -5.0), (0.0, 20.0), 5.0)
+    assert near.final_leg.length < leg
+    assert near.path.length < 30.0  # straight on, no loop
+    assert near.path.max_curvature <= g.config.curvature_max + 1e-12
+    far = plan_transport(g, start, (0.0, -5.0), (0.0, 120.0), 5.0)
+    assert far.final_leg.length == pytest.approx(leg)

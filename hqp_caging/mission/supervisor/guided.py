@@ -100,6 +100,8 @@ RETRY_S = 10.0
 #: the planner's discrete choices (the approach heading) alike.
 SHARED_POSITION_M = 1.0
 SHARED_ANGLE_RAD = math.radians(5.0)
+#: Final legs tried for the transport, as fractions of ``final_leg_m``.
+LEG_FRACTIONS = (1.0, 0.5, 0.25)
 #: Spacing of the recorded path polylines [m].
 RECORD_STEP_M = 1.0
 
@@ -153,10 +155,48 @@ def plan_transport(
 ) -> PlannedPath:
     """The transport path from ``start`` that brings an object ``depth_m`` [m] behind to ``goal``.
 
+    The final leg is ``final_leg_m`` long, or shorter where that saves more
+    path than it gives up leg (a goal close ahead of the formation, which a
+    full leg would put inside the turning circle: a loop of several turning
+    radii): legs of 1, 1/2 and 1/4 of ``final_leg_m`` are tried, each at
+    cost = length + ``goal_heading_cost_m_per_rad`` x |deviation from the
+    current's heading| + the leg given up [m].
+
     Raises:
         GuidanceError: no clear path.
     """
-    heading = goal_approach_heading(goal, obj, g.current, g.config.current_threshold_mps)
+    c = g.config
+    heading = goal_approach_heading(goal, obj, g.current, c.current_threshold_mps)
+    best: tuple[float, PlannedPath] | None = None
+    first: GuidanceError | None = None
+    for fraction in LEG_FRACTIONS:
+        leg = fraction * c.final_leg_m
+        if best is not None and best[0] <= math.dist(start.point, goal) + (c.final_leg_m - leg):
+            break  # no shorter leg can be cheaper
+        try:
+            pp = _plan_transport_leg(g, start, goal, heading, depth_m, leg)
+        except GuidanceError as exc:
+            first = first or exc
+            continue
+        dev = abs(wrap_angle(pp.approach_heading - heading))
+        cost = pp.path.length + c.goal_heading_cost_m_per_rad * dev + (c.final_leg_m - leg)
+        if best is None or cost < best[0]:
+            best = (cost, pp)
+    if best is None:
+        assert first is not None
+        raise first
+    return best[1]
+
+
+def _plan_transport_leg(
+    g: GuidanceSetup,
+    start: Pose,
+    goal: tuple[float, float],
+    heading: float,
+    depth_m: float,
+    leg_m: float,
+) -> PlannedPath:
+    """:func:`plan_transport` for one final leg of ``leg_m`` [m]."""
     # a final leg that arrives from the other side of the goal costs a loop of
     # several turning radii: every heading is tried, the current's preferred
     best = plan_best(
@@ -166,6 +206,7 @@ def plan_transport(
         heading,
         g.obstacles,
         g.boundary,
+        final_leg_m=leg_m,
         cost_m_per_rad=g.config.goal_heading_cost_m_per_rad,
         max_deviation_rad=math.pi,
     )
@@ -174,7 +215,13 @@ def plan_transport(
         return best
     try:  # the object trails along the chosen leg: end the path that far past the goal
         return plan_with(
-            g.config, start, barycenter_goal(goal, h, depth_m), h, g.obstacles, g.boundary
+            g.config,
+            start,
+            barycenter_goal(goal, h, depth_m),
+            h,
+            g.obstacles,
+            g.boundary,
+            final_leg_m=leg_m,
         )
     except GuidanceError:
         return best
