@@ -45,6 +45,9 @@ class GuidanceConfig:
         slowdown_m: distance before the end of the path over which the speed
             falls linearly from cruise to arrival speed [m], <= ``final_leg_m``
             (the slow-down happens on the straight final leg).
+        object_steering_lead_m: how far before the goal's final leg the towed
+            object, not the barycenter, starts being steered onto the path [m]
+            (0: on the final leg only).
         lookahead_m: line-of-sight look-ahead distance Delta [m].
         formation_half_width_m: half the largest distance between the boats
             [m]: the lateral reach of the boats and the rope from the barycenter.
@@ -81,6 +84,7 @@ class GuidanceConfig:
     approach_leg_m: float = 12.0
     slowdown_m: float = 12.0
     lookahead_m: float = 8.0
+    object_steering_lead_m: float = 0.0
     formation_half_width_m: float = 7.0
     clearance_margin_m: float = 2.0
     replan_cross_track_m: float = 8.0
@@ -119,6 +123,7 @@ class GuidanceConfig:
         for name in (
             "formation_half_width_m",
             "max_lead_m",
+            "object_steering_lead_m",
             "clearance_margin_m",
             "current_threshold_mps",
             "heading_max_deviation_rad",

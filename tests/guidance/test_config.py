@@ -33,6 +33,7 @@ POSITIVE = [
         "goal_heading_cost_m_per_rad",
         "approach_heading_cost_m_per_rad",
         "max_lead_m",
+        "object_steering_lead_m",
         "via_angles",
     )
 ]

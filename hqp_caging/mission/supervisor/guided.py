@@ -405,10 +405,13 @@ def _track(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> _Track:
     q = (k.bary[0] - ox, k.bary[1] - oy)
     sx, sy = -ox, -oy
     if key[0] is Phase.TRANSPORT and s.caging:
-        w = _leg_weight(gs.planned, gs.follower.last_s, s.guidance.config.lookahead_m)
+        c = s.guidance.config
+        w = _leg_weight(gs.planned, gs.follower.last_s, c.lookahead_m, c.object_steering_lead_m)
         if w > 0.0:
-            # on the goal's leg the object, not the barycenter, is steered onto the line
-            h = gs.planned.approach_heading
+            # from object_steering_lead_m before the goal's leg the object, not the
+            # barycenter, is steered onto the path (its offset along the path's normal)
+            last = gs.follower.last_s
+            h = gs.planned.path.heading(last if last is not None else 0.0)
             nx, ny = -math.sin(h), math.cos(h)
             lateral = w * ((k.target[0] - k.bary[0]) * nx + (k.target[1] - k.bary[1]) * ny)
             q = (q[0] + lateral * nx, q[1] + lateral * ny)
@@ -418,12 +421,15 @@ def _track(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> _Track:
     return _Track(ref, status, (sx, sy), drift)
 
 
-def _leg_weight(pp: PlannedPath, s_last: float | None, ramp_m: float) -> float:
-    """0 before the goal's final leg, rising to 1 over ``ramp_m`` [m] into it."""
+def _leg_weight(pp: PlannedPath, s_last: float | None, ramp_m: float, lead_m: float = 0.0) -> float:
+    """0 until ``lead_m`` [m] before the goal's final leg, then rising to 1 over ``ramp_m`` [m].
+
+    The start is clamped to the path's start (ramped in from there).
+    """
     if s_last is None:
         return 0.0
-    leg_start = pp.path.length - pp.final_leg.length
-    return min(max((s_last - leg_start) / ramp_m, 0.0), 1.0)
+    start = max(pp.path.length - pp.final_leg.length - lead_m, 0.0)
+    return min(max((s_last - start) / ramp_m, 0.0), 1.0)
 
 
 def _status_reason(m: GuidedMachine, k: Tick, key: tuple[Phase, int], tr: _Track) -> str:
