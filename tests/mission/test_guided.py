@@ -257,3 +257,38 @@ def test_a_goal_close_ahead_shortens_the_final_leg_instead_of_looping() -> None:
     assert near.path.max_curvature <= g.config.curvature_max + 1e-12
     far = plan_transport(g, start, (0.0, -5.0), (0.0, 120.0), 5.0)
     assert far.final_leg.length == pytest.approx(leg)
+
+
+@pytest.mark.parametrize(("lead_m", "expected"), [(0.0, 0.0), (60.0, -2.0)])
+def test_object_steering_starts_object_steering_lead_m_before_the_leg(
+    lead_m: float, expected: float
+) -> None:
+    """Before the final leg the object is steered only with a lead: 2 m left -> 2 m right."""
+    g = GuidanceSetup(
+        mode="planned",
+        config=dataclasses.replace(PLANNED.config, object_steering_lead_m=lead_m),
+    )
+    sup = Supervisor(role="port", goal=GOAL, guidance=g, caging=True)
+    north = math.pi / 2
+    sup.step(belief(0.0, (0.0, 0.0), north))
+    sup.step(belief(1.0, (0.0, 38.0), north))
+    t = 2.0
+    while phase(sup) is not Phase.TRANSPORT and t < 10.0:
+        sup.step(belief(t, (0.0, 45.5), north, target=(0.0, 40.0)))
+        t += 1.0
+    assert phase(sup) is Phase.TRANSPORT
+    gs = sup.state.guided
+    assert gs.planned is not None
+    path: Path = gs.planned.path
+    s_before = path.length - gs.planned.final_leg.length - 2.0
+    assert s_before > g.config.lookahead_m + 5.0
+    for s in (s_before - 10.0, s_before - 5.0, s_before, s_before):
+        q, h = path.point(s), path.heading(s)
+        behind = (q[0] - 4.0 * math.cos(h), q[1] - 4.0 * math.sin(h))
+        left = (-math.sin(h), math.cos(h))
+        obj = (behind[0] + 2.0 * left[0], behind[1] + 2.0 * left[1])
+        plan = sup.step(belief(t, q, h, peer_phase=Phase.TRANSPORT, target=obj))
+        t += 1.0
+    bary = next(x for x in plan.tasks if isinstance(x, BarycenterTask))
+    off = (float(bary.desired[0]) - q[0]) * left[0] + (float(bary.desired[1]) - q[1]) * left[1]
+    assert off == pytest.approx(expected, abs=0.5)

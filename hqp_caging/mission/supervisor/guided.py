@@ -7,7 +7,8 @@ progress monitor (:class:`~hqp_caging.mission.supervisor.state.GuidedState`),
 and builds the barycenter and orientation tasks from the follower's reference.
 
 * **APPROACH** (a new attempt): a path from the formation's pose to the object
-  ending on a straight leg of ``approach_leg_m``, its heading chosen over
+  at ``approach_turning_radius_m`` (no object in tow yet), ending on a
+  straight leg of ``approach_leg_m``, its heading chosen over
   every heading at ``approach_heading_cost_m_per_rad`` per radian of
   deviation from the bearing object -> goal
   (:func:`~hqp_caging.guidance.plan_best`), keeping clear of the object
@@ -23,7 +24,9 @@ and builds the barycenter and orientation tasks from the follower's reference.
   the object's tow depth past the goal along the final leg, the leg's heading
   chosen over every heading at ``goal_heading_cost_m_per_rad`` per radian of
   deviation from the current's (:func:`~hqp_caging.guidance.goal_approach_heading`),
-  slowing on it. On the final leg the object, not the barycenter, is
+  slowing on it; the leg is shortened where the goal is close ahead
+  (:func:`plan_transport`). On the final leg (from ``object_steering_lead_m``
+  before it) the object, not the barycenter, is
   steered onto the line: the object's lateral offset from the barycenter is
   added to the followed point (ramped in over the look-ahead distance).
 * **Re-plans**, from the formation's pose: when the progress monitor says so
