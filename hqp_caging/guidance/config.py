@@ -26,6 +26,9 @@ class GuidanceConfig:
         turning_radius_m: smallest turning radius of the barycenter's path [m]
             at ``cruise_speed_mps``, with the rope and the object in tow, that
             keeps both boats moving forward (no reversal) and on the path.
+        approach_turning_radius_m: smallest turning radius of the approach
+            path [m] (no object in tow yet, at ``approach_speed_mps``), <=
+            ``turning_radius_m``.
         cruise_speed_mps: planned speed of the barycenter along the path [m/s].
         approach_speed_mps: planned barycenter speed along the approach path
             [m/s] (no object in tow yet), >= ``arrival_speed_mps``.
@@ -42,6 +45,9 @@ class GuidanceConfig:
         slowdown_m: distance before the end of the path over which the speed
             falls linearly from cruise to arrival speed [m], <= ``final_leg_m``
             (the slow-down happens on the straight final leg).
+        object_steering_lead_m: how far before the goal's final leg the towed
+            object, not the barycenter, starts being steered onto the path [m]
+            (0: on the final leg only).
         lookahead_m: line-of-sight look-ahead distance Delta [m].
         formation_half_width_m: half the largest distance between the boats
             [m]: the lateral reach of the boats and the rope from the barycenter.
@@ -68,15 +74,17 @@ class GuidanceConfig:
     """
 
     turning_radius_m: float = 20.0
+    approach_turning_radius_m: float = 12.0
     cruise_speed_mps: float = 0.8
     approach_speed_mps: float = 1.2
     arrival_speed_mps: float = 0.2
     boat_speed_mps: float = 1.2
     max_lead_m: float = 4.0
-    final_leg_m: float = 15.0
+    final_leg_m: float = 30.0
     approach_leg_m: float = 12.0
     slowdown_m: float = 12.0
     lookahead_m: float = 8.0
+    object_steering_lead_m: float = 0.0
     formation_half_width_m: float = 7.0
     clearance_margin_m: float = 2.0
     replan_cross_track_m: float = 8.0
@@ -95,6 +103,7 @@ class GuidanceConfig:
     def __post_init__(self) -> None:
         for name in (
             "turning_radius_m",
+            "approach_turning_radius_m",
             "cruise_speed_mps",
             "approach_speed_mps",
             "arrival_speed_mps",
@@ -114,6 +123,7 @@ class GuidanceConfig:
         for name in (
             "formation_half_width_m",
             "max_lead_m",
+            "object_steering_lead_m",
             "clearance_margin_m",
             "current_threshold_mps",
             "heading_max_deviation_rad",
@@ -135,6 +145,12 @@ class GuidanceConfig:
                 "guidance.arrival_speed_mps",
                 self.arrival_speed_mps,
                 "must be <= approach_speed_mps",
+            )
+        if self.approach_turning_radius_m > self.turning_radius_m:
+            raise ConfigError(
+                "guidance.approach_turning_radius_m",
+                self.approach_turning_radius_m,
+                "must be <= turning_radius_m",
             )
         if self.slowdown_m > self.final_leg_m:
             raise ConfigError("guidance.slowdown_m", self.slowdown_m, "must be <= final_leg_m")

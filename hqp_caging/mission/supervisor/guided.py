@@ -7,7 +7,8 @@ progress monitor (:class:`~hqp_caging.mission.supervisor.state.GuidedState`),
 and builds the barycenter and orientation tasks from the follower's reference.
 
 * **APPROACH** (a new attempt): a path from the formation's pose to the object
-  ending on a straight leg of ``approach_leg_m``, its heading chosen over
+  at ``approach_turning_radius_m`` (no object in tow yet), ending on a
+  straight leg of ``approach_leg_m``, its heading chosen over
   every heading at ``approach_heading_cost_m_per_rad`` per radian of
   deviation from the bearing object -> goal
   (:func:`~hqp_caging.guidance.plan_best`), keeping clear of the object
@@ -23,7 +24,9 @@ and builds the barycenter and orientation tasks from the follower's reference.
   the object's tow depth past the goal along the final leg, the leg's heading
   chosen over every heading at ``goal_heading_cost_m_per_rad`` per radian of
   deviation from the current's (:func:`~hqp_caging.guidance.goal_approach_heading`),
-  slowing on it. On the final leg the object, not the barycenter, is
+  slowing on it; the leg is shortened where the goal is close ahead
+  (:func:`plan_transport`). On the final leg (from ``object_steering_lead_m``
+  before it) the object, not the barycenter, is
   steered onto the line: the object's lateral offset from the barycenter is
   added to the followed point (ramped in over the look-ahead distance).
 * **Re-plans**, from the formation's pose: when the progress monitor says so
@@ -52,7 +55,7 @@ point guidance of the phase) and is tried again ``RETRY_S`` later.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 from hqp_caging.control.tasks import BarycenterTask, ObstacleTask, OrientationTask, Task
@@ -100,6 +103,8 @@ RETRY_S = 10.0
 #: the planner's discrete choices (the approach heading) alike.
 SHARED_POSITION_M = 1.0
 SHARED_ANGLE_RAD = math.radians(5.0)
+#: Final legs tried for the transport, as fractions of ``final_leg_m``.
+LEG_FRACTIONS = (1.0, 0.5, 0.25)
 #: Spacing of the recorded path polylines [m].
 RECORD_STEP_M = 1.0
 
@@ -128,8 +133,10 @@ def plan_approach(
     """
     fallback = math.atan2(obj[1] - start.y, obj[0] - start.x)
     heading = object_approach_heading(obj, goal, fallback)
+    # no object in tow yet: the formation turns tighter than with it
+    config = replace(g.config, turning_radius_m=g.config.approach_turning_radius_m)
     return plan_best(
-        g.config,
+        config,
         start,
         obj,
         heading,
@@ -151,10 +158,48 @@ def plan_transport(
 ) -> PlannedPath:
     """The transport path from ``start`` that brings an object ``depth_m`` [m] behind to ``goal``.
 
+    The final leg is ``final_leg_m`` long, or shorter where that saves more
+    path than it gives up leg (a goal close ahead of the formation, which a
+    full leg would put inside the turning circle: a loop of several turning
+    radii): legs of 1, 1/2 and 1/4 of ``final_leg_m`` are tried, each at
+    cost = length + ``goal_heading_cost_m_per_rad`` x |deviation from the
+    current's heading| + the leg given up [m].
+
     Raises:
         GuidanceError: no clear path.
     """
-    heading = goal_approach_heading(goal, obj, g.current, g.config.current_threshold_mps)
+    c = g.config
+    heading = goal_approach_heading(goal, obj, g.current, c.current_threshold_mps)
+    best: tuple[float, PlannedPath] | None = None
+    first: GuidanceError | None = None
+    for fraction in LEG_FRACTIONS:
+        leg = fraction * c.final_leg_m
+        if best is not None and best[0] <= math.dist(start.point, goal) + (c.final_leg_m - leg):
+            break  # no shorter leg can be cheaper
+        try:
+            pp = _plan_transport_leg(g, start, goal, heading, depth_m, leg)
+        except GuidanceError as exc:
+            first = first or exc
+            continue
+        dev = abs(wrap_angle(pp.approach_heading - heading))
+        cost = pp.path.length + c.goal_heading_cost_m_per_rad * dev + (c.final_leg_m - leg)
+        if best is None or cost < best[0]:
+            best = (cost, pp)
+    if best is None:
+        assert first is not None
+        raise first
+    return best[1]
+
+
+def _plan_transport_leg(
+    g: GuidanceSetup,
+    start: Pose,
+    goal: tuple[float, float],
+    heading: float,
+    depth_m: float,
+    leg_m: float,
+) -> PlannedPath:
+    """:func:`plan_transport` for one final leg of ``leg_m`` [m]."""
     # a final leg that arrives from the other side of the goal costs a loop of
     # several turning radii: every heading is tried, the current's preferred
     best = plan_best(
@@ -164,6 +209,7 @@ def plan_transport(
         heading,
         g.obstacles,
         g.boundary,
+        final_leg_m=leg_m,
         cost_m_per_rad=g.config.goal_heading_cost_m_per_rad,
         max_deviation_rad=math.pi,
     )
@@ -172,7 +218,13 @@ def plan_transport(
         return best
     try:  # the object trails along the chosen leg: end the path that far past the goal
         return plan_with(
-            g.config, start, barycenter_goal(goal, h, depth_m), h, g.obstacles, g.boundary
+            g.config,
+            start,
+            barycenter_goal(goal, h, depth_m),
+            h,
+            g.obstacles,
+            g.boundary,
+            final_leg_m=leg_m,
         )
     except GuidanceError:
         return best
@@ -356,10 +408,13 @@ def _track(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> _Track:
     q = (k.bary[0] - ox, k.bary[1] - oy)
     sx, sy = -ox, -oy
     if key[0] is Phase.TRANSPORT and s.caging:
-        w = _leg_weight(gs.planned, gs.follower.last_s, s.guidance.config.lookahead_m)
+        c = s.guidance.config
+        w = _leg_weight(gs.planned, gs.follower.last_s, c.lookahead_m, c.object_steering_lead_m)
         if w > 0.0:
-            # on the goal's leg the object, not the barycenter, is steered onto the line
-            h = gs.planned.approach_heading
+            # from object_steering_lead_m before the goal's leg the object, not the
+            # barycenter, is steered onto the path (its offset along the path's normal)
+            last = gs.follower.last_s
+            h = gs.planned.path.heading(last if last is not None else 0.0)
             nx, ny = -math.sin(h), math.cos(h)
             lateral = w * ((k.target[0] - k.bary[0]) * nx + (k.target[1] - k.bary[1]) * ny)
             q = (q[0] + lateral * nx, q[1] + lateral * ny)
@@ -369,12 +424,15 @@ def _track(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> _Track:
     return _Track(ref, status, (sx, sy), drift)
 
 
-def _leg_weight(pp: PlannedPath, s_last: float | None, ramp_m: float) -> float:
-    """0 before the goal's final leg, rising to 1 over ``ramp_m`` [m] into it."""
+def _leg_weight(pp: PlannedPath, s_last: float | None, ramp_m: float, lead_m: float = 0.0) -> float:
+    """0 until ``lead_m`` [m] before the goal's final leg, then rising to 1 over ``ramp_m`` [m].
+
+    The start is clamped to the path's start (ramped in from there).
+    """
     if s_last is None:
         return 0.0
-    leg_start = pp.path.length - pp.final_leg.length
-    return min(max((s_last - leg_start) / ramp_m, 0.0), 1.0)
+    start = max(pp.path.length - pp.final_leg.length - lead_m, 0.0)
+    return min(max((s_last - start) / ramp_m, 0.0), 1.0)
 
 
 def _status_reason(m: GuidedMachine, k: Tick, key: tuple[Phase, int], tr: _Track) -> str:
