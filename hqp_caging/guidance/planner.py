@@ -68,6 +68,12 @@ class PlannedPath:
         return self.path.segments[-1]
 
 
+#: Remembered clearance answers: (obstacles, boundary, clearance, step, segments) -> clear.
+_CLEAR_MEMO: dict[tuple[object, ...], bool] = {}
+#: At most this many answers are kept (the memo is emptied when full).
+_CLEAR_MEMO_SIZE = 200_000
+
+
 class _Checker:
     """Clearance test of sampled points against circles and a boundary."""
 
@@ -98,9 +104,24 @@ class _Checker:
         return gap
 
     def clear_path(self, path: Path) -> bool:
-        """True when every point of ``path`` keeps the clearance."""
+        """True when every point of ``path`` keeps the clearance.
+
+        Answers are remembered (:data:`_CLEAR_MEMO`): the planners of one
+        mission ask about the same candidate paths again and again (every
+        heading tried re-checks the edges between the start and the via-poses).
+        """
         if not self.obstacles and self.boundary is None:
             return True
+        key = (self.obstacles, self.boundary, self.clearance, self.step, path.segments)
+        known = _CLEAR_MEMO.get(key)
+        if known is None:
+            known = self._clear_path(path)
+            if len(_CLEAR_MEMO) >= _CLEAR_MEMO_SIZE:
+                _CLEAR_MEMO.clear()
+            _CLEAR_MEMO[key] = known
+        return known
+
+    def _clear_path(self, path: Path) -> bool:
         # a coarse pass first: a sample inside the clearance rejects the path at once
         if self._min_gap(path.sample(_COARSE_STEP_M)) < self.clearance:
             return False
