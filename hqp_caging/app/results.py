@@ -293,12 +293,12 @@ def summarize(
     captured = math.isfinite(first["TRANSPORT"])
     released = math.isfinite(first["RELEASE"])
     # Delivered: the (true) barycenter is within the goal radius when the vessels release.
-    k_rel = min(int(np.searchsorted(t_truth, first["RELEASE"])), n - 1) if released else n - 1
-    release_goal = float(np.hypot(*(bary[k_rel] - np.asarray(goal))))
+    bary_track = np.column_stack([t_truth, bary])
+    at_release = _at(bary_track, first["RELEASE"] if released else math.inf)
+    release_goal = float(np.hypot(*(at_release - np.asarray(goal))))
     delivered = captured and released and release_goal <= scenario.goal.radius_m
     after = sep[moving] if moving.any() else sep
     sync = _sync_gaps(transitions)
-    bary_track = np.column_stack([t_truth, bary])
     carried = _object_track(truth.get("rope"))
     if carried is None:  # without a rope the barycenter is what is carried
         carried = bary_track

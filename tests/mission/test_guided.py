@@ -63,6 +63,21 @@ def to_transport(sup: Supervisor) -> None:
     assert phase(sup) is Phase.TRANSPORT
 
 
+def _steering_offset(sup: Supervisor, path: Path, arcs: tuple[float, ...], t: float) -> float:
+    """Walk the formation along ``path`` at arc lengths ``arcs`` [m], one tick each, with the
+    towed object 4 m behind and 2 m to the left; the barycenter reference's offset to the
+    left of the last position [m] (negative: steered right, to bring the object on line)."""
+    for s in arcs:
+        q, h = path.point(s), path.heading(s)
+        behind = (q[0] - 4.0 * math.cos(h), q[1] - 4.0 * math.sin(h))
+        left = (-math.sin(h), math.cos(h))
+        obj = (behind[0] + 2.0 * left[0], behind[1] + 2.0 * left[1])
+        plan = sup.step(belief(t, q, h, peer_phase=Phase.TRANSPORT, target=obj))
+        t += 1.0
+    bary = next(x for x in plan.tasks if isinstance(x, BarycenterTask))
+    return (float(bary.desired[0]) - q[0]) * left[0] + (float(bary.desired[1]) - q[1]) * left[1]
+
+
 def test_planned_approach_follows_a_path_that_starts_at_the_formation() -> None:
     """APPROACH: the barycenter task tracks the path's closest point with the path's velocity."""
     sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED)
@@ -194,15 +209,8 @@ def test_on_the_goal_leg_the_object_is_steered_onto_the_line() -> None:
     assert gs.planned is not None
     path: Path = gs.planned.path
     s_leg = path.length - 0.5 * gs.planned.final_leg.length
-    for s in (s_leg - 20.0, s_leg - 10.0, s_leg, s_leg):  # walk the follower on to the leg
-        q, h = path.point(s), path.heading(s)
-        behind = (q[0] - 4.0 * math.cos(h), q[1] - 4.0 * math.sin(h))
-        left = (-math.sin(h), math.cos(h))
-        obj = (behind[0] + 2.0 * left[0], behind[1] + 2.0 * left[1])
-        plan = sup.step(belief(t, q, h, peer_phase=Phase.TRANSPORT, target=obj))
-        t += 1.0
-    bary = next(x for x in plan.tasks if isinstance(x, BarycenterTask))
-    off = (float(bary.desired[0]) - q[0]) * left[0] + (float(bary.desired[1]) - q[1]) * left[1]
+    # walk the follower on to the leg
+    off = _steering_offset(sup, path, (s_leg - 20.0, s_leg - 10.0, s_leg, s_leg), t)
     assert off == pytest.approx(-2.0, abs=0.3)
 
 
@@ -282,13 +290,5 @@ def test_object_steering_starts_object_steering_lead_m_before_the_leg(
     path: Path = gs.planned.path
     s_before = path.length - gs.planned.final_leg.length - 2.0
     assert s_before > g.config.lookahead_m + 5.0
-    for s in (s_before - 10.0, s_before - 5.0, s_before, s_before):
-        q, h = path.point(s), path.heading(s)
-        behind = (q[0] - 4.0 * math.cos(h), q[1] - 4.0 * math.sin(h))
-        left = (-math.sin(h), math.cos(h))
-        obj = (behind[0] + 2.0 * left[0], behind[1] + 2.0 * left[1])
-        plan = sup.step(belief(t, q, h, peer_phase=Phase.TRANSPORT, target=obj))
-        t += 1.0
-    bary = next(x for x in plan.tasks if isinstance(x, BarycenterTask))
-    off = (float(bary.desired[0]) - q[0]) * left[0] + (float(bary.desired[1]) - q[1]) * left[1]
+    off = _steering_offset(sup, path, (s_before - 10.0, s_before - 5.0, s_before, s_before), t)
     assert off == pytest.approx(expected, abs=0.5)
