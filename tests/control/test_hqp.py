@@ -437,3 +437,68 @@ def test_coincident_vessels_hqp_is_finite() -> None:
     res = HQPMerger().merge(tasks, p)
     assert np.all(np.isfinite(res.v))
     assert res.v[2] - res.v[0] > 0.0
+
+
+def test_daqp_direct_call_matches_daqp_solve_bit_for_bit() -> None:
+    """The one-call backend calls DAQP's C entry point directly (the installed version's
+    layout is verified); on the benchmark's states it gives the same solution, bit for bit,
+    and the same exit flag as ``daqp.solve`` with the same settings, through the packed
+    buffer of build_problem and through separate arrays alike."""
+    import daqp
+
+    solver = DaqpHierarchicalSolver(guard=False)
+    direct = solver.direct
+    assert direct is not None
+    for state in make_states(300, seed=5):
+        prob = build_problem(evaluate_tasks(state.tasks, state.p), state.limits)
+        if prob.has_zero_row:
+            M, ub, lb, sense, breaks = without_zero_rows(prob)
+        else:
+            M, ub, lb = prob.M, prob.ub, prob.lb
+            sense, breaks = sense_and_breaks(prob)
+        x, _, flag, _ = daqp.solve(
+            None,
+            None,
+            M,
+            ub,
+            lb,
+            sense,
+            breaks,
+            primal_tol=solver.primal_tol,
+            rho_soft=solver.rho_soft,
+        )
+        out = direct.solve(M, ub, lb, sense, breaks)
+        assert out is not None
+        assert out[0].tobytes() == np.asarray(x).tobytes() and out[1] == flag
+        assert solver.solve(prob).v.tobytes() == np.asarray(x).tobytes()
+        assert prob.packed is not None
+        if not prob.has_zero_row:
+            packed = direct.solve_packed(prob.packed, M.shape[0], 4, sense, breaks)
+            assert packed is not None and packed[0].tobytes() == out[0].tobytes()
+
+
+def test_daqp_direct_call_declines_arrays_it_cannot_pass() -> None:
+    """Read-only, non-contiguous or mistyped arrays are not passed to C: the direct call
+    returns None and the backend answers through ``daqp.solve`` with the same result."""
+    state = make_states(1, seed=0)[0]
+    prob = build_problem(evaluate_tasks(state.tasks, state.p), state.limits)
+    solver = DaqpHierarchicalSolver(guard=False)
+    direct = solver.direct
+    assert direct is not None
+    sense, breaks = sense_and_breaks(prob)
+    expected = solver.solve(prob).v
+    frozen = prob.M.copy()
+    frozen.setflags(write=False)
+    assert direct.solve(frozen, prob.ub, prob.lb, sense, breaks) is None
+    strided = np.asfortranarray(prob.M)
+    assert direct.solve(strided, prob.ub, prob.lb, sense, breaks) is None
+    assert direct.solve(prob.M, prob.ub, prob.lb, sense.astype(np.int64), breaks) is None
+    packed = prob.packed
+    assert packed is not None
+    assert direct.solve_packed(packed[:-1], prob.M.shape[0], 4, sense, breaks) is None
+    # A problem without the packed buffer (other hard rows) goes through separate arrays.
+    other = prob.with_hard(prob.G.copy(), prob.h.copy(), prob.hard_names)
+    assert other.packed is None
+    assert solver.solve(other).v.tobytes() == expected.tobytes()
+    solver.direct = None
+    assert solver.solve(prob).v.tobytes() == expected.tobytes()

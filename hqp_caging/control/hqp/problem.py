@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+import struct
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -121,10 +122,15 @@ class HierarchicalProblem:
             checks that are cheaper without numpy.
         has_zero_row: True when a task row is all zeros (a task that asks
             nothing of the velocity, e.g. the orientation of coincident vessels).
+        level_sizes: the number of rows of each task level, in order.
+        packed: when ``M``, ``ub`` and ``lb`` are consecutive parts of one flat
+            buffer ``[M | ub | lb]`` (as :func:`build_problem` lays them out),
+            that buffer, else None.
     """
 
     __slots__ = (
         "M",
+        "_extra_hard",
         "_levels",
         "_polygon",
         "_status",
@@ -133,8 +139,10 @@ class HierarchicalProblem:
         "hard_names",
         "has_zero_row",
         "lb",
+        "level_sizes",
         "n_hard",
         "n_speed",
+        "packed",
         "regularization",
         "spans",
         "ub",
@@ -155,6 +163,7 @@ class HierarchicalProblem:
         regularization: float = DEFAULT_REGULARIZATION,
         bounds: tuple[tuple[Row, float, float], ...] = (),
         has_zero_row: bool | None = None,
+        level_sizes: tuple[int, ...] | None = None,
     ) -> None:
         self.M = M
         self.lb = lb
@@ -162,6 +171,9 @@ class HierarchicalProblem:
         self.n_hard = n_hard
         self.n_speed = n_speed
         self.spans = spans
+        self.level_sizes = (
+            tuple([e - s for _, _, s, e in spans]) if level_sizes is None else level_sizes
+        )
         self.hard_names = hard_names
         self.v_max = v_max
         self.cone = cone
@@ -173,6 +185,10 @@ class HierarchicalProblem:
         #: (K, normals, offset) when the first n_speed hard rows are the
         #: K-gon of :func:`speed_polygon` (then checked without numpy).
         self._polygon: tuple[int, tuple[tuple[float, float], ...], float] | None = None
+        self.packed: FloatArray | None = None
+        #: The hard rows after the polygon's, as ``(row, upper bound)`` floats
+        #: (None: read from ``M`` and ``ub`` when needed).
+        self._extra_hard: tuple[tuple[Row, float], ...] | None = None
         self._levels: tuple[Level, ...] | None = None
         self._status: tuple[FloatArray, TaskStatus] | None = None
 
@@ -229,6 +245,7 @@ class HierarchicalProblem:
             self.regularization,
             self.bounds,
             self.has_zero_row,
+            self.level_sizes,
         )
 
     def task_status(self, v: FloatArray, tol: float = 1e-7) -> TaskStatus:
@@ -300,10 +317,17 @@ class HierarchicalProblem:
             speed -= offset
             worst = max(worst, speed)
             saturated = saturated or speed >= -tol
-        M, ub = self.M, self.ub
-        for i in range(self.n_speed, n):  # backward rows
-            r0, r1, r2, r3 = M[i].tolist()
-            worst = max(worst, r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3 - float(ub[i]))
+        extra = self._extra_hard
+        if extra is None:
+            rows = self.M[self.n_speed : n].tolist()
+            bounds = self.ub[self.n_speed : n].tolist()
+            extra = self._extra_hard = tuple(
+                [(tuple(r), b) for r, b in zip(rows, bounds, strict=True)]
+            )
+        for (r0, r1, r2, r3), b in extra:  # backward rows
+            a = r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3 - b
+            if a > worst:
+                worst = a
         return worst, saturated
 
     def active_inequalities(self, v: FloatArray, tol: float = 1e-7) -> list[str]:
@@ -389,6 +413,19 @@ def _template_base(v_max: float, sides: int, m: int) -> FloatArray:
     return buf
 
 
+@functools.lru_cache(maxsize=32)
+def _speed_bounds(v_max: float, sides: int) -> tuple[list[float], list[float]]:
+    """The speed rows' upper and lower bounds as float lists (do not modify)."""
+    _, h, _ = _speed_block(v_max, sides)
+    return h.tolist(), [-_INF] * h.size
+
+
+@functools.lru_cache(maxsize=512)
+def _packer(n: int) -> Callable[..., None]:
+    """``pack_into(buffer, offset, *values)`` for ``n`` native doubles."""
+    return struct.Struct(f"{n}d").pack_into
+
+
 def _template(v_max: float, sides: int, m: int) -> FloatArray:
     """A fresh buffer [M | ub | lb] for the speed K-gon and ``m`` more rows, speed part filled."""
     return _template_base(v_max, sides, m).copy()
@@ -413,15 +450,18 @@ def build_problem(
     flat: list[float] = []
     lb: list[float] = []
     ub: list[float] = []
+    extra_hard: tuple[tuple[Row, float], ...] = ()
     if limits.backward_axis is not None:
         ax, ay = math.cos(limits.backward_axis), math.sin(limits.backward_axis)
         tol = limits.backward_tolerance
+        extra_hard = (((-ax, -ay, 0.0, 0.0), tol), ((0.0, 0.0, -ax, -ay), tol))
         flat += (-ax, -ay, 0.0, 0.0, 0.0, 0.0, -ax, -ay)
         lb += (-_INF, -_INF)
         ub += (tol, tol)
         names = (*names, "backward:port", "backward:starboard")
     n_hard = n_speed + len(ub)
     spans: list[tuple[str, TaskKind, int, int]] = []
+    sizes: list[int] = []
     task_rows: list[Row] = []
     lo_all: list[float] = []
     up_all: list[float] = []
@@ -442,6 +482,7 @@ def build_problem(
         task_rows += ev_rows
         stop = start + m
         spans.append((name, kind, start, stop))
+        sizes.append(m)
         start = stop
     for row in task_rows:
         flat += row
@@ -449,13 +490,19 @@ def build_problem(
     ub += up_all
     k = n_speed + len(ub)
     # One buffer [M (k x 4) | ub (k) | lb (k)]: the speed rows come from a
-    # cached template, the other rows are written once.
-    buf = _template(limits.v_max, sides, k - n_speed) if n_speed else np.empty(6 * k)
+    # cached template, everything after them (the other rows, then ub and lb
+    # whole) is written by one struct.pack_into, the cheapest conversion of
+    # Python floats into an array's memory (bit for bit the same doubles).
+    if n_speed:
+        buf = _template(limits.v_max, sides, k - n_speed)
+        speed_ub, speed_lb = _speed_bounds(limits.v_max, sides)
+        tail = flat + speed_ub + ub + speed_lb + lb
+        _packer(len(tail))(buf, 32 * n_speed, *tail)
+    else:
+        buf = np.empty(6 * k)
+        tail = flat + ub + lb
+        _packer(len(tail))(buf, 0, *tail)
     e = 4 * k
-    if k > n_speed:
-        buf[4 * n_speed : e] = flat
-        buf[e + n_speed : e + k] = ub
-        buf[e + k + n_speed :] = lb
     problem = HierarchicalProblem(
         buf[:e].reshape(k, 4),
         buf[e + k :],
@@ -469,7 +516,10 @@ def build_problem(
         regularization,
         tuple(zip(task_rows, lo_all, up_all, strict=True)),
         _ZERO_ROW in task_rows,
+        tuple(sizes),
     )
+    problem.packed = buf
+    problem._extra_hard = extra_hard
     if n_speed:
         problem._polygon = _polygon(limits.v_max, sides)
     return problem

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from hqp_caging._types import FloatArray, IntArray
+from hqp_caging.control.hqp.backends.daqp_c import DaqpDirect
 from hqp_caging.control.hqp.backends.registry import BackendSpec, register_backend
 from hqp_caging.control.hqp.lexicographic import LexicographicSolver
 from hqp_caging.control.hqp.problem import HierarchicalProblem
@@ -69,7 +70,7 @@ def _sense(n_hard: int, sizes: tuple[int, ...]) -> tuple[IntArray, IntArray]:
 
 def sense_and_breaks(problem: HierarchicalProblem) -> tuple[IntArray, IntArray]:
     """DAQP's constraint senses and level break points for ``problem`` (shared, cached)."""
-    return _sense(problem.n_hard, tuple([e - s for _, _, s, e in problem.spans]))
+    return _sense(problem.n_hard, problem.level_sizes)
 
 
 def without_zero_rows(
@@ -174,38 +175,54 @@ class DaqpHierarchicalSolver:
         self.primal_tol = primal_tol
         self.rho_soft = rho_soft
         self.guard = guard
+        direct = DaqpDirect(primal_tol, rho_soft)
+        #: The same C call as ``daqp.solve`` without its Python wrapper (None
+        #: when the installed daqp's layout is not verified).
+        self.direct: DaqpDirect | None = direct if direct.available else None
         self._sequential = LexicographicSolver(DaqpLevelSolver(), name=self.name)
 
     def solve(self, problem: HierarchicalProblem) -> HierarchySolution:
         """Solve the stack; raises SolverError on a bad exit flag or a suspect answer."""
         if problem.cone:
             raise SolverError(self.name, "the exact speed cone is not supported")
+        packed = None
         if problem.has_zero_row:
             M, ub, lb, sense, breaks = without_zero_rows(problem)
         else:
             M, ub, lb = problem.M, problem.ub, problem.lb
             sense, breaks = sense_and_breaks(problem)
+            packed = problem.packed
         # DAQP reads its arrays without writing them (a test checks it), so
         # the cached sense and break-point arrays are passed as they are.
         t0 = time.perf_counter()
         try:
-            x, _, exitflag, _ = self._daqp.solve(
-                None,
-                None,
-                M,
-                ub,
-                lb,
-                sense,
-                breaks,
-                primal_tol=self.primal_tol,
-                rho_soft=self.rho_soft,
-            )
+            direct = self.direct
+            if direct is None:
+                out = None
+            elif packed is not None:
+                out = direct.solve_packed(packed, M.shape[0], 4, sense, breaks)
+            else:
+                out = direct.solve(M, ub, lb, sense, breaks)
+            if out is not None:
+                v, exitflag = out
+            else:
+                x, _, exitflag, _ = self._daqp.solve(
+                    None,
+                    None,
+                    M,
+                    ub,
+                    lb,
+                    sense,
+                    breaks,
+                    primal_tol=self.primal_tol,
+                    rho_soft=self.rho_soft,
+                )
+                v = np.asarray(x, dtype=np.float64)
         except Exception as exc:
             raise SolverError(self.name, f"{type(exc).__name__}: {exc}") from exc
         spent = time.perf_counter() - t0
         if exitflag < 1:
             raise SolverError(self.name, f"exit flag {exitflag}")
-        v = np.asarray(x, dtype=np.float64)
         if v.shape != (4,) or not all(map(math.isfinite, v.tolist())):
             raise SolverError(self.name, "non-finite solution")
         # Hard bounds are checked by the merger for every backend.
