@@ -20,8 +20,7 @@ from __future__ import annotations
 
 import functools
 import math
-import struct
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -413,19 +412,6 @@ def _template_base(v_max: float, sides: int, m: int) -> FloatArray:
     return buf
 
 
-@functools.lru_cache(maxsize=32)
-def _speed_bounds(v_max: float, sides: int) -> tuple[list[float], list[float]]:
-    """The speed rows' upper and lower bounds as float lists (do not modify)."""
-    _, h, _ = _speed_block(v_max, sides)
-    return h.tolist(), [-_INF] * h.size
-
-
-@functools.lru_cache(maxsize=512)
-def _packer(n: int) -> Callable[..., None]:
-    """``pack_into(buffer, offset, *values)`` for ``n`` native doubles."""
-    return struct.Struct(f"{n}d").pack_into
-
-
 def _template(v_max: float, sides: int, m: int) -> FloatArray:
     """A fresh buffer [M | ub | lb] for the speed K-gon and ``m`` more rows, speed part filled."""
     return _template_base(v_max, sides, m).copy()
@@ -490,19 +476,13 @@ def build_problem(
     ub += up_all
     k = n_speed + len(ub)
     # One buffer [M (k x 4) | ub (k) | lb (k)]: the speed rows come from a
-    # cached template, everything after them (the other rows, then ub and lb
-    # whole) is written by one struct.pack_into, the cheapest conversion of
-    # Python floats into an array's memory (bit for bit the same doubles).
-    if n_speed:
-        buf = _template(limits.v_max, sides, k - n_speed)
-        speed_ub, speed_lb = _speed_bounds(limits.v_max, sides)
-        tail = flat + speed_ub + ub + speed_lb + lb
-        _packer(len(tail))(buf, 32 * n_speed, *tail)
-    else:
-        buf = np.empty(6 * k)
-        tail = flat + ub + lb
-        _packer(len(tail))(buf, 0, *tail)
+    # cached template, the other rows are written once.
+    buf = _template(limits.v_max, sides, k - n_speed) if n_speed else np.empty(6 * k)
     e = 4 * k
+    if k > n_speed:
+        buf[4 * n_speed : e] = flat
+        buf[e + n_speed : e + k] = ub
+        buf[e + k + n_speed :] = lb
     problem = HierarchicalProblem(
         buf[:e].reshape(k, 4),
         buf[e + k :],
