@@ -130,11 +130,17 @@ def _add(
     """One block of eq. 2-3: ``v + alpha N_{1,k-1} J_k^+ target``; also whether alpha < 1.
 
     ``basis`` is the orthonormal row basis of the blocks added so far (not
-    extended here: the caller extends it). The one-row pseudo-inverse and the
-    per-vessel saturation are written out (the operations of :func:`_pinv`
+    extended here: the caller extends it). The barycenter's and the one-row
+    pseudo-inverses and the per-vessel saturation are written out (the operations of :func:`_pinv`
     and :func:`saturation_scale` in the same order, so the same bits).
     """
-    if len(rows) == 1 and rows is not BARYCENTER_ROWS:
+    if rows is BARYCENTER_ROWS:  # as in _pinv
+        x0, x1 = target[0], target[1]
+        y0 = (0.5 * x0 - 0.0 * x1) / 0.25
+        y1 = (0.5 * x1 - 0.0 * x0) / 0.25
+        c0 = c2 = y0 * 0.5 + y1 * 0.0
+        c1 = c3 = y0 * 0.0 + y1 * 0.5
+    elif len(rows) == 1:
         r0, r1, r2, r3 = rows[0]
         s2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
         if s2 > 0.0:
@@ -309,6 +315,11 @@ class NSBMerger:
         v0, v1, v2, v3 = v
         residuals = {}
         for name, rows, target in blocks:
+            if len(rows) == 1:  # the loop below for one row (0.0 + x * x == x * x)
+                r0, r1, r2, r3 = rows[0]
+                err = (r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3) - target[0]
+                residuals[name] = math.sqrt(err * err)
+                continue
             acc = 0.0
             for (r0, r1, r2, r3), t in zip(rows, target, strict=False):
                 err = (r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3) - t
