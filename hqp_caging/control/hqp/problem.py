@@ -264,6 +264,16 @@ class HierarchicalProblem:
         residuals: dict[str, float] = {}
         bounds = self.bounds
         for name, _, start, stop in self.spans:
+            if stop - start == 1:  # the loop below for one row (0.0 + x * x == x * x)
+                row, lo, up = bounds[start]
+                r0, r1, r2, r3 = row
+                a = r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3
+                if lo == up or a >= up - tol or a <= lo + tol:
+                    rows.append(row)
+                    names.append(name)
+                err = lo - a if a < lo else (a - up if a > up else 0.0)
+                residuals[name] = math.sqrt(err * err)
+                continue
             acc = 0.0
             on = False
             for row, lo, up in bounds[start:stop]:

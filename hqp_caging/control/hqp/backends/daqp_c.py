@@ -287,11 +287,14 @@ class DaqpDirect:
         ``buf`` = ``[M (m x n, row-major) | ub (m) | lb (m)]``, float64,
         writable, of exactly ``(n + 2) m`` entries.
         """
-        if (
-            buf.dtype is not _F64
-            or buf.shape != ((n + 2) * m,)
-            or not self._structure(m, n, sense, breaks)
-        ):
+        if buf.dtype is not _F64 or buf.shape != ((n + 2) * m,):
+            return None
+        if not (
+            sense is self._last_sense
+            and breaks is self._last_breaks
+            and m == self._problem.m
+            and n == self._x.size
+        ) and not self._structure(m, n, sense, breaks):
             return None
         try:
             at = _address(buf)

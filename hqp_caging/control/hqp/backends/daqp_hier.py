@@ -234,7 +234,7 @@ class DaqpHierarchicalSolver:
                 qp_calls=1 + seq.qp_calls,
                 solver_s=spent + seq.solver_s,
             )
-        return HierarchySolution(v=v, backend=self.name, qp_calls=1, solver_s=spent)
+        return HierarchySolution(v, self.name, 1, spent)
 
 
 def _installed() -> bool:
