@@ -2,8 +2,8 @@
 
 ``daqp.solve`` converts every argument to a typed memoryview, parses twenty
 keyword settings, allocates its outputs and builds an ``info`` dictionary on
-every call; for this project's small stacks (4 variables, 20-40 rows) that
-wrapper costs about as much as the solve itself. :class:`DaqpDirect` makes the
+every call: on this project's small stacks (4 variables, 20-40 rows) work of
+the order of the solve itself (docs/solvers.md). :class:`DaqpDirect` makes the
 same C call through :mod:`ctypes` with its structs, settings and output
 buffers allocated once: the same function on the same inputs and settings,
 so the same answer bit for bit.
@@ -16,8 +16,9 @@ below passes, and ``daqp.solve`` otherwise:
   (:data:`VERIFIED_VERSIONS`: ``DAQPProblem`` = 3 ints, 7 pointers, 2 ints;
   ``DAQPResult`` = 2 pointers, 2 doubles, 3 ints, 2 doubles);
 * the settings filled by the library's own ``daqp_default_settings`` hold the
-  defaults that ``daqp.Model().settings`` reports at the offsets used here
-  (``primal_tol`` first, ``rho_soft`` the eleventh field);
+  defaults that ``daqp.Model().settings`` reports at the offsets read and
+  written here (``primal_tol`` first, ``dual_tol`` second, ``rho_soft`` the
+  eleventh field);
 * a probe problem (a saturated two-level stack) gives the same solution,
   objective, exit flag, iteration count and multipliers as ``daqp.solve``.
 
