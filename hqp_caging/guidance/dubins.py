@@ -22,10 +22,22 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+
+from hqp_caging._types import FloatArray
 from hqp_caging.errors import StateError
 from hqp_caging.guidance.path import Path, Pose, Segment
 
-__all__ = ["WORDS", "DubinsPath", "Word", "dubins_paths", "shortest_dubins"]
+__all__ = [
+    "BATCH_WORDS",
+    "WORDS",
+    "DubinsPath",
+    "Word",
+    "batch_segments",
+    "dubins_batch",
+    "dubins_paths",
+    "shortest_dubins",
+]
 
 Word = Literal["LSL", "RSR", "LSR", "RSL", "RLR", "LRL"]
 #: The six Dubins words.
@@ -169,3 +181,111 @@ def shortest_dubins(start: Pose, end: Pose, radius: float) -> DubinsPath:
     LSL and RSR always exist, so there is always one.
     """
     return dubins_paths(start, end, radius)[0]
+
+
+#: The candidates of :func:`dubins_batch`, in order: the four CSC words, then
+#: RLR and LRL with the middle circle on either side.
+BATCH_WORDS: tuple[Word, ...] = ("LSL", "RSR", "LSR", "RSL", "RLR", "RLR", "LRL", "LRL")
+_SIGN = {"L": 1.0, "R": -1.0, "S": 0.0}
+
+
+def _ccw_array(a: FloatArray) -> FloatArray:
+    m = np.mod(a, _TWO_PI)
+    return np.asarray(np.where(m > _TWO_PI - _SWEEP_EPS, 0.0, m))
+
+
+def dubins_batch(a: FloatArray, b: FloatArray, radius: float) -> tuple[FloatArray, FloatArray]:
+    """Every Dubins word between many pose pairs at once.
+
+    Args:
+        a: start poses (m, 3): x [m], y [m], heading [rad].
+        b: end poses (m, 3).
+        radius: turning radius R [m], > 0.
+
+    Returns:
+        ``(lengths, curvatures)``: the pieces' lengths (m, 8, 3) [m] of the
+        candidates in :data:`BATCH_WORDS` order (NaN where a word does not
+        exist), and their curvatures (8, 3) [1/m]. The same construction as
+        :func:`dubins_paths`, vectorised.
+    """
+    r = float(radius)
+    ax, ay, ah = a[:, 0], a[:, 1], a[:, 2]
+    bx, by, bh = b[:, 0], b[:, 1], b[:, 2]
+    sa, ca, sb, cb = np.sin(ah), np.cos(ah), np.sin(bh), np.cos(bh)
+    centres = {
+        ("a", "L"): (ax - r * sa, ay + r * ca),
+        ("a", "R"): (ax + r * sa, ay - r * ca),
+        ("b", "L"): (bx - r * sb, by + r * cb),
+        ("b", "R"): (bx + r * sb, by - r * cb),
+    }
+    m = len(a)
+    out = np.full((m, 8, 3), np.nan)
+    for j, word in enumerate(BATCH_WORDS[:4]):
+        first, last = word[0], word[2]
+        c1, c2 = centres[("a", first)], centres[("b", last)]
+        vx, vy = c2[0] - c1[0], c2[1] - c1[1]
+        dist = np.hypot(vx, vy)
+        base = np.arctan2(vy, vx)
+        if first == last:
+            straight = dist
+            phi = np.where(dist > 1e-12, base, ah)
+            ok = np.ones(m, dtype=bool)
+        else:
+            ok = dist >= 2.0 * r
+            straight = np.sqrt(np.maximum(dist * dist - 4.0 * r * r, 0.0))
+            offset = np.arctan2(2.0 * r, straight)
+            phi = base + (offset if first == "L" else -offset)
+        t1 = _ccw_array(phi - ah) if first == "L" else _ccw_array(ah - phi)
+        t3 = _ccw_array(bh - phi) if last == "L" else _ccw_array(phi - bh)
+        piece = np.stack((t1 * r, straight, t3 * r), axis=1)
+        out[:, j, :] = np.where(ok[:, None], piece, np.nan)
+    for j0, outer in ((4, "R"), (6, "L")):
+        c1, c3 = centres[("a", outer)], centres[("b", outer)]
+        vx, vy = c3[0] - c1[0], c3[1] - c1[1]
+        dist = np.hypot(vx, vy)
+        ok = (dist <= 4.0 * r) & (dist >= 1e-12)
+        ds = np.where(ok, dist, 1.0)
+        h = np.sqrt(np.maximum(4.0 * r * r - 0.25 * dist * dist, 0.0))
+        mx, my = 0.5 * (c1[0] + c3[0]), 0.5 * (c1[1] + c3[1])
+        nx, ny = -vy / ds, vx / ds
+        for i, sgn in enumerate((1.0, -1.0)):
+            c2x, c2y = mx + sgn * h * nx, my + sgn * h * ny
+            a12 = np.arctan2(c2y - c1[1], c2x - c1[0])
+            a23 = np.arctan2(c3[1] - c2y, c3[0] - c2x)
+            if outer == "R":
+                psi1, psi2 = a12 - 0.5 * math.pi, a23 + 0.5 * math.pi
+                t1, t2, t3 = _ccw_array(ah - psi1), _ccw_array(psi2 - psi1), _ccw_array(psi2 - bh)
+            else:
+                psi1, psi2 = a12 + 0.5 * math.pi, a23 - 0.5 * math.pi
+                t1, t2, t3 = _ccw_array(psi1 - ah), _ccw_array(psi1 - psi2), _ccw_array(bh - psi2)
+            piece = np.stack((t1 * r, t2 * r, t3 * r), axis=1)
+            out[:, j0 + i, :] = np.where(ok[:, None], piece, np.nan)
+    kappa = np.array([[_SIGN[c] / r for c in w] for w in BATCH_WORDS], dtype=np.float64)
+    return out, kappa
+
+
+def batch_segments(a: FloatArray, lengths: FloatArray, kappa: FloatArray) -> FloatArray:
+    """The pieces of :func:`dubins_batch`'s words as segment rows (m, 8, 3, 5).
+
+    Each row is (x0 [m], y0 [m], h0 [rad], kappa [1/m], length [m]); the
+    pieces of a word chain from the start pose ``a`` (m, 3). Lengths of
+    missing words are taken as 0.
+    """
+    m = len(a)
+    lens = np.nan_to_num(lengths, nan=0.0)
+    x = np.repeat(a[:, 0][:, None], 8, axis=1)
+    y = np.repeat(a[:, 1][:, None], 8, axis=1)
+    h = np.repeat(a[:, 2][:, None], 8, axis=1)
+    rows = np.empty((m, 8, 3, 5))
+    for p in range(3):
+        k = np.broadcast_to(kappa[:, p][None, :], (m, 8))
+        length = lens[:, :, p]
+        rows[:, :, p, 0], rows[:, :, p, 1], rows[:, :, p, 2] = x, y, h
+        rows[:, :, p, 3], rows[:, :, p, 4] = k, length
+        straight = np.abs(k) < 1e-12
+        ks = np.where(straight, 1.0, k)
+        h1 = h + k * length
+        x = np.where(straight, x + length * np.cos(h), x + (np.sin(h1) - np.sin(h)) / ks)
+        y = np.where(straight, y + length * np.sin(h), y - (np.cos(h1) - np.cos(h)) / ks)
+        h = h1
+    return rows

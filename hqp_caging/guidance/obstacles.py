@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError, require_finite, require_positive
@@ -30,6 +31,9 @@ __all__ = [
     "circle_gaps",
     "clearance_of_points",
     "path_clearance",
+    "path_gap",
+    "path_segments",
+    "segment_gaps",
 ]
 
 
@@ -202,3 +206,217 @@ def path_clearance(
     (``index`` counts the samples of :meth:`Path.sample`).
     """
     return clearance_of_points(path.sample(step), obstacles, boundary)
+
+
+# ------------------------------------------------------------------ analytic clearance
+#
+# A segment is a row (x0, y0, h0, kappa, length): start point [m], start heading
+# [rad], curvature [1/m] (0: straight) and arc length [m]. The distances below are
+# exact (closed form), not sampled.
+
+_TWO_PI = 2.0 * math.pi
+BoolArray = npt.NDArray[np.bool_]
+
+
+def _point_line_distance(
+    qx: FloatArray, qy: FloatArray, ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray
+) -> FloatArray:
+    """Distance from points q to the straight segments a-b (broadcast) [m]."""
+    dx, dy = bx - ax, by - ay
+    len2 = dx * dx + dy * dy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(len2 > 0.0, ((qx - ax) * dx + (qy - ay) * dy) / len2, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.asarray(np.hypot(qx - (ax + t * dx), qy - (ay + t * dy)))
+
+
+class _Arcs:
+    """Geometry of a batch of segments (N,) for the distance formulas, broadcastable."""
+
+    def __init__(self, segs: FloatArray) -> None:
+        x0, y0, h0, k, length = (segs[:, i][:, None] for i in range(5))
+        self.straight = np.abs(k) < 1e-12
+        ks = np.where(self.straight, 1.0, k)
+        self.x0, self.y0 = x0, y0
+        h1 = h0 + k * length
+        self.x1 = np.where(
+            self.straight, x0 + length * np.cos(h0), x0 + (np.sin(h1) - np.sin(h0)) / ks
+        )
+        self.y1 = np.where(
+            self.straight, y0 + length * np.sin(h0), y0 - (np.cos(h1) - np.cos(h0)) / ks
+        )
+        self.cx = x0 - np.sin(h0) / ks
+        self.cy = y0 + np.cos(h0) / ks
+        self.rho = 1.0 / np.abs(ks)
+        self.sign = np.sign(ks)
+        self.a0 = np.arctan2(y0 - self.cy, x0 - self.cx)
+        self.sweep = np.abs(k) * length
+
+    def on_arc(self, px: FloatArray, py: FloatArray) -> BoolArray:
+        """True where the direction of p seen from the centre lies within the arc's sweep."""
+        ang = np.arctan2(py - self.cy, px - self.cx)
+        t = np.mod(self.sign * (ang - self.a0), _TWO_PI)
+        return np.asarray((t <= self.sweep) | (self.sweep >= _TWO_PI), dtype=bool)
+
+    def point_distance(self, qx: FloatArray, qy: FloatArray) -> FloatArray:
+        """Exact distance from points q to the segments [m] (lines and arcs)."""
+        line = _point_line_distance(qx, qy, self.x0, self.y0, self.x1, self.y1)
+        ends = np.minimum(
+            np.hypot(qx - self.x0, qy - self.y0), np.hypot(qx - self.x1, qy - self.y1)
+        )
+        radial = np.abs(np.hypot(qx - self.cx, qy - self.cy) - self.rho)
+        arc = np.where(self.on_arc(qx, qy), radial, ends)
+        return np.asarray(np.where(self.straight, line, arc))
+
+    def edge_distance(
+        self, px: FloatArray, py: FloatArray, qx: FloatArray, qy: FloatArray
+    ) -> FloatArray:
+        """Exact distance from the segments to the straight edges p-q [m].
+
+        Zero where they cross; otherwise the smallest of: the edge's ends to
+        the segment, the segment's ends to the edge, and (arcs) the arc's points
+        whose radius is normal to the edge (where the two can be closest with
+        both points inside).
+        """
+        d = np.minimum(self.point_distance(px, py), self.point_distance(qx, qy))
+        d = np.minimum(d, _point_line_distance(self.x0, self.y0, px, py, qx, qy))
+        d = np.minimum(d, _point_line_distance(self.x1, self.y1, px, py, qx, qy))
+        # straight segments: a proper crossing
+
+        def orient(
+            ax: FloatArray,
+            ay: FloatArray,
+            bx: FloatArray,
+            by: FloatArray,
+            cx: FloatArray,
+            cy: FloatArray,
+        ) -> FloatArray:
+            return np.asarray((bx - ax) * (cy - ay) - (by - ay) * (cx - ax))
+
+        o1 = orient(self.x0, self.y0, self.x1, self.y1, px, py)
+        o2 = orient(self.x0, self.y0, self.x1, self.y1, qx, qy)
+        o3 = orient(px, py, qx, qy, self.x0, self.y0)
+        o4 = orient(px, py, qx, qy, self.x1, self.y1)
+        cross_line = (o1 * o2 < 0.0) & (o3 * o4 < 0.0)
+        # arcs: the points of the arc nearest to and farthest from the edge's line
+        ex, ey = qx - px, qy - py
+        elen = np.maximum(np.hypot(ex, ey), 1e-300)
+        nx, ny = -ey / elen, ex / elen
+        arc_d = d
+        for sgn in (1.0, -1.0):
+            tx, ty = self.cx + sgn * self.rho * nx, self.cy + sgn * self.rho * ny
+            dt = _point_line_distance(tx, ty, px, py, qx, qy)
+            arc_d = np.where(self.on_arc(tx, ty), np.minimum(arc_d, dt), arc_d)
+        # arcs: a crossing of the edge with the circle inside the sweep
+        fx, fy = px - self.cx, py - self.cy
+        a = ex * ex + ey * ey
+        b = 2.0 * (fx * ex + fy * ey)
+        c = fx * fx + fy * fy - self.rho * self.rho
+        disc = b * b - 4.0 * a * c
+        root = np.sqrt(np.maximum(disc, 0.0))
+        cross_arc = np.zeros(np.broadcast(arc_d, disc).shape, dtype=bool)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for t in ((-b - root) / (2.0 * a), (-b + root) / (2.0 * a)):
+                hit = (disc >= 0.0) & (t >= 0.0) & (t <= 1.0)
+                hit &= self.on_arc(px + t * ex, py + t * ey)
+                cross_arc |= hit
+        out = np.where(self.straight, np.where(cross_line, 0.0, d), np.where(cross_arc, 0.0, arc_d))
+        return np.asarray(out)
+
+
+def segment_gaps(
+    segs: FloatArray,
+    circles: FloatArray,
+    boundary: Boundary | None = None,
+    floor: float = math.inf,
+) -> FloatArray:
+    """Smallest gap [m] of each segment (N, 5) to circles (M, 3) and the boundary's edges.
+
+    ``segs`` rows are (x0 [m], y0 [m], h0 [rad], kappa [1/m], length [m]);
+    ``circles`` rows (x, y, radius) [m]. The gap to a circle is the distance to
+    its rim (negative when the segment enters it); to the boundary it is the
+    distance to the nearest edge, unsigned: whether the segment is inside is
+    for the caller to check on one of its points (a segment that keeps a
+    positive gap to every edge stays on one side).
+
+    Exact (closed form) where it is below ``floor`` [m]; a segment whose
+    bounding disc (its arc-length midpoint, radius min(length / 2, 2 rho))
+    keeps ``floor`` from everything gets that lower bound instead, which is
+    at least ``floor`` (enough to decide a threshold at or below it).
+    """
+    segs = np.asarray(segs, dtype=np.float64)
+    n = len(segs)
+    out = np.full(n, math.inf)
+    if n == 0:
+        return out
+    c = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
+    x0, y0, h0, k, length = (segs[:, i] for i in range(5))
+    straight = np.abs(k) < 1e-12
+    ks = np.where(straight, 1.0, k)
+    half = 0.5 * length
+    hm = h0 + k * half
+    mx = np.where(straight, x0 + half * np.cos(h0), x0 + (np.sin(hm) - np.sin(h0)) / ks)
+    my = np.where(straight, y0 + half * np.sin(h0), y0 - (np.cos(hm) - np.cos(h0)) / ks)
+    reach = np.where(straight, half, np.minimum(half, 2.0 / np.abs(ks)))
+    bounded = math.isfinite(floor)
+    if len(c):
+        if bounded:  # lower bounds from the bounding discs; exact where they are below floor
+            lb = np.hypot(mx[:, None] - c[:, 0][None, :], my[:, None] - c[:, 1][None, :])
+            lb = lb - c[:, 2][None, :] - reach[:, None]
+        else:
+            lb = np.full((n, len(c)), -math.inf)
+        i, j = np.nonzero(lb < floor)
+        g = lb.copy()
+        if len(i):
+            geo = _Arcs(segs[i])
+            g[i, j] = geo.point_distance(c[j, 0][:, None], c[j, 1][:, None])[:, 0] - c[j, 2]
+        out = np.minimum(out, np.min(g, axis=1))
+    if boundary is not None:
+        a, b = boundary._edges()
+        if bounded:
+            lb = _point_line_distance(
+                mx[:, None],
+                my[:, None],
+                a[:, 0][None, :],
+                a[:, 1][None, :],
+                b[:, 0][None, :],
+                b[:, 1][None, :],
+            )
+            lb = lb - reach[:, None]
+        else:
+            lb = np.full((n, len(a)), -math.inf)
+        i, j = np.nonzero(lb < floor)
+        g = lb.copy()
+        if len(i):
+            geo = _Arcs(segs[i])
+            col = (a[j, 0][:, None], a[j, 1][:, None], b[j, 0][:, None], b[j, 1][:, None])
+            g[i, j] = geo.edge_distance(*col)[:, 0]
+        out = np.minimum(out, np.min(g, axis=1))
+    return out
+
+
+def path_segments(path: Path) -> FloatArray:
+    """The segments of ``path`` as rows (x0, y0, h0, kappa, length), shape (n, 5)."""
+    return np.array(
+        [(s.start.x, s.start.y, s.start.heading, s.curvature, s.length) for s in path.segments],
+        dtype=np.float64,
+    ).reshape(-1, 5)
+
+
+def path_gap(
+    path: Path,
+    obstacles: Sequence[Circle] = (),
+    boundary: Boundary | None = None,
+    floor: float = math.inf,
+) -> float:
+    """Exact smallest gap [m] of ``path`` to the obstacles' rims and the boundary.
+
+    Negative when the path enters an obstacle or starts outside the boundary;
+    inf with nothing to avoid. Above ``floor`` [m] the answer may be a lower
+    bound that is itself at least ``floor`` (:func:`segment_gaps`).
+    """
+    circles = np.array([(o.x, o.y, o.radius) for o in obstacles], dtype=np.float64).reshape(-1, 3)
+    gap = float(np.min(segment_gaps(path_segments(path), circles, boundary, floor)))
+    if boundary is not None and not bool(boundary.contains(np.array([path.start.point]))[0]):
+        gap = -abs(gap)
+    return gap

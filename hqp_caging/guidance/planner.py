@@ -37,15 +37,26 @@ import numpy as np
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import GuidanceError, require_nonnegative, require_positive
 from hqp_caging.guidance.config import GuidanceConfig
-from hqp_caging.guidance.dubins import DubinsPath, dubins_paths
-from hqp_caging.guidance.obstacles import Boundary, Circle, circle_gaps, clearance_of_points
+from hqp_caging.guidance.dubins import DubinsPath, batch_segments, dubins_batch, dubins_paths
+from hqp_caging.guidance.obstacles import (
+    Boundary,
+    Circle,
+    circle_gaps,
+    clearance_of_points,
+    path_gap,
+    segment_gaps,
+)
 from hqp_caging.guidance.path import Path, Pose, Segment, line
 from hqp_caging.interfaces.geometry import wrap_angle
 
 __all__ = ["PlannedPath", "heading_candidates", "plan", "plan_best", "plan_with"]
 
-#: Spacing of the first, coarse clearance pass over a candidate path [m].
-_COARSE_STEP_M = 2.0
+#: Margin [m] by which the exact gap must clear a threshold to decide without sampling.
+_DECIDE_TOL_M = 1e-9
+#: Search graphs kept (:data:`_GRAPHS`); the cache is emptied when full.
+_GRAPH_CACHE_SIZE = 64
+#: Start rows and target columns kept per graph; emptied when full.
+_END_CACHE_SIZE = 512
 
 
 @dataclass(frozen=True)
@@ -68,14 +79,18 @@ class PlannedPath:
         return self.path.segments[-1]
 
 
-#: Remembered clearance answers: (obstacles, boundary, clearance, step, segments) -> clear.
-_CLEAR_MEMO: dict[tuple[object, ...], bool] = {}
-#: At most this many answers are kept (the memo is emptied when full).
-_CLEAR_MEMO_SIZE = 200_000
-
-
 class _Checker:
-    """Clearance test of sampled points against circles and a boundary."""
+    """Clearance test of paths and points against circles and a boundary.
+
+    A path is clear when every sample of it (every ``step`` [m], segment ends
+    included) keeps ``clearance + step / 2`` [m]: then, the distance being
+    1-Lipschitz along the path, every point keeps ``clearance``. The test
+    decides from the exact (closed-form) smallest gap g of the path's lines
+    and arcs where it can: g >= clearance + step / 2 means every sample does
+    too; g < clearance means the sample nearest the closest point (at most
+    step / 2 away) has less than clearance + step / 2. Only a path with g in
+    between is sampled, so the answers are those of the sampled test.
+    """
 
     def __init__(
         self,
@@ -88,7 +103,18 @@ class _Checker:
         self.boundary = boundary
         self.clearance = clearance
         self.step = step
-        self._circles = np.array([(o.x, o.y, o.radius) for o in self.obstacles]).reshape(-1, 3)
+        self.circles = np.array([(o.x, o.y, o.radius) for o in self.obstacles]).reshape(-1, 3)
+        self.accept = clearance + 0.5 * step + _DECIDE_TOL_M
+        self.reject = clearance - _DECIDE_TOL_M
+
+    @property
+    def empty(self) -> bool:
+        """True with nothing to keep clear of."""
+        return not self.obstacles and self.boundary is None
+
+    def key(self) -> tuple[object, ...]:
+        """What the answers depend on."""
+        return (self.obstacles, self.boundary, self.clearance, self.step)
 
     def gap(self, points: FloatArray) -> tuple[float, str]:
         """Smallest gap [m] of ``points`` and what is nearest there."""
@@ -97,41 +123,81 @@ class _Checker:
 
     def _min_gap(self, points: FloatArray) -> float:
         gap = math.inf
-        if len(self._circles):
-            gap = float(np.min(circle_gaps(points, self._circles)))
+        if len(self.circles):
+            gap = float(np.min(circle_gaps(points, self.circles)))
         if self.boundary is not None:
             gap = min(gap, float(np.min(self.boundary.gap(points))))
         return gap
 
     def clear_path(self, path: Path) -> bool:
-        """True when every point of ``path`` keeps the clearance.
-
-        Answers are remembered (:data:`_CLEAR_MEMO`): the planners of one
-        mission ask about the same candidate paths again and again (every
-        heading tried re-checks the edges between the start and the via-poses).
-        """
-        if not self.obstacles and self.boundary is None:
+        """True when every point of ``path`` keeps the clearance (the sampled test's answer)."""
+        if self.empty:
             return True
-        key = (self.obstacles, self.boundary, self.clearance, self.step, path.segments)
-        known = _CLEAR_MEMO.get(key)
-        if known is None:
-            known = self._clear_path(path)
-            if len(_CLEAR_MEMO) >= _CLEAR_MEMO_SIZE:
-                _CLEAR_MEMO.clear()
-            _CLEAR_MEMO[key] = known
-        return known
-
-    def _clear_path(self, path: Path) -> bool:
-        # a coarse pass first: a sample inside the clearance rejects the path at once
-        if self._min_gap(path.sample(_COARSE_STEP_M)) < self.clearance:
+        exact = path_gap(path, self.obstacles, self.boundary, self.accept)
+        if exact >= self.accept:
+            return True
+        if exact < self.reject:
             return False
-        # samples every `step`: asking for clearance + step/2 at them guarantees
-        # clearance in between (the distance is 1-Lipschitz along the path)
         return self._min_gap(path.sample(self.step)) >= self.clearance + 0.5 * self.step
+
+    def sampled_clear(self, pieces: FloatArray) -> FloatArray:
+        """The sampled test on words given as pieces (m, 3, 5): True where clear.
+
+        Each piece is sampled as :meth:`Path.sample` does (every at most
+        ``step``, both ends included); a word is clear when every sample keeps
+        clearance + step / 2 [m].
+        """
+        m = len(pieces)
+        flat = pieces.reshape(-1, 5)
+        counts = np.maximum(1, np.ceil(flat[:, 4] / self.step).astype(np.int64)) + 1
+        owner = np.repeat(np.arange(len(flat)), counts)
+        offsets = np.cumsum(counts) - counts
+        j = np.arange(len(owner)) - offsets[owner]
+        seg = flat[owner]
+        s = seg[:, 4] * j / (counts[owner] - 1)
+        x0, y0, h0, k = seg[:, 0], seg[:, 1], seg[:, 2], seg[:, 3]
+        straight = np.abs(k) < 1e-12
+        ks = np.where(straight, 1.0, k)
+        h = h0 + k * s
+        x = np.where(straight, x0 + s * np.cos(h0), x0 + (np.sin(h) - np.sin(h0)) / ks)
+        y = np.where(straight, y0 + s * np.sin(h0), y0 - (np.cos(h) - np.cos(h0)) / ks)
+        pts = np.column_stack((x, y))
+        gap = np.full(len(pts), math.inf)
+        if len(self.circles):
+            gap = np.minimum(gap, np.min(circle_gaps(pts, self.circles), axis=1))
+        if self.boundary is not None:
+            gap = np.minimum(gap, self.boundary.gap(pts))
+        word_of = owner // 3
+        worst = np.full(m, math.inf)
+        np.minimum.at(worst, word_of, gap)
+        return np.asarray(worst >= self.clearance + 0.5 * self.step)
+
+    def clear_points(self, points: FloatArray, extra: float = 0.0) -> FloatArray:
+        """Mask (n,): the points (n, 2) [m] at least clearance + ``extra`` [m] from everything."""
+        gap = np.full(len(points), math.inf)
+        if len(points) and len(self.circles):
+            gap = np.min(circle_gaps(points, self.circles), axis=1)
+        if len(points) and self.boundary is not None:
+            gap = np.minimum(gap, self.boundary.gap(points))
+        return np.asarray(gap >= self.clearance + extra)
 
     def clear_point(self, p: tuple[float, float], extra: float = 0.0) -> bool:
         """True when ``p`` [m] is at least clearance + ``extra`` [m] from everything."""
         return self._min_gap(np.array([p])) >= self.clearance + extra
+
+    def word_status(self, rows: FloatArray, lengths: FloatArray) -> FloatArray:
+        """Status (m, 8) of :func:`dubins_batch` words: 1 clear, 0 blocked, -1 undecided.
+
+        ``rows`` (m, 8, 3, 5) are the words' pieces (:func:`batch_segments`),
+        ``lengths`` (m, 8, 3) their lengths (NaN: no such word, blocked). The
+        words start at poses inside the boundary (the search's nodes).
+        """
+        m = rows.shape[0]
+        gaps = segment_gaps(rows.reshape(-1, 5), self.circles, self.boundary, self.accept)
+        gaps = gaps.reshape(m, 8, 3)
+        g = np.min(gaps, axis=2)
+        status = np.where(g >= self.accept, 1.0, np.where(g < self.reject, 0.0, -1.0))
+        return np.asarray(np.where(np.isnan(lengths[:, :, 0]), 0.0, status))
 
 
 def heading_candidates(preferred: float, step: float, max_deviation: float) -> list[float]:
@@ -203,6 +269,112 @@ def _clear_word(
     return None, None
 
 
+def _edge_costs(src: FloatArray, dst: FloatArray, radius: float, checker: _Checker) -> FloatArray:
+    """Length [m] of the shortest clear Dubins word from each ``src`` to each ``dst`` pose (m, 3).
+
+    inf where no word is clear. Decided on all words at once from the exact
+    gaps; a pair whose shortest not-blocked word is undecided is settled by
+    :func:`_clear_word` (the sampled test).
+    """
+    m = len(src)
+    out = np.full(m, math.inf)
+    if m == 0:
+        return out
+    lengths, kappa = dubins_batch(src, dst, radius)
+    total = np.sum(lengths, axis=2)  # NaN for missing words
+    status = (
+        np.where(np.isnan(total), 0.0, 1.0)
+        if checker.empty
+        else checker.word_status(batch_segments(src, lengths, kappa), lengths)
+    )
+    order = np.argsort(np.where(np.isnan(total), np.inf, total), axis=1, kind="stable")
+    st_sorted = np.take_along_axis(status, order, axis=1)
+    len_sorted = np.take_along_axis(total, order, axis=1)
+    idx = np.arange(m)
+    while True:
+        live = st_sorted != 0.0
+        has = np.any(live, axis=1)
+        first = np.argmax(live, axis=1)
+        first_status = st_sorted[idx, first]
+        undecided = np.flatnonzero(has & (first_status == -1.0))
+        if len(undecided) == 0:
+            break
+        # settle the undecided words by the sampled test, all at once
+        words = order[undecided, first[undecided]]
+        rows = batch_segments(src[undecided], lengths[undecided], kappa)
+        pieces = rows[np.arange(len(undecided)), words]
+        ok = checker.sampled_clear(pieces)
+        st_sorted[undecided, first[undecided]] = np.where(ok, 1.0, 0.0)
+    clear = has & (first_status == 1.0)
+    out[clear] = len_sorted[idx, first][clear]
+    return out
+
+
+class _Graph:
+    """The via-poses of one search set-up and the edge costs found between them.
+
+    The via-to-via costs do not depend on the start or the goal, so the plans
+    of one mission (every approach heading tried, every re-plan) share them;
+    rows are computed when the search first expands a via-pose.
+    """
+
+    def __init__(self, vias: Sequence[Pose], radius: float, checker: _Checker) -> None:
+        self.vias = tuple(vias)
+        self.poses = np.array([v.as_tuple() for v in self.vias], dtype=np.float64).reshape(-1, 3)
+        self.radius = radius
+        self.checker = checker
+        self.rows: dict[int, FloatArray] = {}
+        self.starts: dict[Pose, FloatArray] = {}
+        self.targets: dict[Pose, FloatArray] = {}
+
+    def row(self, i: int) -> FloatArray:
+        """Costs [m] from via ``i`` to every via (inf to itself)."""
+        known = self.rows.get(i)
+        if known is None:
+            src = np.repeat(self.poses[i : i + 1], len(self.poses), axis=0)
+            known = _edge_costs(src, self.poses, self.radius, self.checker)
+            known[i] = math.inf
+            self.rows[i] = known
+        return known
+
+    def from_pose(self, pose: Pose) -> FloatArray:
+        """Costs [m] from ``pose`` to every via."""
+        known = self.starts.get(pose)
+        if known is None:
+            if len(self.starts) >= _END_CACHE_SIZE:
+                self.starts.clear()
+            src = np.repeat(np.array([pose.as_tuple()]), len(self.poses), axis=0)
+            known = _edge_costs(src, self.poses, self.radius, self.checker)
+            self.starts[pose] = known
+        return known
+
+    def to_pose(self, pose: Pose) -> FloatArray:
+        """Costs [m] from every via to ``pose``."""
+        known = self.targets.get(pose)
+        if known is None:
+            if len(self.targets) >= _END_CACHE_SIZE:
+                self.targets.clear()
+            dst = np.repeat(np.array([pose.as_tuple()]), len(self.poses), axis=0)
+            known = _edge_costs(self.poses, dst, self.radius, self.checker)
+            self.targets[pose] = known
+        return known
+
+
+#: Search graphs by set-up: (obstacles, boundary, clearance, step, radius, vias).
+_GRAPHS: dict[tuple[object, ...], _Graph] = {}
+
+
+def _graph(vias: Sequence[Pose], radius: float, checker: _Checker) -> _Graph:
+    key = (*checker.key(), radius, tuple(vias))
+    g = _GRAPHS.get(key)
+    if g is None:
+        if len(_GRAPHS) >= _GRAPH_CACHE_SIZE:
+            _GRAPHS.clear()
+        g = _Graph(vias, radius, checker)
+        _GRAPHS[key] = g
+    return g
+
+
 def _search(
     start: Pose,
     target: Pose,
@@ -210,55 +382,94 @@ def _search(
     radius: float,
     checker: _Checker,
 ) -> tuple[list[Segment], tuple[Pose, ...]] | None:
-    """Lazy A* from ``start`` to ``target`` through ``vias``; None if not connected."""
-    nodes = [start, target, *(v for v in vias if checker.clear_point(v.point, checker.step))]
-    n = len(nodes)
+    """A* from ``start`` to ``target`` through ``vias``; None if not connected.
 
-    def h(i: int) -> float:
-        return math.hypot(nodes[i].x - target.x, nodes[i].y - target.y)
-
-    words: dict[tuple[int, int], list[DubinsPath]] = {}
-    closed: dict[int, tuple[int, Path | None]] = {}
-    # entries: (f, g, node, parent, checked path or None)
-    heap: list[tuple[float, float, int, int, Path | None]] = [(h(0), 0.0, 0, -1, None)]
-    counter_g: dict[int, float] = {}
-    while heap:
-        _, g, v, u, edge = heapq.heappop(heap)
-        if v in closed:
-            continue
-        if u >= 0 and edge is None:  # lazy: check the edge's words now
-            cands = words[(u, v)]
-            w, p = _clear_word(cands, checker)
-            if w is None or p is None:
-                continue
-            g_u = counter_g[u]
-            if w.length > cands[0].length + 1e-9:  # longer than assumed: requeue
-                g_new = g_u + w.length
-                heapq.heappush(heap, (g_new + h(v), g_new, v, u, p))
-                continue
-            edge = p
-        closed[v] = (u, edge)
-        counter_g[v] = g
-        if v == 1:
-            segs: list[Segment] = []
-            passed: list[Pose] = []
-            k = v
-            while k != 0:
-                parent, e = closed[k]
-                assert e is not None
-                segs[:0] = [s for s in e.segments if s.length > 0.0]
-                if parent != 0:
-                    passed.insert(0, nodes[parent])
-                k = parent
-            return segs, tuple(passed)
-        for w_ in range(n):
-            if w_ in closed or w_ == 0:
-                continue
-            cands = dubins_paths(nodes[v], nodes[w_], radius)
-            words[(v, w_)] = cands
-            g_w = g + cands[0].length
-            heapq.heappush(heap, (g_w + h(w_), g_w, w_, v, None))
+    Nodes: 0 the start, 1 the target, 2.. the via-poses clear of everything by
+    the clearance plus a check step. Edges: the shortest clear Dubins word,
+    its exact length the cost. The heuristic, the straight distance to the
+    target, is consistent (no Dubins path is shorter than its chord), so the
+    first time the target is taken from the queue its path is shortest.
+    """
+    kept = checker.clear_points(np.array([v.point for v in vias]).reshape(-1, 2), checker.step)
+    graph = _graph([v for v, ok in zip(vias, kept, strict=True) if ok], radius, checker)
+    for _ in range(_RESEARCH_LIMIT):
+        found = _astar(start, target, graph)
+        if found is None:
+            return None
+        route = [start, *(graph.vias[i] for i in found), target]
+        segs: list[Segment] = []
+        failed = -1
+        for k in range(len(route) - 1):
+            _, p = _clear_word(dubins_paths(route[k], route[k + 1], radius), checker)
+            if p is None:
+                failed = k
+                break
+            segs.extend(s for s in p.segments if s.length > 0.0)
+        if failed < 0:
+            return segs, tuple(graph.vias[i] for i in found)
+        # the batch and the single test disagreed at rounding level: drop the edge
+        a = -1 if failed == 0 else found[failed - 1]
+        b = -1 if failed == len(found) else found[failed]
+        if a < 0 and b < 0:
+            return None
+        if a < 0:
+            graph.from_pose(start)[b] = math.inf
+        elif b < 0:
+            graph.to_pose(target)[a] = math.inf
+        else:
+            graph.row(a)[b] = math.inf
     return None
+
+
+#: Searches repeated at most this often after dropping an edge the single test refused.
+_RESEARCH_LIMIT = 8
+
+
+def _astar(start: Pose, target: Pose, graph: _Graph) -> list[int] | None:
+    """Indices of the via-poses on the shortest route start -> target; None if none."""
+    n = len(graph.vias)
+    dx = graph.poses[:, 0] - target.x
+    dy = graph.poses[:, 1] - target.y
+    h = np.hypot(dx, dy)
+    to_target = graph.to_pose(target)
+    direct = float(
+        _edge_costs(
+            np.array([start.as_tuple()]), np.array([target.as_tuple()]), graph.radius, graph.checker
+        )[0]
+    )
+    g = np.full(n, math.inf)
+    parent = np.full(n, -1, dtype=np.int64)
+    closed = np.zeros(n, dtype=bool)
+    best_goal, goal_parent = direct, -1  # cost of reaching the target so far, via (-1: start)
+    from_start = graph.from_pose(start)
+    heap: list[tuple[float, int]] = []
+    for j in np.flatnonzero(np.isfinite(from_start)):
+        g[j] = from_start[j]
+        heapq.heappush(heap, (float(g[j] + h[j]), int(j)))
+    while heap:
+        f, u = heapq.heappop(heap)
+        if f >= best_goal:
+            break  # the target's cost is final: nothing left in the queue is cheaper
+        if closed[u]:
+            continue
+        closed[u] = True
+        gu = float(g[u])
+        if gu + to_target[u] < best_goal:
+            best_goal, goal_parent = gu + float(to_target[u]), u
+        cand = gu + graph.row(u)
+        better = np.flatnonzero((cand < g) & ~closed)
+        for j in better:
+            g[j] = cand[j]
+            parent[j] = u
+            heapq.heappush(heap, (float(cand[j] + h[j]), int(j)))
+    if not math.isfinite(best_goal):
+        return None
+    route: list[int] = []
+    k = goal_parent
+    while k >= 0:
+        route.insert(0, k)
+        k = int(parent[k])
+    return route
 
 
 def plan(
