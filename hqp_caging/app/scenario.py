@@ -74,6 +74,8 @@ from hqp_caging.control.merger import DEFAULT_BACKEND
 from hqp_caging.errors import ConfigError, GuidanceError, UnknownBackendError
 from hqp_caging.guidance import Boundary, Circle, GuidanceConfig, formation_pose
 from hqp_caging.guidance import Pose as PathPose
+from hqp_caging.guidance.obstacles import connected
+from hqp_caging.guidance.planner import heading_candidates
 from hqp_caging.interfaces.geodesy import ECHO_PARK_LAKE, WGS84_SEMI_MAJOR_M, GeoOrigin
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT, HullFigures, qboat_params
 from hqp_caging.interfaces.rope_line import ROPE_LINE
@@ -882,7 +884,9 @@ def _check_guidance(scn: Scenario) -> None:
 
     Raises:
         ConfigError: naming the obstacle, ``boundary.vertices``, ``target`` (no
-            approach path) or ``goal`` (no transport path).
+            approach path) or ``goal`` (no passage of the formation's clearance
+            from the target, or no transport path from the target on any
+            heading tried: ``heading_step_rad`` apart all round).
     """
     from hqp_caging.mission.supervisor.guided import plan_approach, plan_transport
 
@@ -912,12 +916,38 @@ def _check_guidance(scn: Scenario) -> None:
         raise ConfigError("target", target, f"no flyable approach path: {exc.reason}") from None
     h = approach.approach_heading
     past = scn.supervisor.overtake_past_m
-    start = PathPose(target[0] + past * math.cos(h), target[1] + past * math.sin(h), h)
     depth = SupervisorTuning().steer_depth_rope_fraction * scn.rope.length_m
-    try:
-        plan_transport(g, start, target, goal, depth if scn.rope.enabled else 0.0)
-    except GuidanceError as exc:
-        raise ConfigError("goal", goal, f"goal unreachable: {exc.reason}") from None
+    depth = depth if scn.rope.enabled else 0.0
+
+    def transport_from(heading: float) -> GuidanceError | None:
+        start = PathPose(
+            target[0] + past * math.cos(heading), target[1] + past * math.sin(heading), heading
+        )
+        try:
+            plan_transport(g, start, target, goal, depth)
+        except GuidanceError as exc:
+            return exc
+        return None
+
+    first = transport_from(h)
+    if first is None:
+        return
+    # the transport starts wherever the capture leaves the formation: refuse the
+    # goal only when no passage of the clearance joins it to the object, or no
+    # heading the formation could leave the object on gives a transport path
+    if not connected(target, goal, g.obstacles, g.boundary, g.config.clearance_m):
+        raise ConfigError(
+            "goal",
+            goal,
+            f"goal unreachable: no passage {2.0 * g.config.clearance_m:.1f} m wide (twice the "
+            "formation's clearance) joins it to the target",
+        )
+    for heading in heading_candidates(h, g.config.heading_step_rad, math.pi)[1:]:
+        if transport_from(heading) is None:
+            return
+    raise ConfigError(
+        "goal", goal, f"goal unreachable from every heading at the target: {first.reason}"
+    )
 
 
 def check_scenario(scn: Scenario) -> Scenario:

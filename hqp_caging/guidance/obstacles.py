@@ -30,6 +30,7 @@ __all__ = [
     "ClearanceReport",
     "circle_gaps",
     "clearance_of_points",
+    "connected",
     "path_clearance",
     "path_gap",
     "path_segments",
@@ -420,3 +421,54 @@ def path_gap(
     if boundary is not None and not bool(boundary.contains(np.array([path.start.point]))[0]):
         gap = -abs(gap)
     return gap
+
+
+def connected(
+    a: tuple[float, float],
+    b: tuple[float, float],
+    obstacles: Sequence[Circle] = (),
+    boundary: Boundary | None = None,
+    clearance: float = 0.0,
+    cell_m: float = 1.0,
+) -> bool:
+    """False only when no path keeping ``clearance`` [m] can join ``a`` and ``b`` [m].
+
+    A necessary condition for a clear path, tested on a grid of ``cell_m``
+    [m]: a cell counts as free when its centre is within half its diagonal
+    of the clearance (so every cell that holds a point at the clearance is
+    free), and free cells touching at a side or a corner join. A clear path
+    from ``a`` to ``b`` crosses a chain of such cells, so when the cells of
+    ``a`` and ``b`` are not joined no clear path exists. (The converse does
+    not hold: joined cells may hide a passage slightly too narrow.)
+    """
+    from scipy import ndimage
+
+    cell = require_positive("connected.cell_m", cell_m)
+    pts = [a, b, *((o.x, o.y) for o in obstacles)]
+    if boundary is not None:
+        pts += list(boundary.vertices)
+    reach = clearance + max((o.radius for o in obstacles), default=0.0) + 2.0 * cell
+    lo = np.min(np.asarray(pts), axis=0) - reach
+    hi = np.max(np.asarray(pts), axis=0) + reach
+    nx = math.ceil((hi[0] - lo[0]) / cell) + 1
+    ny = math.ceil((hi[1] - lo[1]) / cell) + 1
+    xs = lo[0] + cell * np.arange(nx)
+    ys = lo[1] + cell * np.arange(ny)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    centres = np.column_stack((gx.ravel(), gy.ravel()))
+    g = np.full(len(centres), math.inf)
+    if obstacles:
+        c = np.array([(o.x, o.y, o.radius) for o in obstacles])
+        g = np.min(circle_gaps(centres, c), axis=1)
+    if boundary is not None:
+        g = np.minimum(g, boundary.gap(centres))
+    free = (g >= clearance - 0.5 * math.sqrt(2.0) * cell).reshape(nx, ny)
+    labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+
+    def label_of(p: tuple[float, float]) -> int:
+        i = round((p[0] - lo[0]) / cell)
+        j = round((p[1] - lo[1]) / cell)
+        return int(labels[i, j])
+
+    la, lb = label_of(a), label_of(b)
+    return la != 0 and la == lb

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hqp_caging._types import FloatArray
+from hqp_caging._types import FloatArray, IntArray
 from hqp_caging.errors import GuidanceError, require_nonnegative, require_positive
 from hqp_caging.guidance.config import GuidanceConfig
 from hqp_caging.guidance.dubins import DubinsPath, batch_segments, dubins_batch, dubins_paths
@@ -325,7 +325,8 @@ class _Graph:
         self.checker = checker
         self.rows: dict[int, FloatArray] = {}
         self.starts: dict[Pose, FloatArray] = {}
-        self.targets: dict[Pose, FloatArray] = {}
+        self.dropped: set[tuple[int, Pose]] = set()
+        self.trees: dict[Pose, tuple[FloatArray, IntArray]] = {}
 
     def row(self, i: int) -> FloatArray:
         """Costs [m] from via ``i`` to every via (inf to itself)."""
@@ -348,15 +349,32 @@ class _Graph:
             self.starts[pose] = known
         return known
 
-    def to_pose(self, pose: Pose) -> FloatArray:
-        """Costs [m] from every via to ``pose``."""
-        known = self.targets.get(pose)
+    def tree(self, pose: Pose) -> tuple[FloatArray, IntArray]:
+        """Shortest distances [m] from ``pose`` to every via; each via's parent (-1: start)."""
+        known = self.trees.get(pose)
         if known is None:
-            if len(self.targets) >= _END_CACHE_SIZE:
-                self.targets.clear()
-            dst = np.repeat(np.array([pose.as_tuple()]), len(self.poses), axis=0)
-            known = _edge_costs(self.poses, dst, self.radius, self.checker)
-            self.targets[pose] = known
+            if len(self.trees) >= _END_CACHE_SIZE:
+                self.trees.clear()
+            n = len(self.vias)
+            from_start = self.from_pose(pose)
+            g = from_start.copy()
+            parent = np.full(n, -1, dtype=np.int32)
+            closed = np.zeros(n, dtype=bool)
+            heap = [(float(g[j]), int(j)) for j in np.flatnonzero(np.isfinite(g))]
+            heapq.heapify(heap)
+            while heap:
+                gu, u = heapq.heappop(heap)
+                if closed[u] or gu > g[u]:
+                    continue
+                closed[u] = True
+                cand = gu + self.row(u)
+                better = np.flatnonzero((cand < g) & ~closed)
+                g[better] = cand[better]
+                parent[better] = u
+                for j in better:
+                    heapq.heappush(heap, (float(cand[j]), int(j)))
+            known = (g, parent)
+            self.trees[pose] = known
         return known
 
 
@@ -382,18 +400,18 @@ def _search(
     radius: float,
     checker: _Checker,
 ) -> tuple[list[Segment], tuple[Pose, ...]] | None:
-    """A* from ``start`` to ``target`` through ``vias``; None if not connected.
+    """Shortest route from ``start`` to ``target`` through ``vias``; None if not connected.
 
-    Nodes: 0 the start, 1 the target, 2.. the via-poses clear of everything by
-    the clearance plus a check step. Edges: the shortest clear Dubins word,
-    its exact length the cost. The heuristic, the straight distance to the
-    target, is consistent (no Dubins path is shorter than its chord), so the
-    first time the target is taken from the queue its path is shortest.
+    Nodes: the start, the target and the via-poses clear of everything by the
+    clearance plus a check step. Edges: the shortest clear Dubins word, its
+    exact length the cost. Dijkstra from the start over the via-poses (kept
+    for the next target from the same start), then the cheapest last edge to
+    the target. Each edge of the route is rebuilt and checked one by one.
     """
     kept = checker.clear_points(np.array([v.point for v in vias]).reshape(-1, 2), checker.step)
     graph = _graph([v for v, ok in zip(vias, kept, strict=True) if ok], radius, checker)
     for _ in range(_RESEARCH_LIMIT):
-        found = _astar(start, target, graph)
+        found = _route(start, target, graph)
         if found is None:
             return None
         route = [start, *(graph.vias[i] for i in found), target]
@@ -415,9 +433,10 @@ def _search(
         if a < 0:
             graph.from_pose(start)[b] = math.inf
         elif b < 0:
-            graph.to_pose(target)[a] = math.inf
+            graph.dropped.add((a, target))
         else:
             graph.row(a)[b] = math.inf
+        graph.trees.clear()
     return None
 
 
@@ -425,47 +444,37 @@ def _search(
 _RESEARCH_LIMIT = 8
 
 
-def _astar(start: Pose, target: Pose, graph: _Graph) -> list[int] | None:
-    """Indices of the via-poses on the shortest route start -> target; None if none."""
-    n = len(graph.vias)
-    dx = graph.poses[:, 0] - target.x
-    dy = graph.poses[:, 1] - target.y
-    h = np.hypot(dx, dy)
-    to_target = graph.to_pose(target)
+def _route(start: Pose, target: Pose, graph: _Graph) -> list[int] | None:
+    """Indices of the via-poses on the shortest route start -> target; None if none.
+
+    The shortest distances from ``start`` to every via-pose (Dijkstra, kept
+    per start: every heading and leg tried from one pose shares them) plus
+    each via-pose's cost to the target; the start's own direct word counts too.
+    """
+    dist, parent = graph.tree(start)
     direct = float(
         _edge_costs(
             np.array([start.as_tuple()]), np.array([target.as_tuple()]), graph.radius, graph.checker
         )[0]
     )
-    g = np.full(n, math.inf)
-    parent = np.full(n, -1, dtype=np.int64)
-    closed = np.zeros(n, dtype=bool)
-    best_goal, goal_parent = direct, -1  # cost of reaching the target so far, via (-1: start)
-    from_start = graph.from_pose(start)
-    heap: list[tuple[float, int]] = []
-    for j in np.flatnonzero(np.isfinite(from_start)):
-        g[j] = from_start[j]
-        heapq.heappush(heap, (float(g[j] + h[j]), int(j)))
-    while heap:
-        f, u = heapq.heappop(heap)
-        if f >= best_goal:
-            break  # the target's cost is final: nothing left in the queue is cheaper
-        if closed[u]:
-            continue
-        closed[u] = True
-        gu = float(g[u])
-        if gu + to_target[u] < best_goal:
-            best_goal, goal_parent = gu + float(to_target[u]), u
-        cand = gu + graph.row(u)
-        better = np.flatnonzero((cand < g) & ~closed)
-        for j in better:
-            g[j] = cand[j]
-            parent[j] = u
-            heapq.heappush(heap, (float(cand[j] + h[j]), int(j)))
-    if not math.isfinite(best_goal):
-        return None
+    # the last edge only from the via-poses the start reaches, and that could
+    # still beat the best so far (a Dubins path is no shorter than its chord)
+    chord = np.hypot(graph.poses[:, 0] - target.x, graph.poses[:, 1] - target.y)
+    useful = np.flatnonzero(np.isfinite(dist) & (dist + chord < direct))
+    total = np.full(len(dist), math.inf)
+    if len(useful):
+        dst = np.repeat(np.array([target.as_tuple()]), len(useful), axis=0)
+        total[useful] = dist[useful] + _edge_costs(
+            graph.poses[useful], dst, graph.radius, graph.checker
+        )
+    for a, t in graph.dropped:
+        if t == target:
+            total[a] = math.inf
+    best = int(np.argmin(total)) if len(total) else -1
+    if best < 0 or not math.isfinite(float(total[best])) or direct <= float(total[best]):
+        return [] if math.isfinite(direct) else None
     route: list[int] = []
-    k = goal_parent
+    k = best
     while k >= 0:
         route.insert(0, k)
         k = int(parent[k])
@@ -529,7 +538,12 @@ def plan(
             *where, f"final leg within {gap:.2f} m of {who} (need {clearance:.2f} m)"
         )
     before = _Checker((*obstacles, *keep_clear_before_leg), boundary, clearance, step)
-    _, p = _clear_word(dubins_paths(start, leg_start, radius), before)
+    direct = _edge_costs(
+        np.array([start.as_tuple()]), np.array([leg_start.as_tuple()]), radius, before
+    )
+    p = None
+    if math.isfinite(float(direct[0])):
+        _, p = _clear_word(dubins_paths(start, leg_start, radius), before)
     if p is not None:
         segs = [s for s in p.segments if s.length > 0.0]
         return PlannedPath(Path([*segs, leg]), heading)

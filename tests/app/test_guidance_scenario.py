@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,15 @@ y = 30.0
 x = 20.0
 y = 60.0
 """
+
+
+#: A lake whose north room, holding the goal, opens through a channel 6 m wide
+#: (the formation needs 2 x 9 m).
+POCKET = (
+    "[boundary]\nvertices = [[-40.0, -30.0], [80.0, -30.0], [80.0, 45.0], [23.0, 45.0], "
+    "[23.0, 50.0], [40.0, 50.0], [40.0, 80.0], [0.0, 80.0], [0.0, 50.0], [17.0, 50.0], "
+    "[17.0, 45.0], [-40.0, 45.0]]\n"
+)
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -81,6 +91,7 @@ def test_guidance_table_sets_the_mode_and_parameters(tmp_path: Path) -> None:
             "boundary.vertices: does not contain the goal",
         ),
         ("[[obstacles]]\nx = 20.0\ny = 66.0\nradius_m = 1.0\n", "goal: goal unreachable"),
+        (POCKET, "goal: goal unreachable: no passage 18.0 m wide"),
     ],
 )
 def test_bad_guidance_input_exits_2_naming_the_field(
@@ -134,3 +145,25 @@ def test_shipped_obstacle_scenario_paths_keep_clearance() -> None:
             assert np.hypot(xy[:, 0] - ob.x, xy[:, 1] - ob.y).min() > ob.radius_m
     assert isinstance(result.summary.replans, list)
     assert math.isfinite(result.summary.duration_s)
+    # both buoys' obstacle tasks in one priority list: every tick merged
+    assert not [r.t for r in result.ticks if r.note.startswith("tick failed")]
+    assert {n for r in result.ticks for n in r.active.split(",") if n.startswith("obstacle")} <= {
+        f"obstacle {ob.x:g} {ob.y:g}" for ob in scn.obstacles
+    }
+
+
+def test_goal_reachable_from_another_heading_at_the_target_is_not_refused() -> None:
+    """The shipped obstacle scenario at the default 12 m approach radius loads.
+
+    Its approach leg, on the bearing target -> goal, points the formation at
+    the buoy on that line, too close to turn past it at the towing radius; the
+    transport from other headings at the target is clear, so the goal is
+    reachable and the check must not refuse it.
+    """
+    text = (ROOT / "scenarios" / "obstacles.toml").read_text()
+    text = "\n".join(
+        line for line in text.splitlines() if not line.startswith("approach_turning_radius_m")
+    )
+    scn = parse_scenario(tomllib.loads(text))
+    assert scn.guidance.params.approach_turning_radius_m == 12.0
+    assert scn.obstacles

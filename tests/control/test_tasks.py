@@ -91,7 +91,7 @@ def test_value_and_jacobian_match_casadi(task: Task, p: np.ndarray) -> None:
     """sigma and J agree with CasADi's symbolic version of the paper's formulas."""
     assume(well_separated(p))
     sym = ca.SX.sym("p", 4)
-    sigma = casadi_sigma(task.name, sym)
+    sigma = casadi_sigma(task.name.split(" ")[0], sym)
     f = ca.Function("f", [sym], [sigma, ca.jacobian(sigma, sym)])
     val, jac = (np.asarray(x, dtype=float) for x in f(p))
     got = task.compute_value(p)
@@ -184,3 +184,11 @@ def test_non_finite_position_raises_state_error(bad: float, k: int) -> None:
     p[k] = bad
     with pytest.raises(StateError, match="p: coordinates must be finite"):
         BarycenterTask(desired=(0, 0)).evaluate(p)
+
+
+def test_obstacle_tasks_of_different_centres_have_different_names() -> None:
+    """The default name carries the centre, so several obstacles fit in one priority list."""
+    a, b = ObstacleTask((26.0, 60.0), radius=2.5), ObstacleTask((-22.0, 20.0), radius=3.0)
+    assert a.name == "obstacle 26 60"
+    assert b.name == "obstacle -22 20"
+    assert ObstacleTask((1.0, 2.0), radius=1.0, name="buoy").name == "buoy"

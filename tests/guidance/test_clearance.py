@@ -9,17 +9,19 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from hqp_caging.errors import GuidanceError
 from hqp_caging.guidance.dubins import BATCH_WORDS, batch_segments, dubins_batch, dubins_paths
 from hqp_caging.guidance.obstacles import (
     Boundary,
     Circle,
     clearance_of_points,
+    connected,
     path_gap,
     path_segments,
     segment_gaps,
 )
 from hqp_caging.guidance.path import Path, Pose, Segment
-from hqp_caging.guidance.planner import _Checker
+from hqp_caging.guidance.planner import _Checker, plan
 from tests.guidance.strategies import chained_paths, poses
 
 #: A non-convex lake (a notch in its north shore).
@@ -116,3 +118,53 @@ def test_clearance_test_answers_as_the_sampled_test(
     pieces = path_segments(path)
     if len(pieces) == 3:  # the batched form of the same test on a three-piece word
         assert bool(checker.sampled_clear(pieces[None, :, :])[0]) == rule
+
+
+def test_connected_refuses_a_channel_narrower_than_the_clearance_allows() -> None:
+    """A room joined by a 6 m channel is cut off at 9 m clearance, joined at 2 m."""
+    lake = Boundary(
+        (
+            (-40.0, -30.0),
+            (80.0, -30.0),
+            (80.0, 45.0),
+            (23.0, 45.0),
+            (23.0, 50.0),
+            (40.0, 50.0),
+            (40.0, 80.0),
+            (0.0, 80.0),
+            (0.0, 50.0),
+            (17.0, 50.0),
+            (17.0, 45.0),
+            (-40.0, 45.0),
+        )
+    )
+    assert not connected((0.0, 30.0), (20.0, 65.0), (), lake, 9.0)
+    assert connected((0.0, 30.0), (20.0, 65.0), (), lake, 2.0)
+    # a ring of buoys round the goal closes it off; with one buoy gone it is open
+    ring = [Circle(20.0 * math.cos(a), 20.0 * math.sin(a), 6.0) for a in np.arange(8) * math.pi / 4]
+    assert not connected((0.0, 0.0), (60.0, 0.0), ring, None, 3.0)
+    assert connected((0.0, 0.0), (60.0, 0.0), ring[1:], None, 3.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.lists(
+        st.builds(
+            Circle,
+            st.floats(min_value=-30.0, max_value=60.0),
+            st.floats(min_value=10.0, max_value=70.0),
+            st.floats(min_value=1.0, max_value=8.0),
+        ),
+        min_size=1,
+        max_size=5,
+    )
+)
+def test_connected_holds_wherever_the_planner_finds_a_path(obstacles: list[Circle]) -> None:
+    """connected() is a necessary condition: a planned clear path implies it."""
+    lake = Boundary(((-60.0, -40.0), (90.0, -40.0), (90.0, 130.0), (-60.0, 130.0)))
+    start, goal = Pose(0.0, 0.0, 0.5 * math.pi), (30.0, 90.0)
+    try:
+        plan(start, goal, 0.5 * math.pi, 20.0, 12.0, obstacles, lake, 9.0)
+    except GuidanceError:
+        return
+    assert connected(start.point, goal, obstacles, lake, 9.0)

@@ -64,7 +64,8 @@ __all__ = [
 SPEED_TOLERANCE = 1e-6
 #: A TRANSPORT tick with a backward command above this counts as backward motion [m/s].
 BACKWARD_THRESHOLD = 0.05
-#: Set-based tasks (their entries in the ``active`` column are counted).
+#: Set-based tasks (their entries in the ``active`` column are counted; an
+#: obstacle task's name carries its centre after the first word).
 SET_TASKS = frozenset({"collision", "distance", "cross", "obstacle"})
 #: Interval of the stored path samples [s].
 PATH_INTERVAL_S = 2.0
@@ -161,7 +162,7 @@ def _set_switches(ticks: list[TickRow]) -> tuple[int, int]:
         for row in ticks:
             if row.vessel != vessel or not row.backend:
                 continue  # no merge this tick (override, stale estimate)
-            cur = {x for x in row.active.split(",") if x in SET_TASKS}
+            cur = {x for x in row.active.split(",") if x.split(" ")[0] in SET_TASKS}
             on += len(cur - prev)
             off += len(prev - cur)
             prev = cur

@@ -25,7 +25,9 @@ class ObstacleTask(SetTask):
         radius: obstacle radius [m], > 0.
         margin: clearance kept from the obstacle's edge [m], >= 0.
         gain: lambda [1/s].
-        name: task name.
+        name: task name; default ``"obstacle X Y"`` with the centre's
+            coordinates [m] (``%g``), so that the tasks of different obstacles
+            in one priority list have different names.
     """
 
     def __init__(
@@ -34,19 +36,26 @@ class ObstacleTask(SetTask):
         radius: float,
         margin: float = 2.0,
         gain: float = 1.0,
-        name: str = "obstacle",
+        name: str | None = None,
     ) -> None:
+        field = "obstacle" if name is None else name
         try:
             cx, cy = (float(c) for c in center)  # type: ignore[attr-defined]
         except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{name}.center", center, "must be two numbers [m]") from exc
+            raise ConfigError(f"{field}.center", center, "must be two numbers [m]") from exc
         if not (math.isfinite(cx) and math.isfinite(cy)):
-            raise ConfigError(f"{name}.center", center, "must be finite")
+            raise ConfigError(f"{field}.center", center, "must be finite")
         if not (math.isfinite(radius) and radius > 0.0):
-            raise ConfigError(f"{name}.radius", radius, "must be a finite number > 0 [m]")
+            raise ConfigError(f"{field}.radius", radius, "must be a finite number > 0 [m]")
         if not (math.isfinite(margin) and margin >= 0.0):
-            raise ConfigError(f"{name}.margin", margin, "must be a finite number >= 0 [m]")
-        super().__init__(name, 2, TaskKind.LOWER, radius + margin, gain)
+            raise ConfigError(f"{field}.margin", margin, "must be a finite number >= 0 [m]")
+        super().__init__(
+            f"obstacle {cx:g} {cy:g}" if name is None else name,
+            2,
+            TaskKind.LOWER,
+            radius + margin,
+            gain,
+        )
         self.center = (cx, cy)
         self.radius = float(radius)
         self.margin = float(margin)
