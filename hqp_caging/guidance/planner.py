@@ -324,9 +324,9 @@ class _Graph:
         self.radius = radius
         self.checker = checker
         self.rows: dict[int, FloatArray] = {}
-        self.starts: dict[Pose, FloatArray] = {}
+        self.starts: dict[tuple[Pose, float], FloatArray] = {}
         self.dropped: set[tuple[int, Pose]] = set()
-        self.trees: dict[Pose, tuple[FloatArray, IntArray]] = {}
+        self.trees: dict[tuple[Pose, float], tuple[FloatArray, IntArray]] = {}
 
     def row(self, i: int) -> FloatArray:
         """Costs [m] from via ``i`` to every via (inf to itself)."""
@@ -338,25 +338,27 @@ class _Graph:
             self.rows[i] = known
         return known
 
-    def from_pose(self, pose: Pose) -> FloatArray:
-        """Costs [m] from ``pose`` to every via."""
-        known = self.starts.get(pose)
+    def from_pose(self, pose: Pose, checker: _Checker) -> FloatArray:
+        """Costs [m] from ``pose`` to every via, the edges checked by ``checker``."""
+        key = (pose, checker.clearance)
+        known = self.starts.get(key)
         if known is None:
             if len(self.starts) >= _END_CACHE_SIZE:
                 self.starts.clear()
             src = np.repeat(np.array([pose.as_tuple()]), len(self.poses), axis=0)
-            known = _edge_costs(src, self.poses, self.radius, self.checker)
-            self.starts[pose] = known
+            known = _edge_costs(src, self.poses, self.radius, checker)
+            self.starts[key] = known
         return known
 
-    def tree(self, pose: Pose) -> tuple[FloatArray, IntArray]:
+    def tree(self, pose: Pose, checker: _Checker) -> tuple[FloatArray, IntArray]:
         """Shortest distances [m] from ``pose`` to every via; each via's parent (-1: start)."""
-        known = self.trees.get(pose)
+        key = (pose, checker.clearance)
+        known = self.trees.get(key)
         if known is None:
             if len(self.trees) >= _END_CACHE_SIZE:
                 self.trees.clear()
             n = len(self.vias)
-            from_start = self.from_pose(pose)
+            from_start = self.from_pose(pose, checker)
             g = from_start.copy()
             parent = np.full(n, -1, dtype=np.int32)
             closed = np.zeros(n, dtype=bool)
@@ -374,7 +376,7 @@ class _Graph:
                 for j in better:
                     heapq.heappush(heap, (float(cand[j]), int(j)))
             known = (g, parent)
-            self.trees[pose] = known
+            self.trees[key] = known
         return known
 
 
@@ -399,6 +401,7 @@ def _search(
     vias: Sequence[Pose],
     radius: float,
     checker: _Checker,
+    start_checker: _Checker | None = None,
 ) -> tuple[list[Segment], tuple[Pose, ...]] | None:
     """Shortest route from ``start`` to ``target`` through ``vias``; None if not connected.
 
@@ -407,18 +410,21 @@ def _search(
     exact length the cost. Dijkstra from the start over the via-poses (kept
     for the next target from the same start), then the cheapest last edge to
     the target. Each edge of the route is rebuilt and checked one by one.
+    ``start_checker`` (default ``checker``) checks the edges out of the start.
     """
+    first_checker = checker if start_checker is None else start_checker
     kept = checker.clear_points(np.array([v.point for v in vias]).reshape(-1, 2), checker.step)
     graph = _graph([v for v, ok in zip(vias, kept, strict=True) if ok], radius, checker)
     for _ in range(_RESEARCH_LIMIT):
-        found = _route(start, target, graph)
+        found = _route(start, target, graph, first_checker)
         if found is None:
             return None
         route = [start, *(graph.vias[i] for i in found), target]
         segs: list[Segment] = []
         failed = -1
         for k in range(len(route) - 1):
-            _, p = _clear_word(dubins_paths(route[k], route[k + 1], radius), checker)
+            ck = first_checker if k == 0 else checker
+            _, p = _clear_word(dubins_paths(route[k], route[k + 1], radius), ck)
             if p is None:
                 failed = k
                 break
@@ -431,7 +437,7 @@ def _search(
         if a < 0 and b < 0:
             return None
         if a < 0:
-            graph.from_pose(start)[b] = math.inf
+            graph.from_pose(start, first_checker)[b] = math.inf
         elif b < 0:
             graph.dropped.add((a, target))
         else:
@@ -440,36 +446,43 @@ def _search(
     return None
 
 
+#: Via-poses whose last edge to the target is costed at a time (nearest bound first).
+_LAST_EDGE_CHUNK = 16
 #: Searches repeated at most this often after dropping an edge the single test refused.
 _RESEARCH_LIMIT = 8
 
 
-def _route(start: Pose, target: Pose, graph: _Graph) -> list[int] | None:
+def _route(start: Pose, target: Pose, graph: _Graph, start_checker: _Checker) -> list[int] | None:
     """Indices of the via-poses on the shortest route start -> target; None if none.
 
     The shortest distances from ``start`` to every via-pose (Dijkstra, kept
     per start: every heading and leg tried from one pose shares them) plus
     each via-pose's cost to the target; the start's own direct word counts too.
     """
-    dist, parent = graph.tree(start)
+    dist, parent = graph.tree(start, start_checker)
     direct = float(
         _edge_costs(
-            np.array([start.as_tuple()]), np.array([target.as_tuple()]), graph.radius, graph.checker
+            np.array([start.as_tuple()]), np.array([target.as_tuple()]), graph.radius, start_checker
         )[0]
     )
     # the last edge only from the via-poses the start reaches, and that could
     # still beat the best so far (a Dubins path is no shorter than its chord)
     chord = np.hypot(graph.poses[:, 0] - target.x, graph.poses[:, 1] - target.y)
-    useful = np.flatnonzero(np.isfinite(dist) & (dist + chord < direct))
+    bound = dist + chord
+    dropped = {a for a, t in graph.dropped if t == target}
+    order = [int(i) for i in np.argsort(bound, kind="stable") if np.isfinite(bound[i])]
+    order = [i for i in order if i not in dropped]
     total = np.full(len(dist), math.inf)
-    if len(useful):
-        dst = np.repeat(np.array([target.as_tuple()]), len(useful), axis=0)
-        total[useful] = dist[useful] + _edge_costs(
-            graph.poses[useful], dst, graph.radius, graph.checker
+    best_total = direct
+    for k in range(0, len(order), _LAST_EDGE_CHUNK):  # nearest bounds first, in chunks
+        chunk = np.array([i for i in order[k : k + _LAST_EDGE_CHUNK] if bound[i] < best_total])
+        if len(chunk) == 0:
+            break
+        dst = np.repeat(np.array([target.as_tuple()]), len(chunk), axis=0)
+        total[chunk] = dist[chunk] + _edge_costs(
+            graph.poses[chunk], dst, graph.radius, graph.checker
         )
-    for a, t in graph.dropped:
-        if t == target:
-            total[a] = math.inf
+        best_total = min(best_total, float(np.min(total[chunk])))
     best = int(np.argmin(total)) if len(total) else -1
     if best < 0 or not math.isfinite(float(total[best])) or direct <= float(total[best]):
         return [] if math.isfinite(direct) else None
@@ -494,6 +507,7 @@ def plan(
     keep_clear_before_leg: Sequence[Circle] = (),
     check_step_m: float = 0.25,
     via_angles: int = 12,
+    start_clearance_m: float | None = None,
 ) -> PlannedPath:
     """Shortest flyable path from ``start`` to ``goal`` ending on a straight final leg.
 
@@ -510,6 +524,13 @@ def plan(
             only (e.g. the object on the way to its approach leg).
         check_step_m: spacing of the clearance checks [m].
         via_angles: via-poses per ring around an obstacle.
+        start_clearance_m: clearance [m] asked of the start and of the path's
+            first edge (to the first via-pose, or the whole way to the final
+            leg without one), at most ``clearance_m`` (default: it): a
+            formation that drifted into the clearance, or is headed for an
+            obstacle too close to turn past at the full clearance, gets a way
+            out instead of no path. Everything after the first edge keeps the
+            full clearance.
 
     Raises:
         GuidanceError: the start or the final leg is within the clearance, or
@@ -528,10 +549,13 @@ def plan(
     leg = line(leg_start, final_leg_m)
     obstacles = tuple(obstacles)
     where = start.as_tuple(), (gx, gy)
+    start_c = clearance
+    if start_clearance_m is not None:
+        start_c = min(clearance, require_nonnegative("plan.start_clearance_m", start_clearance_m))
     full = _Checker(obstacles, boundary, clearance, step)
     gap, who = full.gap(np.array([start.point]))
-    if gap < clearance:
-        raise GuidanceError(*where, f"start within {gap:.2f} m of {who} (need {clearance:.2f} m)")
+    if gap < start_c:
+        raise GuidanceError(*where, f"start within {gap:.2f} m of {who} (need {start_c:.2f} m)")
     gap, who = full.gap(Path([leg]).sample(step))
     if gap < clearance + 0.5 * step:
         raise GuidanceError(
@@ -547,8 +571,13 @@ def plan(
     if p is not None:
         segs = [s for s in p.segments if s.length > 0.0]
         return PlannedPath(Path([*segs, leg]), heading)
+    relaxed = None
+    if start_c < clearance:
+        # the keep-clear circles keep their full clearance (radius grown by the relief)
+        grown = (Circle(k.x, k.y, k.radius + clearance - start_c) for k in keep_clear_before_leg)
+        relaxed = _Checker((*obstacles, *grown), boundary, start_c, step)
     vias = _vias((*obstacles, *keep_clear_before_leg), boundary, radius, clearance, via_angles)
-    found = _search(start, leg_start, vias, radius, before)
+    found = _search(start, leg_start, vias, radius, before, relaxed)
     if found is None:
         raise GuidanceError(
             *where, f"no clear path through {len(vias)} via-poses at clearance {clearance:.2f} m"
@@ -567,6 +596,7 @@ def plan_with(
     *,
     final_leg_m: float | None = None,
     keep_clear_before_leg: Sequence[Circle] = (),
+    start_clearance_m: float | None = None,
 ) -> PlannedPath:
     """:func:`plan` with the radius, clearance and checks of ``config``.
 
@@ -584,7 +614,13 @@ def plan_with(
         keep_clear_before_leg=keep_clear_before_leg,
         check_step_m=config.check_step_m,
         via_angles=config.via_angles,
+        start_clearance_m=start_clearance_m,
     )
+
+
+#: Fractions of the clearance asked of the start and the first edge when no
+#: heading gives a path at the full clearance (:func:`plan_best`), in order.
+START_RELIEF = (0.75, 0.5, 0.25, 0.0)
 
 
 def plan_best(
@@ -611,37 +647,50 @@ def plan_best(
     goal, already costs more than the best plan are not planned.
     ``cost_m_per_rad`` and ``max_deviation_rad`` override the configuration's.
 
+    With obstacles or a boundary, when no heading gives a path at the full
+    clearance, the start and the path's first edge are asked for less
+    (:data:`START_RELIEF` of the clearance, in turn; the keep-clear circles
+    keep theirs): a formation that drifted into the clearance, or is headed
+    for an obstacle too close to turn past, gets the way out that stays
+    farthest from it. The rest of the path keeps the full clearance.
+
     Raises:
-        GuidanceError: no heading gives a clear path (the preferred heading's reason).
+        GuidanceError: no heading gives a clear path, even with the relief
+            (the first failure's reason).
     """
     first: GuidanceError | None = None
-    best: tuple[float, PlannedPath] | None = None
     chord = math.dist(start.point, goal)
     w = config.heading_cost_m_per_rad if cost_m_per_rad is None else cost_m_per_rad
     spread = config.heading_max_deviation_rad if max_deviation_rad is None else max_deviation_rad
-    for heading in heading_candidates(preferred_heading, config.heading_step_rad, spread):
-        dev = abs(wrap_angle(heading - preferred_heading))
-        if best is not None and chord + w * dev >= best[0]:
-            break  # candidates come nearest first: no later one can be cheaper
-        try:
-            planned = plan_with(
-                config,
-                start,
-                goal,
-                heading,
-                obstacles,
-                boundary,
-                final_leg_m=final_leg_m,
-                keep_clear_before_leg=keep_clear_before_leg,
-            )
-        except GuidanceError as exc:
-            first = first or exc
-            continue
-        cost = planned.path.length + w * dev
-        if best is None or cost < best[0]:
-            best = (cost, planned)
-    if best is not None:
-        return best[1]
+    levels: list[float | None] = [None]
+    if obstacles or boundary is not None:
+        levels += [f * config.clearance_m for f in START_RELIEF]
+    for start_clearance in levels:
+        best: tuple[float, PlannedPath] | None = None
+        for heading in heading_candidates(preferred_heading, config.heading_step_rad, spread):
+            dev = abs(wrap_angle(heading - preferred_heading))
+            if best is not None and chord + w * dev >= best[0]:
+                break  # candidates come nearest first: no later one can be cheaper
+            try:
+                planned = plan_with(
+                    config,
+                    start,
+                    goal,
+                    heading,
+                    obstacles,
+                    boundary,
+                    final_leg_m=final_leg_m,
+                    keep_clear_before_leg=keep_clear_before_leg,
+                    start_clearance_m=start_clearance,
+                )
+            except GuidanceError as exc:
+                first = first or exc
+                continue
+            cost = planned.path.length + w * dev
+            if best is None or cost < best[0]:
+                best = (cost, planned)
+        if best is not None:
+            return best[1]
     assert first is not None
     raise GuidanceError(
         first.start, first.goal, f"{first.reason}; and for every other approach heading tried"

@@ -13,8 +13,14 @@ from hqp_caging.errors import ConfigError, GuidanceError
 from hqp_caging.guidance.config import GuidanceConfig
 from hqp_caging.guidance.dubins import shortest_dubins
 from hqp_caging.guidance.obstacles import Boundary, Circle, path_clearance
-from hqp_caging.guidance.path import Path, Pose
-from hqp_caging.guidance.planner import heading_candidates, plan, plan_best, plan_with
+from hqp_caging.guidance.path import Path, Pose, Segment
+from hqp_caging.guidance.planner import (
+    START_RELIEF,
+    heading_candidates,
+    plan,
+    plan_best,
+    plan_with,
+)
 from hqp_caging.interfaces.geometry import wrap_angle
 from tests.guidance.strategies import coords, headings, poses
 
@@ -248,3 +254,59 @@ def test_random_obstacle_keeps_clearance(ox: float, oy: float, r: float, h0: flo
     planned = plan_with(CFG, Pose(0.0, 0.0, h0), (0.0, 130.0), math.pi / 2, [obstacle])
     assert path_clearance(planned.path, [obstacle], step=0.02).gap >= CFG.clearance_m - 1e-9
     assert planned.path.max_curvature <= CFG.curvature_max + 1e-12
+
+
+def test_plan_best_gives_a_way_out_to_a_formation_headed_for_a_close_buoy() -> None:
+    """A buoy 19 m dead ahead is too close to turn past at R = 20 m with 9 m clearance.
+
+    plan_best then asks less of the start's first edge only: the path exists,
+    curves away, keeps at least START_RELIEF x clearance on its first edge and
+    the full clearance after it; at the full clearance alone there is no path.
+    """
+    buoy = Circle(0.0, 19.3, 2.5)
+    start = Pose(0.0, 0.0, math.pi / 2)
+    goal = (40.0, 80.0)
+    found = 0
+    for h in heading_candidates(0.0, CFG.heading_step_rad, math.pi):
+        try:
+            plan_with(CFG, start, goal, h, [buoy], LAKE)
+            found += 1
+        except GuidanceError:
+            pass
+    assert found == 0
+    planned = plan_best(CFG, start, goal, 0.0, [buoy], LAKE, max_deviation_rad=math.pi)
+    path = planned.path
+    assert path.max_curvature <= 1.0 / CFG.turning_radius_m + 1e-12
+    gap = path_clearance(path, [buoy], LAKE, step=0.02).gap
+    assert gap >= min(START_RELIEF) * CFG.clearance_m - 1e-9
+    assert gap < CFG.clearance_m
+    # past the first edge (at the first via-pose, if any) the full clearance holds
+    if planned.vias:
+        s_via = path.project(planned.vias[0].point).s
+        rest = Path([Segment(path.pose(s_via), 0.0, 0.0), *_segments_after(path, s_via)])
+        assert path_clearance(rest, [buoy], LAKE, step=0.02).gap >= CFG.clearance_m - 1e-9
+    # the final leg always keeps the full clearance
+    assert path_clearance(Path([planned.final_leg]), [buoy], LAKE).gap >= CFG.clearance_m
+
+
+def _segments_after(path: Path, s: float) -> list[Segment]:
+    """The segments of ``path`` that start at or after arc length ``s`` [m]."""
+    return [
+        seg
+        for k, seg in enumerate(path.segments)
+        if path.segment_start(k) >= s - 1e-6 and seg.length > 0.0
+    ]
+
+
+def test_no_relief_without_obstacles() -> None:
+    """Only the keep-clear circle: a start inside it still fails (no relief is tried)."""
+    with pytest.raises(GuidanceError):
+        plan_best(
+            CFG,
+            Pose(0.0, 0.0, math.pi / 2),
+            (0.0, 3.0),
+            math.pi / 2,
+            final_leg_m=CFG.approach_leg_m,
+            keep_clear_before_leg=[Circle(0.0, 3.0, 0.5)],
+            max_deviation_rad=0.0,
+        )
