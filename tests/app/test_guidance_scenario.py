@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -12,8 +11,16 @@ import pytest
 from hqp_caging.app.builders import build_supervisor
 from hqp_caging.app.cli import main
 from hqp_caging.app.runner import run_mission
-from hqp_caging.app.scenario import default_scenario, load_scenario, parse_scenario
-from hqp_caging.errors import ConfigError
+from hqp_caging.app.scenario import (
+    default_scenario,
+    guidance_setup,
+    load_scenario,
+    parse_scenario,
+)
+from hqp_caging.errors import ConfigError, GuidanceError
+from hqp_caging.guidance import Pose, formation_pose
+from hqp_caging.guidance.planner import heading_candidates, plan_with
+from hqp_caging.mission.supervisor.guided import plan_approach
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -153,17 +160,36 @@ def test_shipped_obstacle_scenario_paths_keep_clearance() -> None:
 
 
 def test_goal_reachable_from_another_heading_at_the_target_is_not_refused() -> None:
-    """The shipped obstacle scenario at the default 12 m approach radius loads.
+    """The shipped obstacle scenario loads although its approach heading is a dead end.
 
-    Its approach leg, on the bearing target -> goal, points the formation at
-    the buoy on that line, too close to turn past it at the towing radius; the
-    transport from other headings at the target is clear, so the goal is
-    reachable and the check must not refuse it.
+    The approach leg, on the bearing target -> goal, points the formation at
+    the buoy on that line, too close to turn past at the towing radius and
+    the full clearance: no transport path from there keeps it. The goal is
+    reachable (from other headings at the target, or with the planner's way
+    out past the buoy), so the check must not refuse it.
     """
-    text = (ROOT / "scenarios" / "obstacles.toml").read_text()
-    text = "\n".join(
-        line for line in text.splitlines() if not line.startswith("approach_turning_radius_m")
-    )
-    scn = parse_scenario(tomllib.loads(text))
+    scn = load_scenario(ROOT / "scenarios" / "obstacles.toml")
     assert scn.guidance.params.approach_turning_radius_m == 12.0
-    assert scn.obstacles
+    g = guidance_setup(scn)
+    p = np.array([*scn.local(scn.port), *scn.local(scn.starboard)], dtype=float)
+    target, goal = scn.local(scn.target), scn.local(scn.goal)
+    h = plan_approach(g, formation_pose(p), target, goal).approach_heading
+    past = scn.supervisor.overtake_past_m
+    start = Pose(target[0] + past * math.cos(h), target[1] + past * math.sin(h), h)
+    found = 0
+    for heading in heading_candidates(h, g.config.heading_step_rad, math.pi):
+        for leg in (1.0, 0.5, 0.25):
+            try:
+                plan_with(
+                    g.config,
+                    start,
+                    goal,
+                    heading,
+                    g.obstacles,
+                    g.boundary,
+                    final_leg_m=leg * g.config.final_leg_m,
+                )
+                found += 1
+            except GuidanceError:
+                pass
+    assert found == 0  # from the approach's own heading: no transport at the full clearance
