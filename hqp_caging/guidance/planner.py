@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hqp_caging._types import FloatArray, IntArray
+from hqp_caging._types import FloatArray
 from hqp_caging.errors import GuidanceError, require_nonnegative, require_positive
 from hqp_caging.guidance.config import GuidanceConfig
 from hqp_caging.guidance.dubins import DubinsPath, batch_segments, dubins_batch, dubins_paths
@@ -326,7 +326,7 @@ class _Graph:
         self.rows: dict[int, FloatArray] = {}
         self.starts: dict[tuple[Pose, float], FloatArray] = {}
         self.dropped: set[tuple[int, Pose]] = set()
-        self.trees: dict[tuple[Pose, float], tuple[FloatArray, IntArray]] = {}
+        self.trees: dict[tuple[Pose, float], _Tree] = {}
 
     def row(self, i: int) -> FloatArray:
         """Costs [m] from via ``i`` to every via (inf to itself)."""
@@ -350,34 +350,60 @@ class _Graph:
             self.starts[key] = known
         return known
 
-    def tree(self, pose: Pose, checker: _Checker) -> tuple[FloatArray, IntArray]:
-        """Shortest distances [m] from ``pose`` to every via; each via's parent (-1: start)."""
+    def tree(self, pose: Pose, checker: _Checker) -> _Tree:
+        """The shortest-path tree from ``pose`` (grown as far as the searches needed so far)."""
         key = (pose, checker.clearance)
         known = self.trees.get(key)
         if known is None:
             if len(self.trees) >= _END_CACHE_SIZE:
                 self.trees.clear()
-            n = len(self.vias)
-            from_start = self.from_pose(pose, checker)
-            g = from_start.copy()
-            parent = np.full(n, -1, dtype=np.int32)
-            closed = np.zeros(n, dtype=bool)
-            heap = [(float(g[j]), int(j)) for j in np.flatnonzero(np.isfinite(g))]
-            heapq.heapify(heap)
-            while heap:
-                gu, u = heapq.heappop(heap)
-                if closed[u] or gu > g[u]:
-                    continue
-                closed[u] = True
-                cand = gu + self.row(u)
-                better = np.flatnonzero((cand < g) & ~closed)
-                g[better] = cand[better]
-                parent[better] = u
-                for j in better:
-                    heapq.heappush(heap, (float(cand[j]), int(j)))
-            known = (g, parent)
+            known = _Tree(self, self.from_pose(pose, checker))
             self.trees[key] = known
         return known
+
+
+class _Tree:
+    """Dijkstra from one start over a graph's via-poses, grown on demand.
+
+    ``g`` holds the shortest distance [m] of every settled via-pose (and a
+    tentative one of the others), ``parent`` its predecessor (-1: the start).
+    Each search settles only as many via-poses as it needs; the next search
+    from the same start goes on from there.
+    """
+
+    def __init__(self, graph: _Graph, from_start: FloatArray) -> None:
+        self.graph = graph
+        n = len(from_start)
+        self.g = from_start.copy()
+        self.parent = np.full(n, -1, dtype=np.int32)
+        self.closed = np.zeros(n, dtype=bool)
+        self.heap = [(float(self.g[j]), int(j)) for j in np.flatnonzero(np.isfinite(self.g))]
+        heapq.heapify(self.heap)
+
+    def frontier(self) -> float:
+        """Smallest tentative distance [m] of a via-pose not yet settled (inf: none left)."""
+        heap = self.heap
+        while heap and (self.closed[heap[0][1]] or heap[0][0] > self.g[heap[0][1]]):
+            heapq.heappop(heap)
+        return heap[0][0] if heap else math.inf
+
+    def settle(self, count: int) -> None:
+        """Settle up to ``count`` more via-poses, nearest first."""
+        for _ in range(count):
+            if not math.isfinite(self.frontier()):
+                return
+            gu, u = heapq.heappop(self.heap)
+            self.closed[u] = True
+            cand = gu + self.graph.row(u)
+            better = np.flatnonzero((cand < self.g) & ~self.closed)
+            self.g[better] = cand[better]
+            self.parent[better] = u
+            for j in better:
+                heapq.heappush(self.heap, (float(cand[j]), int(j)))
+
+
+#: Via-poses settled between two looks at the last edges (:func:`_route`).
+_SETTLE_BATCH = 8
 
 
 #: Search graphs by set-up: (obstacles, boundary, clearance, step, radius, vias).
@@ -455,42 +481,58 @@ _RESEARCH_LIMIT = 8
 def _route(start: Pose, target: Pose, graph: _Graph, start_checker: _Checker) -> list[int] | None:
     """Indices of the via-poses on the shortest route start -> target; None if none.
 
-    The shortest distances from ``start`` to every via-pose (Dijkstra, kept
-    per start: every heading and leg tried from one pose shares them) plus
-    each via-pose's cost to the target; the start's own direct word counts too.
+    Dijkstra from ``start`` over the via-poses (:class:`_Tree`, kept per start:
+    every heading and leg tried from one pose shares it), grown only while an
+    unsettled via-pose could still end a shorter route (its distance is at
+    least the frontier's, its last edge at least its chord to the target).
+    The last edges to the target are costed from the settled via-poses,
+    nearest bound first, in chunks; the start's own direct word counts too.
     """
-    dist, parent = graph.tree(start, start_checker)
+    tree = graph.tree(start, start_checker)
     direct = float(
         _edge_costs(
             np.array([start.as_tuple()]), np.array([target.as_tuple()]), graph.radius, start_checker
         )[0]
     )
-    # the last edge only from the via-poses the start reaches, and that could
-    # still beat the best so far (a Dubins path is no shorter than its chord)
     chord = np.hypot(graph.poses[:, 0] - target.x, graph.poses[:, 1] - target.y)
-    bound = dist + chord
-    dropped = {a for a, t in graph.dropped if t == target}
-    order = [int(i) for i in np.argsort(bound, kind="stable") if np.isfinite(bound[i])]
-    order = [i for i in order if i not in dropped]
-    total = np.full(len(dist), math.inf)
+    n = len(chord)
+    allowed = np.ones(n, dtype=bool)
+    for a, t in graph.dropped:
+        if t == target:
+            allowed[a] = False
+    total = np.full(n, math.inf)
+    seen = np.zeros(n, dtype=bool)
     best_total = direct
-    for k in range(0, len(order), _LAST_EDGE_CHUNK):  # nearest bounds first, in chunks
-        chunk = np.array([i for i in order[k : k + _LAST_EDGE_CHUNK] if bound[i] < best_total])
-        if len(chunk) == 0:
+    dst = np.array([target.as_tuple()])
+    while True:
+        bound = tree.g + chord
+        fresh = np.flatnonzero(tree.closed & ~seen & allowed & (bound < best_total))
+        seen |= tree.closed  # a settled via-pose's bound only falls behind best_total
+        for k in range(0, len(fresh), _LAST_EDGE_CHUNK):  # nearest bounds first
+            order = fresh[np.argsort(bound[fresh], kind="stable")]
+            chunk = order[k : k + _LAST_EDGE_CHUNK]
+            chunk = chunk[bound[chunk] < best_total]
+            if len(chunk) == 0:
+                break
+            total[chunk] = tree.g[chunk] + _edge_costs(
+                graph.poses[chunk], np.repeat(dst, len(chunk), axis=0), graph.radius, graph.checker
+            )
+            best_total = min(best_total, float(np.min(total[chunk])))
+        frontier = tree.frontier()
+        if not math.isfinite(frontier):
             break
-        dst = np.repeat(np.array([target.as_tuple()]), len(chunk), axis=0)
-        total[chunk] = dist[chunk] + _edge_costs(
-            graph.poses[chunk], dst, graph.radius, graph.checker
-        )
-        best_total = min(best_total, float(np.min(total[chunk])))
-    best = int(np.argmin(total)) if len(total) else -1
+        open_chord = chord[~tree.closed]
+        if frontier + float(np.min(open_chord)) >= best_total:
+            break
+        tree.settle(_SETTLE_BATCH)
+    best = int(np.argmin(total)) if n else -1
     if best < 0 or not math.isfinite(float(total[best])) or direct <= float(total[best]):
         return [] if math.isfinite(direct) else None
     route: list[int] = []
     k = best
     while k >= 0:
         route.insert(0, k)
-        k = int(parent[k])
+        k = int(tree.parent[k])
     return route
 
 
