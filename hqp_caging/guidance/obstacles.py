@@ -9,6 +9,10 @@ trails along the barycenter's track) stay clear.
 The check is on points sampled every h [m] along the path; since the
 distance to an obstacle changes by at most 1 m per metre of path, asking for
 c + h/2 at the samples guarantees c everywhere in between.
+:func:`segment_gaps` gives the exact (closed-form) gap of lines and arcs,
+which decides that test without sampling wherever the gap is at least
+c + h/2 or below c; :func:`connected` is a necessary condition for any
+clear path between two points (a grid test of the free space).
 """
 
 from __future__ import annotations

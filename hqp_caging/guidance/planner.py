@@ -14,15 +14,21 @@ rope stay clear too). The search, in order:
 
 * the six Dubins words from the start to the final leg, shortest first; the
   first clear one is the path;
-* otherwise a lazy A* search over *via-poses*: poses on two rings around each
-  (inflated) obstacle, tangent to the ring in both directions, and poses set in
-  from the boundary's corners; edges are the shortest clear Dubins word between
-  two poses; edge lengths are computed when a pose is expanded and an edge is
-  checked for clearance only when the search reaches it.
+* otherwise a shortest-path search over *via-poses*: poses on two rings
+  around each (inflated) obstacle, tangent to the ring in both directions, and
+  poses set in from the boundary's corners; edges are the shortest clear
+  Dubins word between two poses. A via-pose's edges to all others are built
+  and checked at once (vectorised) when the search first leaves it and kept
+  for every later plan among the same obstacles; Dijkstra from the start is
+  kept per start pose and grown only as far as a search needs.
 
-When nothing is clear, :class:`~hqp_caging.errors.GuidanceError` says why.
-:func:`plan_best` tries approach headings around the preferred one and keeps
-the cheapest plan (length plus a cost per radian of deviation).
+The clearance test is the sampled one (samples every ``check_step_m`` keep
+clearance + step / 2), decided from the exact gap of the path's lines and
+arcs wherever that settles it. When nothing is clear,
+:class:`~hqp_caging.errors.GuidanceError` says why. :func:`plan_best` tries
+approach headings around the preferred one and keeps the cheapest plan
+(length plus a cost per radian of deviation); with obstacles, when no heading
+is clear, it asks less clearance of the start's first edge (a way out).
 """
 
 from __future__ import annotations
