@@ -61,6 +61,8 @@ __all__ = ["PlannedPath", "heading_candidates", "plan", "plan_best", "plan_with"
 _DECIDE_TOL_M = 1e-9
 #: Search graphs kept (:data:`_GRAPHS`); the cache is emptied when full.
 _GRAPH_CACHE_SIZE = 64
+#: Word statuses kept per obstacle set and radius (:data:`_STATIC`); emptied when full.
+_STATIC_PAIRS = 400_000
 #: Start rows and target columns kept per graph; emptied when full.
 _END_CACHE_SIZE = 512
 
@@ -112,6 +114,9 @@ class _Checker:
         self.circles = np.array([(o.x, o.y, o.radius) for o in self.obstacles]).reshape(-1, 3)
         self.accept = clearance + 0.5 * step + _DECIDE_TOL_M
         self.reject = clearance - _DECIDE_TOL_M
+        #: (obstacles and boundary, the other circles): the same test in two
+        #: parts, the first's answers kept across plans (:meth:`word_status`)
+        self.split: tuple[_Checker, _Checker] | None = None
 
     @property
     def empty(self) -> bool:
@@ -205,6 +210,39 @@ class _Checker:
         status = np.where(g >= self.accept, 1.0, np.where(g < self.reject, 0.0, -1.0))
         return np.asarray(np.where(np.isnan(lengths[:, :, 0]), 0.0, status))
 
+    def pair_status(
+        self, src: FloatArray, dst: FloatArray, radius: float, rows: FloatArray, lengths: FloatArray
+    ) -> FloatArray:
+        """:meth:`word_status` of the words from ``src`` to ``dst`` (m, 3) at ``radius`` [m].
+
+        With :attr:`split`, the part against the obstacles and the boundary is
+        kept per pose pair (:data:`_STATIC`), so a plan among the same
+        obstacles with another keep-clear circle (the object, moved) only
+        checks that circle: clear when both parts are clear, blocked when
+        either is, else undecided (the gap of the whole is the smaller one).
+        """
+        if self.split is None:
+            return self.word_status(rows, lengths)
+        static, extra = self.split
+        key = (*static.key(), radius)
+        known = _STATIC.get(key)
+        if known is None:
+            if len(_STATIC) >= _GRAPH_CACHE_SIZE:
+                _STATIC.clear()
+            known = _STATIC[key] = {}
+        pairs = list(zip(map(tuple, src.tolist()), map(tuple, dst.tolist()), strict=True))
+        missing = [i for i, k in enumerate(pairs) if k not in known]
+        if missing:
+            found = static.word_status(rows[missing], lengths[missing])
+            if len(known) >= _STATIC_PAIRS:
+                known.clear()
+            for i, st in zip(missing, found, strict=True):
+                known[pairs[i]] = st
+        first = np.stack([known[k] for k in pairs])
+        second = extra.word_status(rows, lengths)
+        both = np.where((first == 1.0) & (second == 1.0), 1.0, -1.0)
+        return np.asarray(np.where((first == 0.0) | (second == 0.0), 0.0, both))
+
 
 def heading_candidates(preferred: float, step: float, max_deviation: float) -> list[float]:
     """``preferred`` and the headings around it, nearest first [rad].
@@ -291,7 +329,7 @@ def _edge_costs(src: FloatArray, dst: FloatArray, radius: float, checker: _Check
     status = (
         np.where(np.isnan(total), 0.0, 1.0)
         if checker.empty
-        else checker.word_status(batch_segments(src, lengths, kappa), lengths)
+        else checker.pair_status(src, dst, radius, batch_segments(src, lengths, kappa), lengths)
     )
     order = np.argsort(np.where(np.isnan(total), np.inf, total), axis=1, kind="stable")
     st_sorted = np.take_along_axis(status, order, axis=1)
@@ -412,6 +450,9 @@ class _Tree:
 _SETTLE_BATCH = 8
 
 
+#: Word statuses against obstacles and boundary: (obstacles, boundary, clearance,
+#: step, radius) -> {(start pose, end pose) as float triples: status (8,)}.
+_STATIC: dict[tuple[object, ...], dict[tuple[object, object], FloatArray]] = {}
 #: Search graphs by set-up: (obstacles, boundary, clearance, step, radius, vias).
 _GRAPHS: dict[tuple[object, ...], _Graph] = {}
 
@@ -610,6 +651,8 @@ def plan(
             *where, f"final leg within {gap:.2f} m of {who} (need {clearance:.2f} m)"
         )
     before = _Checker((*obstacles, *keep_clear_before_leg), boundary, clearance, step)
+    if keep_clear_before_leg and not full.empty:
+        before.split = (full, _Checker(keep_clear_before_leg, None, clearance, step))
     direct = _edge_costs(
         np.array([start.as_tuple()]), np.array([leg_start.as_tuple()]), radius, before
     )
