@@ -33,12 +33,14 @@ is clear, it asks less clearance of the start's first edge (a way out).
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import GuidanceError, require_nonnegative, require_positive
@@ -264,13 +266,14 @@ def heading_candidates(preferred: float, step: float, max_deviation: float) -> l
     return out
 
 
+@functools.lru_cache(maxsize=256)
 def _vias(
-    obstacles: Sequence[Circle],
+    obstacles: tuple[Circle, ...],
     boundary: Boundary | None,
     radius: float,
     clearance: float,
     angles: int,
-) -> list[Pose]:
+) -> tuple[Pose, ...]:
     vias: list[Pose] = []
     for c in obstacles:
         rho = c.radius + clearance
@@ -300,7 +303,7 @@ def _vias(
             x, y = cur[0] + inset * bx / norm, cur[1] + inset * by / norm
             for h in (e_in, e_out, e_in + math.pi, e_out + math.pi):
                 vias.append(Pose(x, y, wrap_angle(h)))
-    return vias
+    return tuple(vias)
 
 
 def _clear_word(
@@ -354,6 +357,24 @@ def _edge_costs(src: FloatArray, dst: FloatArray, radius: float, checker: _Check
     return out
 
 
+#: Direct costs already found: (start, end, radius, checker's set-up) -> cost [m].
+_DIRECT: dict[tuple[object, ...], float] = {}
+
+
+def _direct_cost(a: Pose, b: Pose, radius: float, checker: _Checker) -> float:
+    """:func:`_edge_costs` of the one pair ``a`` -> ``b``, remembered."""
+    key = (a, b, radius, *checker.key())
+    known = _DIRECT.get(key)
+    if known is None:
+        if len(_DIRECT) >= _STATIC_PAIRS:
+            _DIRECT.clear()
+        known = float(
+            _edge_costs(np.array([a.as_tuple()]), np.array([b.as_tuple()]), radius, checker)[0]
+        )
+        _DIRECT[key] = known
+    return known
+
+
 class _Graph:
     """The via-poses of one search set-up and the edge costs found between them.
 
@@ -370,6 +391,7 @@ class _Graph:
         self.rows: dict[int, FloatArray] = {}
         self.starts: dict[tuple[Pose, float], FloatArray] = {}
         self.dropped: set[tuple[int, Pose]] = set()
+        self.lasts: dict[Pose, FloatArray] = {}
         self.trees: dict[tuple[Pose, float], _Tree] = {}
 
     def row(self, i: int) -> FloatArray:
@@ -393,6 +415,19 @@ class _Graph:
             known = _edge_costs(src, self.poses, self.radius, checker)
             self.starts[key] = known
         return known
+
+    def last_edges(self, target: Pose, vias: npt.NDArray[np.intp]) -> FloatArray:
+        """Costs [m] from the via-poses ``vias`` to ``target`` (kept per target)."""
+        known = self.lasts.get(target)
+        if known is None:
+            if len(self.lasts) >= _END_CACHE_SIZE:
+                self.lasts.clear()
+            known = self.lasts[target] = np.full(len(self.vias), np.nan)
+        todo = vias[np.isnan(known[vias])]
+        if len(todo):
+            dst = np.repeat(np.array([target.as_tuple()]), len(todo), axis=0)
+            known[todo] = _edge_costs(self.poses[todo], dst, self.radius, self.checker)
+        return np.asarray(known[vias])
 
     def tree(self, pose: Pose, checker: _Checker) -> _Tree:
         """The shortest-path tree from ``pose`` (grown as far as the searches needed so far)."""
@@ -475,6 +510,7 @@ def _search(
     radius: float,
     checker: _Checker,
     start_checker: _Checker | None = None,
+    limit: float = math.inf,
 ) -> tuple[list[Segment], tuple[Pose, ...]] | None:
     """Shortest route from ``start`` to ``target`` through ``vias``; None if not connected.
 
@@ -483,13 +519,14 @@ def _search(
     exact length the cost. Dijkstra from the start over the via-poses (kept
     for the next target from the same start), then the cheapest last edge to
     the target. Each edge of the route is rebuilt and checked one by one.
-    ``start_checker`` (default ``checker``) checks the edges out of the start.
+    ``start_checker`` (default ``checker``) checks the edges out of the start;
+    routes of ``limit`` [m] or more are not looked for.
     """
     first_checker = checker if start_checker is None else start_checker
     kept = checker.clear_points(np.array([v.point for v in vias]).reshape(-1, 2), checker.step)
     graph = _graph([v for v, ok in zip(vias, kept, strict=True) if ok], radius, checker)
     for _ in range(_RESEARCH_LIMIT):
-        found = _route(start, target, graph, first_checker)
+        found = _route(start, target, graph, first_checker, limit)
         if found is None:
             return None
         route = [start, *(graph.vias[i] for i in found), target]
@@ -525,7 +562,9 @@ _LAST_EDGE_CHUNK = 16
 _RESEARCH_LIMIT = 8
 
 
-def _route(start: Pose, target: Pose, graph: _Graph, start_checker: _Checker) -> list[int] | None:
+def _route(
+    start: Pose, target: Pose, graph: _Graph, start_checker: _Checker, limit: float = math.inf
+) -> list[int] | None:
     """Indices of the via-poses on the shortest route start -> target; None if none.
 
     Dijkstra from ``start`` over the via-poses (:class:`_Tree`, kept per start:
@@ -534,13 +573,10 @@ def _route(start: Pose, target: Pose, graph: _Graph, start_checker: _Checker) ->
     least the frontier's, its last edge at least its chord to the target).
     The last edges to the target are costed from the settled via-poses,
     nearest bound first, in chunks; the start's own direct word counts too.
+    Routes of ``limit`` [m] or more are not looked for (None).
     """
     tree = graph.tree(start, start_checker)
-    direct = float(
-        _edge_costs(
-            np.array([start.as_tuple()]), np.array([target.as_tuple()]), graph.radius, start_checker
-        )[0]
-    )
+    direct = _direct_cost(start, target, graph.radius, start_checker)
     chord = np.hypot(graph.poses[:, 0] - target.x, graph.poses[:, 1] - target.y)
     n = len(chord)
     allowed = np.ones(n, dtype=bool)
@@ -549,8 +585,7 @@ def _route(start: Pose, target: Pose, graph: _Graph, start_checker: _Checker) ->
             allowed[a] = False
     total = np.full(n, math.inf)
     seen = np.zeros(n, dtype=bool)
-    best_total = direct
-    dst = np.array([target.as_tuple()])
+    best_total = min(direct, limit)
     while True:
         bound = tree.g + chord
         fresh = np.flatnonzero(tree.closed & ~seen & allowed & (bound < best_total))
@@ -561,9 +596,7 @@ def _route(start: Pose, target: Pose, graph: _Graph, start_checker: _Checker) ->
             chunk = chunk[bound[chunk] < best_total]
             if len(chunk) == 0:
                 break
-            total[chunk] = tree.g[chunk] + _edge_costs(
-                graph.poses[chunk], np.repeat(dst, len(chunk), axis=0), graph.radius, graph.checker
-            )
+            total[chunk] = tree.g[chunk] + graph.last_edges(target, chunk)
             best_total = min(best_total, float(np.min(total[chunk])))
         frontier = tree.frontier()
         if not math.isfinite(frontier):
@@ -573,8 +606,8 @@ def _route(start: Pose, target: Pose, graph: _Graph, start_checker: _Checker) ->
             break
         tree.settle(_SETTLE_BATCH)
     best = int(np.argmin(total)) if n else -1
-    if best < 0 or not math.isfinite(float(total[best])) or direct <= float(total[best]):
-        return [] if math.isfinite(direct) else None
+    if best < 0 or not float(total[best]) < limit or direct <= float(total[best]):
+        return [] if direct < limit else None
     route: list[int] = []
     k = best
     while k >= 0:
@@ -597,6 +630,7 @@ def plan(
     check_step_m: float = 0.25,
     via_angles: int = 12,
     start_clearance_m: float | None = None,
+    search_limit_m: float = math.inf,
 ) -> PlannedPath:
     """Shortest flyable path from ``start`` to ``goal`` ending on a straight final leg.
 
@@ -620,6 +654,8 @@ def plan(
             obstacle too close to turn past at the full clearance, gets a way
             out instead of no path. Everything after the first edge keeps the
             full clearance.
+        search_limit_m: when the direct words are blocked, search only for
+            paths shorter than this [m] (final leg included); 0: no search.
 
     Raises:
         GuidanceError: the start or the final leg is within the clearance, or
@@ -645,7 +681,8 @@ def plan(
     gap, who = full.gap(np.array([start.point]))
     if gap < start_c:
         raise GuidanceError(*where, f"start within {gap:.2f} m of {who} (need {start_c:.2f} m)")
-    gap, who = full.gap(Path([leg]).sample(step))
+    leg_path = Path([leg])
+    gap, who = (math.inf, "") if full.clear_path(leg_path) else full.gap(leg_path.sample(step))
     if gap < clearance + 0.5 * step:
         raise GuidanceError(
             *where, f"final leg within {gap:.2f} m of {who} (need {clearance:.2f} m)"
@@ -653,11 +690,8 @@ def plan(
     before = _Checker((*obstacles, *keep_clear_before_leg), boundary, clearance, step)
     if keep_clear_before_leg and not full.empty:
         before.split = (full, _Checker(keep_clear_before_leg, None, clearance, step))
-    direct = _edge_costs(
-        np.array([start.as_tuple()]), np.array([leg_start.as_tuple()]), radius, before
-    )
     p = None
-    if math.isfinite(float(direct[0])):
+    if math.isfinite(_direct_cost(start, leg_start, radius, before)):
         _, p = _clear_word(dubins_paths(start, leg_start, radius), before)
     if p is not None:
         segs = [s for s in p.segments if s.length > 0.0]
@@ -667,11 +701,15 @@ def plan(
         # the keep-clear circles keep their full clearance (radius grown by the relief)
         grown = (Circle(k.x, k.y, k.radius + clearance - start_c) for k in keep_clear_before_leg)
         relaxed = _Checker((*obstacles, *grown), boundary, start_c, step)
+    if search_limit_m <= final_leg_m:
+        raise GuidanceError(*where, f"no direct path shorter than {search_limit_m:.2f} m")
     vias = _vias((*obstacles, *keep_clear_before_leg), boundary, radius, clearance, via_angles)
-    found = _search(start, leg_start, vias, radius, before, relaxed)
+    found = _search(start, leg_start, vias, radius, before, relaxed, search_limit_m - final_leg_m)
     if found is None:
+        short = "" if math.isinf(search_limit_m) else f" shorter than {search_limit_m:.2f} m"
         raise GuidanceError(
-            *where, f"no clear path through {len(vias)} via-poses at clearance {clearance:.2f} m"
+            *where,
+            f"no clear path{short} through {len(vias)} via-poses at clearance {clearance:.2f} m",
         )
     segs, passed = found
     return PlannedPath(Path([*segs, leg]), heading, passed)
@@ -688,6 +726,7 @@ def plan_with(
     final_leg_m: float | None = None,
     keep_clear_before_leg: Sequence[Circle] = (),
     start_clearance_m: float | None = None,
+    search_limit_m: float = math.inf,
 ) -> PlannedPath:
     """:func:`plan` with the radius, clearance and checks of ``config``.
 
@@ -706,6 +745,7 @@ def plan_with(
         check_step_m=config.check_step_m,
         via_angles=config.via_angles,
         start_clearance_m=start_clearance_m,
+        search_limit_m=search_limit_m,
     )
 
 
@@ -756,12 +796,41 @@ def plan_best(
     levels: list[float | None] = [None]
     if obstacles or boundary is not None:
         levels += [f * config.clearance_m for f in START_RELIEF]
+    cands = heading_candidates(preferred_heading, config.heading_step_rad, spread)
+    devs = [abs(wrap_angle(h - preferred_heading)) for h in cands]
     for start_clearance in levels:
-        best: tuple[float, PlannedPath] | None = None
-        for heading in heading_candidates(preferred_heading, config.heading_step_rad, spread):
-            dev = abs(wrap_angle(heading - preferred_heading))
-            if best is not None and chord + w * dev >= best[0]:
-                break  # candidates come nearest first: no later one can be cheaper
+        # the same choice as trying the headings in turn with full searches (the
+        # least cost, the earliest on a tie), found cheaper: first every
+        # heading's direct words, then searches only for paths that could still
+        # beat the best cost so far (a path is no shorter than the chord)
+        found: list[PlannedPath | None] = [None] * len(cands)
+        errors: list[GuidanceError | None] = [None] * len(cands)
+        final = [False] * len(cands)  # the start or the final leg is blocked
+        for i, heading in enumerate(cands):
+            try:
+                found[i] = plan_with(
+                    config,
+                    start,
+                    goal,
+                    heading,
+                    obstacles,
+                    boundary,
+                    final_leg_m=final_leg_m,
+                    keep_clear_before_leg=keep_clear_before_leg,
+                    start_clearance_m=start_clearance,
+                    search_limit_m=0.0,
+                )
+            except GuidanceError as exc:
+                errors[i] = exc
+                final[i] = not exc.reason.startswith("no direct path")
+        costs = [
+            math.inf if f is None else f.path.length + w * d
+            for f, d in zip(found, devs, strict=True)
+        ]
+        for i, heading in enumerate(cands):
+            best = min(costs)
+            if found[i] is not None or final[i] or chord + w * devs[i] >= best:
+                continue
             try:
                 planned = plan_with(
                     config,
@@ -773,15 +842,19 @@ def plan_best(
                     final_leg_m=final_leg_m,
                     keep_clear_before_leg=keep_clear_before_leg,
                     start_clearance_m=start_clearance,
+                    search_limit_m=best - w * devs[i],
                 )
+                found[i] = planned
+                costs[i] = planned.path.length + w * devs[i]
+                errors[i] = None
             except GuidanceError as exc:
-                first = first or exc
-                continue
-            cost = planned.path.length + w * dev
-            if best is None or cost < best[0]:
-                best = (cost, planned)
-        if best is not None:
-            return best[1]
+                errors[i] = exc
+        best = min(costs)
+        if math.isfinite(best):
+            chosen = found[costs.index(best)]
+            assert chosen is not None
+            return chosen
+        first = first or next(e for e in errors if e is not None)
     assert first is not None
     raise GuidanceError(
         first.start, first.goal, f"{first.reason}; and for every other approach heading tried"
