@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -193,3 +194,37 @@ def test_goal_reachable_from_another_heading_at_the_target_is_not_refused() -> N
             except GuidanceError:
                 pass
     assert found == 0  # from the approach's own heading: no transport at the full clearance
+
+
+def test_goal_check_tries_the_other_headings_at_the_target(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A transport refused from the approach's heading only does not refuse the goal.
+
+    The planner is replaced by one that refuses every start heading but those
+    listed, so the check's own logic is what is tested: refused from every
+    heading -> ``goal`` error; accepted from one other heading -> loads.
+    """
+    import hqp_caging.mission.supervisor.guided as guided
+
+    real = guided.plan_transport
+    scn_data = tomllib.loads((ROOT / "scenarios" / "obstacles.toml").read_text())
+    allowed: list[float] = []
+    tried: list[float] = []
+
+    def fake(g: object, start: Pose, *args: object, **kw: object) -> object:
+        tried.append(start.heading)
+        if any(abs(start.heading - h) < 1e-9 for h in allowed):
+            return real(g, start, *args, **kw)  # type: ignore[arg-type]
+        raise GuidanceError(start.as_tuple(), (0.0, 0.0), "blocked (test)")
+
+    monkeypatch.setattr(guided, "plan_transport", fake)
+    with pytest.raises(ConfigError) as exc:
+        parse_scenario(scn_data)
+    assert exc.value.field == "goal"
+    assert "goal unreachable from every heading at the target: blocked (test)" in str(exc.value)
+    assert len(tried) == len(heading_candidates(0.0, math.pi / 12.0, math.pi))
+    allowed.append(tried[5])
+    tried.clear()
+    parse_scenario(scn_data)
+    assert len(tried) == 6
