@@ -427,6 +427,10 @@ def path_gap(
     return gap
 
 
+#: Largest grid of :func:`connected` [cells].
+_MAX_CELLS = 250_000
+
+
 def connected(
     a: tuple[float, float],
     b: tuple[float, float],
@@ -454,6 +458,10 @@ def connected(
     reach = clearance + max((o.radius for o in obstacles), default=0.0) + 2.0 * cell
     lo = np.min(np.asarray(pts), axis=0) - reach
     hi = np.max(np.asarray(pts), axis=0) + reach
+    # at most _MAX_CELLS cells: a coarser grid is still a necessary condition
+    cell = max(cell, math.sqrt(float((hi[0] - lo[0]) * (hi[1] - lo[1])) / _MAX_CELLS))
+    lo = lo - 2.0 * cell
+    hi = hi + 2.0 * cell
     nx = math.ceil((hi[0] - lo[0]) / cell) + 1
     ny = math.ceil((hi[1] - lo[1]) / cell) + 1
     xs = lo[0] + cell * np.arange(nx)
