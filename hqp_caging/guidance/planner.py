@@ -14,38 +14,59 @@ rope stay clear too). The search, in order:
 
 * the six Dubins words from the start to the final leg, shortest first; the
   first clear one is the path;
-* otherwise a lazy A* search over *via-poses*: poses on two rings around each
-  (inflated) obstacle, tangent to the ring in both directions, and poses set in
-  from the boundary's corners; edges are the shortest clear Dubins word between
-  two poses; edge lengths are computed when a pose is expanded and an edge is
-  checked for clearance only when the search reaches it.
+* otherwise a shortest-path search over *via-poses*: poses on two rings
+  around each (inflated) obstacle, tangent to the ring in both directions, and
+  poses set in from the boundary's corners; edges are the shortest clear
+  Dubins word between two poses. A via-pose's edges to all others are built
+  and checked at once (vectorised) when the search first leaves it and kept
+  for every later plan among the same obstacles; Dijkstra from the start is
+  kept per start pose and grown only as far as a search needs.
 
-When nothing is clear, :class:`~hqp_caging.errors.GuidanceError` says why.
-:func:`plan_best` tries approach headings around the preferred one and keeps
-the cheapest plan (length plus a cost per radian of deviation).
+The clearance test is the sampled one (samples every ``check_step_m`` keep
+clearance + step / 2), decided from the exact gap of the path's lines and
+arcs wherever that settles it. When nothing is clear,
+:class:`~hqp_caging.errors.GuidanceError` says why. :func:`plan_best` tries
+approach headings around the preferred one and keeps the cheapest plan
+(length plus a cost per radian of deviation); with obstacles, when no heading
+is clear, it asks less clearance of the start's first edge (a way out).
 """
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import GuidanceError, require_nonnegative, require_positive
 from hqp_caging.guidance.config import GuidanceConfig
-from hqp_caging.guidance.dubins import DubinsPath, dubins_paths
-from hqp_caging.guidance.obstacles import Boundary, Circle, circle_gaps, clearance_of_points
+from hqp_caging.guidance.dubins import DubinsPath, batch_segments, dubins_batch, dubins_paths
+from hqp_caging.guidance.obstacles import (
+    Boundary,
+    Circle,
+    circle_gaps,
+    clearance_of_points,
+    path_gap,
+    segment_gaps,
+)
 from hqp_caging.guidance.path import Path, Pose, Segment, line
 from hqp_caging.interfaces.geometry import wrap_angle
 
 __all__ = ["PlannedPath", "heading_candidates", "plan", "plan_best", "plan_with"]
 
-#: Spacing of the first, coarse clearance pass over a candidate path [m].
-_COARSE_STEP_M = 2.0
+#: Margin [m] by which the exact gap must clear a threshold to decide without sampling.
+_DECIDE_TOL_M = 1e-9
+#: Search graphs kept (:data:`_GRAPHS`); the cache is emptied when full.
+_GRAPH_CACHE_SIZE = 64
+#: Word statuses kept per obstacle set and radius (:data:`_STATIC`); emptied when full.
+_STATIC_PAIRS = 400_000
+#: Start rows and target columns kept per graph; emptied when full.
+_END_CACHE_SIZE = 512
 
 
 @dataclass(frozen=True)
@@ -68,14 +89,18 @@ class PlannedPath:
         return self.path.segments[-1]
 
 
-#: Remembered clearance answers: (obstacles, boundary, clearance, step, segments) -> clear.
-_CLEAR_MEMO: dict[tuple[object, ...], bool] = {}
-#: At most this many answers are kept (the memo is emptied when full).
-_CLEAR_MEMO_SIZE = 200_000
-
-
 class _Checker:
-    """Clearance test of sampled points against circles and a boundary."""
+    """Clearance test of paths and points against circles and a boundary.
+
+    A path is clear when every sample of it (every ``step`` [m], segment ends
+    included) keeps ``clearance + step / 2`` [m]: then, the distance being
+    1-Lipschitz along the path, every point keeps ``clearance``. The test
+    decides from the exact (closed-form) smallest gap g of the path's lines
+    and arcs where it can: g >= clearance + step / 2 means every sample does
+    too; g < clearance means the sample nearest the closest point (at most
+    step / 2 away) has less than clearance + step / 2. Only a path with g in
+    between is sampled, so the answers are those of the sampled test.
+    """
 
     def __init__(
         self,
@@ -88,7 +113,21 @@ class _Checker:
         self.boundary = boundary
         self.clearance = clearance
         self.step = step
-        self._circles = np.array([(o.x, o.y, o.radius) for o in self.obstacles]).reshape(-1, 3)
+        self.circles = np.array([(o.x, o.y, o.radius) for o in self.obstacles]).reshape(-1, 3)
+        self.accept = clearance + 0.5 * step + _DECIDE_TOL_M
+        self.reject = clearance - _DECIDE_TOL_M
+        #: (obstacles and boundary, the other circles): the same test in two
+        #: parts, the first's answers kept across plans (:meth:`word_status`)
+        self.split: tuple[_Checker, _Checker] | None = None
+
+    @property
+    def empty(self) -> bool:
+        """True with nothing to keep clear of."""
+        return not self.obstacles and self.boundary is None
+
+    def key(self) -> tuple[object, ...]:
+        """What the answers depend on."""
+        return (self.obstacles, self.boundary, self.clearance, self.step)
 
     def gap(self, points: FloatArray) -> tuple[float, str]:
         """Smallest gap [m] of ``points`` and what is nearest there."""
@@ -97,41 +136,114 @@ class _Checker:
 
     def _min_gap(self, points: FloatArray) -> float:
         gap = math.inf
-        if len(self._circles):
-            gap = float(np.min(circle_gaps(points, self._circles)))
+        if len(self.circles):
+            gap = float(np.min(circle_gaps(points, self.circles)))
         if self.boundary is not None:
             gap = min(gap, float(np.min(self.boundary.gap(points))))
         return gap
 
     def clear_path(self, path: Path) -> bool:
-        """True when every point of ``path`` keeps the clearance.
-
-        Answers are remembered (:data:`_CLEAR_MEMO`): the planners of one
-        mission ask about the same candidate paths again and again (every
-        heading tried re-checks the edges between the start and the via-poses).
-        """
-        if not self.obstacles and self.boundary is None:
+        """True when every point of ``path`` keeps the clearance (the sampled test's answer)."""
+        if self.empty:
             return True
-        key = (self.obstacles, self.boundary, self.clearance, self.step, path.segments)
-        known = _CLEAR_MEMO.get(key)
-        if known is None:
-            known = self._clear_path(path)
-            if len(_CLEAR_MEMO) >= _CLEAR_MEMO_SIZE:
-                _CLEAR_MEMO.clear()
-            _CLEAR_MEMO[key] = known
-        return known
-
-    def _clear_path(self, path: Path) -> bool:
-        # a coarse pass first: a sample inside the clearance rejects the path at once
-        if self._min_gap(path.sample(_COARSE_STEP_M)) < self.clearance:
+        exact = path_gap(path, self.obstacles, self.boundary, self.accept)
+        if exact >= self.accept:
+            return True
+        if exact < self.reject:
             return False
-        # samples every `step`: asking for clearance + step/2 at them guarantees
-        # clearance in between (the distance is 1-Lipschitz along the path)
         return self._min_gap(path.sample(self.step)) >= self.clearance + 0.5 * self.step
+
+    def sampled_clear(self, pieces: FloatArray) -> FloatArray:
+        """The sampled test on words given as pieces (m, 3, 5): True where clear.
+
+        Each piece is sampled as :meth:`Path.sample` does (every at most
+        ``step``, both ends included); a word is clear when every sample keeps
+        clearance + step / 2 [m].
+        """
+        m = len(pieces)
+        flat = pieces.reshape(-1, 5)
+        counts = np.maximum(1, np.ceil(flat[:, 4] / self.step).astype(np.int64)) + 1
+        owner = np.repeat(np.arange(len(flat)), counts)
+        offsets = np.cumsum(counts) - counts
+        j = np.arange(len(owner)) - offsets[owner]
+        seg = flat[owner]
+        s = seg[:, 4] * j / (counts[owner] - 1)
+        x0, y0, h0, k = seg[:, 0], seg[:, 1], seg[:, 2], seg[:, 3]
+        straight = np.abs(k) < 1e-12
+        ks = np.where(straight, 1.0, k)
+        h = h0 + k * s
+        x = np.where(straight, x0 + s * np.cos(h0), x0 + (np.sin(h) - np.sin(h0)) / ks)
+        y = np.where(straight, y0 + s * np.sin(h0), y0 - (np.cos(h) - np.cos(h0)) / ks)
+        pts = np.column_stack((x, y))
+        gap = np.full(len(pts), math.inf)
+        if len(self.circles):
+            gap = np.minimum(gap, np.min(circle_gaps(pts, self.circles), axis=1))
+        if self.boundary is not None:
+            gap = np.minimum(gap, self.boundary.gap(pts))
+        word_of = owner // 3
+        worst = np.full(m, math.inf)
+        np.minimum.at(worst, word_of, gap)
+        return np.asarray(worst >= self.clearance + 0.5 * self.step)
+
+    def clear_points(self, points: FloatArray, extra: float = 0.0) -> FloatArray:
+        """Mask (n,): the points (n, 2) [m] at least clearance + ``extra`` [m] from everything."""
+        gap = np.full(len(points), math.inf)
+        if len(points) and len(self.circles):
+            gap = np.min(circle_gaps(points, self.circles), axis=1)
+        if len(points) and self.boundary is not None:
+            gap = np.minimum(gap, self.boundary.gap(points))
+        return np.asarray(gap >= self.clearance + extra)
 
     def clear_point(self, p: tuple[float, float], extra: float = 0.0) -> bool:
         """True when ``p`` [m] is at least clearance + ``extra`` [m] from everything."""
         return self._min_gap(np.array([p])) >= self.clearance + extra
+
+    def word_status(self, rows: FloatArray, lengths: FloatArray) -> FloatArray:
+        """Status (m, 8) of :func:`dubins_batch` words: 1 clear, 0 blocked, -1 undecided.
+
+        ``rows`` (m, 8, 3, 5) are the words' pieces (:func:`batch_segments`),
+        ``lengths`` (m, 8, 3) their lengths (NaN: no such word, blocked). The
+        words start at poses inside the boundary (the search's nodes).
+        """
+        m = rows.shape[0]
+        gaps = segment_gaps(rows.reshape(-1, 5), self.circles, self.boundary, self.accept)
+        gaps = gaps.reshape(m, 8, 3)
+        g = np.min(gaps, axis=2)
+        status = np.where(g >= self.accept, 1.0, np.where(g < self.reject, 0.0, -1.0))
+        return np.asarray(np.where(np.isnan(lengths[:, :, 0]), 0.0, status))
+
+    def pair_status(
+        self, src: FloatArray, dst: FloatArray, radius: float, rows: FloatArray, lengths: FloatArray
+    ) -> FloatArray:
+        """:meth:`word_status` of the words from ``src`` to ``dst`` (m, 3) at ``radius`` [m].
+
+        With :attr:`split`, the part against the obstacles and the boundary is
+        kept per pose pair (:data:`_STATIC`), so a plan among the same
+        obstacles with another keep-clear circle (the object, moved) only
+        checks that circle: clear when both parts are clear, blocked when
+        either is, else undecided (the gap of the whole is the smaller one).
+        """
+        if self.split is None:
+            return self.word_status(rows, lengths)
+        static, extra = self.split
+        key = (*static.key(), radius)
+        known = _STATIC.get(key)
+        if known is None:
+            if len(_STATIC) >= _GRAPH_CACHE_SIZE:
+                _STATIC.clear()
+            known = _STATIC[key] = {}
+        pairs = list(zip(map(tuple, src.tolist()), map(tuple, dst.tolist()), strict=True))
+        missing = [i for i, k in enumerate(pairs) if k not in known]
+        if missing:
+            found = static.word_status(rows[missing], lengths[missing])
+            if len(known) >= _STATIC_PAIRS:
+                known.clear()
+            for i, st in zip(missing, found, strict=True):
+                known[pairs[i]] = st
+        first = np.stack([known[k] for k in pairs])
+        second = extra.word_status(rows, lengths)
+        both = np.where((first == 1.0) & (second == 1.0), 1.0, -1.0)
+        return np.asarray(np.where((first == 0.0) | (second == 0.0), 0.0, both))
 
 
 def heading_candidates(preferred: float, step: float, max_deviation: float) -> list[float]:
@@ -154,13 +266,14 @@ def heading_candidates(preferred: float, step: float, max_deviation: float) -> l
     return out
 
 
+@functools.lru_cache(maxsize=256)
 def _vias(
-    obstacles: Sequence[Circle],
+    obstacles: tuple[Circle, ...],
     boundary: Boundary | None,
     radius: float,
     clearance: float,
     angles: int,
-) -> list[Pose]:
+) -> tuple[Pose, ...]:
     vias: list[Pose] = []
     for c in obstacles:
         rho = c.radius + clearance
@@ -190,7 +303,7 @@ def _vias(
             x, y = cur[0] + inset * bx / norm, cur[1] + inset * by / norm
             for h in (e_in, e_out, e_in + math.pi, e_out + math.pi):
                 vias.append(Pose(x, y, wrap_angle(h)))
-    return vias
+    return tuple(vias)
 
 
 def _clear_word(
@@ -203,62 +316,304 @@ def _clear_word(
     return None, None
 
 
+def _edge_costs(src: FloatArray, dst: FloatArray, radius: float, checker: _Checker) -> FloatArray:
+    """Length [m] of the shortest clear Dubins word from each ``src`` to each ``dst`` pose (m, 3).
+
+    inf where no word is clear. Decided on all words at once from the exact
+    gaps; a pair whose shortest not-blocked word is undecided is settled by
+    :func:`_clear_word` (the sampled test).
+    """
+    m = len(src)
+    out = np.full(m, math.inf)
+    if m == 0:
+        return out
+    lengths, kappa = dubins_batch(src, dst, radius)
+    total = np.sum(lengths, axis=2)  # NaN for missing words
+    status = (
+        np.where(np.isnan(total), 0.0, 1.0)
+        if checker.empty
+        else checker.pair_status(src, dst, radius, batch_segments(src, lengths, kappa), lengths)
+    )
+    order = np.argsort(np.where(np.isnan(total), np.inf, total), axis=1, kind="stable")
+    st_sorted = np.take_along_axis(status, order, axis=1)
+    len_sorted = np.take_along_axis(total, order, axis=1)
+    idx = np.arange(m)
+    while True:
+        live = st_sorted != 0.0
+        has = np.any(live, axis=1)
+        first = np.argmax(live, axis=1)
+        first_status = st_sorted[idx, first]
+        undecided = np.flatnonzero(has & (first_status == -1.0))
+        if len(undecided) == 0:
+            break
+        # settle the undecided words by the sampled test, all at once
+        words = order[undecided, first[undecided]]
+        rows = batch_segments(src[undecided], lengths[undecided], kappa)
+        pieces = rows[np.arange(len(undecided)), words]
+        ok = checker.sampled_clear(pieces)
+        st_sorted[undecided, first[undecided]] = np.where(ok, 1.0, 0.0)
+    clear = has & (first_status == 1.0)
+    out[clear] = len_sorted[idx, first][clear]
+    return out
+
+
+#: Direct costs already found: (start, end, radius, checker's set-up) -> cost [m].
+_DIRECT: dict[tuple[object, ...], float] = {}
+
+
+def _direct_cost(a: Pose, b: Pose, radius: float, checker: _Checker) -> float:
+    """:func:`_edge_costs` of the one pair ``a`` -> ``b``, remembered."""
+    key = (a, b, radius, *checker.key())
+    known = _DIRECT.get(key)
+    if known is None:
+        if len(_DIRECT) >= _STATIC_PAIRS:
+            _DIRECT.clear()
+        known = float(
+            _edge_costs(np.array([a.as_tuple()]), np.array([b.as_tuple()]), radius, checker)[0]
+        )
+        _DIRECT[key] = known
+    return known
+
+
+class _Graph:
+    """The via-poses of one search set-up and the edge costs found between them.
+
+    The via-to-via costs do not depend on the start or the goal, so the plans
+    of one mission (every approach heading tried, every re-plan) share them;
+    rows are computed when the search first expands a via-pose.
+    """
+
+    def __init__(self, vias: Sequence[Pose], radius: float, checker: _Checker) -> None:
+        self.vias = tuple(vias)
+        self.poses = np.array([v.as_tuple() for v in self.vias], dtype=np.float64).reshape(-1, 3)
+        self.radius = radius
+        self.checker = checker
+        self.rows: dict[int, FloatArray] = {}
+        self.starts: dict[tuple[Pose, float], FloatArray] = {}
+        self.dropped: set[tuple[int, Pose]] = set()
+        self.lasts: dict[Pose, FloatArray] = {}
+        self.trees: dict[tuple[Pose, float], _Tree] = {}
+
+    def row(self, i: int) -> FloatArray:
+        """Costs [m] from via ``i`` to every via (inf to itself)."""
+        known = self.rows.get(i)
+        if known is None:
+            src = np.repeat(self.poses[i : i + 1], len(self.poses), axis=0)
+            known = _edge_costs(src, self.poses, self.radius, self.checker)
+            known[i] = math.inf
+            self.rows[i] = known
+        return known
+
+    def from_pose(self, pose: Pose, checker: _Checker) -> FloatArray:
+        """Costs [m] from ``pose`` to every via, the edges checked by ``checker``."""
+        key = (pose, checker.clearance)
+        known = self.starts.get(key)
+        if known is None:
+            if len(self.starts) >= _END_CACHE_SIZE:
+                self.starts.clear()
+            src = np.repeat(np.array([pose.as_tuple()]), len(self.poses), axis=0)
+            known = _edge_costs(src, self.poses, self.radius, checker)
+            self.starts[key] = known
+        return known
+
+    def last_edges(self, target: Pose, vias: npt.NDArray[np.intp]) -> FloatArray:
+        """Costs [m] from the via-poses ``vias`` to ``target`` (kept per target)."""
+        known = self.lasts.get(target)
+        if known is None:
+            if len(self.lasts) >= _END_CACHE_SIZE:
+                self.lasts.clear()
+            known = self.lasts[target] = np.full(len(self.vias), np.nan)
+        todo = vias[np.isnan(known[vias])]
+        if len(todo):
+            dst = np.repeat(np.array([target.as_tuple()]), len(todo), axis=0)
+            known[todo] = _edge_costs(self.poses[todo], dst, self.radius, self.checker)
+        return np.asarray(known[vias])
+
+    def tree(self, pose: Pose, checker: _Checker) -> _Tree:
+        """The shortest-path tree from ``pose`` (grown as far as the searches needed so far)."""
+        key = (pose, checker.clearance)
+        known = self.trees.get(key)
+        if known is None:
+            if len(self.trees) >= _END_CACHE_SIZE:
+                self.trees.clear()
+            known = _Tree(self, self.from_pose(pose, checker))
+            self.trees[key] = known
+        return known
+
+
+class _Tree:
+    """Dijkstra from one start over a graph's via-poses, grown on demand.
+
+    ``g`` holds the shortest distance [m] of every settled via-pose (and a
+    tentative one of the others), ``parent`` its predecessor (-1: the start).
+    Each search settles only as many via-poses as it needs; the next search
+    from the same start goes on from there.
+    """
+
+    def __init__(self, graph: _Graph, from_start: FloatArray) -> None:
+        self.graph = graph
+        n = len(from_start)
+        self.g = from_start.copy()
+        self.parent = np.full(n, -1, dtype=np.int32)
+        self.closed = np.zeros(n, dtype=bool)
+        self.heap = [(float(self.g[j]), int(j)) for j in np.flatnonzero(np.isfinite(self.g))]
+        heapq.heapify(self.heap)
+
+    def frontier(self) -> float:
+        """Smallest tentative distance [m] of a via-pose not yet settled (inf: none left)."""
+        heap = self.heap
+        while heap and (self.closed[heap[0][1]] or heap[0][0] > self.g[heap[0][1]]):
+            heapq.heappop(heap)
+        return heap[0][0] if heap else math.inf
+
+    def settle(self, count: int) -> None:
+        """Settle up to ``count`` more via-poses, nearest first."""
+        for _ in range(count):
+            if not math.isfinite(self.frontier()):
+                return
+            gu, u = heapq.heappop(self.heap)
+            self.closed[u] = True
+            cand = gu + self.graph.row(u)
+            better = np.flatnonzero((cand < self.g) & ~self.closed)
+            self.g[better] = cand[better]
+            self.parent[better] = u
+            for j in better:
+                heapq.heappush(self.heap, (float(cand[j]), int(j)))
+
+
+#: Via-poses settled between two looks at the last edges (:func:`_route`).
+_SETTLE_BATCH = 8
+
+
+#: Word statuses against obstacles and boundary: (obstacles, boundary, clearance,
+#: step, radius) -> {(start pose, end pose) as float triples: status (8,)}.
+_STATIC: dict[tuple[object, ...], dict[tuple[object, object], FloatArray]] = {}
+#: Search graphs by set-up: (obstacles, boundary, clearance, step, radius, vias).
+_GRAPHS: dict[tuple[object, ...], _Graph] = {}
+
+
+def _graph(vias: Sequence[Pose], radius: float, checker: _Checker) -> _Graph:
+    key = (*checker.key(), radius, tuple(vias))
+    g = _GRAPHS.get(key)
+    if g is None:
+        if len(_GRAPHS) >= _GRAPH_CACHE_SIZE:
+            _GRAPHS.clear()
+        g = _Graph(vias, radius, checker)
+        _GRAPHS[key] = g
+    return g
+
+
 def _search(
     start: Pose,
     target: Pose,
     vias: Sequence[Pose],
     radius: float,
     checker: _Checker,
+    start_checker: _Checker | None = None,
+    limit: float = math.inf,
 ) -> tuple[list[Segment], tuple[Pose, ...]] | None:
-    """Lazy A* from ``start`` to ``target`` through ``vias``; None if not connected."""
-    nodes = [start, target, *(v for v in vias if checker.clear_point(v.point, checker.step))]
-    n = len(nodes)
+    """Shortest route from ``start`` to ``target`` through ``vias``; None if not connected.
 
-    def h(i: int) -> float:
-        return math.hypot(nodes[i].x - target.x, nodes[i].y - target.y)
-
-    words: dict[tuple[int, int], list[DubinsPath]] = {}
-    closed: dict[int, tuple[int, Path | None]] = {}
-    # entries: (f, g, node, parent, checked path or None)
-    heap: list[tuple[float, float, int, int, Path | None]] = [(h(0), 0.0, 0, -1, None)]
-    counter_g: dict[int, float] = {}
-    while heap:
-        _, g, v, u, edge = heapq.heappop(heap)
-        if v in closed:
-            continue
-        if u >= 0 and edge is None:  # lazy: check the edge's words now
-            cands = words[(u, v)]
-            w, p = _clear_word(cands, checker)
-            if w is None or p is None:
-                continue
-            g_u = counter_g[u]
-            if w.length > cands[0].length + 1e-9:  # longer than assumed: requeue
-                g_new = g_u + w.length
-                heapq.heappush(heap, (g_new + h(v), g_new, v, u, p))
-                continue
-            edge = p
-        closed[v] = (u, edge)
-        counter_g[v] = g
-        if v == 1:
-            segs: list[Segment] = []
-            passed: list[Pose] = []
-            k = v
-            while k != 0:
-                parent, e = closed[k]
-                assert e is not None
-                segs[:0] = [s for s in e.segments if s.length > 0.0]
-                if parent != 0:
-                    passed.insert(0, nodes[parent])
-                k = parent
-            return segs, tuple(passed)
-        for w_ in range(n):
-            if w_ in closed or w_ == 0:
-                continue
-            cands = dubins_paths(nodes[v], nodes[w_], radius)
-            words[(v, w_)] = cands
-            g_w = g + cands[0].length
-            heapq.heappush(heap, (g_w + h(w_), g_w, w_, v, None))
+    Nodes: the start, the target and the via-poses clear of everything by the
+    clearance plus a check step. Edges: the shortest clear Dubins word, its
+    exact length the cost. Dijkstra from the start over the via-poses (kept
+    for the next target from the same start), then the cheapest last edge to
+    the target. Each edge of the route is rebuilt and checked one by one.
+    ``start_checker`` (default ``checker``) checks the edges out of the start;
+    routes of ``limit`` [m] or more are not looked for.
+    """
+    first_checker = checker if start_checker is None else start_checker
+    kept = checker.clear_points(np.array([v.point for v in vias]).reshape(-1, 2), checker.step)
+    graph = _graph([v for v, ok in zip(vias, kept, strict=True) if ok], radius, checker)
+    for _ in range(_RESEARCH_LIMIT):
+        found = _route(start, target, graph, first_checker, limit)
+        if found is None:
+            return None
+        route = [start, *(graph.vias[i] for i in found), target]
+        segs: list[Segment] = []
+        failed = -1
+        for k in range(len(route) - 1):
+            ck = first_checker if k == 0 else checker
+            _, p = _clear_word(dubins_paths(route[k], route[k + 1], radius), ck)
+            if p is None:
+                failed = k
+                break
+            segs.extend(s for s in p.segments if s.length > 0.0)
+        if failed < 0:
+            return segs, tuple(graph.vias[i] for i in found)
+        # the batch and the single test disagreed at rounding level: drop the edge
+        a = -1 if failed == 0 else found[failed - 1]
+        b = -1 if failed == len(found) else found[failed]
+        if a < 0 and b < 0:
+            return None
+        if a < 0:
+            graph.from_pose(start, first_checker)[b] = math.inf
+        elif b < 0:
+            graph.dropped.add((a, target))
+        else:
+            graph.row(a)[b] = math.inf
+        graph.trees.clear()
     return None
+
+
+#: Via-poses whose last edge to the target is costed at a time (nearest bound first).
+_LAST_EDGE_CHUNK = 16
+#: Searches repeated at most this often after dropping an edge the single test refused.
+_RESEARCH_LIMIT = 8
+
+
+def _route(
+    start: Pose, target: Pose, graph: _Graph, start_checker: _Checker, limit: float = math.inf
+) -> list[int] | None:
+    """Indices of the via-poses on the shortest route start -> target; None if none.
+
+    Dijkstra from ``start`` over the via-poses (:class:`_Tree`, kept per start:
+    every heading and leg tried from one pose shares it), grown only while an
+    unsettled via-pose could still end a shorter route (its distance is at
+    least the frontier's, its last edge at least its chord to the target).
+    The last edges to the target are costed from the settled via-poses,
+    nearest bound first, in chunks; the start's own direct word counts too.
+    Routes of ``limit`` [m] or more are not looked for (None).
+    """
+    tree = graph.tree(start, start_checker)
+    direct = _direct_cost(start, target, graph.radius, start_checker)
+    chord = np.hypot(graph.poses[:, 0] - target.x, graph.poses[:, 1] - target.y)
+    n = len(chord)
+    allowed = np.ones(n, dtype=bool)
+    for a, t in graph.dropped:
+        if t == target:
+            allowed[a] = False
+    total = np.full(n, math.inf)
+    seen = np.zeros(n, dtype=bool)
+    best_total = min(direct, limit)
+    while True:
+        bound = tree.g + chord
+        fresh = np.flatnonzero(tree.closed & ~seen & allowed & (bound < best_total))
+        seen |= tree.closed  # a settled via-pose's bound only falls behind best_total
+        for k in range(0, len(fresh), _LAST_EDGE_CHUNK):  # nearest bounds first
+            order = fresh[np.argsort(bound[fresh], kind="stable")]
+            chunk = order[k : k + _LAST_EDGE_CHUNK]
+            chunk = chunk[bound[chunk] < best_total]
+            if len(chunk) == 0:
+                break
+            total[chunk] = tree.g[chunk] + graph.last_edges(target, chunk)
+            best_total = min(best_total, float(np.min(total[chunk])))
+        frontier = tree.frontier()
+        if not math.isfinite(frontier):
+            break
+        open_chord = chord[~tree.closed]
+        if frontier + float(np.min(open_chord)) >= best_total:
+            break
+        tree.settle(_SETTLE_BATCH)
+    best = int(np.argmin(total)) if n else -1
+    if best < 0 or not float(total[best]) < limit or direct <= float(total[best]):
+        return [] if direct < limit else None
+    route: list[int] = []
+    k = best
+    while k >= 0:
+        route.insert(0, k)
+        k = int(tree.parent[k])
+    return route
 
 
 def plan(
@@ -274,6 +629,8 @@ def plan(
     keep_clear_before_leg: Sequence[Circle] = (),
     check_step_m: float = 0.25,
     via_angles: int = 12,
+    start_clearance_m: float | None = None,
+    search_limit_m: float = math.inf,
 ) -> PlannedPath:
     """Shortest flyable path from ``start`` to ``goal`` ending on a straight final leg.
 
@@ -290,6 +647,15 @@ def plan(
             only (e.g. the object on the way to its approach leg).
         check_step_m: spacing of the clearance checks [m].
         via_angles: via-poses per ring around an obstacle.
+        start_clearance_m: clearance [m] asked of the start and of the path's
+            first edge (to the first via-pose, or the whole way to the final
+            leg without one), at most ``clearance_m`` (default: it): a
+            formation that drifted into the clearance, or is headed for an
+            obstacle too close to turn past at the full clearance, gets a way
+            out instead of no path. Everything after the first edge keeps the
+            full clearance.
+        search_limit_m: when the direct words are blocked, search only for
+            paths shorter than this [m] (final leg included); 0: no search.
 
     Raises:
         GuidanceError: the start or the final leg is within the clearance, or
@@ -308,25 +674,42 @@ def plan(
     leg = line(leg_start, final_leg_m)
     obstacles = tuple(obstacles)
     where = start.as_tuple(), (gx, gy)
+    start_c = clearance
+    if start_clearance_m is not None:
+        start_c = min(clearance, require_nonnegative("plan.start_clearance_m", start_clearance_m))
     full = _Checker(obstacles, boundary, clearance, step)
     gap, who = full.gap(np.array([start.point]))
-    if gap < clearance:
-        raise GuidanceError(*where, f"start within {gap:.2f} m of {who} (need {clearance:.2f} m)")
-    gap, who = full.gap(Path([leg]).sample(step))
+    if gap < start_c:
+        raise GuidanceError(*where, f"start within {gap:.2f} m of {who} (need {start_c:.2f} m)")
+    leg_path = Path([leg])
+    gap, who = (math.inf, "") if full.clear_path(leg_path) else full.gap(leg_path.sample(step))
     if gap < clearance + 0.5 * step:
         raise GuidanceError(
             *where, f"final leg within {gap:.2f} m of {who} (need {clearance:.2f} m)"
         )
     before = _Checker((*obstacles, *keep_clear_before_leg), boundary, clearance, step)
-    _, p = _clear_word(dubins_paths(start, leg_start, radius), before)
+    if keep_clear_before_leg and not full.empty:
+        before.split = (full, _Checker(keep_clear_before_leg, None, clearance, step))
+    p = None
+    if math.isfinite(_direct_cost(start, leg_start, radius, before)):
+        _, p = _clear_word(dubins_paths(start, leg_start, radius), before)
     if p is not None:
         segs = [s for s in p.segments if s.length > 0.0]
         return PlannedPath(Path([*segs, leg]), heading)
+    relaxed = None
+    if start_c < clearance:
+        # the keep-clear circles keep their full clearance (radius grown by the relief)
+        grown = (Circle(k.x, k.y, k.radius + clearance - start_c) for k in keep_clear_before_leg)
+        relaxed = _Checker((*obstacles, *grown), boundary, start_c, step)
+    if search_limit_m <= final_leg_m:
+        raise GuidanceError(*where, f"no direct path shorter than {search_limit_m:.2f} m")
     vias = _vias((*obstacles, *keep_clear_before_leg), boundary, radius, clearance, via_angles)
-    found = _search(start, leg_start, vias, radius, before)
+    found = _search(start, leg_start, vias, radius, before, relaxed, search_limit_m - final_leg_m)
     if found is None:
+        short = "" if math.isinf(search_limit_m) else f" shorter than {search_limit_m:.2f} m"
         raise GuidanceError(
-            *where, f"no clear path through {len(vias)} via-poses at clearance {clearance:.2f} m"
+            *where,
+            f"no clear path{short} through {len(vias)} via-poses at clearance {clearance:.2f} m",
         )
     segs, passed = found
     return PlannedPath(Path([*segs, leg]), heading, passed)
@@ -342,6 +725,8 @@ def plan_with(
     *,
     final_leg_m: float | None = None,
     keep_clear_before_leg: Sequence[Circle] = (),
+    start_clearance_m: float | None = None,
+    search_limit_m: float = math.inf,
 ) -> PlannedPath:
     """:func:`plan` with the radius, clearance and checks of ``config``.
 
@@ -359,7 +744,14 @@ def plan_with(
         keep_clear_before_leg=keep_clear_before_leg,
         check_step_m=config.check_step_m,
         via_angles=config.via_angles,
+        start_clearance_m=start_clearance_m,
+        search_limit_m=search_limit_m,
     )
+
+
+#: Fractions of the clearance asked of the start and the first edge when no
+#: heading gives a path at the full clearance (:func:`plan_best`), in order.
+START_RELIEF = (0.75, 0.5, 0.25, 0.0)
 
 
 def plan_best(
@@ -386,37 +778,83 @@ def plan_best(
     goal, already costs more than the best plan are not planned.
     ``cost_m_per_rad`` and ``max_deviation_rad`` override the configuration's.
 
+    With obstacles or a boundary, when no heading gives a path at the full
+    clearance, the start and the path's first edge are asked for less
+    (:data:`START_RELIEF` of the clearance, in turn; the keep-clear circles
+    keep theirs): a formation that drifted into the clearance, or is headed
+    for an obstacle too close to turn past, gets the way out that stays
+    farthest from it. The rest of the path keeps the full clearance.
+
     Raises:
-        GuidanceError: no heading gives a clear path (the preferred heading's reason).
+        GuidanceError: no heading gives a clear path, even with the relief
+            (the first failure's reason).
     """
     first: GuidanceError | None = None
-    best: tuple[float, PlannedPath] | None = None
     chord = math.dist(start.point, goal)
     w = config.heading_cost_m_per_rad if cost_m_per_rad is None else cost_m_per_rad
     spread = config.heading_max_deviation_rad if max_deviation_rad is None else max_deviation_rad
-    for heading in heading_candidates(preferred_heading, config.heading_step_rad, spread):
-        dev = abs(wrap_angle(heading - preferred_heading))
-        if best is not None and chord + w * dev >= best[0]:
-            break  # candidates come nearest first: no later one can be cheaper
-        try:
-            planned = plan_with(
-                config,
-                start,
-                goal,
-                heading,
-                obstacles,
-                boundary,
-                final_leg_m=final_leg_m,
-                keep_clear_before_leg=keep_clear_before_leg,
-            )
-        except GuidanceError as exc:
-            first = first or exc
-            continue
-        cost = planned.path.length + w * dev
-        if best is None or cost < best[0]:
-            best = (cost, planned)
-    if best is not None:
-        return best[1]
+    levels: list[float | None] = [None]
+    if obstacles or boundary is not None:
+        levels += [f * config.clearance_m for f in START_RELIEF]
+    cands = heading_candidates(preferred_heading, config.heading_step_rad, spread)
+    devs = [abs(wrap_angle(h - preferred_heading)) for h in cands]
+    for start_clearance in levels:
+        # the same choice as trying the headings in turn with full searches (the
+        # least cost, the earliest on a tie), found cheaper: first every
+        # heading's direct words, then searches only for paths that could still
+        # beat the best cost so far (a path is no shorter than the chord)
+        found: list[PlannedPath | None] = [None] * len(cands)
+        errors: list[GuidanceError | None] = [None] * len(cands)
+        final = [False] * len(cands)  # the start or the final leg is blocked
+        for i, heading in enumerate(cands):
+            try:
+                found[i] = plan_with(
+                    config,
+                    start,
+                    goal,
+                    heading,
+                    obstacles,
+                    boundary,
+                    final_leg_m=final_leg_m,
+                    keep_clear_before_leg=keep_clear_before_leg,
+                    start_clearance_m=start_clearance,
+                    search_limit_m=0.0,
+                )
+            except GuidanceError as exc:
+                errors[i] = exc
+                final[i] = not exc.reason.startswith("no direct path")
+        costs = [
+            math.inf if f is None else f.path.length + w * d
+            for f, d in zip(found, devs, strict=True)
+        ]
+        for i, heading in enumerate(cands):
+            best = min(costs)
+            if found[i] is not None or final[i] or chord + w * devs[i] >= best:
+                continue
+            try:
+                planned = plan_with(
+                    config,
+                    start,
+                    goal,
+                    heading,
+                    obstacles,
+                    boundary,
+                    final_leg_m=final_leg_m,
+                    keep_clear_before_leg=keep_clear_before_leg,
+                    start_clearance_m=start_clearance,
+                    search_limit_m=best - w * devs[i],
+                )
+                found[i] = planned
+                costs[i] = planned.path.length + w * devs[i]
+                errors[i] = None
+            except GuidanceError as exc:
+                errors[i] = exc
+        best = min(costs)
+        if math.isfinite(best):
+            chosen = found[costs.index(best)]
+            assert chosen is not None
+            return chosen
+        first = first or next(e for e in errors if e is not None)
     assert first is not None
     raise GuidanceError(
         first.start, first.goal, f"{first.reason}; and for every other approach heading tried"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -11,8 +12,16 @@ import pytest
 from hqp_caging.app.builders import build_supervisor
 from hqp_caging.app.cli import main
 from hqp_caging.app.runner import run_mission
-from hqp_caging.app.scenario import default_scenario, load_scenario, parse_scenario
-from hqp_caging.errors import ConfigError
+from hqp_caging.app.scenario import (
+    default_scenario,
+    guidance_setup,
+    load_scenario,
+    parse_scenario,
+)
+from hqp_caging.errors import ConfigError, GuidanceError
+from hqp_caging.guidance import Pose, formation_pose
+from hqp_caging.guidance.planner import heading_candidates, plan_with
+from hqp_caging.mission.supervisor.guided import plan_approach
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -30,6 +39,15 @@ y = 30.0
 x = 20.0
 y = 60.0
 """
+
+
+#: A lake whose north room, holding the goal, opens through a channel 6 m wide
+#: (the formation needs 2 x 9 m).
+POCKET = (
+    "[boundary]\nvertices = [[-40.0, -30.0], [80.0, -30.0], [80.0, 45.0], [23.0, 45.0], "
+    "[23.0, 50.0], [40.0, 50.0], [40.0, 80.0], [0.0, 80.0], [0.0, 50.0], [17.0, 50.0], "
+    "[17.0, 45.0], [-40.0, 45.0]]\n"
+)
 
 
 def write(tmp_path: Path, text: str) -> Path:
@@ -81,6 +99,7 @@ def test_guidance_table_sets_the_mode_and_parameters(tmp_path: Path) -> None:
             "boundary.vertices: does not contain the goal",
         ),
         ("[[obstacles]]\nx = 20.0\ny = 66.0\nradius_m = 1.0\n", "goal: goal unreachable"),
+        (POCKET, "goal: goal unreachable: no passage 18.0 m wide"),
     ],
 )
 def test_bad_guidance_input_exits_2_naming_the_field(
@@ -134,3 +153,78 @@ def test_shipped_obstacle_scenario_paths_keep_clearance() -> None:
             assert np.hypot(xy[:, 0] - ob.x, xy[:, 1] - ob.y).min() > ob.radius_m
     assert isinstance(result.summary.replans, list)
     assert math.isfinite(result.summary.duration_s)
+    # both buoys' obstacle tasks in one priority list: every tick merged
+    assert not [r.t for r in result.ticks if r.note.startswith("tick failed")]
+    assert {n for r in result.ticks for n in r.active.split(",") if n.startswith("obstacle")} <= {
+        f"obstacle {ob.x:g} {ob.y:g}" for ob in scn.obstacles
+    }
+
+
+def test_goal_reachable_from_another_heading_at_the_target_is_not_refused() -> None:
+    """The shipped obstacle scenario loads although its approach heading is a dead end.
+
+    The approach leg, on the bearing target -> goal, points the formation at
+    the buoy on that line, too close to turn past at the towing radius and
+    the full clearance: no transport path from there keeps it. The goal is
+    reachable (from other headings at the target, or with the planner's way
+    out past the buoy), so the check must not refuse it.
+    """
+    scn = load_scenario(ROOT / "scenarios" / "obstacles.toml")
+    assert scn.guidance.params.approach_turning_radius_m == 12.0
+    g = guidance_setup(scn)
+    p = np.array([*scn.local(scn.port), *scn.local(scn.starboard)], dtype=float)
+    target, goal = scn.local(scn.target), scn.local(scn.goal)
+    h = plan_approach(g, formation_pose(p), target, goal).approach_heading
+    past = scn.supervisor.overtake_past_m
+    start = Pose(target[0] + past * math.cos(h), target[1] + past * math.sin(h), h)
+    found = 0
+    for heading in heading_candidates(h, g.config.heading_step_rad, math.pi):
+        for leg in (1.0, 0.5, 0.25):
+            try:
+                plan_with(
+                    g.config,
+                    start,
+                    goal,
+                    heading,
+                    g.obstacles,
+                    g.boundary,
+                    final_leg_m=leg * g.config.final_leg_m,
+                )
+                found += 1
+            except GuidanceError:
+                pass
+    assert found == 0  # from the approach's own heading: no transport at the full clearance
+
+
+def test_goal_check_tries_the_other_headings_at_the_target(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A transport refused from the approach's heading only does not refuse the goal.
+
+    The planner is replaced by one that refuses every start heading but those
+    listed, so the check's own logic is what is tested: refused from every
+    heading -> ``goal`` error; accepted from one other heading -> loads.
+    """
+    import hqp_caging.mission.supervisor.guided as guided
+
+    real = guided.plan_transport
+    scn_data = tomllib.loads((ROOT / "scenarios" / "obstacles.toml").read_text())
+    allowed: list[float] = []
+    tried: list[float] = []
+
+    def fake(g: object, start: Pose, *args: object, **kw: object) -> object:
+        tried.append(start.heading)
+        if any(abs(start.heading - h) < 1e-9 for h in allowed):
+            return real(g, start, *args, **kw)  # type: ignore[arg-type]
+        raise GuidanceError(start.as_tuple(), (0.0, 0.0), "blocked (test)")
+
+    monkeypatch.setattr(guided, "plan_transport", fake)
+    with pytest.raises(ConfigError) as exc:
+        parse_scenario(scn_data)
+    assert exc.value.field == "goal"
+    assert "goal unreachable from every heading at the target: blocked (test)" in str(exc.value)
+    assert len(tried) == len(heading_candidates(0.0, math.pi / 12.0, math.pi))
+    allowed.append(tried[5])
+    tried.clear()
+    parse_scenario(scn_data)
+    assert len(tried) == 6
