@@ -30,6 +30,7 @@ from hqp_caging.guidance.approach import (
 )
 from hqp_caging.guidance.config import GuidanceConfig
 from hqp_caging.guidance.dubins import DubinsPath, dubins_paths, shortest_dubins
+from hqp_caging.guidance.governor import governor_scales
 from hqp_caging.guidance.los import (
     GuidanceReference,
     LosFollower,
@@ -72,6 +73,7 @@ __all__ = [
     "dubins_paths",
     "formation_pose",
     "goal_approach_heading",
+    "governor_scales",
     "heading_candidates",
     "line",
     "los_reference",

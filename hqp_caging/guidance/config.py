@@ -45,6 +45,12 @@ class GuidanceConfig:
         slowdown_m: distance before the end of the path over which the speed
             falls linearly from cruise to arrival speed [m], <= ``final_leg_m``
             (the slow-down happens on the straight final leg).
+        orientation_gain: gain of the orientation task on a planned path
+            [1/s] (the path's turn rate is its feed-forward; point guidance
+            keeps the ``[gains]`` value).
+        reference_governor: scale the barycenter and orientation references
+            so that the boat velocities they imply stay within
+            ``boat_speed_mps`` (:func:`~hqp_caging.guidance.governor_scales`).
         object_steering_lead_m: how far before the goal's final leg the towed
             object, not the barycenter, starts being steered onto the path [m]
             (0: on the final leg only).
@@ -85,6 +91,8 @@ class GuidanceConfig:
     slowdown_m: float = 12.0
     lookahead_m: float = 8.0
     object_steering_lead_m: float = 0.0
+    orientation_gain: float = 0.5
+    reference_governor: bool = True
     formation_half_width_m: float = 7.0
     clearance_margin_m: float = 2.0
     replan_cross_track_m: float = 8.0
@@ -118,6 +126,7 @@ class GuidanceConfig:
             "check_step_m",
             "projection_window_m",
             "heading_step_rad",
+            "orientation_gain",
         ):
             require_positive(f"guidance.{name}", getattr(self, name))
         for name in (
@@ -136,6 +145,10 @@ class GuidanceConfig:
             isinstance(self.via_angles, int) and self.via_angles >= 4
         ):
             raise ConfigError("guidance.via_angles", self.via_angles, "must be an integer >= 4")
+        if not isinstance(self.reference_governor, bool):
+            raise ConfigError(
+                "guidance.reference_governor", self.reference_governor, "must be true or false"
+            )
         if self.arrival_speed_mps > self.cruise_speed_mps:
             raise ConfigError(
                 "guidance.arrival_speed_mps", self.arrival_speed_mps, "must be <= cruise_speed_mps"

@@ -8,7 +8,7 @@ import math
 import pytest
 
 from hqp_caging.control.tasks import BarycenterTask, OrientationTask
-from hqp_caging.guidance import Path, Pose
+from hqp_caging.guidance import GuidanceConfig, LosFollower, Path, Pose, SpeedProfile
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo
 from hqp_caging.mission.supervisor.guided import plan_approach, plan_transport
@@ -17,6 +17,8 @@ from hqp_caging.mission.supervisor.setup import GuidanceSetup
 TARGET = (0.0, 40.0)
 GOAL = (30.0, 80.0)
 PLANNED = GuidanceSetup(mode="planned")
+#: Planned guidance with the references as the follower gives them (no governor).
+UNGOVERNED = GuidanceSetup(mode="planned", config=GuidanceConfig(reference_governor=False))
 
 
 def belief(
@@ -164,8 +166,8 @@ def test_point_guidance_plans_nothing() -> None:
 
 def test_the_approach_path_moves_with_the_object() -> None:
     """The object drifted 3 m east: the desired barycenter moves 3 m east, its rate by the drift."""
-    still = Supervisor(role="port", goal=GOAL, guidance=PLANNED, caging=True)
-    drifted = Supervisor(role="port", goal=GOAL, guidance=PLANNED, caging=True)
+    still = Supervisor(role="port", goal=GOAL, guidance=UNGOVERNED, caging=True)
+    drifted = Supervisor(role="port", goal=GOAL, guidance=UNGOVERNED, caging=True)
     north = math.pi / 2
     for sup in (still, drifted):
         sup.step(belief(0.0, (0.0, 0.0), north))
@@ -183,7 +185,7 @@ def test_the_approach_path_moves_with_the_object() -> None:
 
 def test_the_desired_barycenter_leads_the_closest_point_by_at_most_max_lead() -> None:
     """A formation that does not move: the desired point runs ahead along the path, max_lead_m."""
-    sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED)
+    sup = Supervisor(role="port", goal=GOAL, guidance=UNGOVERNED)
     north = math.pi / 2
     for t in range(20):
         plan = sup.step(belief(float(t), (0.0, 0.0), north))
@@ -191,7 +193,7 @@ def test_the_desired_barycenter_leads_the_closest_point_by_at_most_max_lead() ->
     assert ref is not None
     bary = next(t for t in plan.tasks if isinstance(t, BarycenterTask))
     lead = math.dist((float(bary.desired[0]), float(bary.desired[1])), ref.point)
-    assert lead == pytest.approx(PLANNED.config.max_lead_m, abs=0.2)
+    assert lead == pytest.approx(UNGOVERNED.config.max_lead_m, abs=0.2)
 
 
 def test_on_the_goal_leg_the_object_is_steered_onto_the_line() -> None:
@@ -292,3 +294,49 @@ def test_object_steering_starts_object_steering_lead_m_before_the_leg(
     assert s_before > g.config.lookahead_m + 5.0
     off = _steering_offset(sup, path, (s_before - 10.0, s_before - 5.0, s_before, s_before), t)
     assert off == pytest.approx(expected, abs=0.5)
+
+
+def test_the_governed_references_ask_no_boat_for_more_than_boat_speed() -> None:
+    """A formation at rest, the desired point max_lead_m ahead and a turn asked for: scaled."""
+    sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED)
+    east = 0.0  # facing away from the path's start heading (north): the orientation error is large
+    for t in range(20):
+        plan = sup.step(belief(float(t), (0.0, 0.0), east if t else math.pi / 2))
+    bary = next(x for x in plan.tasks if isinstance(x, BarycenterTask))
+    orient = next(x for x in plan.tasks if isinstance(x, OrientationTask))
+    k_bary = (0.0, 0.0)
+    vb = [
+        float(bary.desired_rate[i]) + float(bary.gain[i][i]) * (float(bary.desired[i]) - k_bary[i])
+        for i in range(2)
+    ]
+    err = math.remainder(float(orient.desired[0]) - east, 2 * math.pi)
+    omega = float(orient.desired_rate[0]) + float(orient.gain[0][0]) * err
+    assert omega != 0.0
+    d = (0.0, -10.0)  # starboard - port, facing east
+    hx, hy = -0.5 * omega * d[1], 0.5 * omega * d[0]
+    for sign in (1.0, -1.0):
+        speed = math.hypot(vb[0] + sign * hx, vb[1] + sign * hy)
+        assert speed <= PLANNED.config.boat_speed_mps + 1e-9
+    assert math.hypot(*vb) > 0.1  # still asked to move
+
+
+def test_the_turn_rate_feed_forward_follows_the_speed_made_along_the_path() -> None:
+    """On an arc the orientation's rate is kappa times the barycenter's speed along the tangent."""
+    path = Path.chain(Pose(0.0, 0.0, math.pi / 2), [(1.0 / 20.0, 60.0)])
+    rates = []
+    for speed in (0.0, 0.5):
+        sup = Supervisor(role="port", goal=GOAL, guidance=UNGOVERNED)
+        sup.step(belief(0.0, (0.0, 0.0), math.pi / 2))
+        sup.state.guided.follower = LosFollower(path, 8.0, SpeedProfile(1.0, 0.2, 12.0))
+        b = belief(1.0, (0.0, 0.0), math.pi / 2)
+        v = (0.0, speed)
+        b = dataclasses.replace(
+            b,
+            own=dataclasses.replace(b.own, velocity=v),
+            peer=dataclasses.replace(b.peer, velocity=v) if b.peer is not None else None,
+        )
+        plan = sup.step(b)
+        orient = next(x for x in plan.tasks if isinstance(x, OrientationTask))
+        rates.append(float(orient.desired_rate[0]))
+    assert rates[0] == pytest.approx(0.0, abs=1e-12)
+    assert rates[1] == pytest.approx(0.5 / 20.0, rel=1e-6)

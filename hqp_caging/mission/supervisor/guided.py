@@ -62,6 +62,7 @@ from hqp_caging.control.tasks import BarycenterTask, ObstacleTask, OrientationTa
 from hqp_caging.errors import GuidanceError
 from hqp_caging.guidance import (
     Circle,
+    GuidanceConfig,
     GuidanceReference,
     LosFollower,
     PathStatus,
@@ -73,6 +74,7 @@ from hqp_caging.guidance import (
     barycenter_goal,
     formation_pose,
     goal_approach_heading,
+    governor_scales,
     object_approach_heading,
     plan_best,
     plan_with,
@@ -476,6 +478,57 @@ def _missed(m: GuidedMachine, k: Tick) -> str:
     return ""
 
 
+def _turn_rate(k: Tick, ref: GuidanceReference) -> float:
+    """The path's turn rate at the speed the barycenter makes along it [rad/s].
+
+    kappa ds/dt with ds/dt from the barycenter's estimated velocity (the mean
+    of the two vessels') along the tangent, not from the planned speed: the
+    formation delivers part of its commanded speed, and a feed-forward at the
+    planned speed turns it ahead of the path. Never negative progress (the
+    formation does not turn back along the path).
+    """
+    own = k.b.own.velocity
+    peer = k.b.peer.velocity if k.b.peer is not None else own
+    vx, vy = 0.5 * (own[0] + peer[0]), 0.5 * (own[1] + peer[1])
+    h = ref.path_heading
+    along = vx * math.cos(h) + vy * math.sin(h)
+    sdot = along / max(1.0 - ref.curvature * ref.cross_track, 0.1)
+    return ref.curvature * max(sdot, 0.0)
+
+
+def _governed(
+    k: Tick,
+    barycenter_gain: float,
+    c: GuidanceConfig,
+    desired: tuple[float, float],
+    velocity: tuple[float, float],
+    angle: float,
+    rate: float,
+) -> tuple[tuple[float, float], tuple[float, float], float, float]:
+    """The references scaled so that the boat velocities they imply stay within ``boat_speed_mps``.
+
+    The barycenter task asks for v_b = velocity + gain (desired - barycenter),
+    the orientation task for omega = rate + gain wrap(angle - axis); with the
+    factors of :func:`governor_scales` the velocity and the error of each
+    are scaled alike (so the task's answer scales) and returned as
+    (desired, velocity, angle, rate).
+    """
+    bx, by = k.bary
+    ex, ey = desired[0] - bx, desired[1] - by
+    vb = (velocity[0] + barycenter_gain * ex, velocity[1] + barycenter_gain * ey)
+    err = wrap_angle(angle - k.axis)
+    omega = rate + c.orientation_gain * err
+    alpha, beta = governor_scales(vb, omega, k.d, c.boat_speed_mps)
+    if alpha >= 1.0 and beta >= 1.0:
+        return desired, velocity, angle, rate
+    return (
+        (bx + alpha * ex, by + alpha * ey),
+        (alpha * velocity[0], alpha * velocity[1]),
+        wrap_angle(k.axis + beta * err),
+        beta * rate,
+    )
+
+
 def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | None:
     """The plan of a moving phase following its path; None when there is no path (use point).
 
@@ -507,17 +560,21 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
     # velocities of the boats, which they answer by turning away from the path
     lead = s.config.orientation_lead_rad
     angle = wrap_angle(k.axis + max(-lead, min(lead, wrap_angle(ref.orientation - k.axis))))
-    st.reference.angle, st.reference.t = angle, k.t
     g = s.gains
+    c = s.guidance.config
+    rate = _turn_rate(k, ref)
+    if c.reference_governor:
+        desired, velocity, angle, rate = _governed(
+            k, g.barycenter, c, desired, velocity, angle, rate
+        )
+    st.reference.angle, st.reference.t = angle, k.t
     tasks: list[Task] = safety_tasks(s, k, angle)
     tasks += [
-        ObstacleTask(
-            center=(c.x, c.y), radius=c.radius, margin=s.guidance.config.clearance_margin_m
-        )
-        for c in s.guidance.obstacles
+        ObstacleTask(center=(o.x, o.y), radius=o.radius, margin=c.clearance_margin_m)
+        for o in s.guidance.obstacles
     ]
     tasks += [
-        OrientationTask(desired=angle, gain=g.orientation, desired_rate=ref.orientation_rate),
+        OrientationTask(desired=angle, gain=c.orientation_gain, desired_rate=rate),
         BarycenterTask(desired=desired, gain=g.barycenter, desired_rate=velocity),
     ]
     end = gs.planned.path.point(gs.planned.path.length)
