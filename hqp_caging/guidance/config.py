@@ -26,6 +26,10 @@ class GuidanceConfig:
         turning_radius_m: smallest turning radius of the barycenter's path [m]
             at ``cruise_speed_mps``, with the rope and the object in tow, that
             keeps both boats moving forward (no reversal) and on the path.
+        miss_turning_radius_m: turning radius of the transport path planned
+            after a miss at the goal [m]: the
+            formation turns back from the final leg, where the tow is slow,
+            on a shorter loop than at the cruise speed.
         approach_turning_radius_m: smallest turning radius of the approach
             path [m] (no object in tow yet, at ``approach_speed_mps``), <=
             ``turning_radius_m``.
@@ -33,11 +37,12 @@ class GuidanceConfig:
         approach_speed_mps: planned barycenter speed along the approach path
             [m/s] (no object in tow yet), >= ``arrival_speed_mps``.
         arrival_speed_mps: speed at the end of the path [m/s], <= cruise.
-        boat_speed_mps: the fastest a boat is asked to go on a turn [m/s]:
-            the planned speed on a turn of radius r is capped at
+        boat_speed_mps: the fastest a boat is asked to go [m/s]: the
+            planned speed on a turn of radius r is capped at
             boat_speed_mps r / (r + formation_half_width_m) (the outer boat's
-            speed), below the boats' speed bound so that the merger keeps
-            room to correct.
+            speed), and the reference governor keeps the boat velocities the
+            references imply within it; below the boats' speed bound so that
+            the merger keeps room to correct.
         max_lead_m: largest lead of the virtual target (the barycenter task's
             desired point) over the closest point of the path [m].
         final_leg_m: length of the straight final leg that ends at the goal [m].
@@ -81,6 +86,7 @@ class GuidanceConfig:
 
     turning_radius_m: float = 20.0
     approach_turning_radius_m: float = 12.0
+    miss_turning_radius_m: float = 14.0
     cruise_speed_mps: float = 0.8
     approach_speed_mps: float = 1.2
     arrival_speed_mps: float = 0.2
@@ -112,6 +118,7 @@ class GuidanceConfig:
         for name in (
             "turning_radius_m",
             "approach_turning_radius_m",
+            "miss_turning_radius_m",
             "cruise_speed_mps",
             "approach_speed_mps",
             "arrival_speed_mps",

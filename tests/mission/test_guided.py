@@ -11,7 +11,7 @@ from hqp_caging.control.tasks import BarycenterTask, OrientationTask
 from hqp_caging.guidance import GuidanceConfig, LosFollower, Path, Pose, SpeedProfile
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo
-from hqp_caging.mission.supervisor.guided import plan_approach, plan_transport
+from hqp_caging.mission.supervisor.guided import MISS_REASON, plan_approach, plan_transport
 from hqp_caging.mission.supervisor.setup import GuidanceSetup
 
 TARGET = (0.0, 40.0)
@@ -125,6 +125,22 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     assert sup.attempt == 0  # not a new pass (a new attempt)
     assert not any(ph is Phase.OVERTAKE and t > 2.0 for t, ph, _ in sup.transitions)
     assert replans[0].start[:2] == pytest.approx(bary, abs=0.75)
+    # the loop back turns at the miss radius, tighter than the towing radius
+    assert replans[0].reason.startswith(MISS_REASON)
+    assert gs.planned is not None
+    c = PLANNED.config
+    assert c.miss_turning_radius_m < c.turning_radius_m
+    assert gs.planned.path.max_curvature == pytest.approx(1.0 / c.miss_turning_radius_m)
+
+
+def test_the_loop_back_after_a_miss_is_shorter_at_the_miss_radius() -> None:
+    """Just past the goal on the final leg: the miss radius turns back on a shorter loop."""
+    start = Pose(0.0, 8.0, math.pi / 2)  # 8 m past the goal, heading on along the leg
+    goal, c = (0.0, 0.0), PLANNED.config
+    at_miss = dataclasses.replace(c, turning_radius_m=c.miss_turning_radius_m)
+    tight = plan_transport(GuidanceSetup(mode="planned", config=at_miss), start, goal, goal, 5.0)
+    loop = plan_transport(PLANNED, start, goal, goal, 5.0)
+    assert tight.path.length < loop.path.length - 20.0
 
 
 def test_off_the_path_replans() -> None:
@@ -340,3 +356,18 @@ def test_the_turn_rate_feed_forward_follows_the_speed_made_along_the_path() -> N
         rates.append(float(orient.desired_rate[0]))
     assert rates[0] == pytest.approx(0.0, abs=1e-12)
     assert rates[1] == pytest.approx(0.5 / 20.0, rel=1e-6)
+
+
+def test_a_formation_facing_the_goal_gets_a_straight_path_against_the_current() -> None:
+    """The goal ahead, slightly off the headings stepped from the current's: straight on.
+
+    The current flows back towards the formation; every heading on the steps from the
+    current's needs an S-bend or a loop, the bearing start -> goal none.
+    """
+    g = GuidanceSetup(mode="planned", current=(-0.1, -0.03))
+    bearing = math.atan2(45.0, 7.0)
+    start = Pose(0.0, 0.0, bearing)
+    pp = plan_transport(g, start, (0.0, -5.0), (7.0, 45.0), 5.0)
+    assert pp.approach_heading == pytest.approx(bearing)
+    assert pp.path.max_curvature == pytest.approx(0.0, abs=1e-12)  # one straight line
+    assert pp.path.length == pytest.approx(math.hypot(7.0, 45.0) + 5.0, abs=1e-6)

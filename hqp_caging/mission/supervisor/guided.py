@@ -88,6 +88,7 @@ from hqp_caging.mission.supervisor.setup import GuidanceSetup, SupervisorSetup
 from hqp_caging.mission.supervisor.state import GuidedState, PathRecord, SupervisorState
 
 __all__ = [
+    "MISS_REASON",
     "RETRY_S",
     "GuidedMachine",
     "guided_plan",
@@ -107,6 +108,8 @@ SHARED_POSITION_M = 1.0
 SHARED_ANGLE_RAD = math.radians(5.0)
 #: Final legs tried for the transport, as fractions of ``final_leg_m``.
 LEG_FRACTIONS = (1.0, 0.5, 0.25)
+#: The re-plan reason of a miss at the goal (its details follow in brackets).
+MISS_REASON = "missed the goal"
 #: Spacing of the recorded path polylines [m].
 RECORD_STEP_M = 1.0
 
@@ -178,19 +181,56 @@ def plan_transport(
         leg = fraction * c.final_leg_m
         if best is not None and best[0] <= math.dist(start.point, goal) + (c.final_leg_m - leg):
             break  # no shorter leg can be cheaper
-        try:
-            pp = _plan_transport_leg(g, start, goal, heading, depth_m, leg)
-        except GuidanceError as exc:
-            first = first or exc
-            continue
-        dev = abs(wrap_angle(pp.approach_heading - heading))
-        cost = pp.path.length + c.goal_heading_cost_m_per_rad * dev + (c.final_leg_m - leg)
-        if best is None or cost < best[0]:
-            best = (cost, pp)
+        for direct in (False, True):
+            try:
+                pp = (
+                    _plan_direct_leg(g, start, goal, depth_m, leg)
+                    if direct
+                    else _plan_transport_leg(g, start, goal, heading, depth_m, leg)
+                )
+            except GuidanceError as exc:
+                first = first or exc
+                continue
+            dev = abs(wrap_angle(pp.approach_heading - heading))
+            cost = pp.path.length + c.goal_heading_cost_m_per_rad * dev + (c.final_leg_m - leg)
+            if best is None or cost < best[0]:
+                best = (cost, pp)
     if best is None:
         assert first is not None
         raise first
     return best[1]
+
+
+def _plan_direct_leg(
+    g: GuidanceSetup,
+    start: Pose,
+    goal: tuple[float, float],
+    depth_m: float,
+    leg_m: float,
+) -> PlannedPath:
+    """:func:`plan_transport`'s candidate whose final leg lies on the bearing start -> goal.
+
+    The heading the formation needs no turn for when it already faces the
+    goal (as it does after an approach that led on towards it): a straight
+    line where the headings ``plan_best`` tries (steps from the current's)
+    would all need an S-bend or a loop.
+
+    Raises:
+        GuidanceError: no clear path, or the goal is at the start.
+    """
+    dx, dy = goal[0] - start.x, goal[1] - start.y
+    if math.hypot(dx, dy) < SHARED_POSITION_M:
+        raise GuidanceError((start.x, start.y, start.heading), goal, "the goal is at the start")
+    h = math.atan2(dy, dx)
+    return plan_with(
+        g.config,
+        start,
+        barycenter_goal(goal, h, depth_m),
+        h,
+        g.obstacles,
+        g.boundary,
+        final_leg_m=leg_m,
+    )
 
 
 def _plan_transport_leg(
@@ -310,7 +350,12 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
     anchor: tuple[float, float] | None = None
     try:
         if key[0] is Phase.TRANSPORT:
-            pp = plan_transport(g, start, k.target, s.goal, tow_depth(s, k))
+            tg = g
+            if reason.startswith(MISS_REASON):
+                # turn back on a tighter loop: the tow is slow on the final leg
+                tight = replace(g.config, turning_radius_m=g.config.miss_turning_radius_m)
+                tg = replace(g, config=tight)
+            pp = plan_transport(tg, start, k.target, s.goal, tow_depth(s, k))
         else:
             obj = st.target0 if st.target0 is not None and not replan else k.target
             anchor = shared_point(obj)
@@ -474,7 +519,7 @@ def _missed(m: GuidedMachine, k: Tick) -> str:
     c = s.config
     if past > c.release_radius_m and gap > c.release_radius_m + c.release_pass_margin_m:
         what = "object" if s.caging else "barycenter"
-        return f"{what} passed the goal {gap:.1f} m off, outside the release radius"
+        return f"{MISS_REASON} ({what} passed the goal {gap:.1f} m off, outside the release radius)"
     return ""
 
 
