@@ -26,6 +26,10 @@ class GuidanceConfig:
         turning_radius_m: smallest turning radius of the barycenter's path [m]
             at ``cruise_speed_mps``, with the rope and the object in tow, that
             keeps both boats moving forward (no reversal) and on the path.
+        miss_turning_radius_m: turning radius of the transport path planned
+            after a miss at the goal [m]: the
+            formation turns back from the final leg, where the tow is slow,
+            on a shorter loop than at the cruise speed.
         approach_turning_radius_m: smallest turning radius of the approach
             path [m] (no object in tow yet, at ``approach_speed_mps``), <=
             ``turning_radius_m``.
@@ -33,11 +37,12 @@ class GuidanceConfig:
         approach_speed_mps: planned barycenter speed along the approach path
             [m/s] (no object in tow yet), >= ``arrival_speed_mps``.
         arrival_speed_mps: speed at the end of the path [m/s], <= cruise.
-        boat_speed_mps: the fastest a boat is asked to go on a turn [m/s]:
-            the planned speed on a turn of radius r is capped at
+        boat_speed_mps: the fastest a boat is asked to go [m/s]: the
+            planned speed on a turn of radius r is capped at
             boat_speed_mps r / (r + formation_half_width_m) (the outer boat's
-            speed), below the boats' speed bound so that the merger keeps
-            room to correct.
+            speed), and the reference governor keeps the boat velocities the
+            references imply within it; below the boats' speed bound so that
+            the merger keeps room to correct.
         max_lead_m: largest lead of the virtual target (the barycenter task's
             desired point) over the closest point of the path [m].
         final_leg_m: length of the straight final leg that ends at the goal [m].
@@ -45,6 +50,12 @@ class GuidanceConfig:
         slowdown_m: distance before the end of the path over which the speed
             falls linearly from cruise to arrival speed [m], <= ``final_leg_m``
             (the slow-down happens on the straight final leg).
+        orientation_gain: gain of the orientation task on a planned path
+            [1/s] (the path's turn rate is its feed-forward; point guidance
+            keeps the ``[gains]`` value).
+        reference_governor: scale the barycenter and orientation references
+            so that the boat velocities they imply stay within
+            ``boat_speed_mps`` (:func:`~hqp_caging.guidance.governor_scales`).
         object_steering_lead_m: how far before the goal's final leg the towed
             object, not the barycenter, starts being steered onto the path [m]
             (0: on the final leg only).
@@ -75,6 +86,7 @@ class GuidanceConfig:
 
     turning_radius_m: float = 20.0
     approach_turning_radius_m: float = 12.0
+    miss_turning_radius_m: float = 14.0
     cruise_speed_mps: float = 0.8
     approach_speed_mps: float = 1.2
     arrival_speed_mps: float = 0.2
@@ -85,6 +97,8 @@ class GuidanceConfig:
     slowdown_m: float = 12.0
     lookahead_m: float = 8.0
     object_steering_lead_m: float = 0.0
+    orientation_gain: float = 0.5
+    reference_governor: bool = True
     formation_half_width_m: float = 7.0
     clearance_margin_m: float = 2.0
     replan_cross_track_m: float = 8.0
@@ -104,6 +118,7 @@ class GuidanceConfig:
         for name in (
             "turning_radius_m",
             "approach_turning_radius_m",
+            "miss_turning_radius_m",
             "cruise_speed_mps",
             "approach_speed_mps",
             "arrival_speed_mps",
@@ -118,6 +133,7 @@ class GuidanceConfig:
             "check_step_m",
             "projection_window_m",
             "heading_step_rad",
+            "orientation_gain",
         ):
             require_positive(f"guidance.{name}", getattr(self, name))
         for name in (
@@ -136,6 +152,10 @@ class GuidanceConfig:
             isinstance(self.via_angles, int) and self.via_angles >= 4
         ):
             raise ConfigError("guidance.via_angles", self.via_angles, "must be an integer >= 4")
+        if not isinstance(self.reference_governor, bool):
+            raise ConfigError(
+                "guidance.reference_governor", self.reference_governor, "must be true or false"
+            )
         if self.arrival_speed_mps > self.cruise_speed_mps:
             raise ConfigError(
                 "guidance.arrival_speed_mps", self.arrival_speed_mps, "must be <= cruise_speed_mps"

@@ -62,6 +62,7 @@ from hqp_caging.control.tasks import BarycenterTask, ObstacleTask, OrientationTa
 from hqp_caging.errors import GuidanceError
 from hqp_caging.guidance import (
     Circle,
+    GuidanceConfig,
     GuidanceReference,
     LosFollower,
     PathStatus,
@@ -73,6 +74,7 @@ from hqp_caging.guidance import (
     barycenter_goal,
     formation_pose,
     goal_approach_heading,
+    governor_scales,
     object_approach_heading,
     plan_best,
     plan_with,
@@ -86,6 +88,7 @@ from hqp_caging.mission.supervisor.setup import GuidanceSetup, SupervisorSetup
 from hqp_caging.mission.supervisor.state import GuidedState, PathRecord, SupervisorState
 
 __all__ = [
+    "MISS_REASON",
     "RETRY_S",
     "GuidedMachine",
     "guided_plan",
@@ -105,6 +108,8 @@ SHARED_POSITION_M = 1.0
 SHARED_ANGLE_RAD = math.radians(5.0)
 #: Final legs tried for the transport, as fractions of ``final_leg_m``.
 LEG_FRACTIONS = (1.0, 0.5, 0.25)
+#: The re-plan reason of a miss at the goal (its details follow in brackets).
+MISS_REASON = "missed the goal"
 #: Spacing of the recorded path polylines [m].
 RECORD_STEP_M = 1.0
 
@@ -176,19 +181,56 @@ def plan_transport(
         leg = fraction * c.final_leg_m
         if best is not None and best[0] <= math.dist(start.point, goal) + (c.final_leg_m - leg):
             break  # no shorter leg can be cheaper
-        try:
-            pp = _plan_transport_leg(g, start, goal, heading, depth_m, leg)
-        except GuidanceError as exc:
-            first = first or exc
-            continue
-        dev = abs(wrap_angle(pp.approach_heading - heading))
-        cost = pp.path.length + c.goal_heading_cost_m_per_rad * dev + (c.final_leg_m - leg)
-        if best is None or cost < best[0]:
-            best = (cost, pp)
+        for direct in (False, True):
+            try:
+                pp = (
+                    _plan_direct_leg(g, start, goal, depth_m, leg)
+                    if direct
+                    else _plan_transport_leg(g, start, goal, heading, depth_m, leg)
+                )
+            except GuidanceError as exc:
+                first = first or exc
+                continue
+            dev = abs(wrap_angle(pp.approach_heading - heading))
+            cost = pp.path.length + c.goal_heading_cost_m_per_rad * dev + (c.final_leg_m - leg)
+            if best is None or cost < best[0]:
+                best = (cost, pp)
     if best is None:
         assert first is not None
         raise first
     return best[1]
+
+
+def _plan_direct_leg(
+    g: GuidanceSetup,
+    start: Pose,
+    goal: tuple[float, float],
+    depth_m: float,
+    leg_m: float,
+) -> PlannedPath:
+    """:func:`plan_transport`'s candidate whose final leg lies on the bearing start -> goal.
+
+    The heading the formation needs no turn for when it already faces the
+    goal (as it does after an approach that led on towards it): a straight
+    line where the headings ``plan_best`` tries (steps from the current's)
+    would all need an S-bend or a loop.
+
+    Raises:
+        GuidanceError: no clear path, or the goal is at the start.
+    """
+    dx, dy = goal[0] - start.x, goal[1] - start.y
+    if math.hypot(dx, dy) < SHARED_POSITION_M:
+        raise GuidanceError((start.x, start.y, start.heading), goal, "the goal is at the start")
+    h = math.atan2(dy, dx)
+    return plan_with(
+        g.config,
+        start,
+        barycenter_goal(goal, h, depth_m),
+        h,
+        g.obstacles,
+        g.boundary,
+        final_leg_m=leg_m,
+    )
 
 
 def _plan_transport_leg(
@@ -308,7 +350,12 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
     anchor: tuple[float, float] | None = None
     try:
         if key[0] is Phase.TRANSPORT:
-            pp = plan_transport(g, start, k.target, s.goal, tow_depth(s, k))
+            tg = g
+            if reason.startswith(MISS_REASON):
+                # turn back on a tighter loop: the tow is slow on the final leg
+                tight = replace(g.config, turning_radius_m=g.config.miss_turning_radius_m)
+                tg = replace(g, config=tight)
+            pp = plan_transport(tg, start, k.target, s.goal, tow_depth(s, k))
         else:
             obj = st.target0 if st.target0 is not None and not replan else k.target
             anchor = shared_point(obj)
@@ -472,8 +519,59 @@ def _missed(m: GuidedMachine, k: Tick) -> str:
     c = s.config
     if past > c.release_radius_m and gap > c.release_radius_m + c.release_pass_margin_m:
         what = "object" if s.caging else "barycenter"
-        return f"{what} passed the goal {gap:.1f} m off, outside the release radius"
+        return f"{MISS_REASON} ({what} passed the goal {gap:.1f} m off, outside the release radius)"
     return ""
+
+
+def _turn_rate(k: Tick, ref: GuidanceReference) -> float:
+    """The path's turn rate at the speed the barycenter makes along it [rad/s].
+
+    kappa ds/dt with ds/dt from the barycenter's estimated velocity (the mean
+    of the two vessels') along the tangent, not from the planned speed: the
+    formation delivers part of its commanded speed, and a feed-forward at the
+    planned speed turns it ahead of the path. Never negative progress (the
+    formation does not turn back along the path).
+    """
+    own = k.b.own.velocity
+    peer = k.b.peer.velocity if k.b.peer is not None else own
+    vx, vy = 0.5 * (own[0] + peer[0]), 0.5 * (own[1] + peer[1])
+    h = ref.path_heading
+    along = vx * math.cos(h) + vy * math.sin(h)
+    sdot = along / max(1.0 - ref.curvature * ref.cross_track, 0.1)
+    return ref.curvature * max(sdot, 0.0)
+
+
+def _governed(
+    k: Tick,
+    barycenter_gain: float,
+    c: GuidanceConfig,
+    desired: tuple[float, float],
+    velocity: tuple[float, float],
+    angle: float,
+    rate: float,
+) -> tuple[tuple[float, float], tuple[float, float], float, float]:
+    """The references scaled so that the boat velocities they imply stay within ``boat_speed_mps``.
+
+    The barycenter task asks for v_b = velocity + gain (desired - barycenter),
+    the orientation task for omega = rate + gain wrap(angle - axis); with the
+    factors of :func:`governor_scales` the velocity and the error of each
+    are scaled alike (so the task's answer scales) and returned as
+    (desired, velocity, angle, rate).
+    """
+    bx, by = k.bary
+    ex, ey = desired[0] - bx, desired[1] - by
+    vb = (velocity[0] + barycenter_gain * ex, velocity[1] + barycenter_gain * ey)
+    err = wrap_angle(angle - k.axis)
+    omega = rate + c.orientation_gain * err
+    alpha, beta = governor_scales(vb, omega, k.d, c.boat_speed_mps)
+    if alpha >= 1.0 and beta >= 1.0:
+        return desired, velocity, angle, rate
+    return (
+        (bx + alpha * ex, by + alpha * ey),
+        (alpha * velocity[0], alpha * velocity[1]),
+        wrap_angle(k.axis + beta * err),
+        beta * rate,
+    )
 
 
 def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | None:
@@ -507,17 +605,21 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
     # velocities of the boats, which they answer by turning away from the path
     lead = s.config.orientation_lead_rad
     angle = wrap_angle(k.axis + max(-lead, min(lead, wrap_angle(ref.orientation - k.axis))))
-    st.reference.angle, st.reference.t = angle, k.t
     g = s.gains
+    c = s.guidance.config
+    rate = _turn_rate(k, ref)
+    if c.reference_governor:
+        desired, velocity, angle, rate = _governed(
+            k, g.barycenter, c, desired, velocity, angle, rate
+        )
+    st.reference.angle, st.reference.t = angle, k.t
     tasks: list[Task] = safety_tasks(s, k, angle)
     tasks += [
-        ObstacleTask(
-            center=(c.x, c.y), radius=c.radius, margin=s.guidance.config.clearance_margin_m
-        )
-        for c in s.guidance.obstacles
+        ObstacleTask(center=(o.x, o.y), radius=o.radius, margin=c.clearance_margin_m)
+        for o in s.guidance.obstacles
     ]
     tasks += [
-        OrientationTask(desired=angle, gain=g.orientation, desired_rate=ref.orientation_rate),
+        OrientationTask(desired=angle, gain=c.orientation_gain, desired_rate=rate),
         BarycenterTask(desired=desired, gain=g.barycenter, desired_rate=velocity),
     ]
     end = gs.planned.path.point(gs.planned.path.length)
