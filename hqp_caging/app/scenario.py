@@ -1001,7 +1001,9 @@ def scenario_warnings(scn: Scenario) -> list[ScenarioWarning]:
     * the object is deeper than its radius (draft m / (rho pi R^2)): the
       floating-disc model underestimates its drag;
     * noise of the fixes (GPS, target) of half the rope's length or more;
-    * the link's latency plus three jitter deviations reaches the peer timeout.
+    * the link's latency plus three jitter deviations reaches the peer timeout;
+    * obstacles or a boundary with point guidance: nothing plans around them
+      (only the merger's obstacle tasks act, late, and nothing keeps to the shore).
     """
     out: list[ScenarioWarning] = []
     v_max = scn.controller.v_max
@@ -1061,6 +1063,14 @@ def scenario_warnings(scn: Scenario) -> list[ScenarioWarning]:
                 "link.jitter_s",
                 f"latency plus three jitter deviations reaches the peer timeout ({timeout} s): "
                 "late messages will make the vessels hold",
+            )
+        )
+    if scn.guidance.mode == "point" and (scn.obstacles or scn.boundary is not None):
+        out.append(
+            ScenarioWarning(
+                "guidance.mode",
+                "point guidance does not plan around obstacles or keep to the boundary (only "
+                'the merger\'s obstacle tasks act, close to each buoy): use mode = "planned"',
             )
         )
     return out

@@ -17,6 +17,7 @@ from hqp_caging.app.scenario import (
     guidance_setup,
     load_scenario,
     parse_scenario,
+    scenario_warnings,
 )
 from hqp_caging.errors import ConfigError, GuidanceError
 from hqp_caging.guidance import Pose, formation_pose
@@ -156,8 +157,34 @@ def test_shipped_obstacle_scenario_paths_keep_clearance() -> None:
     # both buoys' obstacle tasks in one priority list: every tick merged
     assert not [r.t for r in result.ticks if r.note.startswith("tick failed")]
     assert {n for r in result.ticks for n in r.active.split(",") if n.startswith("obstacle")} <= {
-        f"obstacle {ob.x:g} {ob.y:g}" for ob in scn.obstacles
+        f"obstacle {i}" for i in range(len(scn.obstacles))
     }
+
+
+def test_point_guidance_with_obstacles_warns_and_keeps_the_obstacle_tasks() -> None:
+    """Point guidance, a buoy in each boat's way: a warning, both tasks engaged, every tick merged.
+
+    Point guidance does not plan around the buoys; the obstacle tasks (the
+    merger's safety net) engage, named apart, and hold the boats off the
+    buoys' centres (under-actuated boats heading straight at a buoy graze it).
+    """
+    data = tomllib.loads(BASE)
+    data["obstacles"] = [
+        {"x": -5.0, "y": 14.0, "radius_m": 1.5},
+        {"x": 5.0, "y": 14.0, "radius_m": 1.5},
+    ]
+    data["mission"] = {"duration_s": 40.0}
+    scn = parse_scenario(data)
+    assert scn.guidance.mode == "point"
+    assert "guidance.mode" in [w.field for w in scenario_warnings(scn)]
+    result = run_mission(scn, controller="hqp", progress=None)
+    assert not [r.t for r in result.ticks if r.note.startswith("tick failed")]
+    active = {n for r in result.ticks for n in r.active.split(",")}
+    assert {"obstacle 0", "obstacle 1"} <= active
+    for role in ("port", "starboard"):
+        xy = result.truth[role][:, 1:3]
+        for ob in scn.obstacles:
+            assert np.hypot(xy[:, 0] - ob.x, xy[:, 1] - ob.y).min() > 0.5 * ob.radius_m
 
 
 def test_goal_reachable_from_another_heading_at_the_target_is_not_refused() -> None:

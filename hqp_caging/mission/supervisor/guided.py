@@ -58,7 +58,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol
 
-from hqp_caging.control.tasks import BarycenterTask, ObstacleTask, OrientationTask, Task
+from hqp_caging.control.tasks import BarycenterTask, OrientationTask, Task
 from hqp_caging.errors import GuidanceError
 from hqp_caging.guidance import (
     Circle,
@@ -83,7 +83,7 @@ from hqp_caging.interfaces.geometry import wrap_angle
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor.belief import Plan
 from hqp_caging.mission.supervisor.formation import DEGENERATE_M, Tick
-from hqp_caging.mission.supervisor.plans import limits, safety_tasks
+from hqp_caging.mission.supervisor.plans import limits, obstacle_tasks, safety_tasks
 from hqp_caging.mission.supervisor.setup import GuidanceSetup, SupervisorSetup
 from hqp_caging.mission.supervisor.state import GuidedState, PathRecord, SupervisorState
 
@@ -614,10 +614,7 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
         )
     st.reference.angle, st.reference.t = angle, k.t
     tasks: list[Task] = safety_tasks(s, k, angle)
-    tasks += [
-        ObstacleTask(center=(o.x, o.y), radius=o.radius, margin=c.clearance_margin_m)
-        for o in s.guidance.obstacles
-    ]
+    tasks += obstacle_tasks(s)
     tasks += [
         OrientationTask(desired=angle, gain=c.orientation_gain, desired_rate=rate),
         BarycenterTask(desired=desired, gain=g.barycenter, desired_rate=velocity),

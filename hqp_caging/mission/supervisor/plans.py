@@ -11,6 +11,7 @@ from hqp_caging.control.tasks import (
     CollisionTask,
     CrossTask,
     DistanceTask,
+    ObstacleTask,
     OrientationTask,
     Task,
 )
@@ -26,6 +27,7 @@ __all__ = [
     "aim_at",
     "formation_plan",
     "limits",
+    "obstacle_tasks",
     "override_plan",
     "safety_tasks",
     "steer",
@@ -74,6 +76,19 @@ def safety_tasks(s: SupervisorSetup, k: Tick, axis: float) -> list[Task]:
         CollisionTask(bound=c.collision_bound_m, gain=g.collision, fallback=fallback),
         DistanceTask(bound=c.distance_bound_m, gain=g.distance, fallback=fallback),
         CrossTask(axis=axis, bound=-c.cross_margin_m, gain=g.cross),
+    ]
+
+
+def obstacle_tasks(s: SupervisorSetup) -> list[Task]:
+    """One obstacle task per scenario obstacle (radius plus ``clearance_margin_m``), named by index.
+
+    The merger's safety net below the safety tasks, in point and planned
+    guidance alike; empty without obstacles.
+    """
+    margin = s.guidance.config.clearance_margin_m
+    return [
+        ObstacleTask(center=(o.x, o.y), radius=o.radius, margin=margin, name=f"obstacle {i}")
+        for i, o in enumerate(s.guidance.obstacles)
     ]
 
 
@@ -156,7 +171,7 @@ def formation_plan(
     barycenter = BarycenterTask(desired=sg.barycenter, gain=s.gains.barycenter)
     return Plan(
         phase,
-        (*safety_tasks(s, k, sg.angle), orientation, barycenter),
+        (*safety_tasks(s, k, sg.angle), *obstacle_tasks(s), orientation, barycenter),
         limits(s, k, phase),
         k.p,
         reason=reason,
