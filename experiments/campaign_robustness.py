@@ -6,8 +6,10 @@ from any direction, 30 % message loss with 0.5 s latency (generator
 and prints the success table for both controllers.
 
 Usage: ``PYTHONPATH=. python experiments/campaign_robustness.py [--count N]
-[--seeds N] [--scheduler tcp://host:8786] [--fresh] [--no-rope]``. The
-scenarios have the rope and the object unless ``--no-rope``.
+[--seeds N] [--scheduler tcp://host:8786] [--fresh] [--no-rope]
+[--guidance point|planned]``. The scenarios have the rope and the object
+unless ``--no-rope``; ``--guidance`` sets every scenario's guidance mode (the
+scenarios' own otherwise).
 """
 
 from __future__ import annotations
@@ -31,6 +33,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--no-rope", action="store_true", help="without rope and object (the paper's rehearsal)"
     )
+    ap.add_argument(
+        "--guidance",
+        choices=("point", "planned"),
+        default=None,
+        help="guidance mode of every scenario (default: the scenarios' own)",
+    )
     args = ap.parse_args(argv)
     outcome = compare(
         CompareOptions(
@@ -43,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
             out=args.out,
             fresh=args.fresh,
             rope=False if args.no_rope else None,
+            guidance=args.guidance,
             title="Robustness campaign (issue 4 set)"
             + (", without rope and object" if args.no_rope else ", rope and object"),
         ),
