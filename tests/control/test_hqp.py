@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from functools import partial
+from typing import Any
 
 import numpy as np
 import pytest
@@ -29,7 +30,7 @@ from hqp_caging.control.hqp.backends.registry import (
 from hqp_caging.control.hqp.problem import HierarchicalProblem, speed_polygon
 from hqp_caging.control.hqp.solver import HierarchySolution
 from hqp_caging.control.hqp.speed import SpeedBound
-from hqp_caging.control.merger import DEFAULT_BACKEND, VelocityLimits, evaluate_tasks
+from hqp_caging.control.merger import DEFAULT_BACKEND, MergeResult, VelocityLimits, evaluate_tasks
 from hqp_caging.control.nsb import NSBMerger
 from hqp_caging.control.tasks import (
     BarycenterTask,
@@ -39,7 +40,7 @@ from hqp_caging.control.tasks import (
     OrientationTask,
     Task,
 )
-from hqp_caging.control.tasks.task import TaskKind
+from hqp_caging.control.tasks.task import TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError, HqpCagingError, SolverError, UnknownBackendError
 from tests.control.strategies import bench_states
 
@@ -502,3 +503,82 @@ def test_daqp_direct_call_declines_arrays_it_cannot_pass() -> None:
     assert solver.solve(other).v.tobytes() == expected.tobytes()
     solver.direct = None
     assert solver.solve(prob).v.tobytes() == expected.tobytes()
+
+
+def _python_path_merger(**kwargs: object) -> HQPMerger:
+    """An HQP merger whose every merge takes the Python path (no fused kernel)."""
+    merger = HQPMerger(**kwargs)  # type: ignore[arg-type]
+    merger._fused = None
+    return merger
+
+
+def _fields(res: MergeResult) -> tuple[object, ...]:
+    return (
+        res.v.tobytes(),
+        res.merger,
+        res.backend,
+        res.active,
+        res.saturated,
+        res.fallbacks,
+        list(res.residuals.items()),
+    )
+
+
+@pytest.mark.parametrize("seed", [0, 11])
+def test_fused_merge_answers_as_the_python_path_bit_for_bit(seed: int) -> None:
+    """The default backend's one-call merge (stack, DAQP call, statuses and checks in one
+    compiled kernel) gives every result field, bit for bit and in the same order, as the
+    Python path; the states where it declines (dependent active rows, all-zero rows) are
+    answered by the Python path and are among them."""
+    fused = HQPMerger()
+    assert fused._fused is not None
+    python = _python_path_merger()
+    declined = 0
+    for state in make_states(300, seed=seed):
+        evs = evaluate_tasks(state.tasks, state.p)
+        declined += fused._fused.merge(evs, state.limits, 16) is None
+        assert _fields(fused.merge_evaluated(evs, state.limits)) == _fields(
+            python.merge_evaluated(evs, state.limits)
+        )
+    assert 0 < declined < 100
+
+
+@pytest.mark.parametrize("sides", [3, 7, 16, 40])
+def test_fused_merge_follows_the_polygon_and_limits(sides: int) -> None:
+    """Other polygons, speed bounds and backward axes (the kernel's buffers are rewritten when
+    they change) give the Python path's answers too."""
+    fused = HQPMerger(polygon_sides=sides)
+    python = _python_path_merger(polygon_sides=sides)
+    for i, state in enumerate(make_states(60, seed=sides)):
+        evs = evaluate_tasks(state.tasks, state.p)
+        limits = VelocityLimits(
+            v_max=0.5 + 0.25 * (i % 4),
+            backward_axis=None if i % 3 == 0 else 0.7 * i,
+            backward_tolerance=0.01 * (i % 2),
+        )
+        assert _fields(fused.merge_evaluated(evs, limits)) == _fields(
+            python.merge_evaluated(evs, limits)
+        )
+
+
+def test_fused_merge_declines_what_the_python_path_must_answer() -> None:
+    """An all-zero task row, dependent active rows or a row that is not 4 entries: the kernel
+    returns None and the merger's answer is the Python path's."""
+    solver = DaqpHierarchicalSolver()
+    kernel = solver.fused
+    assert kernel is not None
+    limits = VelocityLimits()
+    eq = TaskKind.EQUALITY
+    zero = [TaskEvaluation("z", eq, (0.0,), ((0.0, 0.0, 0.0, 0.0),), (1.0,), (False,))]
+    assert kernel.merge(zero, limits, 16) is None
+    row3: Any = (1.0, 0.0, 0.0)
+    short = [TaskEvaluation("s", eq, (0.0,), (row3,), (1.0,), (False,))]
+    assert kernel.merge(short, limits, 16) is None
+    p, tasks = crossed_state()
+    evs = evaluate_tasks(tasks, p)
+    assert kernel.merge(evs, limits, 16) is None  # the guard's state: dependent active rows
+    assert _fields(HQPMerger().merge_evaluated(evs, limits)) == _fields(
+        _python_path_merger().merge_evaluated(evs, limits)
+    )
+    assert DaqpHierarchicalSolver(fused=False).fused is None
+    assert DaqpHierarchicalSolver(guard=False).fused is None

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from hqp_caging.control.hqp.backends import DEFAULT_BACKEND, default_chain, get_backend, get_spec
+from hqp_caging.control.hqp.backends.daqp_fused import FusedDaqpMerge
 from hqp_caging.control.hqp.problem import (
     DEFAULT_REGULARIZATION,
     HierarchicalProblem,
@@ -85,6 +86,11 @@ class HQPMerger:
         self._fallback_names = None if fallback is None else [b for b in fallback if b != backend]
         self._fallbacks: list[HierarchySolver] | None = None
         self._nsb = NSBMerger(saturate=True)
+        #: The first backend's one-call merge (stack, solve and checks
+        #: compiled), when it has one and the speed bound is a polygon.
+        self._fused: FusedDaqpMerge | None = (
+            None if self.speed.cone else getattr(self._first, "fused", None)
+        )
         #: The backend's solution behind the latest HQP result (None before
         #: the first merge, or when the latest merge fell back to NSB/zero).
         self.last_solution: HierarchySolution | None = None
@@ -130,6 +136,16 @@ class HQPMerger:
     ) -> MergeResult:
         """Merge already evaluated tasks (highest priority first)."""
         lim = limits if limits is not None else _DEFAULT_LIMITS
+        fused = self._fused
+        if fused is not None:
+            out = fused.merge(evaluations, lim, self.speed.polygon_sides)
+            if out is not None and out.excess <= HARD_TOLERANCE:
+                name = self._first.name
+                self.last_solution = HierarchySolution(out.v, name, 1, out.solver_s)
+                return make_result(
+                    out.v, self.name, name, out.active, out.saturated, (), out.residuals
+                )
+            # Anything else: the Python path below, from the start.
         self.last_solution = None
         problem = build_problem(evaluations, lim, self.regularization, self.speed)
         first = self._first

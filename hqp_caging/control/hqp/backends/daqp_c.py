@@ -129,6 +129,11 @@ class DaqpDirect:
             log.info("DAQP direct call unavailable: %s", exc)
             self.available = False
 
+    @property
+    def settings_address(self) -> int:
+        """Address of the DAQP settings struct that every call uses."""
+        return _addressof(self._settings)
+
     def _load(self) -> bool:
         import daqp
 

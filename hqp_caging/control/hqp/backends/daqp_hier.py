@@ -39,6 +39,7 @@ import numpy as np
 
 from hqp_caging._types import FloatArray, IntArray
 from hqp_caging.control.hqp.backends.daqp_c import DaqpDirect
+from hqp_caging.control.hqp.backends.daqp_fused import FusedDaqpMerge
 from hqp_caging.control.hqp.backends.registry import BackendSpec, register_backend
 from hqp_caging.control.hqp.lexicographic import LexicographicSolver
 from hqp_caging.control.hqp.problem import HierarchicalProblem
@@ -161,13 +162,20 @@ class DaqpHierarchicalSolver:
         guard: check the active rows at the answer and solve level by level
             when they are dependent (see module doc); without it the
             one-call answer is returned as it is.
+        fused: let the merger run its whole merge in one compiled call
+            (:mod:`~hqp_caging.control.hqp.backends.daqp_fused`; same answers)
+            when numba and DAQP's direct call are available.
     """
 
     name = "daqp-hier"
     supports_cone = False
 
     def __init__(
-        self, primal_tol: float = 1e-8, rho_soft: float = 1e-5, guard: bool = True
+        self,
+        primal_tol: float = 1e-8,
+        rho_soft: float = 1e-5,
+        guard: bool = True,
+        fused: bool = True,
     ) -> None:
         import daqp
 
@@ -180,6 +188,24 @@ class DaqpHierarchicalSolver:
         #: when the installed daqp's layout is not verified).
         self.direct: DaqpDirect | None = direct if direct.available else None
         self._sequential = LexicographicSolver(DaqpLevelSolver(), name=self.name)
+        self._fuse = fused and guard and self.direct is not None
+        self._fused: FusedDaqpMerge | None = None
+
+    @property
+    def fused(self) -> FusedDaqpMerge | None:
+        """The one-call merge of this backend (None when unavailable or not wanted).
+
+        Built on first use: it imports numba and loads (or, on a fresh
+        install, compiles) its kernel.
+        """
+        if self._fuse and self._fused is None:
+            assert self.direct is not None
+            fused = FusedDaqpMerge(self.direct)
+            if fused.available:
+                self._fused = fused
+            else:
+                self._fuse = False
+        return self._fused
 
     def solve(self, problem: HierarchicalProblem) -> HierarchySolution:
         """Solve the stack; raises SolverError on a bad exit flag or a suspect answer."""

@@ -1,0 +1,306 @@
+"""The compiled (numba) part of the fused DAQP merge: stack, DAQP call and checks in one kernel.
+
+Imported only by :mod:`hqp_caging.control.hqp.backends.daqp_fused`, after it
+has made DAQP's symbols visible to numba's linker
+(``llvmlite.binding.load_library_permanently``): the kernel calls
+``daqp_quadprog`` by name, so its machine code can be cached (``cache=True``,
+next to this file) and loaded by a later process without compiling.
+
+Every float is computed with the same operations in the same order as the
+Python path it replaces (:func:`~hqp_caging.control.hqp.problem.build_problem`,
+:meth:`~hqp_caging.control.hqp.problem.HierarchicalProblem.task_status`,
+:func:`~hqp_caging.control.hqp.backends.daqp_hier.dependent_active_rows`, the
+polygon part of
+:meth:`~hqp_caging.control.hqp.problem.HierarchicalProblem.hard_status`),
+compiled without ``fastmath``, so the results are the same bit for bit.
+
+Input ``fin`` (float64), written by the caller:
+
+* ``[0:8]``: number of tasks, backward rows (1.0 or 0.0), the backward rows'
+  entries ``-cos(axis), -sin(axis)``, their bound, v_max (not read), the
+  polygon's offset, its number of sides K;
+* then per task: its kind (0 equality, 1 upper, 2 lower), its number of rows
+  m, its rows (4 m floats), its targets (m floats);
+* the last 2 K entries: the polygon's outward normals ``(x, y)``.
+
+Workspace ``fws`` (float64), written by the kernel: ``[0:4]`` the solution
+(DAQP writes it), ``[4]`` DAQP's exit flag, ``[5]`` the largest polygon
+support over both vessels, ``[6]`` the largest backward row's excess, ``[7]``
+DAQP's setup + solve time [s]; ``[8:8+n]`` each task's residual, then each
+task's active flag (1.0/0.0); then the stack ``M``, ``ub``, ``lb``, DAQP's
+multipliers and the rank test's basis. ``mem`` (int64): DAQP's problem and
+result structs, at :data:`SETTINGS_WORD` the settings' address, from
+:data:`INT_WORD` on the int32 senses and break points.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numba
+import numpy as np
+from numba import types
+
+from hqp_caging.control.linalg import RANK_TOL as _RANK_TOL
+
+__all__ = ["INT_WORD", "OUT_HEAD", "SETTINGS_WORD", "STRUCT_WORDS", "fused_merge"]
+
+#: The output words before the per-task residuals (see module doc).
+OUT_HEAD = 8
+#: int64 words of ``mem`` per struct (DAQPProblem / DAQPResult and padding).
+STRUCT_WORDS = 48
+#: ``mem`` word that holds the settings' address.
+SETTINGS_WORD = 2 * STRUCT_WORDS
+#: ``mem`` word where the int32 senses, then the break points, start.
+INT_WORD = SETTINGS_WORD + 8
+
+_SOFT = 8
+_ACTIVE_TOL = 1e-7
+_LAM_PAD = 64  # spare multiplier words past m
+
+#: ``void daqp_quadprog(DAQPResult*, DAQPProblem*, DAQPSettings*)``, the
+#: pointers passed as integers (the same registers on x86-64 and arm64).
+_daqp_quadprog: Any = types.ExternalFunction(
+    "daqp_quadprog", types.void(types.intp, types.intp, types.intp)
+)
+
+
+@numba.njit(cache=True, nogil=True)
+def fused_merge(
+    fin: np.ndarray, fws: np.ndarray, mem: np.ndarray
+) -> int:  # pragma: no cover - compiled
+    """Stack, solve and check; 0 when the answer can be used as it is.
+
+    Returns 1 (DAQP's exit flag < 1), 2 (a non-finite solution), 3 (the
+    active task rows are linearly dependent), 4 (a task row is all zeros):
+    then the caller takes the Python path.
+    """
+    nt = int(fin[0])
+    back = fin[1] != 0.0
+    sides = int(fin[7])
+    offset = fin[6]
+    nrm_at = fin.size - 2 * sides
+    # First pass over the tasks: the number of task rows.
+    mt = 0
+    p = 8
+    for _ in range(nt):
+        size = int(fin[p + 1])
+        mt += size
+        p += 2 + 5 * size
+    n_speed = 2 * sides
+    n_hard = n_speed + (2 if back else 0)
+    m = n_hard + mt
+    base = OUT_HEAD + 2 * nt
+    a_at = base
+    ub_at = a_at + 4 * m
+    lb_at = ub_at + m
+    lam_at = lb_at + m
+    mi = mem.view(np.int32)
+    sense_at = 2 * INT_WORD
+    brk_at = sense_at + m
+    inf = np.inf
+    # Hard rows: the speed polygon of each vessel, then the backward rows.
+    for j in range(sides):
+        nx = fin[nrm_at + 2 * j]
+        ny = fin[nrm_at + 2 * j + 1]
+        p = a_at + 4 * j
+        fws[p] = nx
+        fws[p + 1] = ny
+        fws[p + 2] = 0.0
+        fws[p + 3] = 0.0
+        p = a_at + 4 * (sides + j)
+        fws[p] = 0.0
+        fws[p + 1] = 0.0
+        fws[p + 2] = nx
+        fws[p + 3] = ny
+        fws[ub_at + j] = offset
+        fws[ub_at + sides + j] = offset
+        fws[lb_at + j] = -inf
+        fws[lb_at + sides + j] = -inf
+    if back:
+        ax = fin[2]
+        ay = fin[3]
+        tol = fin[4]
+        p = a_at + 4 * n_speed
+        fws[p] = ax
+        fws[p + 1] = ay
+        fws[p + 2] = 0.0
+        fws[p + 3] = 0.0
+        fws[p + 4] = 0.0
+        fws[p + 5] = 0.0
+        fws[p + 6] = ax
+        fws[p + 7] = ay
+        fws[ub_at + n_speed] = tol
+        fws[ub_at + n_speed + 1] = tol
+        fws[lb_at + n_speed] = -inf
+        fws[lb_at + n_speed + 1] = -inf
+    for i in range(n_hard):
+        mi[sense_at + i] = 0
+    # Task rows, their bounds and senses; the break points.
+    mi[brk_at] = n_hard
+    r = 0
+    zero_row = False
+    p = 8
+    for t in range(nt):
+        kind = int(fin[p])
+        size = int(fin[p + 1])
+        rows_at = p + 2
+        tg_at = rows_at + 4 * size
+        p = tg_at + size
+        for i in range(size):
+            src = rows_at + 4 * i
+            dst = a_at + 4 * (n_hard + r)
+            r0 = fin[src]
+            r1 = fin[src + 1]
+            r2 = fin[src + 2]
+            r3 = fin[src + 3]
+            if r0 == 0.0 and r1 == 0.0 and r2 == 0.0 and r3 == 0.0:
+                zero_row = True
+            fws[dst] = r0
+            fws[dst + 1] = r1
+            fws[dst + 2] = r2
+            fws[dst + 3] = r3
+            g = fin[tg_at + i]
+            k = n_hard + r
+            if kind == 0:
+                fws[lb_at + k] = g
+                fws[ub_at + k] = g
+            elif kind == 1:
+                fws[lb_at + k] = -inf
+                fws[ub_at + k] = g
+            else:
+                fws[lb_at + k] = g
+                fws[ub_at + k] = inf
+            mi[sense_at + k] = _SOFT
+            r += 1
+        mi[brk_at + 1 + t] = mi[brk_at + t] + size
+    if zero_row:
+        return 4
+    # DAQP's problem (mem[0:]) and result (mem[STRUCT_WORDS:]) structs.
+    w = fws.ctypes.data
+    wm = mem.ctypes.data
+    mi[0] = 4  # n
+    mi[1] = m
+    mi[2] = 0  # ms
+    mem[2] = 0  # H
+    mem[3] = 0  # f
+    mem[4] = w + 8 * a_at  # A
+    mem[5] = w + 8 * ub_at  # bupper
+    mem[6] = w + 8 * lb_at  # blower
+    mem[7] = wm + 4 * sense_at  # sense
+    mem[8] = wm + 4 * brk_at  # break_points
+    mi[18] = nt + 1  # nh
+    mi[19] = 0  # problem_type
+    res = STRUCT_WORDS
+    mem[res] = w  # x
+    mem[res + 1] = w + 8 * lam_at  # lam
+    _daqp_quadprog(wm + 8 * res, wm, mem[SETTINGS_WORD])
+    flag = mi[2 * res + 8]
+    fws[4] = flag
+    mf = mem.view(np.float64)
+    fws[7] = mf[res + 7] + mf[res + 6]
+    if flag < 1:
+        return 1
+    v0 = fws[0]
+    v1 = fws[1]
+    v2 = fws[2]
+    v3 = fws[3]
+    if not (math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2) and math.isfinite(v3)):
+        return 2
+    # Each task's active rows and residual (task_status); the rank test on
+    # the active rows (dependent_active_rows, Gram-Schmidt as extend_basis).
+    tol = _ACTIVE_TOL
+    n_active = 0
+    q = lam_at + m + _LAM_PAD  # the orthonormal basis, 4 x 4
+    rank_short = False
+    k = n_hard
+    tp = 8
+    for t in range(nt):
+        size = int(fin[tp + 1])
+        tp += 2 + 5 * size
+        acc = 0.0
+        on = False
+        for _ in range(size):
+            p = a_at + 4 * k
+            r0 = fws[p]
+            r1 = fws[p + 1]
+            r2 = fws[p + 2]
+            r3 = fws[p + 3]
+            lo = fws[lb_at + k]
+            up = fws[ub_at + k]
+            a = r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3
+            if lo == up or a >= up - tol or a <= lo + tol:
+                on = True
+                n_active += 1
+                if n_active <= 4 and not rank_short:
+                    scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
+                    nb = n_active - 1  # rows so far, each adding one basis vector
+                    w0, w1, w2, w3 = r0, r1, r2, r3
+                    for b in range(nb):
+                        qb = q + 4 * b
+                        q0 = fws[qb]
+                        q1 = fws[qb + 1]
+                        q2 = fws[qb + 2]
+                        q3 = fws[qb + 3]
+                        c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
+                        w0 -= c * q0
+                        w1 -= c * q1
+                        w2 -= c * q2
+                        w3 -= c * q3
+                    nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
+                    if nrm2 < 0.5 * scale2:
+                        for b in range(nb):
+                            qb = q + 4 * b
+                            q0 = fws[qb]
+                            q1 = fws[qb + 1]
+                            q2 = fws[qb + 2]
+                            q3 = fws[qb + 3]
+                            c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
+                            w0 -= c * q0
+                            w1 -= c * q1
+                            w2 -= c * q2
+                            w3 -= c * q3
+                        nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
+                    nrm = math.sqrt(nrm2)
+                    s = math.sqrt(scale2)
+                    if nrm > _RANK_TOL * (s if s > 1.0 else 1.0):
+                        fws[q + 4 * nb] = w0 / nrm
+                        fws[q + 4 * nb + 1] = w1 / nrm
+                        fws[q + 4 * nb + 2] = w2 / nrm
+                        fws[q + 4 * nb + 3] = w3 / nrm
+                    else:
+                        rank_short = True
+            err = lo - a if a < lo else (a - up if a > up else 0.0)
+            acc += err * err
+            k += 1
+        fws[OUT_HEAD + t] = math.sqrt(acc)
+        fws[OUT_HEAD + nt + t] = 1.0 if on else 0.0
+    if n_active > 4 or (n_active >= 2 and rank_short):
+        return 3
+    # The polygon's support of each vessel's velocity (max over every side,
+    # equal to the max over the three sides nearest its bearing) and the
+    # backward rows' excess.
+    best = -inf
+    for j in range(sides):
+        nx = fin[nrm_at + 2 * j]
+        ny = fin[nrm_at + 2 * j + 1]
+        a = nx * v0 + ny * v1
+        if a > best:
+            best = a
+        a = nx * v2 + ny * v3
+        if a > best:
+            best = a
+    fws[5] = best
+    worst = -inf
+    if back:
+        p = a_at + 4 * n_speed
+        b = fws[ub_at + n_speed]
+        a = fws[p] * v0 + fws[p + 1] * v1 + fws[p + 2] * v2 + fws[p + 3] * v3 - b
+        if a > worst:
+            worst = a
+        a = fws[p + 4] * v0 + fws[p + 5] * v1 + fws[p + 6] * v2 + fws[p + 7] * v3 - b
+        if a > worst:
+            worst = a
+    fws[6] = worst
+    return 0
