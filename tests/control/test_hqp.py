@@ -536,7 +536,7 @@ def test_fused_merge_answers_as_the_python_path_bit_for_bit(seed: int) -> None:
     declined = 0
     for state in make_states(300, seed=seed):
         evs = evaluate_tasks(state.tasks, state.p)
-        declined += fused._fused.merge(evs, state.limits, 16) is None
+        declined += fused._fused.merge(evs, state.limits, 16, 1e-6) is None
         assert _fields(fused.merge_evaluated(evs, state.limits)) == _fields(
             python.merge_evaluated(evs, state.limits)
         )
@@ -562,21 +562,35 @@ def test_fused_merge_follows_the_polygon_and_limits(sides: int) -> None:
 
 
 def test_fused_merge_declines_what_the_python_path_must_answer() -> None:
-    """An all-zero task row, dependent active rows or a row that is not 4 entries: the kernel
-    returns None and the merger's answer is the Python path's."""
+    """Dependent active rows or a row that is not 4 entries: the kernel returns None and the
+    merger's answer is the Python path's. All-zero rows (alone, among others, or a whole
+    level) are left out of DAQP's stack as the Python path does, and answered alike."""
     solver = DaqpHierarchicalSolver()
     kernel = solver.fused
     assert kernel is not None
-    limits = VelocityLimits()
+    limits = VelocityLimits(backward_axis=0.2)
     eq = TaskKind.EQUALITY
-    zero = [TaskEvaluation("z", eq, (0.0,), ((0.0, 0.0, 0.0, 0.0),), (1.0,), (False,))]
-    assert kernel.merge(zero, limits, 16) is None
+    zero = TaskEvaluation("z", eq, (0.0,), ((0.0, -0.0, 0.0, 0.0),), (1.0,), (False,))
+    pair = TaskEvaluation(
+        "p",
+        TaskKind.UPPER,
+        (0.0, 0.0),
+        ((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)),
+        (0.3, 0.1),
+        (False, False),
+    )
+    fwd = TaskEvaluation("f", eq, (0.0,), ((0.0, 1.0, 0.0, 1.0),), (2.0,), (False,))
+    empty = TaskEvaluation("e", eq, (), (), (), ())
+    for evs in ([zero], [zero, fwd], [fwd, pair, zero], [empty, fwd], [empty, zero, fwd, pair]):
+        res = kernel.merge(evs, limits, 16, 1e-6)
+        assert res is not None
+        assert _fields(res) == _fields(_python_path_merger().merge_evaluated(evs, limits))
     row3: Any = (1.0, 0.0, 0.0)
     short = [TaskEvaluation("s", eq, (0.0,), (row3,), (1.0,), (False,))]
-    assert kernel.merge(short, limits, 16) is None
+    assert kernel.merge(short, limits, 16, 1e-6) is None
     p, tasks = crossed_state()
     evs = evaluate_tasks(tasks, p)
-    assert kernel.merge(evs, limits, 16) is None  # the guard's state: dependent active rows
+    assert kernel.merge(evs, limits, 16, 1e-6) is None  # the guard's state: dependent active rows
     assert _fields(HQPMerger().merge_evaluated(evs, limits)) == _fields(
         _python_path_merger().merge_evaluated(evs, limits)
     )

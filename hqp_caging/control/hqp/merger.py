@@ -86,14 +86,26 @@ class HQPMerger:
         self._fallback_names = None if fallback is None else [b for b in fallback if b != backend]
         self._fallbacks: list[HierarchySolver] | None = None
         self._nsb = NSBMerger(saturate=True)
+        self._solution: HierarchySolution | None = None
+        self._sides = self.speed.polygon_sides
         #: The first backend's one-call merge (stack, solve and checks
         #: compiled), when it has one and the speed bound is a polygon.
         self._fused: FusedDaqpMerge | None = (
             None if self.speed.cone else getattr(self._first, "fused", None)
         )
-        #: The backend's solution behind the latest HQP result (None before
-        #: the first merge, or when the latest merge fell back to NSB/zero).
-        self.last_solution: HierarchySolution | None = None
+        self._fused_result: MergeResult | None = None
+
+    @property
+    def last_solution(self) -> HierarchySolution | None:
+        """The backend's solution behind the latest HQP result.
+
+        None before the first merge, or when the latest merge fell back to
+        NSB or the zero velocity.
+        """
+        res = self._fused_result
+        if res is not None and self._fused is not None:
+            return HierarchySolution(res.v, res.backend, 1, self._fused.solver_s)
+        return self._solution
 
     @property
     def chain(self) -> list[HierarchySolver]:
@@ -120,7 +132,7 @@ class HQPMerger:
             log.info("HQP backend %s rejected: %s", sol.backend, reason)
             return None
         status = problem.task_status(sol.v)
-        self.last_solution = sol
+        self._solution = sol
         return make_result(
             sol.v,
             self.name,
@@ -138,15 +150,13 @@ class HQPMerger:
         lim = limits if limits is not None else _DEFAULT_LIMITS
         fused = self._fused
         if fused is not None:
-            out = fused.merge(evaluations, lim, self.speed.polygon_sides)
-            if out is not None and out.excess <= HARD_TOLERANCE:
-                name = self._first.name
-                self.last_solution = HierarchySolution(out.v, name, 1, out.solver_s)
-                return make_result(
-                    out.v, self.name, name, out.active, out.saturated, (), out.residuals
-                )
+            res = fused.merge(evaluations, lim, self._sides, HARD_TOLERANCE)
+            if res is not None:
+                self._fused_result = res
+                return res
             # Anything else: the Python path below, from the start.
-        self.last_solution = None
+        self._fused_result = None
+        self._solution = None
         problem = build_problem(evaluations, lim, self.regularization, self.speed)
         first = self._first
         events: list[FallbackEvent] = []

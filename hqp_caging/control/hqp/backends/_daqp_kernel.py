@@ -17,7 +17,7 @@ compiled without ``fastmath``, so the results are the same bit for bit.
 Input ``fin`` (float64), written by the caller:
 
 * ``[0:8]``: number of tasks, backward rows (1.0 or 0.0), the backward rows'
-  entries ``-cos(axis), -sin(axis)``, their bound, v_max (not read), the
+  entries ``-cos(axis), -sin(axis)``, their bound, the hard tolerance [m/s], the
   polygon's offset, its number of sides K;
 * then per task: its kind (0 equality, 1 upper, 2 lower), its number of rows
   m, its rows (4 m floats), its targets (m floats);
@@ -68,29 +68,52 @@ _daqp_quadprog: Any = types.ExternalFunction(
 
 @numba.njit(cache=True, nogil=True)
 def fused_merge(
-    fin: np.ndarray, fws: np.ndarray, mem: np.ndarray
+    fin: np.ndarray, fws: np.ndarray, mem: np.ndarray, size: int
 ) -> int:  # pragma: no cover - compiled
-    """Stack, solve and check; 0 when the answer can be used as it is.
+    """Stack, solve and check the first ``size`` input entries (see module doc).
 
-    Returns 1 (DAQP's exit flag < 1), 2 (a non-finite solution), 3 (the
-    active task rows are linearly dependent), 4 (a task row is all zeros):
-    then the caller takes the Python path.
+    Returns 0 when the answer can be used as it is and no speed row is near
+    its bound (not saturated, every hard bound kept); 7 when it can be used
+    if the caller's check of the speed bound (with ``math.hypot``, as the
+    Python path) passes. Otherwise the caller takes the Python path: 1
+    (DAQP's exit flag < 1), 2 (a non-finite solution), 3 (the active task
+    rows are linearly dependent), 5 (the rows and targets do not add up to
+    ``size`` entries), 6 (the buffers are too small), 8 (a backward row
+    broken by more than the hard tolerance).
     """
     nt = int(fin[0])
     back = fin[1] != 0.0
     sides = int(fin[7])
     offset = fin[6]
     nrm_at = fin.size - 2 * sides
-    # First pass over the tasks: the number of task rows.
+    # First pass over the tasks: the number of task rows, and whether one
+    # is all zeros (then, as in without_zero_rows, the zero rows are left
+    # out of DAQP's stack and a level left with no row has no break point).
+    n_in = size
     mt = 0
+    zeros = 0
     p = 8
     for _ in range(nt):
+        if p + 2 > n_in:
+            return 5
         size = int(fin[p + 1])
         mt += size
+        for i in range(size):
+            src = p + 2 + 4 * i
+            if src + 4 > n_in:
+                return 5
+            r0 = fin[src]
+            r1 = fin[src + 1]
+            r2 = fin[src + 2]
+            r3 = fin[src + 3]
+            if r0 == 0.0 and r1 == 0.0 and r2 == 0.0 and r3 == 0.0:
+                zeros += 1
         p += 2 + 5 * size
+    if p != n_in:
+        return 5
     n_speed = 2 * sides
     n_hard = n_speed + (2 if back else 0)
-    m = n_hard + mt
+    m = n_hard + mt - zeros
     base = OUT_HEAD + 2 * nt
     a_at = base
     ub_at = a_at + 4 * m
@@ -99,6 +122,8 @@ def fused_merge(
     mi = mem.view(np.int32)
     sense_at = 2 * INT_WORD
     brk_at = sense_at + m
+    if lam_at + m + _LAM_PAD + 16 > fws.size or brk_at + nt + 1 > mi.size:
+        return 6
     inf = np.inf
     # Hard rows: the speed polygon of each vessel, then the backward rows.
     for j in range(sides):
@@ -139,30 +164,30 @@ def fused_merge(
         mi[sense_at + i] = 0
     # Task rows, their bounds and senses; the break points.
     mi[brk_at] = n_hard
-    r = 0
-    zero_row = False
+    nh = 1
+    k = n_hard
     p = 8
-    for t in range(nt):
+    for _ in range(nt):
         kind = int(fin[p])
         size = int(fin[p + 1])
         rows_at = p + 2
         tg_at = rows_at + 4 * size
         p = tg_at + size
+        kept = 0
         for i in range(size):
             src = rows_at + 4 * i
-            dst = a_at + 4 * (n_hard + r)
             r0 = fin[src]
             r1 = fin[src + 1]
             r2 = fin[src + 2]
             r3 = fin[src + 3]
-            if r0 == 0.0 and r1 == 0.0 and r2 == 0.0 and r3 == 0.0:
-                zero_row = True
+            if zeros and r0 == 0.0 and r1 == 0.0 and r2 == 0.0 and r3 == 0.0:
+                continue
+            dst = a_at + 4 * k
             fws[dst] = r0
             fws[dst + 1] = r1
             fws[dst + 2] = r2
             fws[dst + 3] = r3
             g = fin[tg_at + i]
-            k = n_hard + r
             if kind == 0:
                 fws[lb_at + k] = g
                 fws[ub_at + k] = g
@@ -173,10 +198,11 @@ def fused_merge(
                 fws[lb_at + k] = g
                 fws[ub_at + k] = inf
             mi[sense_at + k] = _SOFT
-            r += 1
-        mi[brk_at + 1 + t] = mi[brk_at + t] + size
-    if zero_row:
-        return 4
+            k += 1
+            kept += 1
+        if kept or not zeros:
+            mi[brk_at + nh] = mi[brk_at + nh - 1] + kept
+            nh += 1
     # DAQP's problem (mem[0:]) and result (mem[STRUCT_WORDS:]) structs.
     w = fws.ctypes.data
     wm = mem.ctypes.data
@@ -190,7 +216,7 @@ def fused_merge(
     mem[6] = w + 8 * lb_at  # blower
     mem[7] = wm + 4 * sense_at  # sense
     mem[8] = wm + 4 * brk_at  # break_points
-    mi[18] = nt + 1  # nh
+    mi[18] = nh  # nh
     mi[19] = 0  # problem_type
     res = STRUCT_WORDS
     mem[res] = w  # x
@@ -208,72 +234,47 @@ def fused_merge(
     v3 = fws[3]
     if not (math.isfinite(v0) and math.isfinite(v1) and math.isfinite(v2) and math.isfinite(v3)):
         return 2
-    # Each task's active rows and residual (task_status); the rank test on
-    # the active rows (dependent_active_rows, Gram-Schmidt as extend_basis).
+    # Each task's active rows and residual (task_status, on every row as
+    # the evaluations give them); the rank test on the active rows other
+    # than zero rows (dependent_active_rows, Gram-Schmidt as extend_basis).
     tol = _ACTIVE_TOL
     n_active = 0
     q = lam_at + m + _LAM_PAD  # the orthonormal basis, 4 x 4
     rank_short = False
-    k = n_hard
-    tp = 8
+    p = 8
     for t in range(nt):
-        size = int(fin[tp + 1])
-        tp += 2 + 5 * size
+        kind = int(fin[p])
+        size = int(fin[p + 1])
+        rows_at = p + 2
+        tg_at = rows_at + 4 * size
+        p = tg_at + size
         acc = 0.0
         on = False
-        for _ in range(size):
-            p = a_at + 4 * k
-            r0 = fws[p]
-            r1 = fws[p + 1]
-            r2 = fws[p + 2]
-            r3 = fws[p + 3]
-            lo = fws[lb_at + k]
-            up = fws[ub_at + k]
+        for i in range(size):
+            src = rows_at + 4 * i
+            r0 = fin[src]
+            r1 = fin[src + 1]
+            r2 = fin[src + 2]
+            r3 = fin[src + 3]
+            g = fin[tg_at + i]
+            if kind == 0:
+                lo = g
+                up = g
+            elif kind == 1:
+                lo = -inf
+                up = g
+            else:
+                lo = g
+                up = inf
             a = r0 * v0 + r1 * v1 + r2 * v2 + r3 * v3
             if lo == up or a >= up - tol or a <= lo + tol:
                 on = True
-                n_active += 1
-                if n_active <= 4 and not rank_short:
-                    scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
-                    nb = n_active - 1  # rows so far, each adding one basis vector
-                    w0, w1, w2, w3 = r0, r1, r2, r3
-                    for b in range(nb):
-                        qb = q + 4 * b
-                        q0 = fws[qb]
-                        q1 = fws[qb + 1]
-                        q2 = fws[qb + 2]
-                        q3 = fws[qb + 3]
-                        c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
-                        w0 -= c * q0
-                        w1 -= c * q1
-                        w2 -= c * q2
-                        w3 -= c * q3
-                    nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
-                    if nrm2 < 0.5 * scale2:
-                        for b in range(nb):
-                            qb = q + 4 * b
-                            q0 = fws[qb]
-                            q1 = fws[qb + 1]
-                            q2 = fws[qb + 2]
-                            q3 = fws[qb + 3]
-                            c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
-                            w0 -= c * q0
-                            w1 -= c * q1
-                            w2 -= c * q2
-                            w3 -= c * q3
-                        nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
-                    nrm = math.sqrt(nrm2)
-                    s = math.sqrt(scale2)
-                    if nrm > _RANK_TOL * (s if s > 1.0 else 1.0):
-                        fws[q + 4 * nb] = w0 / nrm
-                        fws[q + 4 * nb + 1] = w1 / nrm
-                        fws[q + 4 * nb + 2] = w2 / nrm
-                        fws[q + 4 * nb + 3] = w3 / nrm
-                    else:
-                        rank_short = True
+                if not (r0 == 0.0 and r1 == 0.0 and r2 == 0.0 and r3 == 0.0):
+                    n_active += 1
+                    if n_active <= 4 and not rank_short:
+                        rank_short = _extend_basis(fws, q, n_active - 1, r0, r1, r2, r3)
             err = lo - a if a < lo else (a - up if a > up else 0.0)
             acc += err * err
-            k += 1
         fws[OUT_HEAD + t] = math.sqrt(acc)
         fws[OUT_HEAD + nt + t] = 1.0 if on else 0.0
     if n_active > 4 or (n_active >= 2 and rank_short):
@@ -303,4 +304,63 @@ def fused_merge(
         if a > worst:
             worst = a
     fws[6] = worst
-    return 0
+    # The Python path's hard check: with every speed clearly below the
+    # polygon's apothem (the squared norms with a 1e-9 relative margin, far
+    # more than math.hypot's and the squares' rounding), its largest speed
+    # excess is 0.0 and no speed row is active.
+    gate = offset - _ACTIVE_TOL
+    s2 = max(v0 * v0 + v1 * v1, v2 * v2 + v3 * v3)
+    if gate > 0.0 and s2 < gate * gate * (1.0 - 1e-9):
+        if worst > fin[5]:
+            return 8
+        return 0
+    return 7
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _extend_basis(
+    fws: np.ndarray, q: int, nb: int, r0: float, r1: float, r2: float, r3: float
+) -> bool:  # pragma: no cover - compiled
+    """Add a row to the ``nb`` orthonormal rows at ``fws[q:]``; True if it adds nothing.
+
+    The arithmetic of :func:`~hqp_caging.control.linalg.extend_basis`.
+    """
+    scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
+    if scale2 == 0.0:
+        return True
+    w0, w1, w2, w3 = r0, r1, r2, r3
+    for b in range(nb):
+        qb = q + 4 * b
+        q0 = fws[qb]
+        q1 = fws[qb + 1]
+        q2 = fws[qb + 2]
+        q3 = fws[qb + 3]
+        c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
+        w0 -= c * q0
+        w1 -= c * q1
+        w2 -= c * q2
+        w3 -= c * q3
+    nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
+    if nrm2 < 0.5 * scale2:  # cancellation: project again
+        for b in range(nb):
+            qb = q + 4 * b
+            q0 = fws[qb]
+            q1 = fws[qb + 1]
+            q2 = fws[qb + 2]
+            q3 = fws[qb + 3]
+            c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
+            w0 -= c * q0
+            w1 -= c * q1
+            w2 -= c * q2
+            w3 -= c * q3
+        nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
+    nrm = math.sqrt(nrm2)
+    s = math.sqrt(scale2)
+    if nrm > _RANK_TOL * (s if s > 1.0 else 1.0):
+        qb = q + 4 * nb
+        fws[qb] = w0 / nrm
+        fws[qb + 1] = w1 / nrm
+        fws[qb + 2] = w2 / nrm
+        fws[qb + 3] = w3 / nrm
+        return False
+    return True

@@ -30,17 +30,16 @@ import math
 import struct
 from collections.abc import Sequence
 from itertools import compress
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
-from hqp_caging._types import FloatArray
 from hqp_caging.control.hqp.backends.daqp_c import DaqpDirect
 from hqp_caging.control.hqp.problem import _polygon, build_problem
-from hqp_caging.control.merger import VelocityLimits
+from hqp_caging.control.merger import MergeResult, VelocityLimits, make_result
 from hqp_caging.control.tasks.task import TaskEvaluation, TaskKind
 
-__all__ = ["FusedDaqpMerge", "FusedOutcome"]
+__all__ = ["FusedDaqpMerge"]
 
 log = logging.getLogger(__name__)
 
@@ -52,49 +51,36 @@ _cos = math.cos
 _sin = math.sin
 
 
-class FusedOutcome(NamedTuple):
-    """What one fused merge found.
-
-    Attributes:
-        v: stacked velocity [m/s] (a new array).
-        active: names of the tasks with an active row, in priority order.
-        saturated: True when a speed-polygon row is active.
-        residuals: per task, the norm of its unmet part [units of sigma / s].
-        excess: largest hard-bound violation [m/s].
-        solver_s: DAQP's own setup + solve time [s].
-    """
-
-    v: FloatArray
-    active: tuple[str, ...]
-    saturated: bool
-    residuals: dict[str, float]
-    excess: float
-    solver_s: float
-
-
 class FusedDaqpMerge:
     """The stack, DAQP's call and the checks of a ``daqp-hier`` merge in one kernel.
 
     Args:
         direct: a verified direct DAQP call (its settings are used).
+        backend: the backend name put in the results.
+        merger: the merger name put in the results.
 
     Attributes:
         available: False when numba, the linker step or the start-up probe
             failed (then :meth:`merge` must not be called).
+        solver_s: DAQP's own setup + solve time in the latest merge [s].
     """
 
-    def __init__(self, direct: DaqpDirect) -> None:
+    def __init__(self, direct: DaqpDirect, backend: str = "daqp-hier", merger: str = "hqp") -> None:
         self.available = False
+        self.backend = backend
+        self.merger = merger
+        self.solver_s = 0.0
         self._direct = direct
-        self._fin = np.zeros(0)
-        self._fin_view = self._fin.data
-        self._key: tuple[float, int] | None = None  # the polygon whose normals fin holds
+        self._v_max = math.nan  # the polygon whose normals fin holds
+        self._sides = 0
         self._offset = 0.0
-        self._fws = np.zeros(512)
+        self._fin = np.zeros(512)
+        self._fin_view = self._fin.data
+        self._fws = np.zeros(1024)
         self._packers: dict[int, Any] = {}
         try:
             self._kernel, self._out_head, words, self._int_word = self._load()
-            self._mem = np.zeros(self._int_word + 64, dtype=np.int64)
+            self._mem = np.zeros(self._int_word + 256, dtype=np.int64)
             self._mem[2 * words] = direct.settings_address
             self.available = self._probe()
         except Exception as exc:  # numba's errors have no common root
@@ -111,131 +97,162 @@ class FusedDaqpMerge:
 
         return kern.fused_merge, kern.OUT_HEAD, kern.STRUCT_WORDS, kern.INT_WORD
 
-    def _input(self, size: int, v_max: float, sides: int) -> FloatArray:
-        """The input buffer, with room for ``size`` entries and the polygon's normals."""
+    def _set_polygon(self, v_max: float, sides: int, size: int = 0) -> None:
+        """Room for ``size`` input entries, and the polygon's normals at the input's end."""
         fin = self._fin
         if size + 2 * sides > fin.size:
             fin = self._fin = np.zeros(2 * (size + 2 * sides) + 64)
             self._fin_view = fin.data
-            self._key = None
-        if self._key != (v_max, sides):
-            _, normals, offset = _polygon(v_max, sides)
-            fin[fin.size - 2 * sides :] = [c for xy in normals for c in xy]
-            self._key = (v_max, sides)
-            self._offset = offset
-        return fin
+        _, normals, offset = _polygon(v_max, sides)
+        fin[fin.size - 2 * sides :] = [c for xy in normals for c in xy]
+        self._v_max = v_max
+        self._sides = sides
+        self._offset = offset
+
+    def _grow(self) -> None:
+        """Twice the workspace and the struct / integer buffer (a stack larger than before)."""
+        self._fws = np.zeros(2 * self._fws.size)
+        mem = np.zeros(2 * self._mem.size, dtype=np.int64)
+        mem[: self._int_word] = self._mem[: self._int_word]
+        self._mem = mem
 
     def merge(
-        self, evaluations: Sequence[TaskEvaluation], limits: VelocityLimits, sides: int
-    ) -> FusedOutcome | None:
-        """The merge's outcome with a ``sides``-gon speed bound, or None (take the Python path)."""
+        self,
+        evaluations: Sequence[TaskEvaluation],
+        limits: VelocityLimits,
+        sides: int,
+        hard_tolerance: float,
+    ) -> MergeResult | None:
+        """The merge's result with a ``sides``-gon speed bound, or None (take the Python path).
+
+        ``hard_tolerance`` [m/s]: how far a hard bound may be exceeded (more
+        gives None: the Python path rejects the answer and falls back).
+        """
         v_max = limits.v_max
-        if self._key != (v_max, sides):
-            self._input(0, v_max, sides)
+        if v_max != self._v_max or sides != self._sides:
+            self._set_polygon(v_max, sides)
         offset = self._offset
         axis = limits.backward_axis
-        nt = len(evaluations)
         if axis is None:
-            data: list[float] = [nt, 0.0, 0.0, 0.0, 0.0, v_max, offset, sides]
+            data: list[float] = [
+                len(evaluations),
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                hard_tolerance,
+                offset,
+                sides,
+            ]
         else:
-            tol = limits.backward_tolerance
-            data = [nt, 1.0, -_cos(axis), -_sin(axis), tol, v_max, offset, sides]
+            data = [
+                len(evaluations),
+                1.0,
+                -_cos(axis),
+                -_sin(axis),
+                limits.backward_tolerance,
+                hard_tolerance,
+                offset,
+                sides,
+            ]
         names: list[str] = []
-        mt = 0
+        append = names.append
         for name, kind, _, rows, tgt, _ in evaluations:
-            names.append(name)
-            m = len(rows)
+            append(name)
             # the kernel's kind codes (an Enum's hash is computed in Python: no dict)
-            data += (0.0 if kind is _EQUALITY else (1.0 if kind is _UPPER else 2.0), m)
+            data += (0.0 if kind is _EQUALITY else (1.0 if kind is _UPPER else 2.0), len(rows))
             for row in rows:
                 data += row
             data += tgt
-            mt += m
         size = len(data)
-        if size != 8 + 2 * nt + 5 * mt:  # a row not of 4 entries, or targets not one per row
-            return None
-        m = 2 * sides + (0 if axis is None else 2) + mt
-        fin = self._fin
-        if size + 2 * sides > fin.size:
-            fin = self._input(size, v_max, sides)
-        fws = self._fws
-        if self._out_head + 2 * nt + 6 * m + 96 > fws.size:
-            fws = self._fws = np.zeros(2 * (self._out_head + 2 * nt + 6 * m + 96))
-        mem = self._mem
-        if 2 * (self._int_word + 1) + m + nt + 1 > 2 * mem.size:
-            words = self._int_word + m + nt + 64
-            mem = np.zeros(words, dtype=np.int64)
-            mem[: self._int_word] = self._mem[: self._int_word]
-            self._mem = mem
+        if size + 2 * sides > self._fin.size:
+            self._set_polygon(v_max, sides, size)
         pack = self._packers.get(size)
         if pack is None:
             pack = self._packers[size] = struct.Struct(f"{size}d").pack_into
-        pack(self._fin_view, 0, *data)
-        if self._kernel(fin, fws, mem):
+        try:
+            pack(self._fin_view, 0, *data)
+        except struct.error:  # an entry that is not a number
             return None
-        head_n = self._out_head
-        out = fws[: head_n + 2 * nt].tolist()
-        v0, v1, v2, v3 = out[:4]
-        # hard_status's arithmetic on the kernel's polygon support and backward excess.
-        top = max(_hypot(v0, v1), _hypot(v2, v3))
-        worst = max(top - v_max, 0.0)
-        saturated = False
-        if top >= offset - _TOL:
-            speed = out[5] - offset
-            worst = max(worst, speed)
-            saturated = speed >= -_TOL
-        if out[6] > worst:
-            worst = out[6]
-        return FusedOutcome(
+        fws = self._fws
+        code = self._kernel(self._fin, fws, self._mem, size)
+        if code == 6:
+            self._grow()
+            fws = self._fws
+            code = self._kernel(self._fin, fws, self._mem, size)
+        nt = len(names)
+        head = self._out_head
+        if code == 0:
+            saturated = False
+            out = fws[head : head + 2 * nt].tolist()
+        elif code == 7:
+            out = fws[: head + 2 * nt].tolist()
+            # hard_status's arithmetic on the kernel's polygon support and backward excess.
+            top = max(_hypot(out[0], out[1]), _hypot(out[2], out[3]))
+            worst = max(top - v_max, 0.0)
+            saturated = False
+            if top >= offset - _TOL:
+                speed = out[5] - offset
+                worst = max(worst, speed)
+                saturated = speed >= -_TOL
+            if out[6] > worst:
+                worst = out[6]
+            if not worst <= hard_tolerance:
+                return None
+            del out[:head]
+        else:
+            return None
+        self.solver_s = fws[7]
+        return make_result(
             fws[:4].copy(),
-            tuple(compress(names, out[head_n + nt :])),
+            self.merger,
+            self.backend,
+            tuple(compress(names, out[nt:])),
             saturated,
-            dict(zip(names, out[head_n : head_n + nt], strict=True)),
-            worst,
-            out[7],
+            (),
+            dict(zip(names, out[:nt], strict=False)),  # the lengths match
         )
 
     def _probe(self) -> bool:
-        """One saturated stack merged here and by the Python path: the same answer, bit for bit."""
-        evaluations = [
-            TaskEvaluation(
-                "pair",
-                TaskKind.EQUALITY,
-                (0.0, 0.0),
-                ((1.0, 0.0, 1.0, 0.0), (0.0, 1.0, 0.0, 1.0)),
-                (5.0, -4.0),
-                (False, False),
-            ),
-            TaskEvaluation(
-                "gap", TaskKind.UPPER, (0.0,), ((1.0, 0.0, -1.0, 0.0),), (0.5,), (False,)
-            ),
-            TaskEvaluation(
-                "spread", TaskKind.LOWER, (0.0,), ((0.0, 1.0, 0.0, -1.0),), (-0.25,), (False,)
-            ),
-        ]
-        limits = VelocityLimits(v_max=1.4, backward_axis=0.3)
-        sides = 16
-        out = self.merge(evaluations, limits, sides)
-        problem = build_problem(evaluations, limits)
-        assert problem.packed is not None
+        """Two stacks (one saturated) merged here and by the Python path: the same, bit for bit."""
         from hqp_caging.control.hqp.backends.daqp_hier import sense_and_breaks
 
-        sense, breaks = sense_and_breaks(problem)
-        ref = self._direct.solve_packed(problem.packed, problem.M.shape[0], 4, sense, breaks)
-        if out is None or ref is None:
-            log.info("fused DAQP merge: probe not solved, using the Python path")
-            return False
-        v, _ = ref
-        status = problem.task_status(v)
-        excess, saturated = problem.hard_status(v)
-        same = (
-            out.v.tobytes() == v.tobytes()
-            and out.active == status.active
-            and out.residuals == status.residuals
-            and out.saturated == saturated
-            and saturated
-            and out.excess == excess
-        )
-        if not same:
-            log.info("fused DAQP merge differs from the Python path on the probe, not used")
-        return same
+        for target, saturates in ((5.0, True), (0.5, False)):
+            evaluations = [
+                TaskEvaluation(
+                    "pair",
+                    TaskKind.EQUALITY,
+                    (0.0, 0.0),
+                    ((1.0, 0.0, 1.0, 0.0), (0.0, 1.0, 0.0, 1.0)),
+                    (target, -0.8 * target),
+                    (False, False),
+                ),
+                TaskEvaluation(
+                    "gap", TaskKind.UPPER, (0.0,), ((1.0, 0.0, -1.0, 0.0),), (0.5,), (False,)
+                ),
+                TaskEvaluation(
+                    "spread", TaskKind.LOWER, (0.0,), ((0.0, 1.0, 0.0, -1.0),), (-0.25,), (False,)
+                ),
+            ]
+            limits = VelocityLimits(v_max=1.4, backward_axis=0.3, backward_tolerance=2.0)
+            out = self.merge(evaluations, limits, 16, 1e-6)
+            problem = build_problem(evaluations, limits)
+            assert problem.packed is not None
+            sense, breaks = sense_and_breaks(problem)
+            ref = self._direct.solve_packed(problem.packed, problem.M.shape[0], 4, sense, breaks)
+            if out is None or ref is None:
+                log.info("fused DAQP merge: probe not solved, using the Python path")
+                return False
+            v, _ = ref
+            status = problem.task_status(v)
+            excess, saturated = problem.hard_status(v)
+            if not (
+                out.v.tobytes() == v.tobytes()
+                and out.active == status.active
+                and list(out.residuals.items()) == list(status.residuals.items())
+                and out.saturated is saturated is saturates
+                and excess <= 1e-6
+            ):
+                log.info("fused DAQP merge differs from the Python path on the probe, not used")
+                return False
+        return True

@@ -200,7 +200,7 @@ class DaqpHierarchicalSolver:
         """
         if self._fuse and self._fused is None:
             assert self.direct is not None
-            fused = FusedDaqpMerge(self.direct)
+            fused = FusedDaqpMerge(self.direct, backend=self.name)
             if fused.available:
                 self._fused = fused
             else:
