@@ -32,7 +32,10 @@ The floor, measured in the same run:
   solver's calls (the solver package's entry point and argument conversion,
   summed over the levels of one merge), and ``merge_over_solver``, the median
   over states of merge time / solver time: the cost of the wrapper (problem
-  building, reductions, checks) relative to the solver itself.
+  building, reductions, checks) relative to the solver itself. For
+  ``daqp-hier``, whose merge runs in one compiled call when numba is
+  installed, the solver time is DAQP's own setup + solve time as DAQP
+  reports it.
 
 Every absolute time depends on the machine and its load; the ratios, taken
 in one run, are what compares.
