@@ -179,6 +179,7 @@ def null_space_basis(mat: FloatArray, tol: float = RANK_TOL) -> FloatArray:
     if mat.shape[0] == 0:
         return np.eye(n)
     _, s, vt = np.linalg.svd(mat, full_matrices=True)
-    smax = float(s[0]) if s.size else 0.0
-    rank = int(np.sum(s > tol * max(1.0, smax)))
+    sv = s.tolist()
+    cut = tol * max(1.0, sv[0] if sv else 0.0)
+    rank = sum([x > cut for x in sv])
     return np.asarray(vt[rank:].T.copy(), dtype=np.float64)

@@ -596,3 +596,29 @@ def test_fused_merge_declines_what_the_python_path_must_answer() -> None:
     )
     assert DaqpHierarchicalSolver(fused=False).fused is None
     assert DaqpHierarchicalSolver(guard=False).fused is None
+
+
+def test_compiled_row_grouping_keeps_the_rows_the_loop_keeps() -> None:
+    """The sequential solver's fixed-row reduction groups rows by the bytes of their rounded
+    entries and keeps the tightest of each group (the earliest on a tie); the compiled
+    grouping returns the rows the dictionary loop returns, on rows with duplicates, signed
+    zeros and ties."""
+    from hqp_caging.control.hqp._lex_kernel import tightest_of_groups
+
+    rng = np.random.default_rng(8)
+    for trial in range(200):
+        n, nz = int(rng.integers(1, 40)), int(rng.integers(1, 5))
+        base = rng.normal(size=(max(1, n // 3), nz))
+        keys = np.round(base[rng.integers(0, base.shape[0], n)], 10)
+        keys[rng.random(n) < 0.1] = -0.0
+        keys = keys + 0.0
+        hs = rng.integers(0, 4, n).astype(float) if trial % 2 else rng.random(n)
+        raw, width = keys.tobytes(), 8 * nz
+        best: dict[bytes, int] = {}
+        for i in range(n):
+            k = raw[i * width : (i + 1) * width]
+            j = best.get(k)
+            if j is None or hs[i] < hs[j]:
+                best[k] = i
+        got = tightest_of_groups(keys.view(np.int64), hs).tolist()
+        assert got == sorted(best.values())

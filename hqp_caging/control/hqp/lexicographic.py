@@ -26,7 +26,9 @@ velocity, which is what the pseudo-inverse picks in NSB.
 
 from __future__ import annotations
 
+import math
 import time
+from typing import Any
 
 import numpy as np
 
@@ -90,8 +92,16 @@ def _reduce_rows(G: FloatArray, h: FloatArray, relax: float) -> tuple[FloatArray
         # Group the rows that agree to 1e-10 (rounding may miss a pair:
         # harmless) and keep, in row order, the one with the tightest
         # right-hand side of each group (the earliest on a tie). Adding 0.0
-        # turns -0.0 into 0.0, so that equal keys have equal bytes.
-        key = (np.round(Gn, 10) + 0.0).tobytes()
+        # turns -0.0 into 0.0, so that equal keys have equal bytes (compared
+        # as int64 words by the compiled grouping, as bytes by the loop).
+        keys = np.round(Gn, 10) + 0.0
+        group = _grouping()
+        if group is not None:
+            idx: Any = group(keys.view(np.int64), hn)
+            if idx.size < n:
+                Gn, hn = Gn[idx], hn[idx]
+            return Gn, hn
+        key = keys.tobytes()
         width = len(key) // n
         hs = hn.tolist()
         best: dict[bytes, int] = {}
@@ -104,6 +114,21 @@ def _reduce_rows(G: FloatArray, h: FloatArray, relax: float) -> tuple[FloatArray
             idx = sorted(best.values())
             Gn, hn = Gn[idx], hn[idx]
     return Gn, hn
+
+
+_GROUPING: list[Any] = []
+
+
+def _grouping() -> Any:
+    """The compiled grouping of :func:`_reduce_rows` (loaded once), or None without numba."""
+    if not _GROUPING:
+        try:
+            from hqp_caging.control.hqp._lex_kernel import tightest_of_groups
+        except ImportError:
+            _GROUPING.append(None)
+        else:
+            _GROUPING.append(tightest_of_groups)
+    return _GROUPING[0]
 
 
 class LexicographicSolver:
@@ -134,7 +159,7 @@ class LexicographicSolver:
         self.supports_cone = level_solver.supports_cone
 
     def _check(self, qp: LevelQP, x: FloatArray, level: str) -> None:
-        if x.shape != qp.q.shape or not np.isfinite(x).all():
+        if x.shape != qp.q.shape or not all(map(math.isfinite, x.tolist())):
             raise SolverError(self.name, f"level {level}: non-finite or misshapen solution")
         if qp.G.shape[0]:
             worst = float((qp.G @ x - qp.h).max())
