@@ -622,3 +622,51 @@ def test_compiled_row_grouping_keeps_the_rows_the_loop_keeps() -> None:
                 best[k] = i
         got = tightest_of_groups(keys.view(np.int64), hs).tolist()
         assert got == sorted(best.values())
+
+
+def test_fused_merge_grows_its_buffers_for_large_stacks() -> None:
+    """A stack larger than the kernel's first buffers (many tasks, a fine polygon) is
+    answered by the kernel after its buffers grow, as the Python path answers it, and a small
+    stack after it still is."""
+    rng = np.random.default_rng(12)
+    fused = HQPMerger(polygon_sides=64)
+    kernel = fused._fused
+    assert kernel is not None
+    python = _python_path_merger(polygon_sides=64)
+    for n_tasks in (80, 3, 150, 2):
+        # One equality task, then set-based rows with bounds far from the answer.
+        goal_row = (1.0, 0.5, 1.0, -0.5)
+        evs = [TaskEvaluation("goal", TaskKind.EQUALITY, (0.0,), (goal_row,), (0.4,), (False,))]
+        for t in range(n_tasks):
+            m = 1 + t % 3
+            rows: Any = tuple(tuple(rng.normal(size=4).tolist()) for _ in range(m))
+            kind = TaskKind.UPPER if t % 2 else TaskKind.LOWER
+            tgt = (50.0 if t % 2 else -50.0,) * m
+            evs.append(TaskEvaluation(f"t{t}", kind, tgt, rows, tgt, (False,) * m))
+        limits = VelocityLimits(backward_axis=0.4 * n_tasks, backward_tolerance=5.0)
+        res = kernel.merge(evs, limits, 64, 1e-6)
+        assert res is not None
+        assert _fields(res) == _fields(python.merge_evaluated(evs, limits))
+        assert _fields(fused.merge_evaluated(evs, limits)) == _fields(res)
+
+
+def test_without_numba_the_merger_keeps_the_python_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """When the kernel cannot be loaded (numba missing, the linker step failing), the backend
+    has no fused merge and the merger answers through the Python path, as before."""
+    from hqp_caging.control.hqp.backends.daqp_fused import FusedDaqpMerge
+
+    def fail() -> None:
+        raise ImportError("No module named 'numba'")
+
+    reference = HQPMerger()
+    assert reference._fused is not None
+    monkeypatch.setattr(FusedDaqpMerge, "_load", staticmethod(fail))
+    solver = DaqpHierarchicalSolver()
+    assert solver.fused is None
+    merger = HQPMerger()
+    assert merger._fused is None
+    for state in make_states(40, seed=4):
+        evs = evaluate_tasks(state.tasks, state.p)
+        assert _fields(merger.merge_evaluated(evs, state.limits)) == _fields(
+            reference.merge_evaluated(evs, state.limits)
+        )

@@ -1,26 +1,29 @@
 """The HQP default's whole merge in one compiled call: stack, DAQP, statuses, checks.
 
-On the bench's stacks (4 variables, about 38 rows) DAQP solves in a few
-microseconds, and building :class:`~hqp_caging.control.hqp.problem.HierarchicalProblem`,
-each row's status, the dependent-rows test, the hard check and the result
-cost several times that in Python. :class:`FusedDaqpMerge` hands the task
+On this project's stacks (4 variables, 20-40 rows) the Python work around
+DAQP's call (building :class:`~hqp_caging.control.hqp.problem.HierarchicalProblem`,
+each row's status, the dependent-rows test, the hard check, the result)
+outweighs the solve (docs/solvers.md). :class:`FusedDaqpMerge` hands the task
 rows to one numba kernel (:mod:`hqp_caging.control.hqp.backends._daqp_kernel`)
 that writes the stack into preallocated buffers, calls DAQP's C entry point
-``daqp_quadprog`` by name (with the structs and settings of
+``daqp_quadprog`` by name (with the settings of
 :class:`~hqp_caging.control.hqp.backends.daqp_c.DaqpDirect`) and evaluates the
 answer with the same operations as the Python path, so that a merge answers
 the same bit for bit (a probe at start-up and the tests check it).
 
 Whenever the answer cannot be taken as it is (DAQP's exit flag, a non-finite
-solution, dependent active rows, an all-zero task row, a hard bound
-exceeded), :meth:`FusedDaqpMerge.merge` returns None and the merger takes the
-Python path from the start, which then does exactly what it did before.
+solution, dependent active rows, a hard bound exceeded, input that is not
+4-entry rows with one target each), :meth:`FusedDaqpMerge.merge` returns None
+and the merger takes the Python path from the start, which then does exactly
+what it would have done alone. All-zero task rows are left out of DAQP's
+stack as the Python path leaves them out.
 
 Used only when numba imports, DAQP's direct call is verified
-(:class:`DaqpDirect`), and DAQP's symbols can be made visible to numba's
-linker; otherwise the merger keeps the Python path. The kernel is compiled
-once and cached by numba next to its source (``cache=True``); a later process
-loads it. An instance is not thread-safe (its buffers are shared between calls).
+(:class:`DaqpDirect`), DAQP's symbols can be made visible to numba's linker
+and the probe agrees; otherwise the merger keeps the Python path. The kernel
+is compiled once and cached by numba next to its source (``cache=True``); a
+later process loads it. An instance is not thread-safe (its buffers are
+shared between calls).
 """
 
 from __future__ import annotations
@@ -176,21 +179,20 @@ class FusedDaqpMerge:
             return None
         fws = self._fws
         code = self._kernel(self._fin, fws, self._mem, size)
-        if code == 6:
+        while code == 6:  # a larger stack than before
             self._grow()
             fws = self._fws
             code = self._kernel(self._fin, fws, self._mem, size)
+        if code != 0 and code != 7:
+            return None
         nt = len(names)
         head = self._out_head
-        if code == 0:
-            saturated = False
-            out = fws[head : head + 2 * nt].tolist()
-        elif code == 7:
-            out = fws[: head + 2 * nt].tolist()
+        out = fws[: head + 2 * nt].tolist()
+        saturated = False
+        if code == 7:
             # hard_status's arithmetic on the kernel's polygon support and backward excess.
             top = max(_hypot(out[0], out[1]), _hypot(out[2], out[3]))
             worst = max(top - v_max, 0.0)
-            saturated = False
             if top >= offset - _TOL:
                 speed = out[5] - offset
                 worst = max(worst, speed)
@@ -199,18 +201,15 @@ class FusedDaqpMerge:
                 worst = out[6]
             if not worst <= hard_tolerance:
                 return None
-            del out[:head]
-        else:
-            return None
-        self.solver_s = fws[7]
+        self.solver_s = out[7]
         return make_result(
             fws[:4].copy(),
             self.merger,
             self.backend,
-            tuple(compress(names, out[nt:])),
+            tuple(compress(names, out[head + nt :])),
             saturated,
             (),
-            dict(zip(names, out[:nt], strict=False)),  # the lengths match
+            dict(zip(names, out[head : head + nt], strict=False)),  # the lengths match
         )
 
     def _probe(self) -> bool:
