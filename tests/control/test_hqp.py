@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from functools import partial
+from typing import Any
 
 import numpy as np
 import pytest
@@ -29,7 +30,7 @@ from hqp_caging.control.hqp.backends.registry import (
 from hqp_caging.control.hqp.problem import HierarchicalProblem, speed_polygon
 from hqp_caging.control.hqp.solver import HierarchySolution
 from hqp_caging.control.hqp.speed import SpeedBound
-from hqp_caging.control.merger import DEFAULT_BACKEND, VelocityLimits, evaluate_tasks
+from hqp_caging.control.merger import DEFAULT_BACKEND, MergeResult, VelocityLimits, evaluate_tasks
 from hqp_caging.control.nsb import NSBMerger
 from hqp_caging.control.tasks import (
     BarycenterTask,
@@ -39,7 +40,7 @@ from hqp_caging.control.tasks import (
     OrientationTask,
     Task,
 )
-from hqp_caging.control.tasks.task import TaskKind
+from hqp_caging.control.tasks.task import TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError, HqpCagingError, SolverError, UnknownBackendError
 from tests.control.strategies import bench_states
 
@@ -502,3 +503,170 @@ def test_daqp_direct_call_declines_arrays_it_cannot_pass() -> None:
     assert solver.solve(other).v.tobytes() == expected.tobytes()
     solver.direct = None
     assert solver.solve(prob).v.tobytes() == expected.tobytes()
+
+
+def _python_path_merger(**kwargs: object) -> HQPMerger:
+    """An HQP merger whose every merge takes the Python path (no fused kernel)."""
+    merger = HQPMerger(**kwargs)  # type: ignore[arg-type]
+    merger._fused = None
+    return merger
+
+
+def _fields(res: MergeResult) -> tuple[object, ...]:
+    return (
+        res.v.tobytes(),
+        res.merger,
+        res.backend,
+        res.active,
+        res.saturated,
+        res.fallbacks,
+        list(res.residuals.items()),
+    )
+
+
+@pytest.mark.parametrize("seed", [0, 11])
+def test_fused_merge_answers_as_the_python_path_bit_for_bit(seed: int) -> None:
+    """The default backend's one-call merge (stack, DAQP call, statuses and checks in one
+    compiled kernel) gives every result field, bit for bit and in the same order, as the
+    Python path; the states where it declines (dependent active rows, all-zero rows) are
+    answered by the Python path and are among them."""
+    fused = HQPMerger()
+    assert fused._fused is not None
+    python = _python_path_merger()
+    declined = 0
+    for state in make_states(300, seed=seed):
+        evs = evaluate_tasks(state.tasks, state.p)
+        declined += fused._fused.merge(evs, state.limits, 16, 1e-6) is None
+        assert _fields(fused.merge_evaluated(evs, state.limits)) == _fields(
+            python.merge_evaluated(evs, state.limits)
+        )
+    assert 0 < declined < 100
+
+
+@pytest.mark.parametrize("sides", [3, 7, 16, 40])
+def test_fused_merge_follows_the_polygon_and_limits(sides: int) -> None:
+    """Other polygons, speed bounds and backward axes (the kernel's buffers are rewritten when
+    they change) give the Python path's answers too."""
+    fused = HQPMerger(polygon_sides=sides)
+    python = _python_path_merger(polygon_sides=sides)
+    for i, state in enumerate(make_states(60, seed=sides)):
+        evs = evaluate_tasks(state.tasks, state.p)
+        limits = VelocityLimits(
+            v_max=0.5 + 0.25 * (i % 4),
+            backward_axis=None if i % 3 == 0 else 0.7 * i,
+            backward_tolerance=0.01 * (i % 2),
+        )
+        assert _fields(fused.merge_evaluated(evs, limits)) == _fields(
+            python.merge_evaluated(evs, limits)
+        )
+
+
+def test_fused_merge_declines_what_the_python_path_must_answer() -> None:
+    """Dependent active rows or a row that is not 4 entries: the kernel returns None and the
+    merger's answer is the Python path's. All-zero rows (alone, among others, or a whole
+    level) are left out of DAQP's stack as the Python path does, and answered alike."""
+    solver = DaqpHierarchicalSolver()
+    kernel = solver.fused
+    assert kernel is not None
+    limits = VelocityLimits(backward_axis=0.2)
+    eq = TaskKind.EQUALITY
+    zero = TaskEvaluation("z", eq, (0.0,), ((0.0, -0.0, 0.0, 0.0),), (1.0,), (False,))
+    pair = TaskEvaluation(
+        "p",
+        TaskKind.UPPER,
+        (0.0, 0.0),
+        ((1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)),
+        (0.3, 0.1),
+        (False, False),
+    )
+    fwd = TaskEvaluation("f", eq, (0.0,), ((0.0, 1.0, 0.0, 1.0),), (2.0,), (False,))
+    empty = TaskEvaluation("e", eq, (), (), (), ())
+    for evs in ([zero], [zero, fwd], [fwd, pair, zero], [empty, fwd], [empty, zero, fwd, pair]):
+        res = kernel.merge(evs, limits, 16, 1e-6)
+        assert res is not None
+        assert _fields(res) == _fields(_python_path_merger().merge_evaluated(evs, limits))
+    row3: Any = (1.0, 0.0, 0.0)
+    short = [TaskEvaluation("s", eq, (0.0,), (row3,), (1.0,), (False,))]
+    assert kernel.merge(short, limits, 16, 1e-6) is None
+    p, tasks = crossed_state()
+    evs = evaluate_tasks(tasks, p)
+    assert kernel.merge(evs, limits, 16, 1e-6) is None  # the guard's state: dependent active rows
+    assert _fields(HQPMerger().merge_evaluated(evs, limits)) == _fields(
+        _python_path_merger().merge_evaluated(evs, limits)
+    )
+    assert DaqpHierarchicalSolver(fused=False).fused is None
+    assert DaqpHierarchicalSolver(guard=False).fused is None
+
+
+def test_compiled_row_grouping_keeps_the_rows_the_loop_keeps() -> None:
+    """The sequential solver's fixed-row reduction groups rows by the bytes of their rounded
+    entries and keeps the tightest of each group (the earliest on a tie); the compiled
+    grouping returns the rows the dictionary loop returns, on rows with duplicates, signed
+    zeros and ties."""
+    from hqp_caging.control.hqp._lex_kernel import tightest_of_groups
+
+    rng = np.random.default_rng(8)
+    for trial in range(200):
+        n, nz = int(rng.integers(1, 40)), int(rng.integers(1, 5))
+        base = rng.normal(size=(max(1, n // 3), nz))
+        keys = np.round(base[rng.integers(0, base.shape[0], n)], 10)
+        keys[rng.random(n) < 0.1] = -0.0
+        keys = keys + 0.0
+        hs = rng.integers(0, 4, n).astype(float) if trial % 2 else rng.random(n)
+        raw, width = keys.tobytes(), 8 * nz
+        best: dict[bytes, int] = {}
+        for i in range(n):
+            k = raw[i * width : (i + 1) * width]
+            j = best.get(k)
+            if j is None or hs[i] < hs[j]:
+                best[k] = i
+        got = tightest_of_groups(keys.view(np.int64), hs).tolist()
+        assert got == sorted(best.values())
+
+
+def test_fused_merge_grows_its_buffers_for_large_stacks() -> None:
+    """A stack larger than the kernel's first buffers (many tasks, a fine polygon) is
+    answered by the kernel after its buffers grow, as the Python path answers it, and a small
+    stack after it still is."""
+    rng = np.random.default_rng(12)
+    fused = HQPMerger(polygon_sides=64)
+    kernel = fused._fused
+    assert kernel is not None
+    python = _python_path_merger(polygon_sides=64)
+    for n_tasks in (80, 3, 150, 2):
+        # One equality task, then set-based rows with bounds far from the answer.
+        goal_row = (1.0, 0.5, 1.0, -0.5)
+        evs = [TaskEvaluation("goal", TaskKind.EQUALITY, (0.0,), (goal_row,), (0.4,), (False,))]
+        for t in range(n_tasks):
+            m = 1 + t % 3
+            rows: Any = tuple(tuple(rng.normal(size=4).tolist()) for _ in range(m))
+            kind = TaskKind.UPPER if t % 2 else TaskKind.LOWER
+            tgt = (50.0 if t % 2 else -50.0,) * m
+            evs.append(TaskEvaluation(f"t{t}", kind, tgt, rows, tgt, (False,) * m))
+        limits = VelocityLimits(backward_axis=0.4 * n_tasks, backward_tolerance=5.0)
+        res = kernel.merge(evs, limits, 64, 1e-6)
+        assert res is not None
+        assert _fields(res) == _fields(python.merge_evaluated(evs, limits))
+        assert _fields(fused.merge_evaluated(evs, limits)) == _fields(res)
+
+
+def test_without_numba_the_merger_keeps_the_python_path(monkeypatch: pytest.MonkeyPatch) -> None:
+    """When the kernel cannot be loaded (numba missing, the linker step failing), the backend
+    has no fused merge and the merger answers through the Python path, as before."""
+    from hqp_caging.control.hqp.backends.daqp_fused import FusedDaqpMerge
+
+    def fail() -> None:
+        raise ImportError("No module named 'numba'")
+
+    reference = HQPMerger()
+    assert reference._fused is not None
+    monkeypatch.setattr(FusedDaqpMerge, "_load", staticmethod(fail))
+    solver = DaqpHierarchicalSolver()
+    assert solver.fused is None
+    merger = HQPMerger()
+    assert merger._fused is None
+    for state in make_states(40, seed=4):
+        evs = evaluate_tasks(state.tasks, state.p)
+        assert _fields(merger.merge_evaluated(evs, state.limits)) == _fields(
+            reference.merge_evaluated(evs, state.limits)
+        )
