@@ -1,12 +1,15 @@
 """Regenerate the paper's Figures 8-11, and the same figures for the mission with the rope.
 
-The paper's field experiment ran without the rope (section VI): the built-in
-Echo Park Lake scenario with ``[rope] enabled = false`` reproduces it. The
-same scenario with the rope and the object (the default of ``hqp-caging
-run``) shows the full caging mission. For each setting and controller (NSB,
-HQP, same seed) the script writes ``paths.png``, ``barycenter_error.png``,
-``orientation_error.png``, ``distance.png`` and ``summary.json`` into
-``docs/figures/<paper|rope>/<controller>/`` and prints the key numbers.
+The paper's field experiment ran without the rope and with point guidance
+(section VI): the built-in Echo Park Lake scenario with ``[rope] enabled =
+false`` and ``[guidance] mode = "point"`` reproduces it (setting ``paper``).
+The same scenario with the rope and the object shows the full caging
+mission, with the paper's point guidance (``rope``) and with planned paths
+(``planned``, the default of ``hqp-caging run``). For each setting and
+controller (NSB, HQP, same seed) the script writes ``paths.png``,
+``barycenter_error.png``, ``orientation_error.png``, ``distance.png`` and
+``summary.json`` into ``docs/figures/<paper|rope|planned>/<controller>/``
+and prints the key numbers.
 
 Usage: ``python experiments/paper_figures.py [--seed S] [--out DIR]``
 """
@@ -27,8 +30,12 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=Path("docs/figures"))
     args = ap.parse_args()
-    base = default_scenario()
-    for setting, scn in (("paper", base.without_rope()), ("rope", base)):
+    planned = default_scenario()
+    point = planned.model_copy(
+        update={"guidance": planned.guidance.model_copy(update={"mode": "point"})}
+    )
+    settings = (("paper", point.without_rope()), ("rope", point), ("planned", planned))
+    for setting, scn in settings:
         for controller in ("nsb", "hqp"):
             res = run_mission(scn, controller=controller, seed=args.seed, progress=None)
             out = args.out / setting / controller

@@ -15,7 +15,7 @@ Velocities (``current``, ``wind``) are ``[east, north]`` in m/s.
 [goal]        x = 45.0, y = 60.0
 [environment] current = [0.05, 0.02]  wind = [1.5, -1.0]
 [controller]  kind = "hqp", solver = "daqp-hier"
-[guidance]    mode = "planned", turning_radius_m = 20.0   # optional; default "point"
+[guidance]    mode = "planned", turning_radius_m = 20.0   # optional; default "planned"
 [[obstacles]] x = 20.0, y = 55.0, radius_m = 3.0          # optional, any number
 [boundary]    vertices = [[-40, -20], [90, -20], [90, 120], [-40, 120]]   # optional
 ```
@@ -337,12 +337,13 @@ def _check_name(value: str) -> str:
 class GuidanceSection(_Model):
     """``[guidance]``: ``mode`` and the :class:`~hqp_caging.guidance.GuidanceConfig` fields.
 
-    ``mode = "point"`` (the default) aims the barycenter at points (the
-    target, the goal); ``"planned"`` follows planned flyable paths. The other
-    keys of the table are the planner's and follower's parameters.
+    ``mode = "planned"`` (the default) follows planned flyable paths;
+    ``"point"`` aims the barycenter at points (the target, the goal: the
+    paper's guidance, as published). The other keys of the table are the
+    planner's and follower's parameters.
     """
 
-    mode: GuidanceMode = "point"
+    mode: GuidanceMode = "planned"
     params: GuidanceConfig = GuidanceConfig()
 
     @model_validator(mode="before")
@@ -351,7 +352,7 @@ class GuidanceSection(_Model):
         """The table's keys other than ``mode`` are the parameters."""
         if isinstance(data, dict) and "params" not in data:
             rest = {k: v for k, v in data.items() if k != "mode"}
-            return {"mode": data.get("mode", "point"), "params": rest}
+            return {"mode": data.get("mode", "planned"), "params": rest}
         return data
 
 
@@ -910,11 +911,16 @@ def _check_guidance(scn: Scenario) -> None:
                 raise ConfigError("boundary.vertices", scn.boundary, f"does not contain the {what}")
     p = np.array([*scn.local(scn.port), *scn.local(scn.starboard)], dtype=float)
     target, goal = scn.local(scn.target), scn.local(scn.goal)
+    start = formation_pose(p)
     try:
-        approach = plan_approach(g, formation_pose(p), target, goal)
+        h = plan_approach(g, start, target, goal).approach_heading
     except GuidanceError as exc:
-        raise ConfigError("target", target, f"no flyable approach path: {exc.reason}") from None
-    h = approach.approach_heading
+        # refused only when the object is cut off from the start; otherwise
+        # (an object inside the formation's clearance of the start, say) the
+        # mission flies the phase's point guidance until a plan succeeds
+        if not connected(start.point, target, g.obstacles, g.boundary, g.config.clearance_m):
+            raise ConfigError("target", target, f"no flyable approach path: {exc.reason}") from None
+        h = math.atan2(target[1] - start.y, target[0] - start.x)
     past = scn.supervisor.overtake_past_m
     depth = SupervisorTuning().steer_depth_rope_fraction * scn.rope.length_m
     depth = depth if scn.rope.enabled else 0.0

@@ -57,13 +57,15 @@ def write(tmp_path: Path, text: str) -> Path:
     return path
 
 
-def test_default_guidance_is_point_without_obstacles() -> None:
-    """The default scenario keeps point guidance: no obstacles, no boundary."""
+def test_default_guidance_is_planned_and_point_is_one_switch(tmp_path: Path) -> None:
+    """The default scenario flies planned paths; mode = "point" is the paper's."""
     scn = default_scenario()
-    assert scn.guidance.mode == "point"
+    assert scn.guidance.mode == "planned"
     assert scn.obstacles == ()
     assert scn.boundary is None
-    assert not build_supervisor(scn, "port").setup.guidance.planned
+    assert build_supervisor(scn, "port").setup.guidance.planned
+    point = load_scenario(write(tmp_path, '[guidance]\nmode = "point"\n'))
+    assert not build_supervisor(point, "port").setup.guidance.planned
 
 
 def test_guidance_table_sets_the_mode_and_parameters(tmp_path: Path) -> None:
@@ -174,6 +176,7 @@ def test_point_guidance_with_obstacles_warns_and_keeps_the_obstacle_tasks() -> N
         {"x": 5.0, "y": 14.0, "radius_m": 1.5},
     ]
     data["mission"] = {"duration_s": 40.0}
+    data["guidance"] = {"mode": "point"}
     scn = parse_scenario(data)
     assert scn.guidance.mode == "point"
     assert "guidance.mode" in [w.field for w in scenario_warnings(scn)]

@@ -108,6 +108,7 @@ def test_mission_log_fed_a_second_at_a_time_equals_the_one_shot_log(tmp_path: Pa
     log.feed(
         {n: a for n, a in res.truth.items() if n in _FED}, [res.ticks], [res.transitions], True
     )
+    log.plans(res.plans)  # as the runner does at the end
     log.close()
     once, _ = read_mcap(tmp_path / "once.mcap")
     fed, _ = read_mcap(tmp_path / "fed.mcap")

@@ -51,6 +51,14 @@ def run(request: pytest.FixtureRequest) -> MissionResult:
     return run_mission(default_scenario(), controller=request.param, seed=0, progress=None)
 
 
+@pytest.fixture(scope="module", params=["hqp", "nsb"])
+def point_run(request: pytest.FixtureRequest) -> MissionResult:
+    """The default mission with the paper's point guidance."""
+    scn = default_scenario()
+    scn = scn.model_copy(update={"guidance": scn.guidance.model_copy(update={"mode": "point"})})
+    return run_mission(scn, controller=request.param, seed=0, progress=None)
+
+
 def test_default_mission_succeeds(run: MissionResult) -> None:
     """Both controllers capture and deliver on the Echo Park Lake scenario, no crossing."""
     s = run.summary
@@ -63,9 +71,11 @@ def test_default_mission_succeeds(run: MissionResult) -> None:
     assert phases == ["APPROACH", "OVERTAKE", "TRANSPORT", "RELEASE", "DONE"]
 
 
-def test_paper_pattern_in_the_time_series(run: MissionResult) -> None:
-    """Orientation error settles well before the barycenter error; the barycenter error
-    steps up at the OVERTAKE and TRANSPORT switches; the distance stays within 8-20 m."""
+def test_paper_pattern_in_the_time_series(point_run: MissionResult) -> None:
+    """Point guidance (the paper's): orientation error settles well before the barycenter
+    error; the barycenter error steps up at the OVERTAKE and TRANSPORT switches; the distance
+    stays within 8-20 m."""
+    run = point_run
     ser = mission_series(run)
     t = ser["t"]
     tr = {r.state: r.t for r in run.transitions if r.vessel == "port"}
