@@ -20,8 +20,24 @@ from tests.scenario_text import scenario_toml
 pytest.importorskip("pymavlink")
 
 
+#: Rejections that depend on the pacing, not on the datagrams: at a speed-up of
+#: K a node busy for t seconds of wall time holds its peer's datagrams K t
+#: seconds of mission time, so a rare one reads as stale (counted, rejected).
+TIMING_REJECTS = ("stale", "future")
+
+
 def _all_zero(counts: dict[str, int]) -> bool:
     return all(v == 0 for v in counts.values())
+
+
+def _link_clean(link: dict[str, object]) -> bool:
+    """No datagram rejected for what it held; at most 1 % rejected for its timing."""
+    rejected = link["rejected"]
+    accepted = link["accepted"]
+    assert isinstance(rejected, dict) and isinstance(accepted, int)
+    integrity = {k: v for k, v in rejected.items() if k not in TIMING_REJECTS}
+    timing = sum(rejected.get(k, 0) for k in TIMING_REJECTS)
+    return _all_zero(integrity) and timing <= 0.01 * accepted
 
 
 #: The built-in scenario, with the run capped at 250 s (a normal run takes 110-280 s).
@@ -59,7 +75,7 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
     assert r["network"] == "UDP on 127.0.0.1 only"
     for role in ("port", "starboard"):
         node = r["nodes"][role]
-        assert node["link"]["accepted"] > 100 and _all_zero(node["link"]["rejected"])
+        assert node["link"]["accepted"] > 100 and _link_clean(node["link"])
         assert node["safety"] is None
         assert node["health"]["rejected"] == 0  # every MAVLink message was validly signed
         assert r["mavlink"][role]["address"][0] == "127.0.0.1"
