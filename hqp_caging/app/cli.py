@@ -167,8 +167,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(
         f"success={s.success} captured={s.captured} delivered={s.delivered} "
         f"crossed={s.crossed} duration={s.duration_s:.0f} s "
-        f"goal distance={s.final_goal_distance_m:.2f} m ({s.stop_reason})"
+        f"barycenter goal distance={s.final_goal_distance_m:.2f} m ({s.stop_reason})"
     )
+    if s.object is not None:
+        print(
+            f"object: {s.object.object_goal_distance_m:.2f} m from the goal at release, "
+            f"{s.object.object_final_goal_distance_m:.2f} m at the end"
+        )
     print(
         f"made good: approach {s.approach_made_good_mps:.2f} m/s, "
         f"transport {s.transport_made_good_mps:.2f} m/s"
