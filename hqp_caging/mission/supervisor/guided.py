@@ -221,12 +221,27 @@ def _plan_direct_leg(
     dx, dy = goal[0] - start.x, goal[1] - start.y
     if math.hypot(dx, dy) < SHARED_POSITION_M:
         raise GuidanceError((start.x, start.y, start.heading), goal, "the goal is at the start")
-    h = math.atan2(dy, dx)
+    return _plan_on_heading(g, start, goal, math.atan2(dy, dx), depth_m, leg_m)
+
+
+def _plan_on_heading(
+    g: GuidanceSetup,
+    start: Pose,
+    goal: tuple[float, float],
+    heading: float,
+    depth_m: float,
+    leg_m: float,
+) -> PlannedPath:
+    """The transport path with a ``leg_m`` [m] final leg on ``heading`` [rad].
+
+    It ends ``depth_m`` [m] past ``goal``: where the barycenter is when the
+    object trailing it is at the goal.
+    """
     return plan_with(
         g.config,
         start,
-        barycenter_goal(goal, h, depth_m),
-        h,
+        barycenter_goal(goal, heading, depth_m),
+        heading,
         g.obstacles,
         g.boundary,
         final_leg_m=leg_m,
@@ -259,15 +274,7 @@ def _plan_transport_leg(
     if abs(wrap_angle(h - heading)) < 1e-9 or depth_m <= 0.0:
         return best
     try:  # the object trails along the chosen leg: end the path that far past the goal
-        return plan_with(
-            g.config,
-            start,
-            barycenter_goal(goal, h, depth_m),
-            h,
-            g.obstacles,
-            g.boundary,
-            final_leg_m=leg_m,
-        )
+        return _plan_on_heading(g, start, goal, h, depth_m, leg_m)
     except GuidanceError:
         return best
 
