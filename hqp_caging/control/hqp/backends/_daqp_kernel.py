@@ -318,17 +318,13 @@ def fused_merge(
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _extend_basis(
-    fws: np.ndarray, q: int, nb: int, r0: float, r1: float, r2: float, r3: float
-) -> bool:  # pragma: no cover - compiled
-    """Add a row to the ``nb`` orthonormal rows at ``fws[q:]``; True if it adds nothing.
+def _project_out(
+    fws: np.ndarray, q: int, nb: int, w0: float, w1: float, w2: float, w3: float
+) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
+    """``w`` minus its components along the ``nb`` orthonormal rows at ``fws[q:]``.
 
-    The arithmetic of :func:`~hqp_caging.control.linalg.extend_basis`.
+    One classical Gram-Schmidt pass, one row after the other.
     """
-    scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
-    if scale2 == 0.0:
-        return True
-    w0, w1, w2, w3 = r0, r1, r2, r3
     for b in range(nb):
         qb = q + 4 * b
         q0 = fws[qb]
@@ -340,19 +336,24 @@ def _extend_basis(
         w1 -= c * q1
         w2 -= c * q2
         w3 -= c * q3
+    return w0, w1, w2, w3
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _extend_basis(
+    fws: np.ndarray, q: int, nb: int, r0: float, r1: float, r2: float, r3: float
+) -> bool:  # pragma: no cover - compiled
+    """Add a row to the ``nb`` orthonormal rows at ``fws[q:]``; True if it adds nothing.
+
+    The arithmetic of :func:`~hqp_caging.control.linalg.extend_basis`.
+    """
+    scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
+    if scale2 == 0.0:
+        return True
+    w0, w1, w2, w3 = _project_out(fws, q, nb, r0, r1, r2, r3)
     nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
     if nrm2 < 0.5 * scale2:  # cancellation: project again
-        for b in range(nb):
-            qb = q + 4 * b
-            q0 = fws[qb]
-            q1 = fws[qb + 1]
-            q2 = fws[qb + 2]
-            q3 = fws[qb + 3]
-            c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
-            w0 -= c * q0
-            w1 -= c * q1
-            w2 -= c * q2
-            w3 -= c * q3
+        w0, w1, w2, w3 = _project_out(fws, q, nb, w0, w1, w2, w3)
         nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
     nrm = math.sqrt(nrm2)
     s = math.sqrt(scale2)
