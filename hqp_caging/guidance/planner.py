@@ -754,6 +754,33 @@ def plan_with(
 START_RELIEF = (0.75, 0.5, 0.25, 0.0)
 
 
+def _plan_heading(
+    config: GuidanceConfig,
+    start: Pose,
+    goal: tuple[float, float],
+    obstacles: Sequence[Circle],
+    boundary: Boundary | None,
+    final_leg_m: float | None,
+    keep_clear_before_leg: Sequence[Circle],
+    start_clearance_m: float | None,
+    heading: float,
+    search_limit_m: float,
+) -> PlannedPath:
+    """:func:`plan_with` on ``heading`` [rad], searching paths up to ``search_limit_m`` [m]."""
+    return plan_with(
+        config,
+        start,
+        goal,
+        heading,
+        obstacles,
+        boundary,
+        final_leg_m=final_leg_m,
+        keep_clear_before_leg=keep_clear_before_leg,
+        start_clearance_m=start_clearance_m,
+        search_limit_m=search_limit_m,
+    )
+
+
 def plan_best(
     config: GuidanceConfig,
     start: Pose,
@@ -806,20 +833,20 @@ def plan_best(
         found: list[PlannedPath | None] = [None] * len(cands)
         errors: list[GuidanceError | None] = [None] * len(cands)
         final = [False] * len(cands)  # the start or the final leg is blocked
+        plan_at = functools.partial(
+            _plan_heading,
+            config,
+            start,
+            goal,
+            obstacles,
+            boundary,
+            final_leg_m,
+            keep_clear_before_leg,
+            start_clearance,
+        )
         for i, heading in enumerate(cands):
             try:
-                found[i] = plan_with(
-                    config,
-                    start,
-                    goal,
-                    heading,
-                    obstacles,
-                    boundary,
-                    final_leg_m=final_leg_m,
-                    keep_clear_before_leg=keep_clear_before_leg,
-                    start_clearance_m=start_clearance,
-                    search_limit_m=0.0,
-                )
+                found[i] = plan_at(heading, 0.0)
             except GuidanceError as exc:
                 errors[i] = exc
                 final[i] = not exc.reason.startswith("no direct path")
@@ -832,18 +859,7 @@ def plan_best(
             if found[i] is not None or final[i] or chord + w * devs[i] >= best:
                 continue
             try:
-                planned = plan_with(
-                    config,
-                    start,
-                    goal,
-                    heading,
-                    obstacles,
-                    boundary,
-                    final_leg_m=final_leg_m,
-                    keep_clear_before_leg=keep_clear_before_leg,
-                    start_clearance_m=start_clearance,
-                    search_limit_m=best - w * devs[i],
-                )
+                planned = plan_at(heading, best - w * devs[i])
                 found[i] = planned
                 costs[i] = planned.path.length + w * devs[i]
                 errors[i] = None
