@@ -412,14 +412,19 @@ class Path:
         """Points every at most ``step`` [m] along the path, shape (n, 2) [m].
 
         Segment ends are included, so the polyline through the points has
-        vertices on every junction (for plotting and clearance checks).
+        vertices on every junction (for plotting and clearance checks); each
+        junction appears once (a segment's first point is the previous one's
+        last), and zero-length segments add no point.
         """
         if not (math.isfinite(step) and step > 0.0):
             raise StateError("sample.step", step, "must be finite and > 0")
         parts: list[FloatArray] = []
         for seg in self.segments:
+            if parts and seg.length == 0.0:
+                continue
             n = max(1, math.ceil(seg.length / step))
-            parts.append(seg.points(np.linspace(0.0, seg.length, n + 1)))
+            pts = seg.points(np.linspace(0.0, seg.length, n + 1))
+            parts.append(pts[1:] if parts else pts)
         return np.vstack(parts)
 
     def then(self, other: Path) -> Path:

@@ -154,7 +154,14 @@ def test_sampling_spacing_and_junctions(path: Path, step: float) -> None:
     assert pts.shape[1] == 2
     assert pts[0] == pytest.approx(path.start.point)
     assert pts[-1] == pytest.approx(path.end.point)
-    assert float(np.max(np.hypot(*np.diff(pts, axis=0).T))) <= step + 1e-9
+    gaps = np.hypot(*np.diff(pts, axis=0).T)
+    assert float(np.max(gaps)) <= step + 1e-9
+    # every junction once: no two consecutive points coincide
+    assert float(np.min(gaps)) > 0.0
+    for seg in path.segments:
+        if seg.length > 0.0:
+            ends = np.hypot(pts[:, 0] - seg.end.x, pts[:, 1] - seg.end.y)
+            assert float(np.min(ends)) < 1e-9
 
 
 def test_window_on_an_arc_of_several_laps_finds_the_right_lap() -> None:
