@@ -37,7 +37,7 @@ leading out of the fence -> refused. Commands to the autopilot in the loop
 do not wait for their acknowledgement (a missing one is an event).
 
 Outputs in ``--out``: written as the mission runs, ``node.jsonl`` (events,
-ticks, transitions, tracks, one JSON line each, flushed as written) and
+ticks, transitions, tracks, planned paths, one JSON line each, flushed as written) and
 ``log.mcap`` (:class:`hqp_caging.app.mcaplog.MissionLog`, on disk at least every
 second), so a killed node leaves its records up to its last second; at the
 end ``summary.json``, ``timeseries.csv`` and the four figures as
@@ -74,7 +74,7 @@ from boats.safety import CommandGate, SafetyEvent, SafetyMonitor
 from hqp_caging.app.builders import HOLD_ABORT_S, build_merger, build_supervisor, lowlevel_config
 from hqp_caging.app.logio import LineLog, write_json_atomic
 from hqp_caging.app.mcaplog import MissionLog
-from hqp_caging.app.results import MissionResult, summarize
+from hqp_caging.app.results import MissionResult, replan_rows, summarize
 from hqp_caging.app.scenario import Scenario
 from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.interfaces.actuation import STOP
@@ -83,7 +83,7 @@ from hqp_caging.interfaces.hull import qboat_params
 from hqp_caging.interfaces.peer import PeerMessage
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.agent import Agent
-from hqp_caging.mission.records import Transition
+from hqp_caging.mission.records import PathRecord, Transition
 from hqp_caging.mission.tracking import TargetTracker
 
 __all__ = ["DONE_LINGER_S", "Node", "NodeResult", "write_node_outputs"]
@@ -175,7 +175,7 @@ class Node:
         self.out = out
         self._lines: LineLog | None = None
         self._mcap: MissionLog | None = None
-        self._cursors = {"ticks": 0, "own": 0, "peer": 0, "transitions": 0}
+        self._cursors = {"ticks": 0, "own": 0, "peer": 0, "transitions": 0, "plans": 0}
         #: (node time [s], period [s]) of each run of the control-rate layer after the first.
         self.periods: list[tuple[float, float]] = []
         self._last_rec = math.nan
@@ -432,6 +432,8 @@ class Node:
             self._peer_stop()
             self._command_events()
             event = self.safety.check(t, self.driver.health(), self._est)
+            if event is None and arming:
+                event = self._autopilot_took_over(t)
             if event is None and arming and t - t0 >= sc.peer_wait_s and not self._peer_heard():
                 event = SafetyEvent(
                     t, "peer never heard", f"no message from the peer in {sc.peer_wait_s:g} s"
@@ -453,6 +455,23 @@ class Node:
             reason = self._finished(t, t0, mc.duration_s)
             if reason:
                 return reason
+
+    def _autopilot_took_over(self, t: float) -> SafetyEvent | None:
+        """A safety event when the autopilot left the mode the node armed it in, or disarmed.
+
+        Nothing the node does changes the mode once the loop runs (its own stop
+        comes after the event), so another mode is the autopilot's own
+        decision (a failsafe: GCS heartbeat, battery, fence) or a pilot's
+        switch; the node does not fight it, it stops the mission and says why.
+        """
+        if self._stopped:
+            return None
+        st = self.driver.state()
+        want = self.mode.autopilot_mode
+        if st.armed and st.mode == want:
+            return None
+        why = f"mode {st.mode}" if st.mode != want else "disarmed"
+        return SafetyEvent(t, "autopilot took over", f"{why}, not commanded by the node")
 
     def _peer_heard(self) -> bool:
         st = self.link.stats
@@ -508,10 +527,20 @@ class Node:
             for tr in transitions[cur["transitions"] :]:
                 lines.write({"type": "transition", **tr.as_dict()})
             cur["transitions"] = len(transitions)
+        plans = self._plans()[cur["plans"] :]
+        cur["plans"] += len(plans)
+        if lines is not None:
+            for plan in plans:
+                lines.write({"type": "plan", **plan.as_dict()})
         if self._mcap is not None:
             other = "starboard" if self.role == "port" else "port"
             truth = {self.role: self.own_track, other: self.peer_track}
             self._mcap.feed(truth, [agent.ticks], [self._transitions()], final=final)
+            self._mcap.plans([(self.role, plan) for plan in plans])
+
+    def _plans(self) -> list[PathRecord]:
+        """Every path this node's planned guidance made (and every plan that failed)."""
+        return self.agent.supervisor.state.guided.records
 
     def _transitions(self) -> list[Transition]:
         return self.agent.transitions()
@@ -708,6 +737,7 @@ class Node:
             "events": self.events,
             "transitions": [tr.as_dict() for tr in transitions],
             "ticks": [row.as_dict() for row in agent.ticks],
+            "plans": [r.as_dict() for r in self._plans()],
             "tick_us": agent.tick_us,
             "own_track": self.own_track,
             "peer_track": self.peer_track,
@@ -744,7 +774,12 @@ class Node:
             log.exception("%s: cannot summarize the run", self.role)
             return None
         summary.node = node_info
-        return MissionResult(self.scenario, summary, self.agent.ticks, truth, transitions)
+        plans = [(self.role, r) for r in self._plans()]
+        if self.scenario.guidance.mode == "planned":
+            summary.replans = replan_rows(plans)
+        return MissionResult(
+            self.scenario, summary, self.agent.ticks, truth, transitions, plans=plans
+        )
 
 
 def _body(vx: float, vy: float, psi: float) -> tuple[float, float]:

@@ -42,7 +42,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, TextIO
 
@@ -53,7 +53,7 @@ from hqp_caging.app.logio import read_lines
 from hqp_caging.app.outdir import StagedOutput
 from hqp_caging.app.scenario import Scenario, default_scenario, load_scenario
 from hqp_caging.errors import ConfigError
-from hqp_caging.mission.records import TickRow, Transition
+from hqp_caging.mission.records import PathRecord, TickRow, Transition
 
 if TYPE_CHECKING:
     from hqp_caging.app.results import MissionResult, MissionSummary
@@ -522,22 +522,32 @@ def _rehearse(
     return RehearsalResult(result.summary, result, files, exit_codes)
 
 
-def _streamed_records(path: Path, unix0: float) -> tuple[list[TickRow], list[Transition]]:
-    """Ticks and transitions a killed node left in ``node.jsonl``, on the simulator's time axis."""
+@dataclass
+class _Streamed:
+    """What a killed node left in ``node.jsonl``, on the simulator's time axis."""
+
+    ticks: list[TickRow] = field(default_factory=list)
+    transitions: list[Transition] = field(default_factory=list)
+    plans: list[PathRecord] = field(default_factory=list)
+
+
+def _streamed_records(path: Path, unix0: float) -> _Streamed:
+    """What a killed node left in ``node.jsonl`` (ticks, transitions, plans), shifted."""
+    out = _Streamed()
     if not path.exists():
-        return [], []
+        return out
     shift = math.nan
-    ticks: list[TickRow] = []
-    transitions: list[Transition] = []
     for rec in read_lines(path):
         kind = rec.pop("type", None)
         if kind == "epoch":
             shift = float(rec["epoch_unix"]) - unix0
         elif kind == "tick" and math.isfinite(shift):
-            ticks.append(TickRow.from_dict(rec).shifted(shift))  # null: non-finite
+            out.ticks.append(TickRow.from_dict(rec).shifted(shift))  # null: non-finite
         elif kind == "transition" and math.isfinite(shift):
-            transitions.append(Transition.from_dict(rec).shifted(shift))
-    return ticks, transitions
+            out.transitions.append(Transition.from_dict(rec).shifted(shift))
+        elif kind == "plan" and math.isfinite(shift):
+            out.plans.append(PathRecord.from_dict(rec).shifted(shift))
+    return out
 
 
 def _merge(
@@ -554,7 +564,7 @@ def _merge(
     command: str,
 ) -> MissionResult:
     from boats.vehicle_sim import load_records
-    from hqp_caging.app.results import MissionResult, summarize
+    from hqp_caging.app.results import MissionResult, replan_rows, summarize
     from hqp_caging.app.runner import object_outcome
 
     try:
@@ -573,6 +583,7 @@ def _merge(
     records: dict[str, _NodeRecord] = {}
     transitions: list[Transition] = []
     ticks: list[TickRow] = []
+    plans: list[tuple[str, PathRecord]] = []
     reasons: dict[str, str] = {}
     t_end = 0.0
     nodes: dict[str, Any] = {}
@@ -586,9 +597,11 @@ def _merge(
                 if role in killed
                 else ("no node record")
             )
-            rows, trs = _streamed_records(out / role / "node.jsonl", unix0)
+            streamed = _streamed_records(out / role / "node.jsonl", unix0)
+            rows = streamed.ticks
             ticks.extend(rows)
-            transitions.extend(trs)
+            transitions.extend(streamed.transitions)
+            plans.extend((role, r) for r in streamed.plans)
             records[role] = _NodeRecord(rows, [])
             t_end = max(t_end, killed.get(role, 0.0))
             nodes[role] = {
@@ -601,6 +614,7 @@ def _merge(
         rows = [TickRow.from_dict(r).shifted(shift) for r in rec["ticks"]]
         ticks.extend(rows)
         transitions.extend(Transition.from_dict(tr).shifted(shift) for tr in rec["transitions"])
+        plans.extend((role, PathRecord.from_dict(r).shifted(shift)) for r in rec.get("plans", []))
         records[role] = _NodeRecord(rows, [float(x) for x in rec["tick_us"]])
         reasons[role] = str(rec["stop_reason"])
         t_end = max(t_end, float(rec["t_end"]) + shift)
@@ -619,6 +633,7 @@ def _merge(
         }
     ticks.sort(key=lambda r: (r.t, r.vessel))
     transitions.sort(key=lambda r: (r.t, r.vessel))
+    plans.sort(key=lambda vr: (vr[1].t, vr[0]))
     if t_end <= 0.0:
         t_end = float(vinfo.get("t_end", 0.0))
     for name, arr in truth.items():
@@ -683,4 +698,6 @@ def _merge(
         "vehicle_events": vinfo.get("events", []),
         "mavlink": vinfo.get("endpoints", {}),
     }
-    return MissionResult(scenario, summary, ticks, truth, transitions)
+    if scenario.guidance.mode == "planned":
+        summary.replans = replan_rows(plans)
+    return MissionResult(scenario, summary, ticks, truth, transitions, plans=plans)

@@ -18,7 +18,7 @@ from typing import Any
 from hqp_caging.errors import StateError
 from hqp_caging.interfaces.phase import Phase
 
-__all__ = ["TICK_COLUMNS", "TickRow", "Transition"]
+__all__ = ["TICK_COLUMNS", "PathRecord", "TickRow", "Transition"]
 
 
 def _field(record: Mapping[str, Any], name: str, kind: type) -> Any:
@@ -161,3 +161,101 @@ class Transition:
         if state not in Phase.__members__:
             raise StateError("state", state, f"must be one of {sorted(Phase.__members__)}")
         return cls(t, _field(record, "vessel", str), state, _field(record, "reason", str))
+
+
+@dataclass(frozen=True)
+class PathRecord:
+    """One planned path, as it was planned (planned guidance).
+
+    Attributes:
+        t: when it was planned [s].
+        phase: the phase it serves (APPROACH, which OVERTAKE follows on, or TRANSPORT).
+        attempt: the capture attempt.
+        reason: why it was planned (entering the phase, or the re-plan's reason).
+        replan: planned within a phase (not on entering it or a new attempt).
+        start: the formation's pose it starts from (x [m], y [m], sigma_o [rad]);
+            NaN for a plan that failed.
+        goal: where it ends [m] (NaN: failed).
+        heading: its final leg's heading [rad] (NaN: failed).
+        length: its length [m] (0: failed).
+        points: the path sampled every metre or so [m] (plots and logs; empty: failed).
+    """
+
+    t: float
+    phase: Phase
+    attempt: int
+    reason: str
+    replan: bool
+    start: tuple[float, float, float]
+    goal: tuple[float, float]
+    heading: float
+    length: float
+    points: tuple[tuple[float, float], ...]
+
+    def as_dict(self) -> dict[str, Any]:
+        """The record as JSON-ready values (the phase by name, tuples as lists)."""
+        return {
+            "t": self.t,
+            "phase": self.phase.name,
+            "attempt": self.attempt,
+            "reason": self.reason,
+            "replan": self.replan,
+            "start": list(self.start),
+            "goal": list(self.goal),
+            "heading": self.heading,
+            "length": self.length,
+            "points": [list(p) for p in self.points],
+        }
+
+    def shifted(self, dt: float) -> PathRecord:
+        """The same record ``dt`` [s] later (another clock's time axis)."""
+        return dataclasses.replace(self, t=self.t + dt)
+
+    @classmethod
+    def from_dict(cls, record: Mapping[str, Any]) -> PathRecord:
+        """A record read back from JSON (null for a non-finite float); other keys are ignored.
+
+        Raises:
+            StateError: naming the first missing or ill-typed field, or an
+                unknown phase name.
+        """
+        phase = _field(record, "phase", str)
+        if phase not in Phase.__members__:
+            raise StateError("phase", phase, f"must be one of {sorted(Phase.__members__)}")
+        attempt = record.get("attempt")
+        if isinstance(attempt, bool) or not isinstance(attempt, int) or attempt < 0:
+            raise StateError("attempt", attempt, "must be an integer >= 0")
+        start = _floats(record, "start", 3)
+        goal = _floats(record, "goal", 2)
+        raw = record.get("points")
+        if not isinstance(raw, list):
+            raise StateError("points", raw, "must be a list of [x, y] pairs")
+        points = tuple(_pair(p) for p in raw)
+        return cls(
+            t=_field(record, "t", float),
+            phase=Phase[phase],
+            attempt=attempt,
+            reason=_field(record, "reason", str),
+            replan=_field(record, "replan", bool),
+            start=(start[0], start[1], start[2]),
+            goal=(goal[0], goal[1]),
+            heading=_field(record, "heading", float),
+            length=_field(record, "length", float),
+            points=points,
+        )
+
+
+def _floats(record: Mapping[str, Any], name: str, n: int) -> list[float]:
+    value = record.get(name)
+    if not isinstance(value, list) or len(value) != n:
+        raise StateError(name, value, f"must be a list of {n} numbers")
+    return [_field({name: v}, name, float) for v in value]
+
+
+def _pair(p: object) -> tuple[float, float]:
+    if not isinstance(p, list) or len(p) != 2:
+        raise StateError("points", p, "must be a list of [x, y] pairs")
+    x, y = _floats({"points": p}, "points", 2)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise StateError("points", p, "must be finite")
+    return (x, y)

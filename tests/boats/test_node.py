@@ -70,6 +70,52 @@ def test_autopilot_link_loss_stops() -> None:
     assert result.stop_reason.startswith("safety stop: autopilot link lost")
 
 
+class _SilentCompanion(SimDriver):
+    """The companion's heartbeats stop reaching the autopilot after ``quiet_after`` [s]
+    (telemetry still flows): Rover's GCS failsafe switches to HOLD 5 s later."""
+
+    quiet_after = 6.0
+
+    def _heard(self) -> None:
+        if self._t() < self.quiet_after:
+            super()._heard()
+
+
+class _PilotSwitch(SimDriver):
+    """A pilot flips the mode switch to MANUAL at ``switch_at`` [s]."""
+
+    switch_at = 8.0
+
+    def _heard(self) -> None:
+        super()._heard()
+        if self._t() >= self.switch_at and self.vehicle.mode == "GUIDED":
+            self.vehicle.mode = "MANUAL"
+
+
+@pytest.mark.parametrize(
+    ("driver", "at", "why"),
+    [(_SilentCompanion, 6.0 + 5.0, "mode HOLD"), (_PilotSwitch, 8.0, "mode MANUAL")],
+)
+def test_autopilot_taking_over_is_a_safety_stop(
+    driver: type[SimDriver], at: float, why: str
+) -> None:
+    """A mode the node did not command (failsafe, pilot) ends the mission with the reason:
+    the node stops commanding instead of sending setpoints the autopilot ignores."""
+    fleet = VehicleFleet(default_scenario(), roles=("port",))
+    cfg = BoatConfig()
+    drv = driver(fleet, "port", CommandMode(cfg.driver.command), math.inf)
+    link = PeerLink(
+        "port", ("127.0.0.1", 0), ("127.0.0.1", free_udp_port()), KEY, fleet.scenario.geo_origin
+    )
+    result = Node("port", fleet.scenario, drv, link, cfg, controller="nsb").run()
+    assert result.status == 0
+    assert result.stop_reason.startswith("safety stop: autopilot took over"), result.stop_reason
+    assert why in result.stop_reason and "not commanded by the node" in result.stop_reason
+    stop = next(e for e in result.record["events"] if e["kind"] == "safety stop")
+    assert stop["t"] == pytest.approx(at, abs=0.5)
+    assert not fleet.vehicles["port"].armed  # the node's shutdown still disarms
+
+
 @pytest.mark.filterwarnings("ignore:No artists with labels")
 def test_two_nodes_leave_geofence(tmp_path: Path) -> None:
     """Two nodes (threads, one fleet, UDP link): leaving the fence stops; the peer learns why."""

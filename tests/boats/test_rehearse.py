@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from boats.rehearse import RehearsalOptions, parse_kill, rehearse
+from hqp_caging.app.logio import read_lines, read_mcap
 from hqp_caging.app.report import FIGURES
 from hqp_caging.errors import ConfigError
 from tests.scenario_text import scenario_toml
@@ -24,6 +25,13 @@ pytest.importorskip("pymavlink")
 #: K a node busy for t seconds of wall time holds its peer's datagrams K t
 #: seconds of mission time, so a rare one reads as stale (counted, rejected).
 TIMING_REJECTS = ("stale", "future")
+
+#: The rehearsals' speed-up. Every wall-clock stall of a node (a busy host, a
+#: plan) is SPEEDUP times longer in vehicle time, against vehicle-time bounds
+#: (the autopilot's 3 s guided and 5 s GCS timeouts, the 2 s link freshness):
+#: at 20x a shared two-core host stalled a node past the GCS failsafe; 10x is
+#: the speed-up the documented rehearsal runs use.
+SPEEDUP = 10.0
 
 
 def _all_zero(counts: dict[str, int]) -> bool:
@@ -58,7 +66,7 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
     for role in ("port", "starboard"):
         (tmp_path / "out" / role).mkdir(parents=True)
         (tmp_path / "out" / role / "node.json").write_text('{"stale": true}')
-    res = rehearse(scenario, tmp_path / "out", RehearsalOptions(speedup=20.0, timeout_s=240.0))
+    res = rehearse(scenario, tmp_path / "out", RehearsalOptions(speedup=SPEEDUP, timeout_s=240.0))
     s = res.summary
     assert res.exit_codes == {"vehicle_sim": 0, "port": 0, "starboard": 0}
     assert s.captured, s.stop_reason
@@ -81,7 +89,7 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
         assert r["mavlink"][role]["address"][0] == "127.0.0.1"
         assert r["mavlink"][role]["stats"].get("bad_signature", 0) == 0
     # paced, never ahead of the requested speed-up (how close it gets depends on the load)
-    assert 0.0 < r["achieved_speedup"] <= 20.0 * 1.05
+    assert 0.0 < r["achieved_speedup"] <= SPEEDUP * 1.05
     # rope and object in the vehicle simulator; the object's fixes reach both nodes
     assert "rope" in res.mission.truth and "rope_nodes" in res.mission.truth
     assert s.object is not None and s.object.max_rope_tension_n > 0.0
@@ -95,6 +103,17 @@ def test_rehearsal_runs_the_mission(tmp_path: Path) -> None:
     for role in ("port", "starboard"):  # each node logged like the simulator
         assert (tmp_path / "out" / role / "summary.json").exists()
         assert (tmp_path / "out" / role / "log.mcap").exists()
+    # planned guidance: each node's paths reach its own log and the merged result
+    assert s.replans is not None
+    planned = {(vessel, r.phase.name) for vessel, r in res.mission.plans if r.points}
+    assert {("port", "APPROACH"), ("starboard", "APPROACH")} <= planned
+    assert {("port", "TRANSPORT"), ("starboard", "TRANSPORT")} <= planned
+    for role in ("port", "starboard"):
+        msgs, _ = read_mcap(tmp_path / "out" / role / "log.mcap")
+        logged = [json.loads(m.data) for m in msgs if m.topic == "/guidance/plan"]
+        assert logged and {m["vessel"] for m in logged} == {role}
+        lines = read_lines(tmp_path / "out" / role / "node.jsonl")
+        assert len([r for r in lines if r["type"] == "plan"]) == len(logged)
 
 
 @pytest.mark.filterwarnings("ignore:No artists with labels")
@@ -103,7 +122,7 @@ def test_killed_node_makes_the_peer_hold_and_stop(tmp_path: Path) -> None:
     res = rehearse(
         None,
         tmp_path,
-        RehearsalOptions(speedup=20.0, kill=("starboard", 30.0), timeout_s=240.0),
+        RehearsalOptions(speedup=SPEEDUP, kill=("starboard", 30.0), timeout_s=240.0),
     )
     s = res.summary
     assert res.exit_codes["starboard"] == -9 and res.exit_codes["port"] == 0

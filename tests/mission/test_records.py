@@ -1,4 +1,4 @@
-"""Tick rows and transitions: typed records that survive a JSON round trip."""
+"""Tick rows, transitions and planned paths: typed records that survive a JSON round trip."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 from hqp_caging.errors import StateError
 from hqp_caging.interfaces.phase import Phase
-from hqp_caging.mission.records import TICK_COLUMNS, TickRow, Transition
+from hqp_caging.mission.records import TICK_COLUMNS, PathRecord, TickRow, Transition
 
 
 def _row(**kw: Any) -> TickRow:
@@ -82,3 +82,66 @@ def test_shifted_row_moves_only_time() -> None:
     row = _row(t=3.0, cmd_vx=0.7)
     moved = row.shifted(10.0)
     assert moved.t == 13.0 and moved.cmd_vx == 0.7 and row.t == 3.0
+
+
+def _plan(**kw: Any) -> PathRecord:
+    values: dict[str, Any] = {
+        "t": 81.9,
+        "phase": Phase.TRANSPORT,
+        "attempt": 0,
+        "reason": "entering TRANSPORT",
+        "replan": False,
+        "start": (14.0, 47.0, 0.35),
+        "goal": (43.1, 79.0),
+        "heading": 1.2,
+        "length": 61.5,
+        "points": ((14.0, 47.0), (14.9, 47.4), (43.1, 79.0)),
+    }
+    values.update(kw)
+    return PathRecord(**values)
+
+
+def test_path_record_round_trips_through_the_node_log() -> None:
+    """A node writes its plans with finite_json (NaN -> null) and the rehearsal reads them back."""
+    from hqp_caging.app.logio import finite_json
+
+    for rec in (
+        _plan(),
+        _plan(
+            replan=True,
+            reason="missed the goal; plan failed: no path",
+            start=(math.nan, math.nan, math.nan),
+            goal=(math.nan, math.nan),
+            heading=math.nan,
+            length=0.0,
+            points=(),
+        ),
+    ):
+        text = json.dumps({"type": "plan", **finite_json(rec.as_dict())}, allow_nan=False)
+        back = PathRecord.from_dict(json.loads(text))
+        assert back.phase is rec.phase and back.points == rec.points
+        assert back.as_dict().keys() == rec.as_dict().keys()
+        assert json.dumps(finite_json(back.as_dict())) == json.dumps(finite_json(rec.as_dict()))
+    shifted = _plan().shifted(2.5)
+    assert shifted.t == pytest.approx(84.4) and shifted.points == _plan().points
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"phase": "CIRCLING"}, "phase"),
+        ({"attempt": -1}, "attempt"),
+        ({"attempt": 1.5}, "attempt"),
+        ({"start": [1.0, 2.0]}, "start"),
+        ({"goal": "here"}, "goal"),
+        ({"points": [[1.0, 2.0], [3.0]]}, "points"),
+        ({"points": [[1.0, None]]}, "points"),
+        ({"replan": "yes"}, "replan"),
+        ({"length": None, "t": "soon"}, "t"),
+    ],
+)
+def test_ill_formed_path_record_is_named(change: dict[str, Any], field: str) -> None:
+    record = _plan().as_dict() | change
+    with pytest.raises(StateError) as info:
+        PathRecord.from_dict(record)
+    assert field in str(info.value)

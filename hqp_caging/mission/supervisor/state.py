@@ -14,6 +14,7 @@ from hqp_caging.guidance import (
 )
 from hqp_caging.interfaces.geometry import wrap_angle
 from hqp_caging.interfaces.phase import Phase
+from hqp_caging.mission.records import PathRecord
 
 __all__ = [
     "Evidence",
@@ -111,35 +112,6 @@ class TransportProgress:
         self.best_gap, self.best_gap_t = math.inf, t
         self.near_best = math.inf
         self.gap_window = []
-
-
-@dataclass(frozen=True)
-class PathRecord:
-    """One planned path, as it was planned.
-
-    Attributes:
-        t: when it was planned [s].
-        phase: the phase it serves (APPROACH, which OVERTAKE follows on, or TRANSPORT).
-        attempt: the capture attempt.
-        reason: why it was planned (entering the phase, or the re-plan's reason).
-        replan: planned within a phase (not on entering it or a new attempt).
-        start: the formation's pose it starts from (x [m], y [m], sigma_o [rad]).
-        goal: where it ends [m].
-        heading: its final leg's heading [rad].
-        length: its length [m].
-        points: the path sampled every metre or so [m] (plots and logs).
-    """
-
-    t: float
-    phase: Phase
-    attempt: int
-    reason: str
-    replan: bool
-    start: tuple[float, float, float]
-    goal: tuple[float, float]
-    heading: float
-    length: float
-    points: tuple[tuple[float, float], ...]
 
 
 @dataclass
