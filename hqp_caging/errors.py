@@ -17,6 +17,7 @@ __all__ = [
     "GuidanceError",
     "HqpCagingError",
     "OutputError",
+    "SearchBudgetError",
     "SolverError",
     "StateError",
     "UnknownBackendError",
@@ -184,3 +185,12 @@ class GuidanceError(HqpCagingError, RuntimeError):
             f"no path from ({start[0]:.1f}, {start[1]:.1f}, {start[2]:.2f} rad) "
             f"to ({goal[0]:.1f}, {goal[1]:.1f}): {reason}"
         )
+
+
+class SearchBudgetError(GuidanceError):
+    """The planner spent its search budget before it found a clear path.
+
+    Not a proof that no path exists (a :class:`GuidanceError` is): the
+    request was stopped to bound its work. The search graph's rows computed so
+    far are kept, so a later request among the same obstacles goes further.
+    """

@@ -71,8 +71,14 @@ from pydantic import (
 
 from hqp_caging.control.hqp.speed import SpeedBound, SpeedModel
 from hqp_caging.control.merger import DEFAULT_BACKEND
-from hqp_caging.errors import ConfigError, GuidanceError, UnknownBackendError
-from hqp_caging.guidance import Boundary, Circle, GuidanceConfig, formation_pose
+from hqp_caging.errors import ConfigError, GuidanceError, SearchBudgetError, UnknownBackendError
+from hqp_caging.guidance import (
+    Boundary,
+    Circle,
+    GuidanceConfig,
+    formation_pose,
+    search_budget_scope,
+)
 from hqp_caging.guidance import Pose as PathPose
 from hqp_caging.guidance.obstacles import connected
 from hqp_caging.guidance.planner import heading_candidates
@@ -912,8 +918,10 @@ def _check_guidance(scn: Scenario) -> None:
     p = np.array([*scn.local(scn.port), *scn.local(scn.starboard)], dtype=float)
     target, goal = scn.local(scn.target), scn.local(scn.goal)
     start = formation_pose(p)
+    budget = g.config.search_budget
     try:
-        h = plan_approach(g, start, target, goal).approach_heading
+        with search_budget_scope(budget):
+            h = plan_approach(g, start, target, goal).approach_heading
     except GuidanceError as exc:
         # refused only when the object is cut off from the start; otherwise
         # (an object inside the formation's clearance of the start, say) the
@@ -930,14 +938,15 @@ def _check_guidance(scn: Scenario) -> None:
             target[0] + past * math.cos(heading), target[1] + past * math.sin(heading), heading
         )
         try:
-            plan_transport(g, start, target, goal, depth)
+            with search_budget_scope(budget):
+                plan_transport(g, start, target, goal, depth)
         except GuidanceError as exc:
             return exc
         return None
 
     first = transport_from(h)
-    if first is None:
-        return
+    if first is None or isinstance(first, SearchBudgetError):
+        return  # a spent search budget proves nothing: the mission plans on
     # the transport starts wherever the capture leaves the formation: refuse the
     # goal only when no passage of the clearance joins it to the object, or no
     # heading the formation could leave the object on gives a transport path
@@ -949,7 +958,8 @@ def _check_guidance(scn: Scenario) -> None:
             "formation's clearance) joins it to the target",
         )
     for heading in heading_candidates(h, g.config.heading_step_rad, math.pi)[1:]:
-        if transport_from(heading) is None:
+        failed = transport_from(heading)
+        if failed is None or isinstance(failed, SearchBudgetError):
             return
     raise ConfigError(
         "goal", goal, f"goal unreachable from every heading at the target: {first.reason}"

@@ -49,6 +49,7 @@ from hqp_caging.guidance.planner import (
     plan,
     plan_best,
     plan_with,
+    search_budget_scope,
 )
 
 __all__ = [
@@ -83,5 +84,6 @@ __all__ = [
     "plan_best",
     "plan_with",
     "point_at",
+    "search_budget_scope",
     "shortest_dubins",
 ]

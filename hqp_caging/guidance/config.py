@@ -11,11 +11,27 @@ how the defaults were chosen.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from hqp_caging.errors import ConfigError, require_nonnegative, require_positive
 
-__all__ = ["GuidanceConfig"]
+__all__ = [
+    "MAX_LENGTH_M",
+    "MAX_VIA_ANGLES",
+    "MIN_CHECK_STEP_M",
+    "MIN_HEADING_STEP_RAD",
+    "GuidanceConfig",
+]
+
+
+#: Largest length parameter [m]: a few kilometres of local frame.
+MAX_LENGTH_M = 5000.0
+#: Finest clearance-check spacing [m].
+MIN_CHECK_STEP_M = 0.01
+#: Finest step between the approach headings tried [rad] (one degree).
+MIN_HEADING_STEP_RAD = math.pi / 180.0
+#: Most via-poses per ring around an obstacle.
+MAX_VIA_ANGLES = 72
 
 
 @dataclass(frozen=True)
@@ -82,6 +98,18 @@ class GuidanceConfig:
         heading_cost_m_per_rad: cost of deviating from the preferred approach
             heading, in metres of path per radian [m/rad]: the planner takes a
             heading that far off only if the path is that much shorter.
+        search_budget: the most work one planning request may do (all the
+            headings and legs of one plan), in checks of one pose pair's
+            Dubins words against one obstacle or boundary edge (plus a
+            set-up charge per batch); when it is spent the request fails
+            (:class:`~hqp_caging.errors.SearchBudgetError`) and the
+            supervisor keeps its current guidance and tries again later, the
+            search graph built so far kept. ``inf``: unbounded.
+
+    Every length is at most :data:`MAX_LENGTH_M`, ``check_step_m`` at least
+    :data:`MIN_CHECK_STEP_M`, ``heading_step_rad`` at least
+    :data:`MIN_HEADING_STEP_RAD` and ``via_angles`` at most
+    :data:`MAX_VIA_ANGLES`: the planner's work grows with each of them.
     """
 
     turning_radius_m: float = 20.0
@@ -113,6 +141,7 @@ class GuidanceConfig:
     heading_cost_m_per_rad: float = 40.0
     goal_heading_cost_m_per_rad: float = 10.0
     approach_heading_cost_m_per_rad: float = 20.0
+    search_budget: float = 150_000.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -149,9 +178,36 @@ class GuidanceConfig:
         ):
             require_nonnegative(f"guidance.{name}", getattr(self, name))
         if isinstance(self.via_angles, bool) or not (
-            isinstance(self.via_angles, int) and self.via_angles >= 4
+            isinstance(self.via_angles, int) and 4 <= self.via_angles <= MAX_VIA_ANGLES
         ):
-            raise ConfigError("guidance.via_angles", self.via_angles, "must be an integer >= 4")
+            raise ConfigError(
+                "guidance.via_angles",
+                self.via_angles,
+                f"must be an integer in [4, {MAX_VIA_ANGLES}]",
+            )
+        for f in fields(self):
+            if f.name.endswith("_m") and getattr(self, f.name) > MAX_LENGTH_M:
+                raise ConfigError(
+                    f"guidance.{f.name}", getattr(self, f.name), f"must be <= {MAX_LENGTH_M:g} m"
+                )
+        if self.check_step_m < MIN_CHECK_STEP_M:
+            raise ConfigError(
+                "guidance.check_step_m", self.check_step_m, f"must be >= {MIN_CHECK_STEP_M:g} m"
+            )
+        if self.heading_step_rad < MIN_HEADING_STEP_RAD:
+            raise ConfigError(
+                "guidance.heading_step_rad",
+                self.heading_step_rad,
+                f"must be >= {MIN_HEADING_STEP_RAD:.4f} rad (1 degree)",
+            )
+        if not (
+            isinstance(self.search_budget, (int, float))
+            and not isinstance(self.search_budget, bool)
+            and self.search_budget >= 1000.0
+        ):
+            raise ConfigError(
+                "guidance.search_budget", self.search_budget, "must be >= 1000 (inf: unbounded)"
+            )
         if not isinstance(self.reference_governor, bool):
             raise ConfigError(
                 "guidance.reference_governor", self.reference_governor, "must be true or false"

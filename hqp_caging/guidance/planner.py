@@ -36,14 +36,20 @@ from __future__ import annotations
 import functools
 import heapq
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from hqp_caging._types import FloatArray
-from hqp_caging.errors import GuidanceError, require_nonnegative, require_positive
+from hqp_caging.errors import (
+    GuidanceError,
+    SearchBudgetError,
+    require_nonnegative,
+    require_positive,
+)
 from hqp_caging.guidance.config import GuidanceConfig
 from hqp_caging.guidance.dubins import DubinsPath, batch_segments, dubins_batch, dubins_paths
 from hqp_caging.guidance.obstacles import (
@@ -57,7 +63,14 @@ from hqp_caging.guidance.obstacles import (
 from hqp_caging.guidance.path import Path, Pose, Segment, line
 from hqp_caging.interfaces.geometry import wrap_angle
 
-__all__ = ["PlannedPath", "heading_candidates", "plan", "plan_best", "plan_with"]
+__all__ = [
+    "PlannedPath",
+    "heading_candidates",
+    "plan",
+    "plan_best",
+    "plan_with",
+    "search_budget_scope",
+]
 
 #: Margin [m] by which the exact gap must clear a threshold to decide without sampling.
 _DECIDE_TOL_M = 1e-9
@@ -67,6 +80,56 @@ _GRAPH_CACHE_SIZE = 64
 _STATIC_PAIRS = 400_000
 #: Start rows and target columns kept per graph; emptied when full.
 _END_CACHE_SIZE = 512
+#: Search-budget units of one batch of edge checks, whatever its size (its set-up).
+_CALL_UNITS = 100
+
+
+class _OutOfBudgetError(Exception):
+    """The active planning request spent its budget (:func:`_charge`)."""
+
+
+@dataclass
+class _Budget:
+    """Search-budget units left to one planning request, of ``total``."""
+
+    total: float
+    left: float
+
+
+#: The planning request under way (at most one: the outermost scope counts).
+_ACTIVE: list[_Budget] = []
+
+
+@contextmanager
+def search_budget_scope(units: float) -> Iterator[None]:
+    """One planning request: the planning calls inside share ``units`` of search budget.
+
+    Scopes nest: an enclosing scope's budget covers the calls of an inner one
+    (``plan_best`` inside a request made of several plans, say).
+    """
+    if _ACTIVE:
+        yield
+        return
+    _ACTIVE.append(_Budget(units, units))
+    try:
+        yield
+    finally:
+        _ACTIVE.pop()
+
+
+def _charge(units: float) -> None:
+    """Spend ``units`` of the active request's budget; :class:`_OutOfBudgetError` if short."""
+    if _ACTIVE:
+        b = _ACTIVE[0]
+        if b.left < units:
+            b.left = 0.0
+            raise _OutOfBudgetError
+        b.left -= units
+
+
+def _spent(where: tuple[tuple[float, float, float], tuple[float, float]]) -> SearchBudgetError:
+    total = _ACTIVE[0].total if _ACTIVE else math.nan
+    return SearchBudgetError(*where, f"search budget of {total:.0f} checks spent")
 
 
 @dataclass(frozen=True)
@@ -124,6 +187,12 @@ class _Checker:
     def empty(self) -> bool:
         """True with nothing to keep clear of."""
         return not self.obstacles and self.boundary is None
+
+    @property
+    def cost(self) -> int:
+        """Search-budget units of one pose pair's words: one per circle and boundary edge, + 1."""
+        edges = 0 if self.boundary is None else len(self.boundary.vertices)
+        return len(self.obstacles) + edges + 1
 
     def key(self) -> tuple[object, ...]:
         """What the answers depend on."""
@@ -327,6 +396,7 @@ def _edge_costs(src: FloatArray, dst: FloatArray, radius: float, checker: _Check
     out = np.full(m, math.inf)
     if m == 0:
         return out
+    _charge(m * checker.cost + _CALL_UNITS)
     lengths, kappa = dubins_batch(src, dst, radius)
     total = np.sum(lengths, axis=2)  # NaN for missing words
     status = (
@@ -471,9 +541,10 @@ class _Tree:
         for _ in range(count):
             if not math.isfinite(self.frontier()):
                 return
+            row = self.graph.row(self.heap[0][1])  # first: a spent budget leaves all as it was
             gu, u = heapq.heappop(self.heap)
             self.closed[u] = True
-            cand = gu + self.graph.row(u)
+            cand = gu + row
             better = np.flatnonzero((cand < self.g) & ~self.closed)
             self.g[better] = cand[better]
             self.parent[better] = u
@@ -631,6 +702,7 @@ def plan(
     via_angles: int = 12,
     start_clearance_m: float | None = None,
     search_limit_m: float = math.inf,
+    search_budget: float = math.inf,
 ) -> PlannedPath:
     """Shortest flyable path from ``start`` to ``goal`` ending on a straight final leg.
 
@@ -656,12 +728,54 @@ def plan(
             full clearance.
         search_limit_m: when the direct words are blocked, search only for
             paths shorter than this [m] (final leg included); 0: no search.
+        search_budget: the most work this call may do, in checks of one pose
+            pair's Dubins words against one circle or boundary edge (inside
+            :func:`plan_best`, its budget covers every call).
 
     Raises:
+        SearchBudgetError: the budget was spent before a path was found.
         GuidanceError: the start or the final leg is within the clearance, or
             no clear path was found.
         ConfigError: a non-positive length, radius, clearance or step.
     """
+    where = start.as_tuple(), (float(goal[0]), float(goal[1]))
+    with search_budget_scope(search_budget):
+        try:
+            return _plan(
+                start,
+                goal,
+                approach_heading,
+                final_leg_m,
+                turning_radius_m,
+                obstacles,
+                boundary,
+                clearance_m,
+                keep_clear_before_leg,
+                check_step_m,
+                via_angles,
+                start_clearance_m,
+                search_limit_m,
+            )
+        except _OutOfBudgetError:
+            raise _spent(where) from None
+
+
+def _plan(
+    start: Pose,
+    goal: tuple[float, float],
+    approach_heading: float,
+    final_leg_m: float,
+    turning_radius_m: float,
+    obstacles: Sequence[Circle],
+    boundary: Boundary | None,
+    clearance_m: float,
+    keep_clear_before_leg: Sequence[Circle],
+    check_step_m: float,
+    via_angles: int,
+    start_clearance_m: float | None,
+    search_limit_m: float,
+) -> PlannedPath:
+    """:func:`plan`'s work, inside its budget scope."""
     final_leg_m = require_positive("plan.final_leg_m", final_leg_m)
     radius = require_positive("plan.turning_radius_m", turning_radius_m)
     clearance = require_nonnegative("plan.clearance_m", clearance_m)
@@ -746,6 +860,7 @@ def plan_with(
         via_angles=config.via_angles,
         start_clearance_m=start_clearance_m,
         search_limit_m=search_limit_m,
+        search_budget=config.search_budget,
     )
 
 
@@ -812,11 +927,45 @@ def plan_best(
     for an obstacle too close to turn past, gets the way out that stays
     farthest from it. The rest of the path keeps the full clearance.
 
+    The whole call shares ``config.search_budget``: when it is spent, the
+    cheapest plan found so far is returned, or :class:`SearchBudgetError`
+    raised if there is none.
+
     Raises:
+        SearchBudgetError: the budget was spent before any heading gave a path.
         GuidanceError: no heading gives a clear path, even with the relief
             (the first failure's reason).
     """
+    with search_budget_scope(config.search_budget):
+        return _plan_best(
+            config,
+            start,
+            goal,
+            preferred_heading,
+            obstacles,
+            boundary,
+            final_leg_m,
+            keep_clear_before_leg,
+            cost_m_per_rad,
+            max_deviation_rad,
+        )
+
+
+def _plan_best(
+    config: GuidanceConfig,
+    start: Pose,
+    goal: tuple[float, float],
+    preferred_heading: float,
+    obstacles: Sequence[Circle],
+    boundary: Boundary | None,
+    final_leg_m: float | None,
+    keep_clear_before_leg: Sequence[Circle],
+    cost_m_per_rad: float | None,
+    max_deviation_rad: float | None,
+) -> PlannedPath:
+    """:func:`plan_best`'s work, inside its budget scope."""
     first: GuidanceError | None = None
+    spent: SearchBudgetError | None = None
     chord = math.dist(start.point, goal)
     w = config.heading_cost_m_per_rad if cost_m_per_rad is None else cost_m_per_rad
     spread = config.heading_max_deviation_rad if max_deviation_rad is None else max_deviation_rad
@@ -847,6 +996,9 @@ def plan_best(
         for i, heading in enumerate(cands):
             try:
                 found[i] = plan_at(heading, 0.0)
+            except SearchBudgetError as exc:
+                spent = exc
+                break
             except GuidanceError as exc:
                 errors[i] = exc
                 final[i] = not exc.reason.startswith("no direct path")
@@ -856,13 +1008,15 @@ def plan_best(
         ]
         for i, heading in enumerate(cands):
             best = min(costs)
-            if found[i] is not None or final[i] or chord + w * devs[i] >= best:
+            if spent or found[i] is not None or final[i] or chord + w * devs[i] >= best:
                 continue
             try:
                 planned = plan_at(heading, best - w * devs[i])
                 found[i] = planned
                 costs[i] = planned.path.length + w * devs[i]
                 errors[i] = None
+            except SearchBudgetError as exc:
+                spent = exc
             except GuidanceError as exc:
                 errors[i] = exc
         best = min(costs)
@@ -870,6 +1024,8 @@ def plan_best(
             chosen = found[costs.index(best)]
             assert chosen is not None
             return chosen
+        if spent is not None:
+            raise spent
         first = first or next(e for e in errors if e is not None)
     assert first is not None
     raise GuidanceError(

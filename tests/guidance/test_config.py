@@ -8,7 +8,13 @@ import math
 import pytest
 
 from hqp_caging.errors import ConfigError
-from hqp_caging.guidance.config import GuidanceConfig
+from hqp_caging.guidance.config import (
+    MAX_LENGTH_M,
+    MAX_VIA_ANGLES,
+    MIN_CHECK_STEP_M,
+    MIN_HEADING_STEP_RAD,
+    GuidanceConfig,
+)
 
 
 def test_defaults_are_valid_and_consistent() -> None:
@@ -35,6 +41,7 @@ POSITIVE = [
         "max_lead_m",
         "object_steering_lead_m",
         "via_angles",
+        "search_budget",
     )
 ]
 
@@ -80,3 +87,37 @@ def test_cross_field_rules(kwargs: dict[str, object], field: str) -> None:
     radius, integer via count."""
     with pytest.raises(ConfigError, match=field):
         GuidanceConfig(**kwargs)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, 999.0, math.nan, True, "lots"])
+def test_search_budget_is_at_least_a_thousand_checks(bad: object) -> None:
+    """The budget is a number >= 1000; inf (unbounded) is allowed."""
+    with pytest.raises(ConfigError, match="search_budget"):
+        GuidanceConfig(search_budget=bad)  # type: ignore[arg-type]
+    assert GuidanceConfig(search_budget=math.inf).search_budget == math.inf
+
+
+LENGTHS = [f.name for f in dataclasses.fields(GuidanceConfig) if f.name.endswith("_m")]
+
+
+@pytest.mark.parametrize("name", LENGTHS)
+def test_lengths_are_bounded(name: str) -> None:
+    """A length beyond MAX_LENGTH_M (a kilometre-long final leg sampled every 0.25 m, say)
+    is refused, naming the field, before the planner would try it."""
+    assert len(LENGTHS) >= 10
+    with pytest.raises(ConfigError, match=name):
+        GuidanceConfig(**{name: 2.0 * MAX_LENGTH_M})  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("name", "bad"),
+    [
+        ("check_step_m", 0.5 * MIN_CHECK_STEP_M),
+        ("heading_step_rad", 0.5 * MIN_HEADING_STEP_RAD),
+        ("via_angles", MAX_VIA_ANGLES + 1),
+    ],
+)
+def test_work_parameters_are_bounded(name: str, bad: float) -> None:
+    """The planner's resolution parameters have a finest value."""
+    with pytest.raises(ConfigError, match=name):
+        GuidanceConfig(**{name: bad})  # type: ignore[arg-type]

@@ -16,6 +16,7 @@ from hqp_caging.guidance.obstacles import Boundary, Circle, path_clearance
 from hqp_caging.guidance.path import Path, Pose, Segment
 from hqp_caging.guidance.planner import (
     START_RELIEF,
+    PlannedPath,
     heading_candidates,
     plan,
     plan_best,
@@ -310,3 +311,69 @@ def test_no_relief_without_obstacles() -> None:
             keep_clear_before_leg=[Circle(0.0, 3.0, 0.5)],
             max_deviation_rad=0.0,
         )
+
+
+def _clear_planner_caches() -> None:
+    from hqp_caging.guidance import planner
+
+    planner._GRAPHS.clear()
+    planner._STATIC.clear()
+    planner._DIRECT.clear()
+
+
+#: A row of buoys across the way, one gap off to the side: only a search finds a path.
+FIELD = tuple(Circle(x, 45.0, 1.5) for x in (-60.0, -45.0, -30.0, -15.0, 0.0, 15.0, 45.0, 60.0))
+
+
+def test_a_spent_search_budget_stops_the_request_and_the_next_one_goes_on() -> None:
+    """With a small budget a plan fails with SearchBudgetError (bounded work per request);
+    repeating it goes further each time (the graph's rows are kept) until it succeeds, with
+    the same path as one unbounded search from empty caches."""
+    from hqp_caging.errors import SearchBudgetError
+
+    start, goal, heading = Pose(0.0, 0.0, math.pi / 2), (0.0, 100.0), math.pi / 2
+    args = (start, goal, heading, 15.0, 12.0, FIELD, LAKE, 9.0)
+    _clear_planner_caches()
+    reasons: list[str] = []
+    for _ in range(500):
+        try:
+            budgeted = plan(*args, search_budget=20_000.0)
+            break
+        except SearchBudgetError as exc:
+            reasons.append(exc.reason)
+    else:
+        pytest.fail("the budgeted request never finished")
+    spent = len(reasons)
+    assert set(reasons) <= {"search budget of 20000 checks spent"}
+    assert spent >= 2  # the search needs several requests' worth
+    assert budgeted.vias  # a search's path, through via-poses
+    _clear_planner_caches()
+    free = plan(*args)
+    assert budgeted.path.segments == free.path.segments
+    _clear_planner_caches()
+
+
+def test_plan_best_shares_one_budget_and_keeps_the_best_found() -> None:
+    """plan_best stops when its one budget is spent and returns the cheapest plan so far:
+    clear, never cheaper than the unbounded choice; with no plan at all, the budget error."""
+    from hqp_caging.errors import SearchBudgetError
+
+    start, goal = Pose(0.0, 0.0, math.pi / 2), (0.0, 100.0)
+    small, free_cfg = GuidanceConfig(search_budget=1000.0), GuidanceConfig(search_budget=math.inf)
+
+    def cost(p: PlannedPath) -> float:
+        dev = abs(wrap_angle(p.approach_heading - math.pi / 2))
+        return p.path.length + CFG.heading_cost_m_per_rad * dev
+
+    _clear_planner_caches()
+    quick = plan_best(small, start, goal, math.pi / 2, FIELD, LAKE)
+    _clear_planner_caches()
+    free = plan_best(free_cfg, start, goal, math.pi / 2, FIELD, LAKE)
+    for p in (quick, free):
+        assert path_clearance(p.path, FIELD, LAKE, step=0.05).gap >= CFG.clearance_m - 1e-6
+    assert cost(quick) >= cost(free) - 1e-9
+    # a start facing the row at its closed end: no heading's direct words are clear
+    _clear_planner_caches()
+    with pytest.raises(SearchBudgetError):
+        plan_best(small, Pose(-55.0, 20.0, math.pi / 2), (-55.0, 100.0), math.pi / 2, FIELD, LAKE)
+    _clear_planner_caches()

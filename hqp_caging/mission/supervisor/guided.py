@@ -78,6 +78,7 @@ from hqp_caging.guidance import (
     object_approach_heading,
     plan_best,
     plan_with,
+    search_budget_scope,
 )
 from hqp_caging.interfaces.geometry import wrap_angle
 from hqp_caging.interfaces.phase import Phase
@@ -356,17 +357,18 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
     start = shared_pose(formation_pose(k.p))
     anchor: tuple[float, float] | None = None
     try:
-        if key[0] is Phase.TRANSPORT:
-            tg = g
-            if reason.startswith(MISS_REASON):
-                # turn back on a tighter loop: the tow is slow on the final leg
-                tight = replace(g.config, turning_radius_m=g.config.miss_turning_radius_m)
-                tg = replace(g, config=tight)
-            pp = plan_transport(tg, start, k.target, s.goal, tow_depth(s, k))
-        else:
-            obj = st.target0 if st.target0 is not None and not replan else k.target
-            anchor = shared_point(obj)
-            pp = plan_approach(g, start, anchor, s.goal)
+        with search_budget_scope(g.config.search_budget):  # one request, one budget
+            if key[0] is Phase.TRANSPORT:
+                tg = g
+                if reason.startswith(MISS_REASON):
+                    # turn back on a tighter loop: the tow is slow on the final leg
+                    tight = replace(g.config, turning_radius_m=g.config.miss_turning_radius_m)
+                    tg = replace(g, config=tight)
+                pp = plan_transport(tg, start, k.target, s.goal, tow_depth(s, k))
+            else:
+                obj = st.target0 if st.target0 is not None and not replan else k.target
+                anchor = shared_point(obj)
+                pp = plan_approach(g, start, anchor, s.goal)
     except GuidanceError as exc:
         gs.retry_t = k.t + RETRY_S
         if gs.key != key:  # the previous phase's path does not serve this one
