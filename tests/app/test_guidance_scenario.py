@@ -83,6 +83,9 @@ def test_guidance_table_sets_the_mode_and_parameters(tmp_path: Path) -> None:
         ('[guidance]\nmode = "orbit"\n', "guidance.mode"),
         ("[guidance]\nturning_radius_m = -1.0\n", "guidance.turning_radius_m: must be > 0"),
         ("[guidance]\nwobble = 1.0\n", "guidance.wobble"),
+        ("[guidance]\nfinal_leg_m = 1e9\n", "guidance.final_leg_m: must be <= 5000 m"),
+        ("[guidance]\ncheck_step_m = 1e-6\n", "guidance.check_step_m: must be >= 0.01 m"),
+        ("[guidance]\nsearch_budget = 10\n", "guidance.search_budget: must be >= 1000"),
         (
             "[[obstacles]]\nx = 20.0\ny = 61.0\nradius_m = 2.0\n",
             "obstacles[0]: obstacle covers the goal",
