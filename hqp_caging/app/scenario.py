@@ -988,7 +988,8 @@ def check_scenario(scn: Scenario) -> Scenario:
       than the mission;
     * the boats can make way against current and wind
       (:func:`drift_speed_made_good`);
-    * the solver installed, whatever ``controller.kind``;
+    * the solver installed, whatever ``controller.kind``; no guidance speed
+      above the hull's top speed;
     * with obstacles, a boundary or planned guidance: no obstacle on a start,
       the target or the goal, the boundary containing them, and a first
       approach and transport path (:func:`_check_guidance`).
@@ -1002,6 +1003,7 @@ def check_scenario(scn: Scenario) -> Scenario:
     _check_timing(scn)
     _check_drift(scn)
     _check_solver(scn)
+    _check_guidance_speeds(scn)
     if scn.guidance.mode == "planned" or scn.obstacles or scn.boundary is not None:
         _check_guidance(scn)
     return scn
@@ -1019,7 +1021,8 @@ def scenario_warnings(scn: Scenario) -> list[ScenarioWarning]:
     * noise of the fixes (GPS, target) of half the rope's length or more;
     * the link's latency plus three jitter deviations reaches the peer timeout;
     * obstacles or a boundary with point guidance: nothing plans around them
-      (only the merger's obstacle tasks act, late, and nothing keeps to the shore).
+      (only the merger's obstacle tasks act, late, and nothing keeps to the shore);
+    * a planned guidance speed above ``controller.v_max``.
     """
     out: list[ScenarioWarning] = []
     v_max = scn.controller.v_max
@@ -1089,7 +1092,40 @@ def scenario_warnings(scn: Scenario) -> list[ScenarioWarning]:
                 'the merger\'s obstacle tasks act, close to each buoy): use mode = "planned"',
             )
         )
+    if scn.guidance.mode == "planned":
+        for name, speed in _guidance_speeds(scn):
+            if speed > v_max:
+                out.append(
+                    ScenarioWarning(
+                        f"guidance.{name}",
+                        f"{speed:g} m/s is above controller.v_max = {v_max:g} m/s: the "
+                        "merger's speed bound, not the guidance, limits the boats",
+                    )
+                )
     return out
+
+
+def _guidance_speeds(scn: Scenario) -> list[tuple[str, float]]:
+    """The planned guidance's speed parameters [m/s] (not the current threshold)."""
+    params = scn.guidance.params
+    return [
+        (f.name, float(getattr(params, f.name)))
+        for f in dataclasses.fields(params)
+        if f.name.endswith("_mps") and f.name != "current_threshold_mps"
+    ]
+
+
+def _check_guidance_speeds(scn: Scenario) -> None:
+    """No guidance speed above the hull's top speed.
+
+    Raises:
+        ConfigError: naming the first such ``guidance.<speed>`` field.
+    """
+    for name, speed in _guidance_speeds(scn):
+        if speed > TOP_SPEED_MPS:
+            raise ConfigError(
+                f"guidance.{name}", speed, f"must be <= the hull's top speed {TOP_SPEED_MPS:g} m/s"
+            )
 
 
 def _field_of(err: ValidationError) -> tuple[str, str, object]:

@@ -84,6 +84,10 @@ def test_guidance_table_sets_the_mode_and_parameters(tmp_path: Path) -> None:
         ("[guidance]\nturning_radius_m = -1.0\n", "guidance.turning_radius_m: must be > 0"),
         ("[guidance]\nwobble = 1.0\n", "guidance.wobble"),
         ("[guidance]\nfinal_leg_m = 1e9\n", "guidance.final_leg_m: must be <= 5000 m"),
+        (
+            "[guidance]\ncruise_speed_mps = 1e300\n",
+            "guidance.cruise_speed_mps: must be <= the hull",
+        ),
         ("[guidance]\ncheck_step_m = 1e-6\n", "guidance.check_step_m: must be >= 0.01 m"),
         ("[guidance]\nsearch_budget = 10\n", "guidance.search_budget: must be >= 1000"),
         (
@@ -261,3 +265,13 @@ def test_goal_check_tries_the_other_headings_at_the_target(
     tried.clear()
     parse_scenario(scn_data)
     assert len(tried) == 6
+
+
+def test_guidance_speed_above_v_max_warns_naming_it() -> None:
+    """Possible (the merger's bound clips it) but not what the user meant: one warning each."""
+    data = tomllib.loads(BASE)
+    data["controller"] = {"v_max": 1.1}
+    data["guidance"] = {"boat_speed_mps": 1.2, "approach_speed_mps": 1.0, "cruise_speed_mps": 0.8}
+    fields = [w.field for w in scenario_warnings(parse_scenario(data))]
+    assert "guidance.boat_speed_mps" in fields
+    assert "guidance.cruise_speed_mps" not in fields and "guidance.approach_speed_mps" not in fields
