@@ -868,14 +868,15 @@ def guidance_setup(scn: Scenario) -> GuidanceSetup:
     """The supervisors' guidance for ``scn``: mode, parameters, obstacles, boundary, current.
 
     Raises:
-        ConfigError: a boundary whose edges cross (``boundary.vertices``).
+        ConfigError: a boundary whose edges cross, that has no area or too
+            many vertices (``boundary.vertices``).
     """
     boundary = None
     if scn.boundary is not None:
         try:
             boundary = Boundary(scn.boundary.vertices)
         except ConfigError as exc:
-            raise ConfigError("boundary.vertices", scn.boundary.vertices, exc.reason) from None
+            raise ConfigError("boundary.vertices", exc.value, exc.reason) from None
     return GuidanceSetup(
         mode=scn.guidance.mode,
         config=scn.guidance.params,

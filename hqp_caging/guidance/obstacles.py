@@ -66,15 +66,40 @@ class Circle:
         return np.hypot(points[:, 0] - self.x, points[:, 1] - self.y) - self.radius
 
 
-def _segments_cross(
-    a: tuple[float, float], b: tuple[float, float], c: tuple[float, float], d: tuple[float, float]
-) -> bool:
-    def orient(p: tuple[float, float], q: tuple[float, float], r: tuple[float, float]) -> float:
-        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+def _brief(verts: tuple[tuple[float, float], ...]) -> object:
+    """The vertices for an error message: all of a small polygon, else their count."""
+    return verts if len(verts) <= 8 else f"{len(verts)} vertices"
 
-    o1, o2 = orient(a, b, c), orient(a, b, d)
-    o3, o4 = orient(c, d, a), orient(c, d, b)
-    return (o1 * o2 < 0.0) and (o3 * o4 < 0.0)
+
+def _first_crossing(verts: tuple[tuple[float, float], ...]) -> tuple[int, int] | None:
+    """The first pair (i, j), i < j, of non-adjacent polygon edges that properly cross, or None.
+
+    Edge k runs from vertex k to vertex k + 1 (mod n); the test is the strict
+    orientation test (touching or collinear edges do not count), one edge
+    against all later ones at a time (n numpy passes of length < n).
+    """
+    a = np.asarray(verts, dtype=np.float64)
+    b = np.roll(a, -1, axis=0)
+    n = len(a)
+    for i in range(n - 2):
+        j = np.arange(i + 2, n - 1 if i == 0 else n)  # not the edge itself nor its neighbours
+        if len(j) == 0:
+            continue
+        p, q = a[i], b[i]
+        c, d = a[j], b[j]
+        o1 = (q[0] - p[0]) * (c[:, 1] - p[1]) - (q[1] - p[1]) * (c[:, 0] - p[0])
+        o2 = (q[0] - p[0]) * (d[:, 1] - p[1]) - (q[1] - p[1]) * (d[:, 0] - p[0])
+        o3 = (d[:, 0] - c[:, 0]) * (p[1] - c[:, 1]) - (d[:, 1] - c[:, 1]) * (p[0] - c[:, 0])
+        o4 = (d[:, 0] - c[:, 0]) * (q[1] - c[:, 1]) - (d[:, 1] - c[:, 1]) * (q[0] - c[:, 0])
+        hit = np.flatnonzero((o1 * o2 < 0.0) & (o3 * o4 < 0.0))
+        if len(hit):
+            return i, int(j[hit[0]])
+    return None
+
+
+#: Most vertices of a boundary polygon: every clearance check of a planned
+#: path costs one distance per edge (a shoreline is simplified to this).
+MAX_BOUNDARY_VERTICES = 1000
 
 
 @dataclass(frozen=True)
@@ -97,16 +122,19 @@ class Boundary:
             require_finite(f"boundary.vertices[{k}].x", x)
             require_finite(f"boundary.vertices[{k}].y", y)
         if abs(self.signed_area) < 1e-9:
-            raise ConfigError("boundary.vertices", self.vertices, "polygon has no area")
-        n = len(verts)
-        for i in range(n):
-            for j in range(i + 1, n):
-                if j == i + 1 or (i == 0 and j == n - 1):
-                    continue  # adjacent edges share a vertex
-                if _segments_cross(verts[i], verts[(i + 1) % n], verts[j], verts[(j + 1) % n]):
-                    raise ConfigError(
-                        "boundary.vertices", self.vertices, f"edges {i} and {j} cross"
-                    )
+            raise ConfigError("boundary.vertices", _brief(verts), "polygon has no area")
+        if len(verts) > MAX_BOUNDARY_VERTICES:
+            raise ConfigError(
+                "boundary.vertices",
+                f"{len(verts)} vertices",
+                f"at most {MAX_BOUNDARY_VERTICES} (simplify the shoreline)",
+            )
+        crossing = _first_crossing(verts)
+        if crossing is not None:
+            i, j = crossing
+            n = len(verts)
+            edges = {i: (verts[i], verts[(i + 1) % n]), j: (verts[j], verts[(j + 1) % n])}
+            raise ConfigError("boundary.vertices", edges, f"edges {i} and {j} cross")
 
     @property
     def signed_area(self) -> float:
