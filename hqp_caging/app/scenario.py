@@ -928,7 +928,13 @@ def _check_guidance(scn: Scenario) -> None:
         # (an object inside the formation's clearance of the start, say) the
         # mission flies the phase's point guidance until a plan succeeds
         if not connected(start.point, target, g.obstacles, g.boundary, g.config.clearance_m):
-            raise ConfigError("target", target, f"no flyable approach path: {exc.reason}") from None
+            why = exc.reason
+            if isinstance(exc, SearchBudgetError):
+                why = (
+                    f"no passage {2.0 * g.config.clearance_m:.1f} m wide (twice the formation's "
+                    "clearance) joins it to the start"
+                )
+            raise ConfigError("target", target, f"no flyable approach path: {why}") from None
         h = math.atan2(target[1] - start.y, target[0] - start.x)
     past = scn.supervisor.overtake_past_m
     depth = SupervisorTuning().steer_depth_rope_fraction * scn.rope.length_m

@@ -30,12 +30,15 @@ class ObstacleTask(SetTask):
             in one priority list have different names.
     """
 
+    #: lambda [1/s] when none is given.
+    DEFAULT_GAIN = 1.0
+
     def __init__(
         self,
         center: object,
         radius: float,
         margin: float = 2.0,
-        gain: float = 1.0,
+        gain: float = DEFAULT_GAIN,
         name: str | None = None,
     ) -> None:
         field = "obstacle" if name is None else name

@@ -623,7 +623,7 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
         )
     st.reference.angle, st.reference.t = angle, k.t
     tasks: list[Task] = safety_tasks(s, k, angle)
-    tasks += obstacle_tasks(s)
+    tasks += obstacle_tasks(s, k)
     tasks += [
         OrientationTask(desired=angle, gain=c.orientation_gain, desired_rate=rate),
         BarycenterTask(desired=desired, gain=g.barycenter, desired_rate=velocity),

@@ -79,17 +79,37 @@ def safety_tasks(s: SupervisorSetup, k: Tick, axis: float) -> list[Task]:
     ]
 
 
-def obstacle_tasks(s: SupervisorSetup) -> list[Task]:
-    """One obstacle task per scenario obstacle (radius plus ``clearance_margin_m``), named by index.
+#: Obstacle tasks are built for obstacles within this distance [m] of either
+#: vessel's bound (rim plus margin), beyond the reach of one tick's motion and of
+#: the task's own velocity target (see :func:`obstacle_tasks`).
+OBSTACLE_TASK_REACH_M = 10.0
+
+
+def obstacle_tasks(s: SupervisorSetup, k: Tick) -> list[Task]:
+    """An obstacle task (radius plus ``clearance_margin_m``, named by index) per nearby obstacle.
 
     The merger's safety net below the safety tasks, in point and planned
-    guidance alike; empty without obstacles.
+    guidance alike; empty without obstacles. Only obstacles whose bound is
+    within ``2 v_max / lambda +`` :data:`OBSTACLE_TASK_REACH_M` of a vessel
+    get a task: farther, the task is not violated (NSB leaves it off) and its
+    inequality ``J v >= lambda (b - sigma)`` is below ``-v_max`` where every
+    allowed velocity has ``|J v| <= v_max`` (HQP's row is never active), so
+    leaving it out changes no merge and bounds the stack's size whatever the
+    number of obstacles.
     """
     margin = s.guidance.config.clearance_margin_m
-    return [
-        ObstacleTask(center=(o.x, o.y), radius=o.radius, margin=margin, name=f"obstacle {i}")
-        for i, o in enumerate(s.guidance.obstacles)
-    ]
+    reach = 2.0 * s.v_max / ObstacleTask.DEFAULT_GAIN + OBSTACLE_TASK_REACH_M
+    px, py, sx, sy = (float(v) for v in k.p)
+    tasks: list[Task] = []
+    for i, o in enumerate(s.guidance.obstacles):
+        near = min(math.hypot(px - o.x, py - o.y), math.hypot(sx - o.x, sy - o.y))
+        if near - o.radius - margin <= reach:
+            tasks.append(
+                ObstacleTask(
+                    center=(o.x, o.y), radius=o.radius, margin=margin, name=f"obstacle {i}"
+                )
+            )
+    return tasks
 
 
 def aim_at(s: SupervisorSetup, st: SupervisorState, k: Tick, goal: tuple[float, float]) -> float:
@@ -171,7 +191,7 @@ def formation_plan(
     barycenter = BarycenterTask(desired=sg.barycenter, gain=s.gains.barycenter)
     return Plan(
         phase,
-        (*safety_tasks(s, k, sg.angle), *obstacle_tasks(s), orientation, barycenter),
+        (*safety_tasks(s, k, sg.angle), *obstacle_tasks(s, k), orientation, barycenter),
         limits(s, k, phase),
         k.p,
         reason=reason,
