@@ -26,6 +26,7 @@ RANK = {
     "_types": 0,
     "logutil": 0,
     "_lazy": 0,
+    "_jit": 0,
     "interfaces": 1,
     "control": 2,
     "guidance": 3,
@@ -34,7 +35,7 @@ RANK = {
     "__main__": 6,
 }
 #: What the simulator may import besides itself.
-SIM_ALLOWED = {"errors", "_types", "_lazy", "logutil", "interfaces", "sim"}
+SIM_ALLOWED = {"errors", "_types", "_lazy", "_jit", "logutil", "interfaces", "sim"}
 #: boats modules that run a simulated vehicle (never on a boat).
 BOATS_SIMULATING = {"boats.vehicle", "boats.vehicle_sim", "boats.rehearse", "boats.sim_driver"}
 

@@ -28,6 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
+from hqp_caging._jit import light_cache_load
 from hqp_caging._types import FloatArray
 from hqp_caging.sim.jit import warm_up_once
 
@@ -525,6 +526,9 @@ def _end_drag(  # pragma: no cover - compiled
     ft = 0.5 * dr_t * (abs(wr.real) + w0) * wr.real
     fn = 0.5 * dr_n * (abs(wr.imag) + w0) * wr.imag
     return -complex(ft, fn) * t
+
+
+light_cache_load(_band_cholesky, _band_solve, rope_substep, _end_drag)
 
 
 def warm_up() -> None:

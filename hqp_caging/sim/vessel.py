@@ -55,6 +55,7 @@ from collections.abc import Callable, Sequence
 
 from numba import njit
 
+from hqp_caging._jit import light_cache_load
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.actuation import ActuatorCommand
 from hqp_caging.interfaces.geometry import wrap_angle
@@ -414,6 +415,9 @@ def step_hull(  # pragma: no cover - compiled
     a0, a1, a2 = actuator_stages(actuators[0], actuators[1], actuators[2], command, act, h)
     x, y, psi, u, v, r = state
     return rk4_hull(coef, env, x, y, psi, u, v, r, a0, a1, a2, h, load)
+
+
+light_cache_load(_hull_rhs_compiled, _stage, rk4_hull, _rudder_compiled, actuator_stages, step_hull)
 
 
 def warm_up() -> None:

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from hqp_caging._jit import light_cache_load
+
 __all__ = ["tightest_of_groups"]
 
 
@@ -45,3 +47,6 @@ def tightest_of_groups(keys: np.ndarray, hs: np.ndarray) -> np.ndarray:  # pragm
         elif hs[i] < hs[best[g]]:
             best[g] = i
     return np.sort(best[:groups])
+
+
+light_cache_load(tightest_of_groups)

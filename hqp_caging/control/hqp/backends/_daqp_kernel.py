@@ -42,6 +42,7 @@ import numba
 import numpy as np
 from numba import types
 
+from hqp_caging._jit import light_cache_load
 from hqp_caging.control.linalg import RANK_TOL as _RANK_TOL
 
 __all__ = ["INT_WORD", "OUT_HEAD", "SETTINGS_WORD", "STRUCT_WORDS", "fused_merge"]
@@ -365,3 +366,6 @@ def _extend_basis(
         fws[qb + 3] = w3 / nrm
         return False
     return True
+
+
+light_cache_load(fused_merge, _project_out, _extend_basis)
