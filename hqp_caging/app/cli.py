@@ -133,9 +133,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     figures = None
     try:
         from hqp_caging.app.report import FigureWorker, write_outputs
+
+        # The child imports matplotlib while this process imports the simulator
+        # (numba) and runs the mission: started before that import, it overlaps both.
+        figures = FigureWorker()
         from hqp_caging.app.runner import run_mission
 
-        figures = FigureWorker()  # imports matplotlib in a child while the mission runs
         label = controller + (f"/{solver}" if controller == "hqp" else "")
         print(f"hqp-caging run: {scenario.name}, {label}, seed {args.seed}", flush=True)
         result = run_mission(

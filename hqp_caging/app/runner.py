@@ -88,15 +88,31 @@ def scenario_environment(scn: Scenario, seed: int) -> Environment:
     return Environment(current=current, wind=wind)
 
 
+class _NoBar:
+    """What the loop calls on a progress bar, doing nothing (no terminal: tqdm not imported)."""
+
+    n = 0
+
+    def set_postfix_str(self, s: str, refresh: bool = True) -> None:
+        """Nothing."""
+
+    def update(self, n: float = 1) -> None:
+        """Nothing."""
+
+    def close(self) -> None:
+        """Nothing."""
+
+
 def _progress_bar(total_s: float, stream: TextIO | None) -> Any:
-    """A tqdm bar over simulated seconds on a terminal (disabled otherwise)."""
+    """A tqdm bar over simulated seconds on a terminal (a :class:`_NoBar` otherwise)."""
+    if stream is None or not stream.isatty():
+        return _NoBar()
     from tqdm import tqdm
 
     return tqdm(
         total=round(total_s),
         unit="s",
         file=stream,
-        disable=stream is None or not stream.isatty(),
         leave=True,
         bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s simulated [{elapsed}<{remaining}]{postfix}",
     )
