@@ -21,6 +21,7 @@ failure (one line); 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import signal
 import sys
@@ -121,6 +122,21 @@ def _on_sigterm(signum: int, frame: FrameType | None) -> None:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    # Importing creates many long-lived objects (pydantic's schemas, numba's
+    # compiler objects): the cyclic collector is paused until the simulator is
+    # imported instead of rescanning them at every threshold (the figure child,
+    # forked meanwhile, imports matplotlib with it paused too).
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        return _run(args, collecting)
+    finally:
+        if collecting:
+            gc.enable()
+
+
+def _run(args: argparse.Namespace, collecting: bool) -> int:
+    """``hqp-caging run``; ``collecting``: enable the garbage collector before the mission."""
     from hqp_caging.app.outdir import StagedOutput
 
     scenario = resolve_scenario(args.scenario)
@@ -139,6 +155,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         figures = FigureWorker()
         from hqp_caging.app.runner import run_mission
 
+        if collecting:
+            gc.enable()
         label = controller + (f"/{solver}" if controller == "hqp" else "")
         print(f"hqp-caging run: {scenario.name}, {label}, seed {args.seed}", flush=True)
         result = run_mission(
