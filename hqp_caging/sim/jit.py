@@ -4,7 +4,8 @@ Two kernels are compiled with numba (``cache=True``): the hull's RK4 step
 (:func:`hqp_caging.sim.vessel.rk4_hull`) and the rope's implicit step
 (:func:`hqp_caging.sim._rope_kernel.rope_substep`). numba compiles a kernel on
 its first call and keeps the machine code in ``__pycache__`` next to the
-source; a later process loads it, a fresh install compiles it (seconds, once).
+source; a later process loads it (without numba's full context refresh:
+:mod:`hqp_caging._jit`), a fresh install compiles it (seconds, once).
 :func:`warm_up_once` makes
 that first call at set-up time, when a vessel or a rope is built, so that it
 never lands inside a simulated step.
