@@ -134,13 +134,18 @@ def circle_path(radius: float) -> Path:
     )
 
 
-def scenario(duration_s: float) -> Scenario:
-    """Boats 10 m apart heading north, the object in the bight behind them."""
+#: Where the object floats with ``--no-object``: far from every path flown [m].
+AWAY = (-400.0, -400.0)
+
+
+def scenario(duration_s: float, with_object: bool = True) -> Scenario:
+    """Boats 10 m apart heading north, the object in the bight behind them (or far away)."""
+    tx, ty = (0.0, -4.0) if with_object else AWAY
     return parse_scenario(
         {
             "port": {"x": -5.0, "y": 0.0, "heading_deg": 0.0},
             "starboard": {"x": 5.0, "y": 0.0, "heading_deg": 0.0},
-            "target": {"x": 0.0, "y": -4.0},
+            "target": {"x": tx, "y": ty},
             "goal": {"x": 0.0, "y": 500.0},
             "mission": {"duration_s": duration_s},
         },
@@ -181,11 +186,15 @@ def run(
     lookahead: float = LOOKAHEAD_M,
     orientation: str = "tangent",
     min_surge: float = 0.05,
+    with_object: bool = True,
 ) -> Turn:
-    """Fly the circle of ``radius`` [m] at ``speed`` [m/s] and measure it."""
+    """Fly the circle of ``radius`` [m] at ``speed`` [m/s] and measure it.
+
+    Without ``with_object`` the object floats far away: the rope only (the approach).
+    """
     path = circle_path(radius)
     duration = path.length / speed + 20.0
-    scn = scenario(duration)
+    scn = scenario(duration, with_object)
     sim_seed, link_seed, target_seed = mission_seeds(seed)
     sim = Simulation(
         dt=scn.mission.dt,
@@ -273,6 +282,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--min-surge", type=float, default=0.05, help="inner boat moving [m/s]")
     ap.add_argument("--max-slow", type=float, default=0.05, help="flyable: share stopped")
     ap.add_argument("--max-rms", type=float, default=1.5, help="flyable: RMS |e| [m]")
+    ap.add_argument(
+        "--no-object", action="store_true", help="the rope only, the object far away (approach)"
+    )
     args = ap.parse_args(argv)
     speeds = [float(v) for v in args.speeds.split(",")]
     radii = [float(v) for v in args.radii.split(",")]
@@ -284,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"{'U m/s':>5} {'R m':>5} {'seed':>4} {'rms e':>5} {'max e':>5} {'inner min u':>11} "
         f"{'stopped':>7} {'sep m':>5} {'progress':>8} {'backward':>8} {'tension N':>9} "
-        f"{'lost':>5}"
+        f"{'lost':>5} {'turn s/rad':>10}"
     )
     smallest: dict[float, float] = {}
     for u in speeds:
@@ -292,15 +304,17 @@ def main(argv: list[str] | None = None) -> int:
             ok = True
             for seed in seeds:
                 m = run(u, r, args.controller, seed, args.lookahead, args.orientation,
-                        args.min_surge)  # fmt: skip
+                        args.min_surge, not args.no_object)  # fmt: skip
                 ok = ok and (
-                    m.inner_slow <= args.max_slow and m.rms_error <= args.max_rms and not m.lost
+                    m.inner_slow <= args.max_slow
+                    and m.rms_error <= args.max_rms
+                    and (args.no_object or not m.lost)
                 )
                 print(
                     f"{u:5.2f} {r:5.1f} {seed:4d} {m.rms_error:5.2f} {m.max_error:5.2f} "
                     f"{m.inner_min_surge:11.2f} {m.inner_slow:7.2f} {m.separation:5.1f} "
                     f"{m.progress_speed:8.2f} {m.backward:8.3f} {m.tension:9.1f} "
-                    f"{m.lost!s:>5}",
+                    f"{m.lost!s:>5} {r / max(m.progress_speed, 1e-9):10.1f}",
                     flush=True,
                 )
             print(f"{u:5.2f} {r:5.1f}  flyable: {'yes' if ok else 'no'}", flush=True)

@@ -133,6 +133,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     figures = None
     try:
         from hqp_caging.app.report import FigureWorker, write_outputs
+        from hqp_caging.app.results import made_good_along, phase_tracks
         from hqp_caging.app.runner import run_mission
 
         figures = FigureWorker()  # imports matplotlib in a child while the mission runs
@@ -174,9 +175,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"object: {s.object.object_goal_distance_m:.2f} m from the goal at release, "
             f"{s.object.object_final_goal_distance_m:.2f} m at the end"
         )
+    along = made_good_along(*phase_tracks(result))
     print(
         f"made good: approach {s.approach_made_good_mps:.2f} m/s, "
-        f"transport {s.transport_made_good_mps:.2f} m/s"
+        f"transport {s.transport_made_good_mps:.2f} m/s (along the track: "
+        f"{along[0]:.2f} / {along[1]:.2f} m/s); time to deliver {s.time_to_deliver_s:.0f} s"
     )
     print(
         f"distance {s.min_distance_m:.1f}-{s.max_distance_m:.1f} m, max commanded speed "

@@ -34,6 +34,8 @@ __all__ = [
     "Replan",
     "TickSource",
     "made_good",
+    "made_good_along",
+    "phase_tracks",
     "replan_rows",
     "summarize",
 ]
@@ -384,6 +386,60 @@ def made_good(
         return approach, math.nan
     transport = float(np.hypot(*(np.asarray(goal) - caught))) / (t_r - t_t)
     return approach, transport
+
+
+def made_good_along(
+    first: Mapping[str, float],
+    bary: FloatArray,
+    carried: FloatArray,
+) -> tuple[float, float]:
+    """Speeds along the track flown on the approach and on the transport [m/s].
+
+    The phases of :func:`made_good` (APPROACH -> TRANSPORT, TRANSPORT -> the
+    first RELEASE), but the length of the track flown over the time instead
+    of the straight line: the barycenter's track on the approach, the carried
+    thing's (the object with a rope) on the transport. Their ratio to
+    :func:`made_good` is how much longer than the straight line the track was;
+    a stall lowers both. NaN where a phase was not reached.
+
+    Args:
+        first: first time [s] each phase (by name) was entered, NaN if never.
+        bary: rows ``t, x, y`` of the true barycenter [s, m].
+        carried: rows ``t, x, y`` of what is carried [s, m].
+    """
+    t_a, t_t, t_r = first["APPROACH"], first["TRANSPORT"], first["RELEASE"]
+    if not (math.isfinite(t_a) and math.isfinite(t_t) and t_t > t_a and len(bary)):
+        return math.nan, math.nan
+    approach = _track_length(bary, t_a, t_t) / (t_t - t_a)
+    if not (math.isfinite(t_r) and t_r > t_t and len(carried)):
+        return approach, math.nan
+    return approach, _track_length(carried, t_t, t_r) / (t_r - t_t)
+
+
+def _track_length(track: FloatArray, t0: float, t1: float) -> float:
+    """Length [m] of ``track`` (rows ``t, x, y``) between the times ``t0`` and ``t1`` [s]."""
+    inside = track[(track[:, 0] >= t0) & (track[:, 0] <= t1), 1:3]
+    if len(inside) < 2:
+        return 0.0
+    return float(np.hypot(*np.diff(inside, axis=0).T).sum())
+
+
+def phase_tracks(result: MissionResult) -> tuple[dict[str, float], FloatArray, FloatArray]:
+    """First entry time of every phase [s], the true barycenter's and the carried thing's tracks.
+
+    The inputs of :func:`made_good` and :func:`made_good_along` for a finished
+    run: rows ``t, x, y`` [s, m]; the carried thing is the object with a rope,
+    else the barycenter.
+    """
+    first = {
+        ph: min((r.t for r in result.transitions if r.state == ph), default=math.nan)
+        for ph in Phase.__members__
+    }
+    port, stbd = result.truth["port"], result.truth["starboard"]
+    n = min(len(port), len(stbd))
+    bary = np.column_stack([port[:n, 0], 0.5 * (port[:n, 1:3] + stbd[:n, 1:3])])
+    carried = _object_track(result.truth.get("rope"))
+    return first, bary, bary if carried is None else carried
 
 
 def _longest_run(mask: npt.NDArray[np.bool_]) -> int:

@@ -62,6 +62,13 @@ class GuidanceConfig:
         lookahead_m: line-of-sight look-ahead distance Delta [m].
         formation_half_width_m: half the largest distance between the boats
             [m]: the lateral reach of the boats and the rope from the barycenter.
+        drift_ramp_s: the object's estimated velocity, added to the approach
+            path's rate (the path moves with the object), is ramped in over
+            this long from the attempt's start [s] (0: at once): the
+            tracker's first estimates are noise.
+        approach_boat_speed_mps: the fastest a boat is asked to go on the
+            approach [m/s] (turn cap and governor bound in APPROACH and
+            OVERTAKE), >= ``boat_speed_mps``.
         clearance_margin_m: clearance kept beyond ``formation_half_width_m`` [m].
         replan_cross_track_m: cross-track error beyond which a new path is
             planned from where the formation is [m].
@@ -88,7 +95,7 @@ class GuidanceConfig:
     approach_turning_radius_m: float = 12.0
     miss_turning_radius_m: float = 14.0
     cruise_speed_mps: float = 0.8
-    approach_speed_mps: float = 1.2
+    approach_speed_mps: float = 1.4
     arrival_speed_mps: float = 0.2
     boat_speed_mps: float = 1.2
     max_lead_m: float = 4.0
@@ -100,6 +107,8 @@ class GuidanceConfig:
     orientation_gain: float = 0.5
     reference_governor: bool = True
     formation_half_width_m: float = 7.0
+    approach_boat_speed_mps: float = 1.4
+    drift_ramp_s: float = 15.0
     clearance_margin_m: float = 2.0
     replan_cross_track_m: float = 8.0
     stall_window_s: float = 60.0
@@ -123,6 +132,7 @@ class GuidanceConfig:
             "approach_speed_mps",
             "arrival_speed_mps",
             "boat_speed_mps",
+            "approach_boat_speed_mps",
             "final_leg_m",
             "approach_leg_m",
             "slowdown_m",
@@ -140,6 +150,7 @@ class GuidanceConfig:
             "formation_half_width_m",
             "max_lead_m",
             "object_steering_lead_m",
+            "drift_ramp_s",
             "clearance_margin_m",
             "current_threshold_mps",
             "heading_max_deviation_rad",
@@ -171,6 +182,12 @@ class GuidanceConfig:
                 "guidance.approach_turning_radius_m",
                 self.approach_turning_radius_m,
                 "must be <= turning_radius_m",
+            )
+        if self.approach_boat_speed_mps < self.boat_speed_mps:
+            raise ConfigError(
+                "guidance.approach_boat_speed_mps",
+                self.approach_boat_speed_mps,
+                "must be >= boat_speed_mps",
             )
         if self.slowdown_m > self.final_leg_m:
             raise ConfigError("guidance.slowdown_m", self.slowdown_m, "must be <= final_leg_m")

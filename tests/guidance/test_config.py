@@ -34,6 +34,7 @@ POSITIVE = [
         "approach_heading_cost_m_per_rad",
         "max_lead_m",
         "object_steering_lead_m",
+        "drift_ramp_s",
         "via_angles",
     )
 ]
@@ -54,6 +55,7 @@ def test_positive_fields_reject_non_positive_values(name: str, bad: float) -> No
         "clearance_margin_m",
         "current_threshold_mps",
         "heading_cost_m_per_rad",
+        "drift_ramp_s",
     ],
 )
 def test_nonnegative_fields(name: str) -> None:
@@ -70,6 +72,7 @@ def test_nonnegative_fields(name: str) -> None:
         ({"slowdown_m": 20.0, "final_leg_m": 15.0}, "slowdown_m"),
         ({"heading_max_deviation_rad": 4.0}, "heading_max_deviation_rad"),
         ({"approach_turning_radius_m": 25.0}, "approach_turning_radius_m"),
+        ({"approach_boat_speed_mps": 1.0}, "approach_boat_speed_mps"),
         ({"via_angles": 3}, "via_angles"),
         ({"via_angles": True}, "via_angles"),
         ({"via_angles": 8.0}, "via_angles"),

@@ -180,10 +180,16 @@ def test_point_guidance_plans_nothing() -> None:
     assert plan.barycenter_goal == TARGET
 
 
+#: Planned guidance without the governor, the object's drift fed forward at once.
+NO_RAMP = GuidanceSetup(
+    mode="planned", config=GuidanceConfig(reference_governor=False, drift_ramp_s=0.0)
+)
+
+
 def test_the_approach_path_moves_with_the_object() -> None:
     """The object drifted 3 m east: the desired barycenter moves 3 m east, its rate by the drift."""
-    still = Supervisor(role="port", goal=GOAL, guidance=UNGOVERNED, caging=True)
-    drifted = Supervisor(role="port", goal=GOAL, guidance=UNGOVERNED, caging=True)
+    still = Supervisor(role="port", goal=GOAL, guidance=NO_RAMP, caging=True)
+    drifted = Supervisor(role="port", goal=GOAL, guidance=NO_RAMP, caging=True)
     north = math.pi / 2
     for sup in (still, drifted):
         sup.step(belief(0.0, (0.0, 0.0), north))
@@ -197,6 +203,24 @@ def test_the_approach_path_moves_with_the_object() -> None:
     assert float(tb.desired[1] - ta.desired[1]) == pytest.approx(0.0, abs=1e-9)
     assert float(tb.desired_rate[0] - ta.desired_rate[0]) == pytest.approx(0.1, abs=1e-9)
     assert len(drifted.state.guided.records) == 1  # the same path, not a new plan
+
+
+@pytest.mark.parametrize(("t", "weight"), [(1.0, 1.0 / 15.0), (7.5, 0.5), (15.0, 1.0), (40.0, 1.0)])
+def test_the_objects_drift_is_ramped_in_from_the_attempts_start(t: float, weight: float) -> None:
+    """The tracker's velocity is fed forward at (t - start) / drift_ramp_s of it, then whole."""
+    cfg = GuidanceConfig(reference_governor=False, drift_ramp_s=15.0)
+    rates = []
+    for velocity in ((0.0, 0.0), (0.3, -0.2)):
+        sup = Supervisor(
+            role="port", goal=GOAL, guidance=GuidanceSetup(mode="planned", config=cfg), caging=True
+        )
+        sup.step(belief(0.0, (0.0, 0.0), math.pi / 2))
+        plan = sup.step(belief(t, (0.0, 1.0), math.pi / 2, target_velocity=velocity))
+        assert phase(sup) is Phase.APPROACH
+        bary = next(x for x in plan.tasks if isinstance(x, BarycenterTask))
+        rates.append((float(bary.desired_rate[0]), float(bary.desired_rate[1])))
+    assert rates[1][0] - rates[0][0] == pytest.approx(0.3 * weight, abs=1e-9)
+    assert rates[1][1] - rates[0][1] == pytest.approx(-0.2 * weight, abs=1e-9)
 
 
 def test_the_desired_barycenter_leads_the_closest_point_by_at_most_max_lead() -> None:
@@ -313,7 +337,8 @@ def test_object_steering_starts_object_steering_lead_m_before_the_leg(
 
 
 def test_the_governed_references_ask_no_boat_for_more_than_boat_speed() -> None:
-    """A formation at rest, the desired point max_lead_m ahead and a turn asked for: scaled."""
+    """A formation at rest, the desired point max_lead_m ahead and a turn asked for: scaled
+    (on the approach, to approach_boat_speed_mps)."""
     sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED)
     east = 0.0  # facing away from the path's start heading (north): the orientation error is large
     for t in range(20):
@@ -332,7 +357,7 @@ def test_the_governed_references_ask_no_boat_for_more_than_boat_speed() -> None:
     hx, hy = -0.5 * omega * d[1], 0.5 * omega * d[0]
     for sign in (1.0, -1.0):
         speed = math.hypot(vb[0] + sign * hx, vb[1] + sign * hy)
-        assert speed <= PLANNED.config.boat_speed_mps + 1e-9
+        assert speed <= PLANNED.config.approach_boat_speed_mps + 1e-9
     assert math.hypot(*vb) > 0.1  # still asked to move
 
 

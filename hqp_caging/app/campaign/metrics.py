@@ -5,6 +5,12 @@ column, its unit, its type and how the report aggregates it; the command
 line's ``--metrics`` option picks from these names. Definitions:
 
 * ``path_length_m``: length of both boats' true paths, summed [m];
+* ``approach_s`` / ``transport_s``: APPROACH -> TRANSPORT and TRANSPORT ->
+  the first RELEASE [s] (the phases of the speeds made good);
+  ``approach_along_mps`` / ``transport_along_mps``: the track flown over
+  that time (the barycenter's, then the object's) [m/s], beside the
+  straight-line speeds made good
+  (:func:`~hqp_caging.app.results.made_good_along`);
 * ``energy_J``: energy from thrust, both boats [J]. Propeller law: the shaft
   power of one thruster is ``P = P_full |n|^3`` with ``n`` the normalised
   motor speed (truth columns ``motor_port``, ``motor_starboard``) and
@@ -44,7 +50,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hqp_caging.app.results import MissionResult
+from hqp_caging.app.results import MissionResult, made_good_along, phase_tracks
 from hqp_caging.interfaces.hull import qboat_params
 from hqp_caging.mission.records import TickRow, Transition
 
@@ -106,6 +112,10 @@ METRICS: dict[str, Metric] = {
         Metric("time_to_deliver_s", "s", "float", "median", "first RELEASE time"),
         Metric("approach_made_good_mps", "m/s", "float", "median", "speed made good, APPROACH"),
         Metric("transport_made_good_mps", "m/s", "float", "median", "speed made good, TRANSPORT"),
+        Metric("approach_s", "s", "float", "median", "APPROACH -> TRANSPORT"),
+        Metric("transport_s", "s", "float", "median", "TRANSPORT -> first RELEASE"),
+        Metric("approach_along_mps", "m/s", "float", "median", "track flown / time, APPROACH"),
+        Metric("transport_along_mps", "m/s", "float", "median", "track flown / time, TRANSPORT"),
         Metric("final_goal_distance_m", "m", "float", "median", "barycenter to goal at the end"),
         Metric("path_length_m", "m", "float", "median", "true path length, both boats"),
         Metric("energy_J", "J", "float", "median", "energy from thrust, both boats"),
@@ -202,6 +212,8 @@ def run_metrics(result: MissionResult, merge_us: list[float] | None = None) -> d
     failures += sum(1 for r in ticks if r.note.startswith("tick failed safely"))
     on, off = _set_switches(ticks)
     times = np.asarray(merge_us if merge_us else [], dtype=float)
+    first, bary, carried = phase_tracks(result)
+    along = made_good_along(first, bary, carried)
     return {
         "success": bool(s.success),
         "captured": bool(s.captured),
@@ -212,6 +224,10 @@ def run_metrics(result: MissionResult, merge_us: list[float] | None = None) -> d
         "time_to_deliver_s": float(s.time_to_deliver_s),
         "approach_made_good_mps": float(s.approach_made_good_mps),
         "transport_made_good_mps": float(s.transport_made_good_mps),
+        "approach_s": first["TRANSPORT"] - first["APPROACH"],
+        "transport_s": first["RELEASE"] - first["TRANSPORT"],
+        "approach_along_mps": along[0],
+        "transport_along_mps": along[1],
         "final_goal_distance_m": float(s.final_goal_distance_m),
         "path_length_m": path,
         "energy_J": energy,

@@ -118,6 +118,11 @@ def _stat(series: pd.Series, how: str) -> float:
     return float(getattr(values, how)())
 
 
+def _med(df: pd.DataFrame, column: str) -> float:
+    """The median of ``column`` (nan where the table has no such column: an older campaign)."""
+    return _stat(df[column], "median") if column in df.columns else math.nan
+
+
 def _count(series: pd.Series) -> tuple[int, int]:
     """(sum, number of runs with a nonzero value)."""
     s = series.fillna(0)
@@ -151,6 +156,8 @@ def summary_table(df: pd.DataFrame) -> pd.DataFrame:
                 "time_to_deliver_s": _stat(succ["time_to_deliver_s"], "median"),
                 "approach_made_good_mps": _stat(succ["approach_made_good_mps"], "median"),
                 "transport_made_good_mps": _stat(succ["transport_made_good_mps"], "median"),
+                "approach_along_mps": _med(succ, "approach_along_mps"),
+                "transport_along_mps": _med(succ, "transport_along_mps"),
                 "path_length_m": _stat(succ["path_length_m"], "median"),
                 "energy_J": _stat(succ["energy_J"], "median"),
                 "min_distance_m": _stat(ok["min_distance_m"], "min"),
@@ -236,6 +243,7 @@ def _tables(st: pd.DataFrame) -> list[str]:
             "captured",
             "time to deliver [s]",
             "made good: approach / transport [m/s]",
+            "along the track: approach / transport [m/s]",
             "path length [m]",
             "thrust energy [J]",
         ],
@@ -249,6 +257,7 @@ def _tables(st: pd.DataFrame) -> list[str]:
                 f"{100 * r.captured_rate:.1f} %",
                 _f(r.time_to_deliver_s),
                 f"{_f(r.approach_made_good_mps, 2)} / {_f(r.transport_made_good_mps, 2)}",
+                f"{_f(r.approach_along_mps, 2)} / {_f(r.transport_along_mps, 2)}",
                 _f(r.path_length_m),
                 _f(r.energy_J, 0),
             ]
@@ -259,7 +268,8 @@ def _tables(st: pd.DataFrame) -> list[str]:
         "",
         "Time, speeds made good (straight-line distance over the phase's time: the "
         "barycenter to the object's position at capture, then that point to the goal), "
-        "path (both boats) and energy: medians over the successful runs. "
+        "speeds along the track (the length flown over the same times: the barycenter's, "
+        "then the object's), path (both boats) and energy: medians over the successful runs. "
         "Failed runs (error, timeout, crashed) count as unsuccessful.",
         "",
         "## Constraints",

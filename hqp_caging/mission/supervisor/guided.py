@@ -16,8 +16,10 @@ and builds the barycenter and orientation tasks from the follower's reference.
   position (the same for both vessels); a recapture to its tracked one. The
   path moves with the object: it is followed in the frame displaced by the
   object's motion since the plan (its tracked position minus the planned
-  one), with the object's estimated velocity added to the rate, so that a
-  drifting object does not leave the path's end behind.
+  one), with the object's estimated velocity added to the rate (ramped in
+  over ``drift_ramp_s`` from the attempt's start: the tracker's first
+  estimates are noise), so that a drifting object does not leave the
+  path's end behind.
 * **OVERTAKE** follows the approach path on, along its straight extension
   past the object, the frame frozen where it was when the object entered the U.
 * **TRANSPORT** (entering it): a path from the formation's pose to the point
@@ -344,7 +346,7 @@ def _profile(g: GuidanceSetup, phase: Phase) -> SpeedProfile:
         c.approach_speed_mps,
         c.approach_speed_mps,
         c.slowdown_m,
-        c.boat_speed_mps,
+        c.approach_boat_speed_mps,
         c.formation_half_width_m,
     )
 
@@ -353,6 +355,8 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
     """Plan the path of ``key`` from the formation's pose; False when planning failed."""
     s, st = m.setup, m.state
     gs, g = st.guided, s.guidance
+    if gs.key != key:
+        gs.key_t = k.t
     start = shared_pose(formation_pose(k.p))
     anchor: tuple[float, float] | None = None
     try:
@@ -457,7 +461,13 @@ def _track(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> _Track:
     if gs.anchor is not None and st.phase is Phase.APPROACH:
         # the approach path moves with the object (frozen once it is in the U)
         gs.offset = (k.target[0] - gs.anchor[0], k.target[1] - gs.anchor[1])
-        drift = k.b.target_velocity
+        # the tracker's velocity is noise (up to 1 m/s) for its first seconds:
+        # fed forward at once it swung the commanded course by tens of degrees
+        # a tick and the boats turned on the spot instead of moving off
+        ramp = s.guidance.config.drift_ramp_s
+        w = min(max((k.t - gs.key_t) / ramp, 0.0), 1.0) if ramp > 0.0 else 1.0
+        vx, vy = k.b.target_velocity
+        drift = (w * vx, w * vy)
     ox, oy = gs.offset
     q = (k.bary[0] - ox, k.bary[1] - oy)
     sx, sy = -ox, -oy
@@ -556,6 +566,7 @@ def _governed(
     velocity: tuple[float, float],
     angle: float,
     rate: float,
+    boat_speed_mps: float,
 ) -> tuple[tuple[float, float], tuple[float, float], float, float]:
     """The references scaled so that the boat velocities they imply stay within ``boat_speed_mps``.
 
@@ -570,7 +581,7 @@ def _governed(
     vb = (velocity[0] + barycenter_gain * ex, velocity[1] + barycenter_gain * ey)
     err = wrap_angle(angle - k.axis)
     omega = rate + c.orientation_gain * err
-    alpha, beta = governor_scales(vb, omega, k.d, c.boat_speed_mps)
+    alpha, beta = governor_scales(vb, omega, k.d, boat_speed_mps)
     if alpha >= 1.0 and beta >= 1.0:
         return desired, velocity, angle, rate
     return (
@@ -615,9 +626,11 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
     g = s.gains
     c = s.guidance.config
     rate = _turn_rate(k, ref)
+    approach = key[0] is Phase.APPROACH
     if c.reference_governor:
+        bound = c.approach_boat_speed_mps if approach else c.boat_speed_mps
         desired, velocity, angle, rate = _governed(
-            k, g.barycenter, c, desired, velocity, angle, rate
+            k, g.barycenter, c, desired, velocity, angle, rate, bound
         )
     st.reference.angle, st.reference.t = angle, k.t
     tasks: list[Task] = safety_tasks(s, k, angle)

@@ -159,6 +159,8 @@ class GuidedState:
         offset: the path frame's displacement [m]: the object's motion since
             the approach path was planned (frozen once the object is in the U),
             zero for a transport path.
+        key_t: when the path of ``key`` was first asked for [s] (the object's
+            velocity feed-forward is ramped in from then).
         records: every path planned, in order.
     """
 
@@ -171,6 +173,7 @@ class GuidedState:
     virtual: VirtualTarget | None = None
     anchor: tuple[float, float] | None = None
     offset: tuple[float, float] = (0.0, 0.0)
+    key_t: float = math.nan
     records: list[PathRecord] = field(default_factory=list)
 
     @property
