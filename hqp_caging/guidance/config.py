@@ -67,8 +67,9 @@ class GuidanceConfig:
             this long from the attempt's start [s] (0: at once): the
             tracker's first estimates are noise.
         approach_boat_speed_mps: the fastest a boat is asked to go on the
-            approach [m/s] (turn cap and governor bound in APPROACH and
-            OVERTAKE), >= ``boat_speed_mps``.
+            approach [m/s] (the approach profile's turn cap and the governor's
+            bound in APPROACH; OVERTAKE, the capture, keeps
+            ``boat_speed_mps``), >= ``boat_speed_mps``.
         clearance_margin_m: clearance kept beyond ``formation_half_width_m`` [m].
         replan_cross_track_m: cross-track error beyond which a new path is
             planned from where the formation is [m].
@@ -95,7 +96,7 @@ class GuidanceConfig:
     approach_turning_radius_m: float = 12.0
     miss_turning_radius_m: float = 14.0
     cruise_speed_mps: float = 0.8
-    approach_speed_mps: float = 1.4
+    approach_speed_mps: float = 1.2
     arrival_speed_mps: float = 0.2
     boat_speed_mps: float = 1.2
     max_lead_m: float = 4.0
@@ -107,8 +108,8 @@ class GuidanceConfig:
     orientation_gain: float = 0.5
     reference_governor: bool = True
     formation_half_width_m: float = 7.0
-    approach_boat_speed_mps: float = 1.4
-    drift_ramp_s: float = 15.0
+    approach_boat_speed_mps: float = 1.2
+    drift_ramp_s: float = 0.0
     clearance_margin_m: float = 2.0
     replan_cross_track_m: float = 8.0
     stall_window_s: float = 60.0

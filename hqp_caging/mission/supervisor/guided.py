@@ -17,9 +17,8 @@ and builds the barycenter and orientation tasks from the follower's reference.
   path moves with the object: it is followed in the frame displaced by the
   object's motion since the plan (its tracked position minus the planned
   one), with the object's estimated velocity added to the rate (ramped in
-  over ``drift_ramp_s`` from the attempt's start: the tracker's first
-  estimates are noise), so that a drifting object does not leave the
-  path's end behind.
+  over ``drift_ramp_s`` from the attempt's start, default 0: at once), so
+  that a drifting object does not leave the path's end behind.
 * **OVERTAKE** follows the approach path on, along its straight extension
   past the object, the frame frozen where it was when the object entered the U.
 * **TRANSPORT** (entering it): a path from the formation's pose to the point
@@ -461,9 +460,8 @@ def _track(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> _Track:
     if gs.anchor is not None and st.phase is Phase.APPROACH:
         # the approach path moves with the object (frozen once it is in the U)
         gs.offset = (k.target[0] - gs.anchor[0], k.target[1] - gs.anchor[1])
-        # the tracker's velocity is noise (up to 1 m/s) for its first seconds:
-        # fed forward at once it swung the commanded course by tens of degrees
-        # a tick and the boats turned on the spot instead of moving off
+        # the tracker's velocity is noise (up to 1 m/s) for its first seconds;
+        # drift_ramp_s > 0 feeds it forward gradually from the attempt's start
         ramp = s.guidance.config.drift_ramp_s
         w = min(max((k.t - gs.key_t) / ramp, 0.0), 1.0) if ramp > 0.0 else 1.0
         vx, vy = k.b.target_velocity
@@ -626,9 +624,9 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
     g = s.gains
     c = s.guidance.config
     rate = _turn_rate(k, ref)
-    approach = key[0] is Phase.APPROACH
     if c.reference_governor:
-        bound = c.approach_boat_speed_mps if approach else c.boat_speed_mps
+        # the capture (OVERTAKE) at the towing bound: the object meets the rope slower
+        bound = c.approach_boat_speed_mps if st.phase is Phase.APPROACH else c.boat_speed_mps
         desired, velocity, angle, rate = _governed(
             k, g.barycenter, c, desired, velocity, angle, rate, bound
         )
