@@ -153,6 +153,7 @@ def _run(args: argparse.Namespace, collecting: bool) -> int:
         # The child imports matplotlib while this process imports the simulator
         # (numba) and runs the mission: started before that import, it overlaps both.
         figures = FigureWorker()
+        from hqp_caging.app.results import made_good_along, phase_tracks
         from hqp_caging.app.runner import run_mission
 
         if collecting:
@@ -195,9 +196,11 @@ def _run(args: argparse.Namespace, collecting: bool) -> int:
             f"object: {s.object.object_goal_distance_m:.2f} m from the goal at release, "
             f"{s.object.object_final_goal_distance_m:.2f} m at the end"
         )
+    along = made_good_along(*phase_tracks(result))
     print(
         f"made good: approach {s.approach_made_good_mps:.2f} m/s, "
-        f"transport {s.transport_made_good_mps:.2f} m/s"
+        f"transport {s.transport_made_good_mps:.2f} m/s (along the track: "
+        f"{along[0]:.2f} / {along[1]:.2f} m/s); time to deliver {s.time_to_deliver_s:.0f} s"
     )
     print(
         f"distance {s.min_distance_m:.1f}-{s.max_distance_m:.1f} m, max commanded speed "
