@@ -134,18 +134,27 @@ def test_sigkill_never_leaves_a_run_that_reads_finished(tmp_path: Path) -> None:
     assert not out.exists()
     assert _staging(tmp_path) and not _finished(tmp_path)
 
-    # 3. in the middle of the mission (after the start line, before any output file)
+    # 3. in the middle of the mission (its log streaming, before any output file)
     _old_run(out)
+    before = set(_staging(tmp_path))
     proc = _spawn(tmp_path)
     _wait_for(lambda: _started(proc), proc, "start line")
-    time.sleep(0.5)
-    new = [p for p in _staging(tmp_path) if not (p / "timeseries.csv").exists()]
+
+    def flying() -> list[Path]:
+        return [
+            p
+            for p in set(_staging(tmp_path)) - before
+            if (p / "log.mcap").exists() and not (p / "timeseries.csv").exists()
+        ]
+
+    _wait_for(flying, proc, "the mission's streamed log")
+    new = flying()
     _kill(proc)
     assert new and not out.exists() and not _finished(tmp_path)
 
     # 4. while writing the results (the time series is there, the summary not yet)
-    proc = _spawn(tmp_path)
     before = set(_staging(tmp_path))
+    proc = _spawn(tmp_path)
 
     def writing() -> bool:
         return any((p / "timeseries.csv").exists() for p in set(_staging(tmp_path)) - before)
