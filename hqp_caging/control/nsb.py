@@ -24,13 +24,22 @@ contributions c_k = N_{1,k-1} v_k are added in priority order, each scaled by
 the largest alpha_k in [0, 1] that keeps both vessels within |v_i| <= v_max,
 so lower-priority contributions are cut first and a scaled contribution stays
 in the null space of the tasks above it.
+
+With numba installed the merge runs in one compiled kernel
+(:mod:`hqp_caging.control._nsb_kernel`) with the same operations in the same
+order, so that it answers the same bit for bit (a start-up probe and the
+tests compare both paths); stacks it does not repeat exactly (a block of
+more than two rows, a damped pseudo-inverse) take the Python path below.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import struct
 from collections.abc import Sequence
-from typing import Literal
+from itertools import compress
+from typing import Any, Literal
 
 import numpy as np
 
@@ -48,6 +57,8 @@ from hqp_caging.errors import ConfigError
 
 __all__ = ["Block", "NSBMerger", "compose", "saturation_scale"]
 
+log = logging.getLogger(__name__)
+
 Activation = Literal["directional", "threshold"]
 
 LAM2 = DAMPING_MAX**2
@@ -57,6 +68,8 @@ Block = tuple[str, Sequence[Row], Sequence[float]]
 
 _ZERO: Vec = (0.0, 0.0, 0.0, 0.0)
 _DEFAULT_V_MAX = VelocityLimits().v_max
+_EQUALITY = TaskKind.EQUALITY
+_UPPER = TaskKind.UPPER
 
 
 def saturation_scale(base: Sequence[float], contribution: Sequence[float], v_max: float) -> float:
@@ -209,12 +222,124 @@ def compose(blocks: Sequence[Block], v_max: float | None = None) -> tuple[Vec, b
     return v, saturated
 
 
+_kernel: Any = None
+_kernel_loaded = False
+
+
+def _load_kernel() -> Any:
+    """The compiled merge (:func:`hqp_caging.control._nsb_kernel.nsb_merge`), or None.
+
+    Loaded (or compiled and cached, once per checkout) at the first call in
+    a process; None when numba does not import or the kernel fails to load.
+    """
+    global _kernel, _kernel_loaded
+    if not _kernel_loaded:
+        _kernel_loaded = True
+        try:
+            from hqp_caging.control._nsb_kernel import nsb_merge
+
+            _kernel = nsb_merge
+        except Exception as exc:  # ImportError, or numba's errors (no common root)
+            log.info("compiled NSB merge unavailable: %s: %s", type(exc).__name__, exc)
+            _kernel = None
+    return _kernel
+
+
+class _CompiledMerge:
+    """One merger's buffers for the compiled kernel (not thread-safe: shared between calls).
+
+    Args:
+        kernel: the compiled merge.
+        name: the merger name put in the results.
+    """
+
+    def __init__(self, kernel: Any, name: str) -> None:
+        from hqp_caging.control._nsb_kernel import OUT_HEAD, WORK_WORDS
+
+        self._kernel = kernel
+        self._name = name
+        self._head = OUT_HEAD
+        self._work = WORK_WORDS
+        self._fin = np.zeros(256)
+        self._view = self._fin.data
+        self._fws = np.zeros(WORK_WORDS + 4 * 32)
+        self._packers: dict[int, Any] = {}
+
+    def merge(
+        self, evaluations: Sequence[TaskEvaluation], v_max: float | None, directional: bool
+    ) -> MergeResult | None:
+        """The merge's result, or None (take the Python path: see the kernel's codes)."""
+        data: list[Any] = [
+            0.0,
+            0.0 if v_max is None else v_max,
+            0.0 if v_max is None else 1.0,
+            1.0 if directional else 0.0,
+        ]
+        names: list[str] = []
+        append = names.append
+        for name, kind, _, rows, target, violated in evaluations:
+            # the kernel's kind codes; a set-based task none of whose rows is
+            # violated adds no block and decides nothing (as in _decide)
+            if kind is _EQUALITY:
+                code = 0.0
+            elif True in violated:
+                code = 1.0 if kind is _UPPER else 2.0
+            else:
+                continue
+            m = len(rows)
+            if len(target) != m or len(violated) != m:
+                return None
+            append(name)
+            data += (code, m)
+            entries: Sequence[Sequence[float]] = rows  # checked: not every caller is typed
+            for row in entries:
+                if len(row) != 4:
+                    return None
+                data += row
+            data += target
+            data += violated
+        n = len(names)
+        data[0] = n
+        size = len(data)
+        if size > self._fin.size:
+            self._fin = np.zeros(2 * size)
+            self._view = self._fin.data
+        if self._work + 4 * n > self._fws.size:
+            self._fws = np.zeros(self._work + 8 * n)
+        pack = self._packers.get(size)
+        if pack is None:
+            pack = self._packers[size] = struct.Struct(f"{size}d").pack_into
+        try:
+            pack(self._view, 0, *data)
+        except struct.error:  # an entry that is not a number
+            return None
+        fws = self._fws
+        if self._kernel(self._fin, fws, size) != 0:
+            return None
+        head = self._head
+        out = fws[: head + 2 * n].tolist()
+        flags = out[head : head + n]
+        active = tuple(compress(names, flags))
+        return make_result(
+            fws[:4].copy(),
+            self._name,
+            "nsb",
+            active,
+            out[4] != 0.0,
+            (),
+            dict(zip(active, compress(out[head + n :], flags), strict=True)),
+        )
+
+
 class NSBMerger:
     """Analytic NSB merger with set-based activation and priority-keeping saturation.
 
     Args:
         saturate: apply the speed bound of the limits passed to :meth:`merge`.
         activation: ``"directional"`` (default) or ``"threshold"``, see module doc.
+        compiled: merge in the compiled kernel when numba is installed and
+            the start-up probe agrees with the Python path (the same answers
+            bit for bit); False: always the Python path.
 
     The no-backward-motion limit is not part of NSB (it has no constraints);
     :attr:`VelocityLimits.backward_axis` is ignored here.
@@ -222,11 +347,65 @@ class NSBMerger:
 
     name = "nsb"
 
-    def __init__(self, saturate: bool = True, activation: Activation = "directional") -> None:
+    def __init__(
+        self,
+        saturate: bool = True,
+        activation: Activation = "directional",
+        compiled: bool = True,
+    ) -> None:
         if activation not in ("directional", "threshold"):
             raise ConfigError("activation", activation, "must be 'directional' or 'threshold'")
         self.saturate = saturate
         self.activation: Activation = activation
+        self._directional = activation == "directional"
+        kernel = _load_kernel() if compiled else None
+        self._compiled: _CompiledMerge | None = (
+            _CompiledMerge(kernel, self.name) if kernel is not None else None
+        )
+        if self._compiled is not None and not self._probe():
+            log.info("compiled NSB merge differs from the Python path on the probe, not used")
+            self._compiled = None
+
+    @property
+    def compiled(self) -> bool:
+        """Whether merges run in the compiled kernel (where it does not decline)."""
+        return self._compiled is not None
+
+    def _probe(self) -> bool:
+        """Whether the kernel and the Python path merge three stacks alike, bit for bit.
+
+        The stacks: saturated, a directional probe that keeps a violated row
+        off, a block of one violated row.
+        """
+        assert self._compiled is not None
+        pair = ((0.5, 0.0, 0.5, 0.0), (0.0, 0.5, 0.0, 0.5))
+        for target, gap in ((5.0, 0.1), (0.4, -0.3), (0.3, 0.6)):
+            evaluations = [
+                TaskEvaluation(
+                    "gap", TaskKind.UPPER, (0.0,), ((-0.6, 0.8, 0.6, -0.8),), (gap,), (True,)
+                ),
+                TaskEvaluation(
+                    "turn", TaskKind.EQUALITY, (0.0,), ((0.1, 0.7, -0.1, -0.7),), (0.2,), (False,)
+                ),
+                TaskEvaluation(
+                    "pair",
+                    TaskKind.EQUALITY,
+                    (0.0, 0.0),
+                    pair,
+                    (target, -0.8 * target),
+                    (False, False),
+                ),
+            ]
+            out = self._compiled.merge(evaluations, 1.4, self._directional)
+            ref = self._merge_python(evaluations, 1.4)
+            if out is None or not (
+                out.v.tobytes() == ref.v.tobytes()
+                and out.active == ref.active
+                and list(out.residuals.items()) == list(ref.residuals.items())
+                and out.saturated is ref.saturated
+            ):
+                return False
+        return True
 
     def merge(
         self, tasks: Sequence[Task], p: object, limits: VelocityLimits | None = None
@@ -311,6 +490,16 @@ class NSBMerger:
     ) -> MergeResult:
         """Merge already evaluated tasks (highest priority first)."""
         v_max = (limits.v_max if limits is not None else _DEFAULT_V_MAX) if self.saturate else None
+        if self._compiled is not None:
+            res = self._compiled.merge(evaluations, v_max, self._directional)
+            if res is not None:
+                return res
+        return self._merge_python(evaluations, v_max)
+
+    def _merge_python(
+        self, evaluations: Sequence[TaskEvaluation], v_max: float | None
+    ) -> MergeResult:
+        """:meth:`merge_evaluated` without the compiled kernel."""
         blocks, v, saturated = self._decide(evaluations, v_max)
         v0, v1, v2, v3 = v
         residuals = {}

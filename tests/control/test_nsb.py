@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hqp_caging.app.bench import BenchState
+from hqp_caging.app.bench import BenchState, make_states
 from hqp_caging.control.merger import (
     FallbackEvent,
     MergeResult,
@@ -29,7 +29,7 @@ from hqp_caging.control.tasks import (
     OrientationTask,
     Task,
 )
-from hqp_caging.control.tasks.task import Row
+from hqp_caging.control.tasks.task import Row, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geometry import Vec4
 from tests.control.nsb_reference import NSBMerger as GenericNSB
@@ -182,3 +182,129 @@ def test_make_result_is_an_ordinary_frozen_merge_result() -> None:
     assert dataclasses.astuple(fast)[1:] == dataclasses.astuple(slow)[1:]
     with pytest.raises(dataclasses.FrozenInstanceError):
         fast.backend = "zero"  # type: ignore[misc]
+
+
+def _fields(res: MergeResult) -> tuple[object, ...]:
+    return (
+        res.v.tobytes(),
+        res.v.dtype,
+        res.merger,
+        res.backend,
+        res.active,
+        res.saturated,
+        res.fallbacks,
+        list(res.residuals.items()),
+    )
+
+
+@pytest.mark.parametrize("seed", [0, 5])
+@pytest.mark.parametrize("saturate", [True, False])
+@pytest.mark.parametrize("activation", ["directional", "threshold"])
+def test_compiled_merge_answers_as_the_python_path_bit_for_bit(
+    seed: int, saturate: bool, activation: Literal["directional", "threshold"]
+) -> None:
+    """With numba (a dependency), the merge runs in the compiled kernel, and on the bench's
+    states every result field is the Python path's, bit for bit and in the same order (the
+    kernel declines none of them)."""
+    compiled = NSBMerger(saturate, activation)
+    python = NSBMerger(saturate, activation, compiled=False)
+    assert compiled.compiled
+    assert not python.compiled
+    kernel = compiled._compiled
+    assert kernel is not None
+    for state in make_states(300, seed):
+        evs = evaluate_tasks(state.tasks, state.p)
+        v_max = state.limits.v_max if saturate else None
+        direct = kernel.merge(evs, v_max, activation == "directional")
+        assert direct is not None, state.category
+        expected = _fields(python.merge_evaluated(evs, state.limits))
+        assert _fields(direct) == expected
+        assert _fields(compiled.merge_evaluated(evs, state.limits)) == expected
+
+
+@settings(max_examples=300)
+@given(state=bench_states(), saturate=st.booleans(), directional=st.booleans())
+def test_compiled_merge_matches_on_random_states(
+    state: BenchState, saturate: bool, directional: bool
+) -> None:
+    """The same on random bench-like states (hypothesis)."""
+    act: Literal["directional", "threshold"] = "directional" if directional else "threshold"
+    evs = evaluate_tasks(state.tasks, state.p)
+    compiled = NSBMerger(saturate, act).merge_evaluated(evs, state.limits)
+    python = NSBMerger(saturate, act, compiled=False).merge_evaluated(evs, state.limits)
+    assert _fields(compiled) == _fields(python)
+
+
+def _evaluation(
+    name: str,
+    kind: TaskKind,
+    rows: tuple[Row, ...],
+    target: tuple[float, ...],
+    violated: tuple[bool, ...] | None = None,
+) -> TaskEvaluation:
+    bad = violated if violated is not None else (False,) * len(rows)
+    return TaskEvaluation(name, kind, (0.0,) * len(rows), rows, target, bad)
+
+
+def test_compiled_merge_declines_what_it_does_not_repeat_exactly() -> None:
+    """A block of three rows (numpy's SVD) and a damped pseudo-inverse (a row shorter than
+    the damping threshold) make the kernel decline; the merger then answers through the
+    Python path, with the same result as a merger without the kernel."""
+    compiled = NSBMerger()
+    python = NSBMerger(compiled=False)
+    kernel = compiled._compiled
+    assert kernel is not None
+    three = _evaluation(
+        "three",
+        TaskKind.EQUALITY,
+        ((1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0)),
+        (0.1, 0.2, 0.3),
+    )
+    short = _evaluation("short", TaskKind.EQUALITY, ((1e-4, 0.0, 0.0, 0.0),), (1e-5,))
+    tiny_pair = _evaluation(
+        "pair", TaskKind.EQUALITY, ((1.0, 0.0, 0.0, 0.0), (1.0, 1e-5, 0.0, 0.0)), (0.1, 0.1)
+    )
+    bary = _evaluation(
+        "bary", TaskKind.EQUALITY, ((0.5, 0.0, 0.5, 0.0), (0.0, 0.5, 0.0, 0.5)), (0.3, 0.1)
+    )
+    for stack in ([three], [short, bary], [bary, tiny_pair]):
+        assert kernel.merge(stack, 1.5, True) is None
+        assert _fields(compiled.merge_evaluated(stack, VelocityLimits())) == _fields(
+            python.merge_evaluated(stack, VelocityLimits())
+        )
+    # a row that is not four numbers, a target of the wrong length, an entry that is not a
+    # number: the Python path decides
+    short_row: Any = ((1.0, 0.0, 0.0),)
+    text_row: Any = (("a", 0.0, 0.0, 0.0),)
+    for rows, target in (
+        (short_row, (0.1,)),
+        (((1.0, 0.0, 0.0, 0.0),), (0.1, 0.2)),
+        (text_row, (0.1,)),
+    ):
+        assert kernel.merge([_evaluation("r", TaskKind.EQUALITY, rows, target)], 1.5, True) is None
+
+
+def test_compiled_merge_of_many_tasks_and_of_none() -> None:
+    """Stacks longer than the first buffers (they grow) and the empty stack: the Python
+    path's answers; a violated set-based row that the velocity already corrects stays off."""
+    compiled = NSBMerger()
+    python = NSBMerger(compiled=False)
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 40, 90):
+        stack = []
+        for i in range(n):
+            rows = tuple(tuple(float(x) for x in rng.normal(size=4)) for _ in range(1 + i % 2))
+            kind = (TaskKind.EQUALITY, TaskKind.UPPER, TaskKind.LOWER)[i % 3]
+            stack.append(
+                _evaluation(
+                    f"t{i}",
+                    kind,
+                    rows,  # type: ignore[arg-type]
+                    tuple(float(x) for x in rng.normal(size=len(rows))),
+                    tuple(bool(b) for b in rng.random(len(rows)) < 0.6),
+                )
+            )
+        for limits in (VelocityLimits(), VelocityLimits(v_max=0.2)):
+            assert _fields(compiled.merge_evaluated(stack, limits)) == _fields(
+                python.merge_evaluated(stack, limits)
+            )
