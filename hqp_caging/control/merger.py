@@ -17,7 +17,7 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from hqp_caging._types import FloatArray
+from hqp_caging._types import FloatArray, fast_init
 from hqp_caging.control.tasks.task import Task, TaskEvaluation
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geometry import PORT, STARBOARD, as_vec4
@@ -40,6 +40,7 @@ DEFAULT_BACKEND = "daqp-hier"
 Role = Literal["port", "starboard"]
 
 
+@fast_init
 @dataclass(frozen=True)
 class VelocityLimits:
     """Hard limits on the stacked velocity, kept above every task.

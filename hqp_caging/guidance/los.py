@@ -43,6 +43,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
+from hqp_caging._types import fast_init
 from hqp_caging.errors import StateError, require_nonnegative, require_positive
 from hqp_caging.guidance.config import GuidanceConfig
 from hqp_caging.guidance.path import Path
@@ -59,6 +60,7 @@ __all__ = [
 ]
 
 
+@fast_init
 @dataclass(frozen=True)
 class SpeedProfile:
     """Planned barycenter speed along a path.
@@ -117,6 +119,7 @@ class SpeedProfile:
         return max(min(u, cap), min(self.arrival_mps, u))
 
 
+@fast_init
 @dataclass(frozen=True)
 class GuidanceReference:
     """The references of one tick, and where the barycenter is relative to the path.
@@ -325,6 +328,7 @@ class LosFollower:
         return ref
 
 
+@fast_init
 @dataclass(frozen=True)
 class PathStatus:
     """How the formation is doing on its path: the inputs of a re-plan decision.

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hqp_caging._types import FloatArray
+from hqp_caging._types import FloatArray, fast_init
 from hqp_caging.errors import StateError
 from hqp_caging.interfaces.geometry import wrap_angle
 
@@ -40,6 +40,7 @@ def _finite(field: str, value: float) -> float:
     return v
 
 
+@fast_init
 @dataclass(frozen=True)
 class Pose:
     """A planar pose.
@@ -69,6 +70,7 @@ class Pose:
         return (self.x, self.y, self.heading)
 
 
+@fast_init
 @dataclass(frozen=True)
 class Projection:
     """Closest point of a path to a query point.
@@ -96,6 +98,7 @@ class Projection:
     segment: int
 
 
+@fast_init
 @dataclass(frozen=True)
 class Segment:
     """A straight line or a circular arc of constant curvature.

@@ -10,11 +10,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from hqp_caging._types import fast_init
 from hqp_caging.interfaces.phase import Phase
 
 __all__ = ["PeerMessage"]
 
 
+@fast_init
 @dataclass(frozen=True)
 class PeerMessage:
     """State a vessel broadcasts to its peer.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hqp_caging._types import FloatArray
+from hqp_caging._types import FloatArray, fast_init
 from hqp_caging.control.merger import Role, VelocityLimits
 from hqp_caging.control.tasks import Task
 from hqp_caging.interfaces.phase import Phase
@@ -13,6 +13,7 @@ from hqp_caging.interfaces.phase import Phase
 __all__ = ["Belief", "Plan", "Role", "VesselInfo"]
 
 
+@fast_init
 @dataclass(frozen=True)
 class VesselInfo:
     """What is known of one vessel.
@@ -49,6 +50,7 @@ class VesselInfo:
         return None
 
 
+@fast_init
 @dataclass(frozen=True)
 class Belief:
     """A vessel's view of the world at one merger tick.
@@ -94,6 +96,7 @@ class Belief:
         return None
 
 
+@fast_init
 @dataclass(frozen=True)
 class Plan:
     """What the merger runs for this tick.

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hqp_caging._types import FloatArray
+from hqp_caging._types import FloatArray, fast_init
 from hqp_caging.interfaces.geometry import Vec4, wrap_angle
 from hqp_caging.mission.supervisor.belief import Belief
 from hqp_caging.mission.supervisor.setup import SupervisorSetup
@@ -37,6 +37,7 @@ __all__ = [
 DEGENERATE_M = 1e-6
 
 
+@fast_init
 @dataclass(frozen=True)
 class Tick:
     """One belief and the formation's geometry derived from it.

@@ -58,6 +58,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol
 
+from hqp_caging._types import fast_init
 from hqp_caging.control.tasks import BarycenterTask, OrientationTask, Task
 from hqp_caging.errors import GuidanceError
 from hqp_caging.guidance import (
@@ -426,6 +427,7 @@ def _due(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> tuple[str, bool] 
     return None
 
 
+@fast_init
 @dataclass(frozen=True)
 class _Track:
     """Where the formation is on its path at this tick, in the path's frame.

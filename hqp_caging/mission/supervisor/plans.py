@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hqp_caging._types import fast_init
 from hqp_caging.control.merger import VelocityLimits
 from hqp_caging.control.tasks import (
     BarycenterTask,
@@ -104,6 +105,7 @@ def aim_at(s: SupervisorSetup, st: SupervisorState, k: Tick, goal: tuple[float, 
     return ref if near and not math.isnan(ref) else math.atan2(dy, dx)
 
 
+@fast_init
 @dataclass(frozen=True)
 class Steering:
     """Where the formation is steered at this tick.
