@@ -57,7 +57,11 @@ def governor_scales(
     Raises:
         ConfigError: ``v_max`` is not positive.
     """
-    v = require_positive("governor.v_max", v_max)
+    v = (
+        v_max
+        if type(v_max) is float and 0.0 < v_max < math.inf
+        else require_positive("governor.v_max", v_max)
+    )
     half = 0.5 * turn_rate
     bx, by = -half * d[1], half * d[0]  # omega perp(d) / 2: the starboard boat's part
     b2 = bx * bx + by * by

@@ -179,7 +179,11 @@ def los_reference(
         StateError: ``position`` is not finite.
         ConfigError: ``lookahead_m`` is not positive.
     """
-    delta = require_positive("los.lookahead_m", lookahead_m)
+    delta = (
+        lookahead_m
+        if type(lookahead_m) is float and 0.0 < lookahead_m < math.inf
+        else require_positive("los.lookahead_m", lookahead_m)
+    )
     proj = path.project(position, s_min, s_max)
     gamma = proj.heading
     e = proj.cross_track

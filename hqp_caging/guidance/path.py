@@ -14,6 +14,7 @@ point: positive when the point lies to the left of the path.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -141,16 +142,30 @@ class Segment:
         """Tangent angle at local arc length ``s`` [m] (not wrapped) [rad]."""
         return self.start.heading + self.curvature * s
 
+    @functools.cached_property
+    def _trig(self) -> tuple[bool, float, float]:
+        """(straight, cos, sin of the start heading), computed once (the same floats)."""
+        h0 = self.start.heading
+        return self.straight, math.cos(h0), math.sin(h0)
+
+    @functools.cached_property
+    def _circle(self) -> tuple[float, float, float, float, float]:
+        """An arc's centre, radius, start angle seen from the centre and lap length [m, rad]."""
+        cx, cy = self.center
+        rho = 1.0 / abs(self.curvature)
+        a0 = math.atan2(self.start.y - cy, self.start.x - cx)
+        return cx, cy, rho, a0, 2.0 * math.pi * rho
+
     def point(self, s: float) -> tuple[float, float]:
         """Position at local arc length ``s`` [m] (``s`` may lie outside [0, length])."""
-        h0 = self.start.heading
-        if self.straight:
-            return (self.start.x + s * math.cos(h0), self.start.y + s * math.sin(h0))
+        straight, c0, s0 = self._trig
+        if straight:
+            return (self.start.x + s * c0, self.start.y + s * s0)
         k = self.curvature
-        h = h0 + k * s
+        h = self.start.heading + k * s
         return (
-            self.start.x + (math.sin(h) - math.sin(h0)) / k,
-            self.start.y - (math.cos(h) - math.cos(h0)) / k,
+            self.start.x + (math.sin(h) - s0) / k,
+            self.start.y - (math.cos(h) - c0) / k,
         )
 
     def points(self, s: FloatArray) -> FloatArray:
@@ -187,18 +202,15 @@ class Segment:
         lo = max(lo, 0.0)
         hi = min(hi, self.length)
         qx, qy = q
-        if self.straight:
-            h = self.start.heading
-            along = (qx - self.start.x) * math.cos(h) + (qy - self.start.y) * math.sin(h)
+        straight, c0, s0 = self._trig
+        if straight:
+            along = (qx - self.start.x) * c0 + (qy - self.start.y) * s0
             return min(max(along, lo), hi)
-        cx, cy = self.center
-        rho = 1.0 / abs(self.curvature)
+        cx, cy, rho, a0, lap = self._circle
         cands = [lo, hi]
         if math.hypot(qx - cx, qy - cy) > 1e-12:
             sign = 1.0 if self.curvature > 0.0 else -1.0
-            a0 = math.atan2(self.start.y - cy, self.start.x - cx)
             aq = math.atan2(qy - cy, qx - cx)
-            lap = 2.0 * math.pi * rho
             s_circle = ((sign * (aq - a0)) % (2.0 * math.pi)) * rho
             if s_circle < lo:
                 s_circle += math.ceil((lo - s_circle) / lap) * lap
@@ -319,6 +331,11 @@ class Path:
         k, u = self.locate(s)
         return self.segments[k].point(u)
 
+    @functools.cached_property
+    def end_point(self) -> tuple[float, float]:
+        """``point(length)``, computed once [m]."""
+        return self.point(self.length)
+
     def heading(self, s: float) -> float:
         """Tangent angle at arc length ``s`` [m], wrapped to (-pi, pi] [rad]."""
         k, u = self.locate(s)
@@ -361,8 +378,11 @@ class Path:
         Raises:
             StateError: ``q`` is not finite or the window is empty.
         """
-        qx = _finite("q.x", q[0])
-        qy = _finite("q.y", q[1])
+        qx, qy = q[0], q[1]
+        if not (type(qx) is float and math.isfinite(qx)):  # plain floats: _finite's values
+            qx = _finite("q.x", qx)
+        if not (type(qy) is float and math.isfinite(qy)):
+            qy = _finite("q.y", qy)
         lo = max(s_min, 0.0)
         hi = min(s_max, self.length)
         if lo > hi:

@@ -192,3 +192,32 @@ def test_obstacle_tasks_of_different_centres_have_different_names() -> None:
     assert a.name == "obstacle 26 60"
     assert b.name == "obstacle -22 20"
     assert ObstacleTask((1.0, 2.0), radius=1.0, name="buoy").name == "buoy"
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_written_out_evaluations_equal_the_generic_ones(seed: int) -> None:
+    """Collision, distance and barycenter evaluate with their one-pass forms: the same
+    floats (their repr: signed zeros too) as the generic SetTask / EqualityTask evaluation, at
+    coincident vessels too."""
+    from hqp_caging.control.tasks.task import EqualityTask, SetTask
+
+    rng = np.random.default_rng(seed)
+    for i in range(300):
+        px, py = rng.uniform(-50.0, 50.0, size=2).tolist()
+        r = 0.0 if i % 50 == 0 else float(rng.uniform(0.0, 25.0))
+        phi = float(rng.uniform(-math.pi, math.pi))
+        q = (px, py, px + r * math.cos(phi), py + r * math.sin(phi))
+        fallback = (float(rng.normal()), float(rng.normal()))
+        for task in (
+            CollisionTask(fallback=fallback),
+            DistanceTask(bound=float(rng.uniform(5.0, 20.0)), fallback=fallback),
+        ):
+            assert repr(task.evaluate_at(q)) == repr(SetTask.evaluate_at(task, q))
+        bary = BarycenterTask(
+            desired=(float(rng.normal()), float(rng.normal())),
+            gain=float(rng.uniform(0.05, 1.0)),
+            desired_rate=(float(rng.normal()), float(rng.normal())),
+        )
+        assert repr(bary.evaluate_at(q)) == repr(EqualityTask.evaluate_at(bary, q))
+        full = BarycenterTask(desired=(1.0, 2.0), gain=((0.3, 0.1), (0.1, 0.2)))
+        assert repr(full.evaluate_at(q)) == repr(EqualityTask.evaluate_at(full, q))

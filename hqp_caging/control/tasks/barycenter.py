@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hqp_caging.control.tasks.task import EqualityTask, Row
+from hqp_caging.control.tasks.task import EqualityTask, Row, TaskEvaluation
 from hqp_caging.interfaces.geometry import Vec4
 
 __all__ = ["BARYCENTER_ROWS", "BarycenterTask"]
@@ -39,3 +39,22 @@ class BarycenterTask(EqualityTask):
     def rows(self, q: Vec4) -> tuple[Row, Row]:
         """Constant rows 1/2 [I2 I2]."""
         return BARYCENTER_ROWS
+
+    def evaluate_at(self, q: Vec4) -> TaskEvaluation:
+        """Evaluate at ``q`` [m]: :meth:`EqualityTask.evaluate_at` written out for two rows."""
+        diag = self._gain_diag
+        if diag is None or type(self) is not BarycenterTask:
+            return super().evaluate_at(q)
+        v0 = 0.5 * (q[0] + q[2])
+        v1 = 0.5 * (q[1] + q[3])
+        d0, d1 = self.desired
+        r0, r1 = self.desired_rate
+        g0, g1 = diag
+        return TaskEvaluation(
+            self.name,
+            self.kind,
+            (v0, v1),
+            BARYCENTER_ROWS,
+            (r0 + g0 * (d0 - v0), r1 + g1 * (d1 - v1)),
+            self._no_violation,
+        )

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
-from hqp_caging.control.tasks.separation import check_fallback, separation_row, separation_value
-from hqp_caging.control.tasks.task import Row, SetTask, TaskKind
+from hqp_caging.control.tasks.separation import (
+    check_fallback,
+    separation_evaluation,
+    separation_row,
+    separation_value,
+)
+from hqp_caging.control.tasks.task import Row, SetTask, TaskEvaluation, TaskKind
 from hqp_caging.interfaces.geometry import Vec4
 
 __all__ = ["DistanceTask"]
@@ -41,3 +46,9 @@ class DistanceTask(SetTask):
     def rows(self, q: Vec4) -> tuple[Row]:
         """[-d_hat, d_hat], dimensionless."""
         return separation_row(q, self.fallback)
+
+    def evaluate_at(self, q: Vec4) -> TaskEvaluation:
+        """Evaluate at ``q`` [m] (the separation computed once; the same floats)."""
+        if type(self) is not DistanceTask:  # a subclass may redefine value or rows
+            return super().evaluate_at(q)
+        return separation_evaluation(self, self.fallback, q)

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 
-from hqp_caging.control.tasks.task import Row
+from hqp_caging.control.tasks.task import Row, SetTask, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geometry import SEPARATION_EPS, Vec4
 
-__all__ = ["check_fallback", "separation_row", "separation_value"]
+__all__ = ["check_fallback", "separation_evaluation", "separation_row", "separation_value"]
 
 
 def check_fallback(name: str, fallback: object) -> tuple[float, float]:
@@ -46,3 +46,23 @@ def separation_row(q: Vec4, fallback: tuple[float, float]) -> tuple[Row]:
     else:
         ux, uy = dx / r, dy / r
     return ((-ux, -uy, ux, uy),)
+
+
+def separation_evaluation(task: SetTask, fallback: tuple[float, float], q: Vec4) -> TaskEvaluation:
+    """``task.evaluate_at(q)`` of a one-row separation task (collision, distance).
+
+    :meth:`SetTask.evaluate_at` with :func:`separation_value` and
+    :func:`separation_row` computed from one separation: the same floats.
+    """
+    dx = q[2] - q[0]
+    dy = q[3] - q[1]
+    r = math.hypot(dx, dy)
+    if r < SEPARATION_EPS:
+        ux, uy = fallback
+    else:
+        ux, uy = dx / r, dy / r
+    b = task.bound
+    bad = r > b if task.kind is TaskKind.UPPER else r < b
+    return TaskEvaluation(
+        task.name, task.kind, (r,), ((-ux, -uy, ux, uy),), (task.gain * (b - r),), (bad,)
+    )

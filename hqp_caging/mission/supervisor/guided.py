@@ -628,7 +628,7 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
         OrientationTask(desired=angle, gain=c.orientation_gain, desired_rate=rate),
         BarycenterTask(desired=desired, gain=g.barycenter, desired_rate=velocity),
     ]
-    end = gs.planned.path.point(gs.planned.path.length)
+    end = gs.planned.path.end_point
     return Plan(
         phase,
         tuple(tasks),
