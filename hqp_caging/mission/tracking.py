@@ -59,6 +59,10 @@ class TargetTracker:
         if not (math.isfinite(self.noise_m) and self.noise_m >= 0.0):
             raise ConfigError("tracker.noise_m", self.noise_m, "must be a finite number >= 0")
         self.noise_m = max(self.noise_m, 1e-3)
+        self._r = math.nan  # the report variance that _ri holds
+        self._ri = np.zeros((2, 2))
+        self._f = np.eye(4)
+        self._qm = np.zeros((4, 4))
 
     @property
     def has_fix(self) -> bool:
@@ -82,17 +86,22 @@ class TargetTracker:
         dt = t - self.t
         if dt <= 0.0:
             return False
-        f = np.array(
-            [[1.0, 0.0, dt, 0.0], [0.0, 1.0, 0.0, dt], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
-        )
+        # the transition and process-noise matrices: their constant entries kept,
+        # the dt-dependent ones written in place (the same arrays as built anew)
+        f = self._f
+        f[0, 2] = f[1, 3] = dt
         q = self.accel_psd
         q11, q12, q22 = q * dt**3 / 3.0, q * dt**2 / 2.0, q * dt
-        qm = np.array(
-            [[q11, 0.0, q12, 0.0], [0.0, q11, 0.0, q12], [q12, 0.0, q22, 0.0], [0.0, q12, 0.0, q22]]
-        )
+        qm = self._qm
+        qm[0, 0] = qm[1, 1] = q11
+        qm[0, 2] = qm[1, 3] = qm[2, 0] = qm[3, 1] = q12
+        qm[2, 2] = qm[3, 3] = q22
         xp = f @ self.x
         pp = f @ self.cov @ f.T + qm
-        s = pp[:2, :2] + np.array([[r, 0.0], [0.0, r]])  # + r I
+        if r != self._r:
+            self._ri = np.array([[r, 0.0], [0.0, r]])
+            self._r = r
+        s = pp[:2, :2] + self._ri  # + r I
         gain = pp[:, :2] @ np.linalg.inv(s)
         self.x = xp + gain @ (np.array([x, y]) - xp[:2])
         self.cov = pp - gain @ pp[:2, :]

@@ -73,3 +73,44 @@ def test_bad_parameters_are_refused_naming_the_field(field: str, value: float) -
     kwargs: dict[str, Any] = {field: value}
     with pytest.raises(ConfigError, match=field):
         TargetTracker(**kwargs)
+
+
+def _reference_update(
+    x0: np.ndarray, cov: np.ndarray, z: tuple[float, float], dt: float, r: float, q: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """One Kalman step with its matrices built anew (what the tracker computes)."""
+    f = np.array(
+        [[1.0, 0.0, dt, 0.0], [0.0, 1.0, 0.0, dt], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    )
+    q11, q12, q22 = q * dt**3 / 3.0, q * dt**2 / 2.0, q * dt
+    qm = np.array(
+        [[q11, 0.0, q12, 0.0], [0.0, q11, 0.0, q12], [q12, 0.0, q22, 0.0], [0.0, q12, 0.0, q22]]
+    )
+    xp = f @ x0
+    pp = f @ cov @ f.T + qm
+    gain = pp[:, :2] @ np.linalg.inv(pp[:2, :2] + np.array([[r, 0.0], [0.0, r]]))
+    x = xp + gain @ (np.array(z) - xp[:2])
+    p = pp - gain @ pp[:2, :]
+    return x, 0.5 * (p + p.T)
+
+
+def test_update_matches_the_filter_built_anew_bit_for_bit() -> None:
+    """The tracker reuses its transition and noise matrices between reports: its estimate
+    and covariance are those of the filter with the matrices built anew, bit for bit, also
+    after the report noise is changed."""
+    rng = np.random.default_rng(4)
+    trk = TargetTracker(noise_m=0.7)
+    t = 0.0
+    trk.update(1.0, 2.0, t)
+    x, cov = trk.x.copy(), trk.cov.copy()
+    for i in range(60):
+        if i == 30:
+            trk.noise_m = 1.3
+        t_prev = t
+        t += float(rng.uniform(0.2, 2.0))
+        dt = t - t_prev  # as the tracker computes it
+        z = (float(rng.normal(5.0, 3.0)), float(rng.normal(-2.0, 3.0)))
+        assert trk.update(z[0], z[1], t)
+        x, cov = _reference_update(x, cov, z, dt, trk.noise_m**2, trk.accel_psd)
+        assert trk.x.tobytes() == x.tobytes()
+        assert trk.cov.tobytes() == cov.tobytes()

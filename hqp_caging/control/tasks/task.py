@@ -259,16 +259,18 @@ class EqualityTask(Task):
         # Plain floats (what the supervisor passes every tick) are checked without
         # building the error messages' field names; anything else takes the general path.
         g = _plain_positive(gain)
-        self.gain = (
-            _scalar_gain(g, dim) if g is not None else gain_matrix(f"{name}.gain", gain, dim)
-        )
+        if g is not None:
+            self.gain = _scalar_gain(g, dim)
+            self._gain_diag: tuple[float, ...] | None = (g,) * dim  # _gain_diagonal's value
+        else:
+            self.gain = gain_matrix(f"{name}.gain", gain, dim)
+            self._gain_diag = _gain_diagonal(self.gain)
         des = _plain_vector(desired, dim)
         self.desired = des if des is not None else finite_vector(f"{name}.desired", desired, dim)
         rate = _plain_vector(desired_rate, dim)
         self.desired_rate = (
             rate if rate is not None else finite_vector(f"{name}.desired_rate", desired_rate, dim)
         )
-        self._gain_diag = _gain_diagonal(self.gain)
         self._no_violation = (False,) * dim
 
     def error(self, q: Vec4) -> tuple[float, ...]:
