@@ -5,9 +5,12 @@ for each installed HQP backend:
 
 * ``median_us`` / ``p95_us``: wall time of one merge [us]: the merger layer
   alone (problem building, every level, checks), for both vessels at once;
-  for NSB and the default backend each state is merged three times and the
-  fastest run kept, so that timer noise of a shared machine does not
-  dominate (the millisecond-scale backends run once). Task evaluation (the layer
+  for NSB and the default backend each state is merged three times in each
+  of ``TIMING_ROUNDS`` rounds and the fastest run kept, so that timer noise
+  of a shared machine does not dominate (the millisecond-scale backends run
+  once); a round times NSB over every state, then the default, then the
+  floor below, so that a change of load during the run moves all three
+  alike (one pass over the states takes only milliseconds). Task evaluation (the layer
   above, shared by both mergers) is reported separately as ``eval_us``;
 * ``max_dev_vs_reference``: largest deviation [m/s] from the certified
   reference solution (:mod:`hqp_caging.control.hqp.reference`) over the states the
@@ -25,7 +28,8 @@ The floor, measured in the same run:
 
 * ``daqp_raw_median_us`` / ``daqp_raw_p95_us``: a bare ``daqp.solve`` on
   exactly the rows, bounds and settings the default backend passes (the
-  problem built beforehand, best of three per state, as for the mergers);
+  problem built beforehand, best of three per state in each round, timed in
+  the same rounds as the mergers);
   ``hqp_default_chain.over_raw`` and ``nsb.over_raw`` are the mergers'
   medians over it;
 * per sequential backend, ``solver_median_us``: the time spent inside its QP
@@ -90,6 +94,9 @@ __all__ = ["CATEGORIES", "BenchState", "format_table", "make_states", "run_bench
 
 #: The exact speed cone, for the cone backends and their reference.
 _CONE = SpeedBound("cone")
+
+#: Interleaved rounds of the NSB, default-backend and floor timings (see module doc).
+TIMING_ROUNDS = 5
 
 #: Category name -> weight in the state mix.
 CATEGORIES: dict[str, float] = {
@@ -256,8 +263,6 @@ def _run(
     cone_every = 10  # the IPOPT cone reference costs ~25 ms: every 10th state
     nsb = NSBMerger()
     chain = HQPMerger()
-    nsb_times: list[float] = []
-    chain_times: list[float] = []
     free: list[int] = []
     nsb_dev = 0.0
     nsb_hqp_dev = 0.0
@@ -265,18 +270,26 @@ def _run(
     chain_fallbacks = 0
     nsb_results: list[MergeResult] = []
     chain_results: list[MergeResult] = []
-    # Timing loops first, each merger on its own (warm caches, as in a control loop).
-    for st, evs in zip(states, evals, strict=True):
-        res, dt = _best_of(partial(nsb.merge_evaluated, evs, st.limits))
-        nsb_results.append(res)
-        nsb_times.append(dt)
-    for st, evs in zip(states, evals, strict=True):
-        hq, dt = _best_of(partial(chain.merge_evaluated, evs, st.limits))
-        chain_results.append(hq)
-        chain_times.append(dt)
-    raw_times = [
-        daqp_raw_us(build_problem(evs, st.limits)) for st, evs in zip(states, evals, strict=True)
-    ]
+    # Timing loops first, each merger on its own (warm caches, as in a control
+    # loop), in interleaved rounds with the floor; per state the fastest run.
+    problems = [build_problem(evs, st.limits) for st, evs in zip(states, evals, strict=True)]
+    n = len(states)
+    nsb_times = [math.inf] * n
+    chain_times = [math.inf] * n
+    raw_times = [math.inf] * n
+    for _ in range(TIMING_ROUNDS):
+        nsb_results.clear()
+        chain_results.clear()
+        for i, (st, evs) in enumerate(zip(states, evals, strict=True)):
+            res, dt = _best_of(partial(nsb.merge_evaluated, evs, st.limits))
+            nsb_results.append(res)
+            nsb_times[i] = min(nsb_times[i], dt)
+        for i, (st, evs) in enumerate(zip(states, evals, strict=True)):
+            hq, dt = _best_of(partial(chain.merge_evaluated, evs, st.limits))
+            chain_results.append(hq)
+            chain_times[i] = min(chain_times[i], dt)
+        for i, prob in enumerate(problems):
+            raw_times[i] = min(raw_times[i], daqp_raw_us(prob))
     for i, (st, evs) in enumerate(zip(states, evals, strict=True)):
         prob = build_problem(evs, st.limits)
         ref = solve_reference(prob)
