@@ -14,7 +14,11 @@ recording, for the same simulated time. Prints
   ``tick_us``), and ``merge_us``: median of the merge call alone (task
   evaluation and merger), ``supervisor_us``: median of the supervisor's step
   (its plan, with the task objects it builds);
-* both loops' wall times and real-time factors.
+* both loops' wall times and real-time factors;
+* ``cpu_mission_over_sim``: the same ratio on the loops' CPU times
+  (``time.process_time``, the best of the repeats): on a shared machine the
+  wall times also count the time the process waits for a core, which moves
+  with the other load; the CPU times do not (the caches' share remains).
 
 Every number is a ratio or a median from this one process; absolute times
 depend on the machine and its load.
@@ -37,7 +41,9 @@ import time
 from dataclasses import asdict, dataclass
 from functools import partial
 from pathlib import Path
+from typing import Any
 
+from hqp_caging.app import runner
 from hqp_caging.app.builders import lowlevel_config, mission_seeds
 from hqp_caging.app.runner import ObjectRig, run_mission, scenario_environment
 from hqp_caging.app.scenario import Scenario, default_scenario
@@ -68,13 +74,19 @@ class Overhead:
     supervisor_us: float
     mission_realtime_factor: float
     sim_only_realtime_factor: float
+    mission_cpu_s: float = math.nan
+    sim_only_cpu_s: float = math.nan
+    cpu_mission_over_sim: float = math.nan
+    cpu_ratios: tuple[float, ...] = ()
 
 
-def scripted_world(scenario: Scenario, seed: int, duration: float) -> float:
+def scripted_world(
+    scenario: Scenario, seed: int, duration: float, cpu: list[float] | None = None
+) -> float:
     """Run the mission's world for ``duration`` [s] with a scripted 1 Hz command.
 
     Returns the loop's wall time [s] (the same loop as :func:`run_mission`:
-    1 s chunks of simulated time).
+    1 s chunks of simulated time); its CPU time [s] is appended to ``cpu``.
     """
     mc = scenario.mission
     sim_seed, link_seed, target_seed = mission_seeds(seed)
@@ -168,8 +180,11 @@ def scripted_world(scenario: Scenario, seed: int, duration: float) -> float:
         priority=Priority.MISSION,
     )
     wall0 = time.perf_counter()
+    cpu0 = time.process_time()
     while sim.t < duration - 1e-9:
         sim.run(min(1.0, duration - sim.t))
+    if cpu is not None:
+        cpu.append(time.process_time() - cpu0)
     return time.perf_counter() - wall0
 
 
@@ -188,19 +203,32 @@ def measure(controller: str | None = None, seed: int = 0, repeats: int = 3) -> O
         steps.append((time.perf_counter() - t0) * 1e6)
         return out
 
+    loop = runner._run_loop
+    cpus: list[float] = []
+
+    def timed_loop(*args: Any) -> Any:
+        cpu0 = time.process_time()
+        try:
+            return loop(*args)
+        finally:
+            cpus.append(time.process_time() - cpu0)
+
     walls: list[float] = []
     sim_walls: list[float] = []
+    sim_cpus: list[float] = []
     for _ in range(repeats):
         steps.clear()
         Supervisor.step = timed  # type: ignore[assignment,method-assign]
+        runner._run_loop = timed_loop  # type: ignore[assignment]
         try:
             result = run_mission(scenario, controller=controller, seed=seed, progress=None)
         finally:
             Supervisor.step = original  # type: ignore[method-assign]
+            runner._run_loop = loop
         s = result.summary
         duration = float(s.duration_s)
         walls.append(float(s.wall_s))
-        sim_walls.append(scripted_world(scenario, seed, duration))
+        sim_walls.append(scripted_world(scenario, seed, duration, sim_cpus))
     mission_wall, sim_wall = min(walls), min(sim_walls)
     merges = [r.merge_us for r in result.ticks if not math.isnan(r.merge_us)]
     return Overhead(
@@ -216,6 +244,10 @@ def measure(controller: str | None = None, seed: int = 0, repeats: int = 3) -> O
         supervisor_us=statistics.median(steps) if steps else math.nan,
         mission_realtime_factor=duration / mission_wall,
         sim_only_realtime_factor=duration / sim_wall,
+        mission_cpu_s=min(cpus),
+        sim_only_cpu_s=min(sim_cpus),
+        cpu_mission_over_sim=min(cpus) / min(sim_cpus),
+        cpu_ratios=tuple(c / x for c, x in zip(cpus, sim_cpus, strict=True)),
     )
 
 
@@ -236,6 +268,11 @@ def main() -> None:
     )
     each = ", ".join(f"{r:.2f}" for r in m.ratios)
     print(f"mission_over_sim = {m.mission_over_sim:.2f} (best walls; per repeat: {each})")
+    each_cpu = ", ".join(f"{r:.2f}" for r in m.cpu_ratios)
+    print(
+        f"cpu_mission_over_sim = {m.cpu_mission_over_sim:.2f} (best CPU times "
+        f"{m.mission_cpu_s:.2f} / {m.sim_only_cpu_s:.2f} s; per repeat: {each_cpu})"
+    )
     print(
         f"tick (supervisor + merger) median {m.tick_us:.0f} us: supervisor step "
         f"{m.supervisor_us:.0f} us, merge {m.merge_us:.0f} us"
