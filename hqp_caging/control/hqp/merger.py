@@ -85,7 +85,8 @@ class HQPMerger:
         self._first = get_backend(backend)
         self._fallback_names = None if fallback is None else [b for b in fallback if b != backend]
         self._fallbacks: list[HierarchySolver] | None = None
-        self._nsb = NSBMerger(saturate=True)
+        # the fallback's Python path (the same answers; an HQP run loads no NSB kernel)
+        self._nsb = NSBMerger(saturate=True, compiled=False)
         self._solution: HierarchySolution | None = None
         self._sides = self.speed.polygon_sides
         #: The first backend's one-call merge (stack, solve and checks
