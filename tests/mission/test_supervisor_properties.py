@@ -269,3 +269,47 @@ def test_a_belief_with_a_non_finite_number_gives_a_stop_and_changes_no_phase(
     assert (sup.phase, sup.attempt, len(sup.transitions)) == (phase, attempt, n)
     after = sup.step(dataclasses.replace(last, t=last.t + 2.0))
     assert not after.reason.startswith("belief not used")
+
+
+def test_belief_check_in_one_expression_names_the_same_field() -> None:
+    """Belief.invalid_field's one-expression check for the usual all-finite belief names the
+    same first unusable field as the field-by-field check, for every number made NaN or
+    infinite, with and without a peer, and for records that are not two numbers each."""
+    import dataclasses
+    import itertools
+
+    from hqp_caging.mission.supervisor import Belief, VesselInfo
+
+    own = VesselInfo((1.0, 2.0), (0.1, 0.2), 0.3, age_s=0.0)
+    peer = VesselInfo((4.0, 5.0), (0.4, 0.5), 0.6, age_s=0.7)
+    base = Belief(0.0, own, peer, 1.0, (7.0, 8.0), target_velocity=(0.01, 0.02))
+    beliefs = [base, dataclasses.replace(base, peer=None)]
+    for bad in (math.nan, math.inf, -math.inf):
+        beliefs += [dataclasses.replace(base, t=bad), dataclasses.replace(base, peer_silent_s=bad)]
+        for who, field in itertools.product(("own", "peer"), ("position", "velocity")):
+            info = getattr(base, who)
+            for i in range(2):
+                vec = list(getattr(info, field))
+                vec[i] = bad
+                beliefs.append(
+                    dataclasses.replace(
+                        base, **{who: dataclasses.replace(info, **{field: tuple(vec)})}
+                    )
+                )
+        for who, field in itertools.product(("own", "peer"), ("heading", "age_s")):
+            info = getattr(base, who)
+            beliefs.append(
+                dataclasses.replace(base, **{who: dataclasses.replace(info, **{field: bad})})
+            )
+        beliefs += [
+            dataclasses.replace(base, target=(bad, 0.0)),
+            dataclasses.replace(base, target_velocity=(0.0, bad)),
+        ]
+    three: Any = (1.0, 2.0, math.nan)
+    beliefs.append(dataclasses.replace(base, peer=dataclasses.replace(peer, position=three)))
+    beliefs.append(dataclasses.replace(base, target=(1.0, 2.0, 3.0)))  # type: ignore[arg-type]
+    names = [b.invalid_field() for b in beliefs]
+    assert names == [b._first_invalid() for b in beliefs]
+    assert names[:2] == [None, None]
+    assert names[-2:] == ["peer.position", None]
+    assert len({n for n in names if n is not None}) == 12

@@ -80,6 +80,47 @@ class Belief:
         Every number must be finite, except ``peer_silent_s``, which may be
         +inf (no message yet) but not NaN or negative infinity.
         """
+        isfinite = math.isfinite
+        own, peer = self.own, self.peer
+        try:
+            (ox, oy), (ovx, ovy) = own.position, own.velocity
+            (tx, ty), (tvx, tvy) = self.target, self.target_velocity
+            if peer is None:
+                peer_ok = True
+            else:
+                (px, py), (pvx, pvy) = peer.position, peer.velocity
+                peer_ok = (
+                    isfinite(px)
+                    and isfinite(py)
+                    and isfinite(pvx)
+                    and isfinite(pvy)
+                    and isfinite(peer.heading)
+                    and isfinite(peer.age_s)
+                )
+            if (
+                # every number finite (the usual case), checked in one expression
+                isfinite(self.t)
+                and isfinite(ox)
+                and isfinite(oy)
+                and isfinite(ovx)
+                and isfinite(ovy)
+                and isfinite(own.heading)
+                and isfinite(own.age_s)
+                and isfinite(tx)
+                and isfinite(ty)
+                and isfinite(tvx)
+                and isfinite(tvy)
+                and not math.isnan(self.peer_silent_s)
+                and self.peer_silent_s != -math.inf
+                and peer_ok
+            ):
+                return None
+        except (TypeError, ValueError):  # not two numbers each: field by field
+            pass
+        return self._first_invalid()
+
+    def _first_invalid(self) -> str | None:
+        """:meth:`invalid_field` field by field."""
         if not math.isfinite(self.t):
             return "t"
         bad = self.own.invalid_field("own")
