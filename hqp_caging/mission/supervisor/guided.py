@@ -59,6 +59,7 @@ import math
 from dataclasses import dataclass, replace
 from typing import Protocol
 
+from hqp_caging._types import fast_init
 from hqp_caging.control.tasks import BarycenterTask, OrientationTask, Task
 from hqp_caging.errors import GuidanceError
 from hqp_caging.guidance import (
@@ -431,6 +432,7 @@ def _due(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> tuple[str, bool] 
     return None
 
 
+@fast_init
 @dataclass(frozen=True)
 class _Track:
     """Where the formation is on its path at this tick, in the path's frame.
@@ -639,7 +641,7 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
         OrientationTask(desired=angle, gain=c.orientation_gain, desired_rate=rate),
         BarycenterTask(desired=desired, gain=g.barycenter, desired_rate=velocity),
     ]
-    end = gs.planned.path.point(gs.planned.path.length)
+    end = gs.planned.path.end_point
     return Plan(
         phase,
         tuple(tasks),
