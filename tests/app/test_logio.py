@@ -120,7 +120,11 @@ def test_mission_log_fed_a_second_at_a_time_equals_the_one_shot_log(tmp_path: Pa
 _FED = ("port", "starboard", "rope", "rope_nodes")
 
 #: A mission that takes long enough to be killed in the middle (a far goal).
-LONG = scenario_toml(target=(0.0, 40.0), goal=(0.0, 450.0), extra="[mission]\nduration_s = 600.0\n")
+#: Far longer than the test's few seconds of wall time (a loop at a few hundred
+#: times real time would otherwise end a 600 s mission before the kill).
+LONG = scenario_toml(
+    target=(0.0, 40.0), goal=(0.0, 2000.0), extra="[mission]\nduration_s = 6000.0\n"
+)
 
 
 def test_run_killed_mid_mission_leaves_a_readable_log(tmp_path: Path) -> None:
