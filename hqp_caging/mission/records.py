@@ -109,6 +109,14 @@ class TickRow:
         return cls(**{name: _field(record, name, kind) for name, kind in _TICK_KINDS.items()})
 
 
+def _phase_name(record: Mapping[str, Any], name: str) -> str:
+    """``record[name]``, a :class:`Phase` member's name."""
+    value = _field(record, name, str)
+    if value not in Phase.__members__:
+        raise StateError(name, value, f"must be one of {sorted(Phase.__members__)}")
+    return str(value)
+
+
 def _kind(annotation: object) -> type:
     return {"float": float, "bool": bool, "str": str}[str(annotation)]
 
@@ -157,9 +165,7 @@ class Transition:
                 unknown phase name.
         """
         t = _field(record, "t", float)
-        state = _field(record, "state", str)
-        if state not in Phase.__members__:
-            raise StateError("state", state, f"must be one of {sorted(Phase.__members__)}")
+        state = _phase_name(record, "state")
         return cls(t, _field(record, "vessel", str), state, _field(record, "reason", str))
 
 
@@ -219,9 +225,7 @@ class PathRecord:
             StateError: naming the first missing or ill-typed field, or an
                 unknown phase name.
         """
-        phase = _field(record, "phase", str)
-        if phase not in Phase.__members__:
-            raise StateError("phase", phase, f"must be one of {sorted(Phase.__members__)}")
+        phase = _phase_name(record, "phase")
         attempt = record.get("attempt")
         if isinstance(attempt, bool) or not isinstance(attempt, int) or attempt < 0:
             raise StateError("attempt", attempt, "must be an integer >= 0")
