@@ -47,6 +47,7 @@ from hqp_caging._types import fast_init
 from hqp_caging.errors import StateError, require_nonnegative, require_positive
 from hqp_caging.guidance.config import GuidanceConfig
 from hqp_caging.guidance.path import Path
+from hqp_caging.interfaces.geometry import wrap_angle
 
 __all__ = [
     "GuidanceReference",
@@ -184,15 +185,14 @@ def los_reference(
         if type(lookahead_m) is float and 0.0 < lookahead_m < math.inf
         else require_positive("los.lookahead_m", lookahead_m)
     )
-    proj = path.project(position, s_min, s_max)
-    gamma = proj.heading
-    e = proj.cross_track
-    s_ext = proj.s + proj.along_track
+    s_proj, qx, qy, h, curvature, e, along, _, _ = path.project_parts(position, s_min, s_max)
+    gamma = wrap_angle(h)  # path.project(...).heading
+    s_ext = s_proj + along
     on_path = 0.0 <= s_ext <= path.length
-    kappa = proj.curvature if on_path else 0.0
+    kappa = curvature if on_path else 0.0
     tx, ty = math.cos(gamma), math.sin(gamma)
-    px = proj.point[0] + proj.along_track * tx
-    py = proj.point[1] + proj.along_track * ty
+    px = qx + along * tx
+    py = qy + along * ty
     to_go = path.length - s_ext
     u = profile.speed(to_go, kappa)
     chi = gamma - math.atan2(e, delta)

@@ -57,6 +57,16 @@ class Pose:
     heading: float
 
     def __post_init__(self) -> None:
+        x, y, h = self.x, self.y, self.heading
+        if (
+            type(x) is float
+            and type(y) is float
+            and type(h) is float
+            and math.isfinite(x)
+            and math.isfinite(y)
+            and math.isfinite(h)
+        ):
+            return  # plain finite floats (every pose the planner builds): nothing to report
         _finite("pose.x", self.x)
         _finite("pose.y", self.y)
         _finite("pose.heading", self.heading)
@@ -115,7 +125,8 @@ class Segment:
     length: float
 
     def __post_init__(self) -> None:
-        _finite("segment.curvature", self.curvature)
+        if not (type(self.curvature) is float and math.isfinite(self.curvature)):
+            _finite("segment.curvature", self.curvature)
         if not (math.isfinite(self.length) and self.length >= 0.0):
             raise StateError("segment.length", self.length, "must be finite and >= 0")
 
@@ -378,6 +389,33 @@ class Path:
         Raises:
             StateError: ``q`` is not finite or the window is empty.
         """
+        s, px, py, h, kappa, cross, along, dist, k = self.project_parts(q, s_min, s_max)
+        return Projection(
+            s=s,
+            point=(px, py),
+            heading=wrap_angle(h),
+            curvature=kappa,
+            cross_track=cross,
+            along_track=along,
+            distance=dist,
+            segment=k,
+        )
+
+    def project_parts(
+        self,
+        q: tuple[float, float],
+        s_min: float = -math.inf,
+        s_max: float = math.inf,
+    ) -> tuple[float, float, float, float, float, float, float, float, int]:
+        """:meth:`project`'s numbers without the record (the per-tick follower's path).
+
+        Returns (s, x, y, heading, curvature, cross_track, along_track,
+        distance, segment) [m, m, m, rad, 1/m, m, m, m, -], the heading not
+        wrapped (:meth:`project` wraps it).
+
+        Raises:
+            StateError: ``q`` is not finite or the window is empty.
+        """
         qx, qy = q[0], q[1]
         if not (type(qx) is float and math.isfinite(qx)):  # plain floats: _finite's values
             qx = _finite("q.x", qx)
@@ -388,37 +426,31 @@ class Path:
         if lo > hi:
             raise StateError("project.window", (s_min, s_max), "empty window on the path")
         best: tuple[float, float, int] | None = None  # (distance, s, segment)
+        starts = self._starts
+        qq = (qx, qy)
         for k, seg in enumerate(self.segments):
-            a = self._starts[k]
+            a = starts[k]
             b = a + seg.length
             if b < lo or a > hi:
                 continue
-            u = seg.closest((qx, qy), lo - a, hi - a)
-            dist = math.dist(seg.point(u), (qx, qy))
+            u = seg.closest(qq, lo - a, hi - a)
+            dist = math.dist(seg.point(u), qq)
             if best is None or dist < best[0] - 1e-12:
                 best = (dist, a + u, k)
         assert best is not None  # the window overlaps at least one segment
         dist, s, k = best
         seg = self.segments[k]
-        u = s - self._starts[k]
+        u = s - starts[k]
         px, py = seg.point(u)
-        h = seg.heading(u)
+        h = seg.start.heading + seg.curvature * u  # seg.heading(u)
         dx, dy = qx - px, qy - py
-        cross = -dx * math.sin(h) + dy * math.cos(h)
-        along = dx * math.cos(h) + dy * math.sin(h)
+        sin_h, cos_h = math.sin(h), math.cos(h)
+        cross = -dx * sin_h + dy * cos_h
+        along = dx * cos_h + dy * sin_h
         inside = 1e-9 < s < self.length - 1e-9 or self.length == 0.0
         if inside or (s <= 1e-9 and along > 0.0) or (s >= self.length - 1e-9 and along < 0.0):
             along = 0.0  # the offset is normal to the path, bar rounding
-        return Projection(
-            s=s,
-            point=(px, py),
-            heading=wrap_angle(h),
-            curvature=seg.curvature,
-            cross_track=cross,
-            along_track=along,
-            distance=dist,
-            segment=k,
-        )
+        return s, px, py, h, seg.curvature, cross, along, dist, k
 
     # ----------------------------------------------------------- sampling
     def sample_s(self, step: float) -> FloatArray:

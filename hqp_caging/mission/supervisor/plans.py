@@ -98,6 +98,8 @@ def obstacle_tasks(s: SupervisorSetup, k: Tick) -> list[Task]:
     leaving it out changes no merge and bounds the stack's size whatever the
     number of obstacles.
     """
+    if not s.guidance.obstacles:
+        return []
     margin = s.guidance.config.clearance_margin_m
     reach = 2.0 * s.v_max / ObstacleTask.DEFAULT_GAIN + OBSTACLE_TASK_REACH_M
     px, py, sx, sy = (float(v) for v in k.p)
