@@ -14,6 +14,7 @@ point: positive when the point lies to the left of the path.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from collections.abc import Sequence
@@ -195,9 +196,9 @@ class Segment:
             )
         )
 
-    @property
+    @functools.cached_property
     def end(self) -> Pose:
-        """Pose at the segment's end (heading wrapped to (-pi, pi])."""
+        """Pose at the segment's end (heading wrapped to (-pi, pi]), computed once."""
         x, y = self.point(self.length)
         return Pose(x, y, wrap_angle(self.heading(self.length)))
 
@@ -427,19 +428,27 @@ class Path:
             raise StateError("project.window", (s_min, s_max), "empty window on the path")
         best: tuple[float, float, int] | None = None  # (distance, s, segment)
         starts = self._starts
+        segments = self.segments
         qq = (qx, qy)
-        for k, seg in enumerate(self.segments):
+        # The segments overlapping the window, in order: segment k spans
+        # [starts[k], starts[k + 1]] (starts[k + 1] is starts[k] + its length, the
+        # same float) and the starts do not decrease, so they are the k from the
+        # first with starts[k + 1] >= lo to the last with starts[k] <= hi.
+        k = bisect.bisect_left(starts, lo, 1, len(starts)) - 1
+        n = len(segments)
+        while k < n:
             a = starts[k]
-            b = a + seg.length
-            if b < lo or a > hi:
-                continue
+            if a > hi:
+                break
+            seg = segments[k]
             u = seg.closest(qq, lo - a, hi - a)
             dist = math.dist(seg.point(u), qq)
             if best is None or dist < best[0] - 1e-12:
                 best = (dist, a + u, k)
+            k += 1
         assert best is not None  # the window overlaps at least one segment
         dist, s, k = best
-        seg = self.segments[k]
+        seg = segments[k]
         u = s - starts[k]
         px, py = seg.point(u)
         h = seg.start.heading + seg.curvature * u  # seg.heading(u)

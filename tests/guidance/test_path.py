@@ -176,3 +176,50 @@ def test_window_on_an_arc_of_several_laps_finds_the_right_lap() -> None:
     assert second.cross_track == pytest.approx(-2.0)  # outside a left turn is right
     clipped = p.project(q, 1.3 * lap, 1.5 * lap)  # the angle is behind the window: its start
     assert clipped.s == pytest.approx(1.3 * lap)
+
+
+def _scan_projection(p: Path, q: tuple[float, float], lo: float, hi: float) -> tuple[float, int]:
+    """(s, segment) of the closest point by testing every segment against the window."""
+    best: tuple[float, float, int] | None = None
+    start = 0.0
+    for k, seg in enumerate(p.segments):
+        a, b = start, start + seg.length
+        start = b
+        if b < lo or a > hi:
+            continue
+        u = seg.closest(q, lo - a, hi - a)
+        dist = math.dist(seg.point(u), q)
+        if best is None or dist < best[0] - 1e-12:
+            best = (dist, a + u, k)
+    assert best is not None
+    return best[1], best[2]
+
+
+def test_projection_searches_exactly_the_segments_in_its_window() -> None:
+    """The window's segments found by bisection are those a scan of every segment keeps.
+
+    A chain with zero-length segments and junctions on the window's ends: the
+    projection's arc length and segment are the scan's, bit for bit.
+    """
+    rng = np.random.default_rng(7)
+    pieces = [
+        (0.0, 10.0),
+        (0.1, 5.0),
+        (0.0, 0.0),
+        (-0.2, 7.0),
+        (0.0, 12.0),
+        (0.0, 0.0),
+        (0.05, 9.0),
+    ]
+    p = Path.chain(Pose(1.0, -2.0, 0.3), pieces)
+    starts = [p.segment_start(k) for k in range(len(p.segments))] + [p.length]
+    for _ in range(400):
+        q = (float(rng.uniform(-10.0, 40.0)), float(rng.uniform(-20.0, 30.0)))
+        ends = list(rng.uniform(-5.0, p.length + 5.0, 2)) + starts
+        lo_i, hi_i = rng.integers(0, len(ends), 2)
+        lo, hi = sorted((float(ends[lo_i]), float(ends[hi_i])))
+        if max(lo, 0.0) > min(hi, p.length):
+            continue
+        proj = p.project(q, lo, hi)
+        s, k = _scan_projection(p, q, max(lo, 0.0), min(hi, p.length))
+        assert (proj.s, proj.segment) == (s, k)
