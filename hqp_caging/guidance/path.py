@@ -324,14 +324,11 @@ class Path:
         """(segment index, local arc length [m]) of the path's arc length ``s`` (clamped)."""
         s = min(max(s, 0.0), self.length)
         starts = self._starts
-        lo, hi = 0, len(self.segments) - 1
-        while lo < hi:  # last segment whose start <= s
-            mid = (lo + hi + 1) // 2
-            if starts[mid] <= s:
-                lo = mid
-            else:
-                hi = mid - 1
-        # at a junction (and over zero-length segments) the later segment holds s
+        if not s >= 0.0:  # NaN: the first segment
+            return 0, s - starts[0]
+        # the last segment whose start <= s (the starts do not decrease): at a
+        # junction (and over zero-length segments) the later segment holds s
+        lo = bisect.bisect_right(starts, s, 0, len(self.segments)) - 1
         return lo, s - starts[lo]
 
     def segment_start(self, index: int) -> float:

@@ -223,3 +223,25 @@ def test_projection_searches_exactly_the_segments_in_its_window() -> None:
         proj = p.project(q, lo, hi)
         s, k = _scan_projection(p, q, max(lo, 0.0), min(hi, p.length))
         assert (proj.s, proj.segment) == (s, k)
+
+
+def _scan_locate(p: Path, s: float) -> tuple[int, float]:
+    """(segment, local arc length) by a scan: the last segment whose start is <= s (clamped)."""
+    s = min(max(s, 0.0), p.length)
+    k = 0
+    for i in range(len(p.segments)):
+        if p.segment_start(i) <= s:
+            k = i
+    return k, s - p.segment_start(k)
+
+
+def test_locate_is_the_last_segment_starting_at_or_before_s() -> None:
+    """At junctions, over zero-length segments, outside the path and at NaN: a scan's answer."""
+    pieces = [(0.0, 10.0), (0.0, 0.0), (0.0, 0.0), (0.1, 5.0), (0.0, 0.0), (-0.2, 7.0)]
+    p = Path.chain(Pose(0.0, 0.0, 0.0), pieces)
+    junctions = [p.segment_start(k) for k in range(len(p.segments))] + [p.length]
+    rng = np.random.default_rng(3)
+    for s in [*junctions, -1.0, p.length + 1.0, *rng.uniform(-2.0, p.length + 2.0, 200)]:
+        assert p.locate(float(s)) == _scan_locate(p, float(s))
+    k, u = p.locate(math.nan)
+    assert k == 0 and math.isnan(u)

@@ -16,7 +16,7 @@ from hqp_caging.control.tasks import (
     OrientationTask,
     Task,
 )
-from hqp_caging.interfaces.geometry import unit, wrap_angle
+from hqp_caging.interfaces.geometry import wrap_angle
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor.belief import Plan
 from hqp_caging.mission.supervisor.formation import DEGENERATE_M, Tick
@@ -37,9 +37,8 @@ __all__ = [
 
 
 def unit_tuple(angle: float) -> tuple[float, float]:
-    """Unit vector of an ENU angle [rad] as two floats."""
-    ux, uy = unit(angle).tolist()
-    return ux, uy
+    """Unit vector of an ENU angle [rad] as two floats (:func:`unit`'s, without the array)."""
+    return math.cos(angle), math.sin(angle)
 
 
 def limits(s: SupervisorSetup, k: Tick | None, phase: Phase) -> VelocityLimits:
