@@ -121,13 +121,18 @@ class Agent:
             phase=self.supervisor.phase,
             ready=not est.stale,
         )
+        tracker = self.target_tracker
+        if tracker.has_fix:  # target_position(t) and the velocity from one read
+            target, velocity = tracker.position_and_velocity(t)
+        else:
+            target, velocity = self.target, tracker.velocity
         return Belief(
             t=t,
             own=own,
             peer=self.tracker.info(t),
             peer_silent_s=self.tracker.silent_for(t),
-            target=self.target_position(t),
-            target_velocity=self.target_tracker.velocity,
+            target=target,
+            target_velocity=velocity,
         )
 
     def tick(self, t: float) -> None:

@@ -115,6 +115,12 @@ class TargetTracker:
         x, y, vx, vy = self.x.tolist()
         return (x + vx * h, y + vy * h)
 
+    def position_and_velocity(self, t: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """:meth:`position` at ``t`` [s] [m] and :attr:`velocity` [m/s], from one state read."""
+        h = min(max(t - self.t, 0.0), self.max_extrapolation_s) if self.has_fix else 0.0
+        x, y, vx, vy = self.x.tolist()
+        return (x + vx * h, y + vy * h), (vx, vy)
+
     @property
     def velocity(self) -> tuple[float, float]:
         """Estimated velocity over ground (east, north) [m/s]."""

@@ -114,3 +114,12 @@ def test_update_matches_the_filter_built_anew_bit_for_bit() -> None:
         x, cov = _reference_update(x, cov, z, dt, trk.noise_m**2, trk.accel_psd)
         assert trk.x.tobytes() == x.tobytes()
         assert trk.cov.tobytes() == cov.tobytes()
+
+
+def test_position_and_velocity_are_position_and_velocity() -> None:
+    """The one-read pair equals position(t) and velocity, within and past the extrapolation."""
+    tr = TargetTracker()
+    for i in range(5):
+        tr.update(1.0 + 0.3 * i, -2.0 + 0.1 * i * i, float(i))
+    for t in (3.5, 4.0, 4.7, 9.0, 2.0):
+        assert tr.position_and_velocity(t) == (tr.position(t), tr.velocity)
