@@ -438,8 +438,16 @@ class Path:
             if a > hi:
                 break
             seg = segments[k]
-            u = seg.closest(qq, lo - a, hi - a)
-            dist = math.dist(seg.point(u), qq)
+            straight, c0, s0 = seg._trig
+            if straight:  # seg.closest and seg.point of a line, inline (the same floats)
+                start = seg.start
+                sx, sy = start.x, start.y
+                along = (qx - sx) * c0 + (qy - sy) * s0
+                u = min(max(along, max(lo - a, 0.0)), min(hi - a, seg.length))
+                dist = math.dist((sx + u * c0, sy + u * s0), qq)
+            else:
+                u = seg.closest(qq, lo - a, hi - a)
+                dist = math.dist(seg.point(u), qq)
             if best is None or dist < best[0] - 1e-12:
                 best = (dist, a + u, k)
             k += 1
