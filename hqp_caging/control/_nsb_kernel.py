@@ -35,6 +35,7 @@ import numba
 import numpy as np
 
 from hqp_caging._jit import light_cache_load
+from hqp_caging.control._gram_schmidt import project_out as _project_out
 from hqp_caging.control.linalg import DAMPING_EPS as _EPS
 from hqp_caging.control.linalg import RANK_TOL as _RANK_TOL
 
@@ -193,34 +194,10 @@ def _extend(
         scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
         if scale2 == 0.0 or nb >= 4:
             continue
-        w0 = r0
-        w1 = r1
-        w2 = r2
-        w3 = r3
-        for j in range(nb):
-            q = b_at + 4 * j
-            q0 = fws[q]
-            q1 = fws[q + 1]
-            q2 = fws[q + 2]
-            q3 = fws[q + 3]
-            c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
-            w0 -= c * q0
-            w1 -= c * q1
-            w2 -= c * q2
-            w3 -= c * q3
+        w0, w1, w2, w3 = _project_out(fws, b_at, nb, r0, r1, r2, r3)
         nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
         if nrm2 < 0.5 * scale2:  # cancellation: project again
-            for j in range(nb):
-                q = b_at + 4 * j
-                q0 = fws[q]
-                q1 = fws[q + 1]
-                q2 = fws[q + 2]
-                q3 = fws[q + 3]
-                c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
-                w0 -= c * q0
-                w1 -= c * q1
-                w2 -= c * q2
-                w3 -= c * q3
+            w0, w1, w2, w3 = _project_out(fws, b_at, nb, w0, w1, w2, w3)
             nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
         nrm = math.sqrt(nrm2)
         s = math.sqrt(scale2)

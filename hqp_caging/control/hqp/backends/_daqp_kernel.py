@@ -43,6 +43,7 @@ import numpy as np
 from numba import types
 
 from hqp_caging._jit import light_cache_load
+from hqp_caging.control._gram_schmidt import project_out as _project_out
 from hqp_caging.control.linalg import RANK_TOL as _RANK_TOL
 
 __all__ = ["INT_WORD", "OUT_HEAD", "SETTINGS_WORD", "STRUCT_WORDS", "fused_merge"]
@@ -319,28 +320,6 @@ def fused_merge(
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _project_out(
-    fws: np.ndarray, q: int, nb: int, w0: float, w1: float, w2: float, w3: float
-) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
-    """``w`` minus its components along the ``nb`` orthonormal rows at ``fws[q:]``.
-
-    One classical Gram-Schmidt pass, one row after the other.
-    """
-    for b in range(nb):
-        qb = q + 4 * b
-        q0 = fws[qb]
-        q1 = fws[qb + 1]
-        q2 = fws[qb + 2]
-        q3 = fws[qb + 3]
-        c = q0 * w0 + q1 * w1 + q2 * w2 + q3 * w3
-        w0 -= c * q0
-        w1 -= c * q1
-        w2 -= c * q2
-        w3 -= c * q3
-    return w0, w1, w2, w3
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
 def _extend_basis(
     fws: np.ndarray, q: int, nb: int, r0: float, r1: float, r2: float, r3: float
 ) -> bool:  # pragma: no cover - compiled
@@ -368,4 +347,4 @@ def _extend_basis(
     return True
 
 
-light_cache_load(fused_merge, _project_out, _extend_basis)
+light_cache_load(fused_merge, _extend_basis)
