@@ -867,6 +867,10 @@ def _check_solver(scn: Scenario) -> None:
 def guidance_setup(scn: Scenario) -> GuidanceSetup:
     """The supervisors' guidance for ``scn``: mode, parameters, obstacles, boundary, current.
 
+    With the rope, also the object's free drift in the scenario's mean current
+    and wind (:func:`~hqp_caging.sim.floating_object.free_drift`), which the
+    final leg follows.
+
     Raises:
         ConfigError: a boundary whose edges cross, that has no area or too
             many vertices (``boundary.vertices``).
@@ -877,6 +881,16 @@ def guidance_setup(scn: Scenario) -> GuidanceSetup:
             boundary = Boundary(scn.boundary.vertices)
         except ConfigError as exc:
             raise ConfigError("boundary.vertices", exc.value, exc.reason) from None
+    from hqp_caging.sim.floating_object import ObjectConfig, free_drift
+
+    env = scn.environment
+    current = (float(env.current[0]), float(env.current[1]))
+    wind = (float(env.wind[0]), float(env.wind[1]))
+    drift = (  # the object's, where there is one to cage
+        free_drift(ObjectConfig(radius=scn.target.radius_m, mass=scn.target.mass_kg), current, wind)
+        if scn.rope.enabled
+        else None
+    )
     return GuidanceSetup(
         mode=scn.guidance.mode,
         config=scn.guidance.params,
@@ -884,6 +898,7 @@ def guidance_setup(scn: Scenario) -> GuidanceSetup:
         boundary=boundary,
         current=scn.environment.current,
         object_radius_m=scn.target.radius_m,
+        drift=drift,
     )
 
 

@@ -95,6 +95,10 @@ class GuidanceConfig:
         current_threshold_mps: current speed [m/s] from which the final leg
             is aligned with the current (below it: with the straight line from
             where the transport starts).
+        final_leg_follows_drift: the final leg is aligned with the object's
+            free drift (current plus the wind's push on it, when the
+            supervisor is given it) instead of the current alone (off by
+            default: see CHANGELOG.md, guid6).
         check_step_m: spacing of the clearance checks along a path [m].
         via_angles: via-poses per ring around each obstacle (planner).
         projection_window_m: how far ahead of its last position on the path
@@ -143,6 +147,7 @@ class GuidanceConfig:
     stall_window_s: float = 60.0
     stall_progress_m: float = 2.0
     current_threshold_mps: float = 0.03
+    final_leg_follows_drift: bool = False
     check_step_m: float = 0.25
     via_angles: int = 12
     projection_window_m: float = 30.0

@@ -67,6 +67,7 @@ __all__ = [
     "ObjectConfig",
     "ObjectCoupling",
     "TargetFix",
+    "free_drift",
     "hull_contact",
     "object_drag",
 ]
@@ -206,6 +207,39 @@ def object_drag(
         dxy += b * wx * wy
         dyy += a + b * wy * wy
     return fx, fy, dxx, dxy, dyy
+
+
+def free_drift(
+    cfg: ObjectConfig,
+    current: tuple[float, float],
+    wind: tuple[float, float],
+    tol_mps: float = 1e-9,
+) -> tuple[float, float]:
+    """The object's steady free drift over ground [m/s] in a uniform current and wind.
+
+    The velocity where the water drag balances the wind's push
+    (:func:`object_drag` zero), by Newton's method from the current
+    (the drags are monotone in the velocity, so it converges).
+
+    Args:
+        cfg: the object.
+        current: water velocity (vx, vy) [m/s].
+        wind: air velocity (vx, vy) [m/s].
+        tol_mps: stop when a step is below this [m/s].
+    """
+    vx, vy = float(current[0]), float(current[1])
+    for _ in range(50):
+        fx, fy, dxx, dxy, dyy = object_drag(cfg, vx, vy, current, wind)
+        det = dxx * dyy - dxy * dxy
+        if det <= 0.0:
+            break
+        # F(v + dv) ~ F - D dv = 0
+        sx = (dyy * fx - dxy * fy) / det
+        sy = (dxx * fy - dxy * fx) / det
+        vx, vy = vx + sx, vy + sy
+        if math.hypot(sx, sy) < tol_mps:
+            break
+    return (vx, vy)
 
 
 @dataclass(frozen=True)

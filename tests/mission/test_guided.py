@@ -396,3 +396,23 @@ def test_a_formation_facing_the_goal_gets_a_straight_path_against_the_current() 
     assert pp.approach_heading == pytest.approx(bearing)
     assert pp.path.max_curvature == pytest.approx(0.0, abs=1e-12)  # one straight line
     assert pp.path.length == pytest.approx(math.hypot(7.0, 45.0) + 5.0, abs=1e-6)
+
+
+def test_the_final_leg_follows_the_objects_drift_when_asked() -> None:
+    """Current east, the object's drift (wind-blown) north: by default the final leg is the
+    current's; with final_leg_follows_drift, the drift's; without a drift, the current's
+    (the goal is north-east of a formation facing north-east: both headings are close)."""
+    start = Pose(0.0, 0.0, math.pi / 4)
+    cur, drift = (0.1, 0.0), (0.0, 0.25)
+    on = dataclasses.replace(GuidanceConfig(), final_leg_follows_drift=True)
+    base = GuidanceSetup(mode="planned", current=cur, drift=drift)
+    assert base.final_leg_drift == cur
+    follow = GuidanceSetup(mode="planned", config=on, current=cur, drift=drift)
+    assert follow.final_leg_drift == drift
+    assert GuidanceSetup(mode="planned", config=on, current=cur).final_leg_drift == cur
+    goal = (40.0, 40.0)
+    east = plan_transport(base, start, (0.0, -5.0), goal, 5.0).approach_heading
+    north = plan_transport(follow, start, (0.0, -5.0), goal, 5.0).approach_heading
+    # the planner may give up a step or two of heading for a shorter path
+    assert abs(east) <= math.pi / 6 + 1e-9
+    assert abs(north - math.pi / 2) <= math.pi / 6 + 1e-9

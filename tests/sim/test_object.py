@@ -18,6 +18,7 @@ from hqp_caging.sim.floating_object import (
     ObjectConfig,
     ObjectCoupling,
     TargetFix,
+    free_drift,
     hull_contact,
     object_drag,
 )
@@ -76,6 +77,20 @@ def test_object_makes_leeway_downwind() -> None:
     air = cfg.air_drag * (abs(5.0 - vy) + cfg.drag_floor_speed) * (5.0 - vy)
     assert water == pytest.approx(air, rel=1e-3)
     assert 0.2 < w < 0.4  # the default float is light and catches the wind
+
+
+def test_free_drift_is_where_the_simulated_object_settles() -> None:
+    """A cross wind (5 m/s east) over a current (0.05 m/s north): the object simulated for
+    10 min drifts at :func:`free_drift`'s velocity, the drags balanced there."""
+    current, wind = (0.0, 0.05), (5.0, 0.0)
+    cfg = ObjectConfig()
+    v = free_drift(cfg, current, wind)
+    fx, fy, *_ = object_drag(cfg, v[0], v[1], current, wind)
+    assert math.hypot(fx, fy) < 1e-9
+    obj = _drift(Environment(current=ConstantCurrent(*current), wind=ConstantWind(*wind)), 600.0)
+    assert obj.velocity == pytest.approx(v, abs=3e-3)
+    assert v[0] > 0.2  # downwind, far more than the current
+    assert free_drift(cfg, current, (0.0, 0.0)) == pytest.approx(current, abs=2e-3)
 
 
 def test_hull_contact_geometry_of_a_capsule() -> None:

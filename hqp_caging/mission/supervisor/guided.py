@@ -177,7 +177,7 @@ def plan_transport(
         GuidanceError: no clear path.
     """
     c = g.config
-    heading = goal_approach_heading(goal, obj, g.current, c.current_threshold_mps)
+    heading = goal_approach_heading(goal, obj, g.final_leg_drift, c.current_threshold_mps)
     best: tuple[float, PlannedPath] | None = None
     first: GuidanceError | None = None
     for fraction in LEG_FRACTIONS:

@@ -31,6 +31,8 @@ class GuidanceSetup:
         current: the water current the final leg follows [m/s] (east, north).
         object_radius_m: the object's radius [m] (kept clear of before the
             approach leg).
+        drift: the object's free drift over ground [m/s] (east, north): the
+            current plus the wind's push on it, or None (unknown: the current).
 
     Raises:
         ConfigError: an unknown mode, a non-finite current or a non-positive radius.
@@ -42,18 +44,33 @@ class GuidanceSetup:
     boundary: Boundary | None = None
     current: tuple[float, float] = (0.0, 0.0)
     object_radius_m: float = 0.4
+    drift: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in ("point", "planned"):
             raise ConfigError("guidance.mode", self.mode, "must be 'point' or 'planned'")
         require_finite("environment.current[0]", self.current[0])
         require_finite("environment.current[1]", self.current[1])
+        if self.drift is not None:
+            require_finite("guidance.drift[0]", self.drift[0])
+            require_finite("guidance.drift[1]", self.drift[1])
         require_positive("target.radius_m", self.object_radius_m)
 
     @property
     def planned(self) -> bool:
         """Whether the moving phases follow planned paths."""
         return self.mode == "planned"
+
+    @property
+    def final_leg_drift(self) -> tuple[float, float]:
+        """The drift the final leg follows [m/s].
+
+        The object's free drift if known and ``config.final_leg_follows_drift``,
+        else the current.
+        """
+        if self.drift is not None and self.config.final_leg_follows_drift:
+            return self.drift
+        return self.current
 
 
 @dataclass(frozen=True)
