@@ -128,6 +128,7 @@ class Agent:
             peer_silent_s=self.tracker.silent_for(t),
             target=self.target_position(t),
             target_velocity=self.target_tracker.velocity,
+            target_std_m=self.target_tracker.position_std(t),
         )
 
     def tick(self, t: float) -> None:

@@ -206,6 +206,10 @@ class SupervisorTuning:
         release_rebound_m: within the release radius the object is released
             once it is this much farther from the goal than its closest
             approach within the radius [m].
+        release_rebound_sigmas: ... and, while the tracked velocity still
+            closes on the goal, more than this many standard deviations of
+            the tracked position (:attr:`Belief.target_std_m`) farther: a
+            rebound that noise could make is not taken for one [-].
         release_dwell_band_m: the dwell window holds only reports within
             ``release_radius_m`` plus this of the goal [m].
         stall_radius_rope_fraction: a stalled transport starts a new pass only
@@ -233,6 +237,7 @@ class SupervisorTuning:
     release_gain_horizon_s: float = 3.0
     release_min_gain_m: float = 0.3
     release_rebound_m: float = 0.2
+    release_rebound_sigmas: float = 1.0
     release_dwell_band_m: float = 1.5
     stall_radius_rope_fraction: float = 0.5
     steer_depth_rope_fraction: float = 0.5
@@ -249,7 +254,8 @@ class SupervisorTuning:
             positive=tuple(
                 f.name
                 for f in fields(self)
-                if f.name not in ints and f.name not in ("cage_front_m", "hold_deadband_m")
+                if f.name not in ints
+                and f.name not in ("cage_front_m", "hold_deadband_m", "release_rebound_sigmas")
             ),
-            nonnegative=("cage_front_m", "hold_deadband_m"),
+            nonnegative=("cage_front_m", "hold_deadband_m", "release_rebound_sigmas"),
         )

@@ -115,6 +115,24 @@ class TargetTracker:
         x, y, vx, vy = self.x.tolist()
         return (x + vx * h, y + vy * h)
 
+    def position_std(self, t: float) -> float:
+        """Standard deviation [m] of :meth:`position` at ``t`` [s] along its most uncertain axis.
+
+        The square root of the largest eigenvalue of the position covariance
+        extrapolated as :meth:`position` is (the velocity's uncertainty and the
+        process noise over the extrapolation added); 0 before the first report.
+        """
+        if not self.has_fix:
+            return 0.0
+        h = min(max(t - self.t, 0.0), self.max_extrapolation_s)
+        p = self.cov
+        qh = self.accel_psd * h**3 / 3.0
+        a = p[0, 0] + 2.0 * h * p[0, 2] + h * h * p[2, 2] + qh
+        d = p[1, 1] + 2.0 * h * p[1, 3] + h * h * p[3, 3] + qh
+        b = p[0, 1] + h * (p[0, 3] + p[2, 1]) + h * h * p[2, 3]
+        top = 0.5 * (a + d) + math.sqrt(0.25 * (a - d) ** 2 + b * b)
+        return math.sqrt(max(top, 0.0))
+
     @property
     def velocity(self) -> tuple[float, float]:
         """Estimated velocity over ground (east, north) [m/s]."""

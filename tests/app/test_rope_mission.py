@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -176,6 +177,30 @@ def test_release_waits_for_the_closest_approach() -> None:
     rec.step(belief(11.0, (-5.0, 64.0), (5.0, 64.0), (2.2, 59.95), target_velocity=(0.3, 0.0)))
     assert phase(rec) == Phase.RELEASE
     assert rec.transitions[-1][2] == "goal passed within release margin"
+
+
+def test_a_rebound_within_the_tracks_noise_does_not_release_a_closing_object() -> None:
+    """Object 1.04 m from the goal, closing at 0.5 m/s; its estimate then falls back 0.5 m
+    (beyond release_rebound_m) while the tracked velocity still closes. With a track good to
+    0.6 m that is noise: no release (release_rebound_sigmas = 1); with an exact track (std
+    0) it is a rebound: released, as before."""
+    goal = (0.0, 60.0)
+    steps = [((0.3, 59.0), 10.0), ((0.3, 58.5), 11.0)]
+    released = {}
+    for std in (0.6, 0.0):
+        sup = transporting(goal)
+        for target, t in steps:
+            b = belief(t, (-5.0, 64.0), (5.0, 64.0), target, target_velocity=(0.0, 0.5))
+            sup.step(dataclasses.replace(b, target_std_m=std))
+        released[std] = phase(sup) == Phase.RELEASE
+    assert released == {0.6: False, 0.0: True}
+    # a rebound of 0.9 m, beyond the noise (0.2 + 0.6 m), releases it
+    sup = transporting(goal)
+    for target, t in [steps[0], ((0.3, 58.1), 11.0)]:
+        b = belief(t, (-5.0, 64.0), (5.0, 64.0), target, target_velocity=(0.0, 0.5))
+        sup.step(dataclasses.replace(b, target_std_m=0.6))
+    assert phase(sup) == Phase.RELEASE
+    assert sup.transitions[-1][2] == "object within release radius"
 
 
 def test_an_object_held_near_the_goal_is_released_after_the_dwell() -> None:

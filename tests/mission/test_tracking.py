@@ -114,3 +114,30 @@ def test_update_matches_the_filter_built_anew_bit_for_bit() -> None:
         x, cov = _reference_update(x, cov, z, dt, trk.noise_m**2, trk.accel_psd)
         assert trk.x.tobytes() == x.tobytes()
         assert trk.cov.tobytes() == cov.tobytes()
+
+
+def test_position_std_is_the_covariance_extrapolated_as_the_position_is() -> None:
+    """0 before a fix; the report's noise after the first; after a track, the square root
+    of the largest eigenvalue of F P F^T + Q at the extrapolation (capped like position)."""
+    trk = TargetTracker(noise_m=0.8)
+    assert trk.position_std(0.0) == 0.0
+    trk.update(0.0, 0.0, 0.0)
+    assert trk.position_std(0.0) == pytest.approx(0.8)
+    rng = np.random.default_rng(3)
+    for k in range(1, 30):
+        trk.update(0.4 * k + 0.8 * rng.normal(), 0.8 * rng.normal(), float(k))
+    steady = trk.position_std(29.0)
+    assert 0.2 < steady < 0.8  # better than one report
+    for h in (0.5, 2.0):
+        f = np.eye(4)
+        f[0, 2] = f[1, 3] = h
+        q = trk.accel_psd
+        qm = np.zeros((4, 4))
+        qm[0, 0] = qm[1, 1] = q * h**3 / 3.0
+        qm[0, 2] = qm[1, 3] = qm[2, 0] = qm[3, 1] = q * h**2 / 2.0
+        qm[2, 2] = qm[3, 3] = q * h
+        pp = f @ trk.cov @ f.T + qm
+        want = math.sqrt(np.linalg.eigvalsh(pp[:2, :2]).max())
+        assert trk.position_std(29.0 + h) == pytest.approx(want, rel=1e-9)
+    assert trk.position_std(29.0 + 2.0) > steady
+    assert trk.position_std(29.0 + 10.0) == trk.position_std(29.0 + trk.max_extrapolation_s)

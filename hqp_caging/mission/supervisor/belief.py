@@ -64,6 +64,8 @@ class Belief:
         caged: the active target's report (None for a passive target).
         target_velocity: the target's estimated velocity over ground [m/s]
             (zero for a passive target).
+        target_std_m: standard deviation of ``target`` along its most
+            uncertain direction [m] (zero for a passive target).
     """
 
     t: float
@@ -73,6 +75,7 @@ class Belief:
     target: tuple[float, float]
     caged: bool | None = None
     target_velocity: tuple[float, float] = (0.0, 0.0)
+    target_std_m: float = 0.0
 
     def invalid_field(self) -> str | None:
         """The name of the first unusable number of this belief, or None if all are usable.

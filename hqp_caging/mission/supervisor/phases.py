@@ -223,11 +223,11 @@ class TransportHandler(PhaseHandler):
         object recedes from it (the formation cannot reverse: coming closer
         would take a full circle).
         """
-        s, pr = m.setup, m.state.progress
+        s = m.setup
         c, tu = s.config, s.tuning
         if gap < c.release_radius_m and (
             not s.caging
-            or gap > pr.near_best + tu.release_rebound_m
+            or self._rebounded(m, k, point, gap)
             or self._release_gain(m, point, k.b.target_velocity) < tu.release_min_gain_m
         ):
             return f"{'object' if s.caging else 'barycenter'} within release radius"
@@ -239,6 +239,25 @@ class TransportHandler(PhaseHandler):
         ):
             return "goal passed within release margin"
         return ""
+
+    def _rebounded(self, m: Machine, k: Tick, point: tuple[float, float], gap: float) -> bool:
+        """True when the object, ``gap`` [m] from the goal, is past its closest approach.
+
+        Farther than the closest approach within the release radius by
+        ``release_rebound_m``; while the tracked velocity still closes on the
+        goal, also by ``release_rebound_sigmas`` standard deviations of the
+        tracked position (a rebound of the estimate alone, its noise, is not
+        taken for one: the object would be released short of where it is
+        still heading).
+        """
+        tu, pr = m.setup.tuning, m.state.progress
+        rebound = gap - pr.near_best
+        if rebound <= tu.release_rebound_m:
+            return False
+        motion = self._closing(m, point, k.b.target_velocity)
+        if motion is None or motion[0] <= 0.0:
+            return True
+        return rebound > tu.release_rebound_m + tu.release_rebound_sigmas * k.b.target_std_m
 
     def _stall(self, m: Machine, k: Tick, gap: float) -> str:
         """A new pass when the object, near the goal, has come no closer for a while.
