@@ -131,6 +131,9 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     c = PLANNED.config
     assert c.miss_turning_radius_m < c.turning_radius_m
     assert gs.planned.path.max_curvature == pytest.approx(1.0 / c.miss_turning_radius_m)
+    # with the full final leg (miss_full_leg), not a shortened one
+    assert c.miss_full_leg
+    assert gs.planned.final_leg.length == pytest.approx(c.final_leg_m)
 
 
 def test_the_loop_back_after_a_miss_is_shorter_at_the_miss_radius() -> None:
@@ -307,6 +310,10 @@ def test_a_goal_close_ahead_shortens_the_final_leg_instead_of_looping() -> None:
     assert near.path.max_curvature <= g.config.curvature_max + 1e-12
     far = plan_transport(g, start, (0.0, -5.0), (0.0, 120.0), 5.0)
     assert far.final_leg.length == pytest.approx(leg)
+    # only the full leg allowed (after a miss): the loop is flown
+    full = plan_transport(g, start, (0.0, -5.0), (0.0, 20.0), 5.0, leg_fractions=(1.0,))
+    assert full.final_leg.length == pytest.approx(leg)
+    assert full.path.length > near.path.length + 30.0
 
 
 @pytest.mark.parametrize(("lead_m", "expected"), [(0.0, 0.0), (60.0, -2.0)])

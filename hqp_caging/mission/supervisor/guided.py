@@ -110,7 +110,7 @@ RETRY_S = 10.0
 SHARED_POSITION_M = 1.0
 SHARED_ANGLE_RAD = math.radians(5.0)
 #: Final legs tried for the transport, as fractions of ``final_leg_m``.
-LEG_FRACTIONS = (1.0, 0.5, 0.25)
+LEG_FRACTIONS: tuple[float, ...] = (1.0, 0.5, 0.25)
 #: The re-plan reason of a miss at the goal (its details follow in brackets).
 MISS_REASON = "missed the goal"
 #: Spacing of the recorded path polylines [m].
@@ -163,6 +163,7 @@ def plan_transport(
     obj: tuple[float, float],
     goal: tuple[float, float],
     depth_m: float,
+    leg_fractions: tuple[float, ...] = LEG_FRACTIONS,
 ) -> PlannedPath:
     """The transport path from ``start`` that brings an object ``depth_m`` [m] behind to ``goal``.
 
@@ -180,7 +181,7 @@ def plan_transport(
     heading = goal_approach_heading(goal, obj, g.final_leg_drift, c.current_threshold_mps)
     best: tuple[float, PlannedPath] | None = None
     first: GuidanceError | None = None
-    for fraction in LEG_FRACTIONS:
+    for fraction in leg_fractions:
         leg = fraction * c.final_leg_m
         if best is not None and best[0] <= math.dist(start.point, goal) + (c.final_leg_m - leg):
             break  # no shorter leg can be cheaper
@@ -363,12 +364,14 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
     try:
         with search_budget_scope(g.config.search_budget):  # one request, one budget
             if key[0] is Phase.TRANSPORT:
-                tg = g
+                tg, fractions = g, LEG_FRACTIONS
                 if reason.startswith(MISS_REASON):
                     # turn back on a tighter loop: the tow is slow on the final leg
                     tight = replace(g.config, turning_radius_m=g.config.miss_turning_radius_m)
                     tg = replace(g, config=tight)
-                pp = plan_transport(tg, start, k.target, s.goal, tow_depth(s, k))
+                    if g.config.miss_full_leg:  # the loop is flown anyway: a full leg to settle
+                        fractions = LEG_FRACTIONS[:1]
+                pp = plan_transport(tg, start, k.target, s.goal, tow_depth(s, k), fractions)
             else:
                 obj = st.target0 if st.target0 is not None and not replan else k.target
                 anchor = shared_point(obj)
