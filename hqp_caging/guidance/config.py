@@ -97,7 +97,8 @@ class GuidanceConfig:
             where the transport starts).
         miss_full_leg: a re-plan after a miss at the goal keeps the full
             ``final_leg_m`` (no shortened leg: the loop back is flown anyway,
-            and the object in tow needs the leg to settle on the line).
+            and the object in tow needs the leg to settle on the line; off
+            by default: neutral on the sweep, see CHANGELOG.md, guid6).
         final_leg_follows_drift: the final leg is aligned with the object's
             free drift (current plus the wind's push on it, when the
             supervisor is given it) instead of the current alone (off by
@@ -151,7 +152,7 @@ class GuidanceConfig:
     stall_progress_m: float = 2.0
     current_threshold_mps: float = 0.03
     final_leg_follows_drift: bool = False
-    miss_full_leg: bool = True
+    miss_full_leg: bool = False
     check_step_m: float = 0.25
     via_angles: int = 12
     projection_window_m: float = 30.0

@@ -131,9 +131,32 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     c = PLANNED.config
     assert c.miss_turning_radius_m < c.turning_radius_m
     assert gs.planned.path.max_curvature == pytest.approx(1.0 / c.miss_turning_radius_m)
-    # with the full final leg (miss_full_leg), not a shortened one
-    assert c.miss_full_leg
-    assert gs.planned.final_leg.length == pytest.approx(c.final_leg_m)
+    # by default a shortened leg may be taken (miss_full_leg off)
+    assert not c.miss_full_leg
+    assert gs.planned.final_leg.length < c.final_leg_m
+
+
+def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None:
+    """The same miss as above with miss_full_leg: the loop back ends on a full final leg."""
+    cfg = dataclasses.replace(PLANNED.config, miss_full_leg=True)
+    sup = Supervisor(role="port", goal=GOAL, guidance=dataclasses.replace(PLANNED, config=cfg))
+    to_transport(sup)
+    gs = sup.state.guided
+    assert gs.planned is not None
+    path: Path = gs.planned.path
+    t, s = 3.0, 0.0
+    while s <= path.length + 10.0:  # 5 m to the left of the path, 1 m/s
+        q, h = path.point(s), path.heading(s)
+        if s > path.length:
+            q = (q[0] + (s - path.length) * math.cos(h), q[1] + (s - path.length) * math.sin(h))
+        bary = (q[0] - 5.0 * math.sin(h), q[1] + 5.0 * math.cos(h))
+        sup.step(belief(t, bary, h, peer_phase=Phase.TRANSPORT))
+        if len(gs.records) > 2:
+            break
+        t, s = t + 2.0, s + 2.0
+    assert len(gs.replans) == 1
+    assert gs.replans[0].reason.startswith(MISS_REASON)
+    assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
 
 
 def test_the_loop_back_after_a_miss_is_shorter_at_the_miss_radius() -> None:
