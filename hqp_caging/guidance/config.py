@@ -230,10 +230,9 @@ class GuidanceConfig:
             raise ConfigError(
                 "guidance.search_budget", self.search_budget, "must be >= 1000 (inf: unbounded)"
             )
-        if not isinstance(self.reference_governor, bool):
-            raise ConfigError(
-                "guidance.reference_governor", self.reference_governor, "must be true or false"
-            )
+        for name in ("reference_governor", "final_leg_follows_drift", "miss_full_leg"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"guidance.{name}", getattr(self, name), "must be true or false")
         if self.arrival_speed_mps > self.cruise_speed_mps:
             raise ConfigError(
                 "guidance.arrival_speed_mps", self.arrival_speed_mps, "must be <= cruise_speed_mps"
