@@ -95,6 +95,14 @@ class GuidanceConfig:
         current_threshold_mps: current speed [m/s] from which the final leg
             is aligned with the current (below it: with the straight line from
             where the transport starts).
+        miss_full_leg: a re-plan after a miss at the goal keeps the full
+            ``final_leg_m`` (no shortened leg: the loop back is flown anyway,
+            and the object in tow needs the leg to settle on the line; off
+            by default: neutral on the sweep, see CHANGELOG.md, guid6).
+        final_leg_follows_drift: the final leg is aligned with the object's
+            free drift (current plus the wind's push on it, when the
+            supervisor is given it) instead of the current alone (off by
+            default: see CHANGELOG.md, guid6).
         check_step_m: spacing of the clearance checks along a path [m].
         via_angles: via-poses per ring around each obstacle (planner).
         projection_window_m: how far ahead of its last position on the path
@@ -143,6 +151,8 @@ class GuidanceConfig:
     stall_window_s: float = 60.0
     stall_progress_m: float = 2.0
     current_threshold_mps: float = 0.03
+    final_leg_follows_drift: bool = False
+    miss_full_leg: bool = False
     check_step_m: float = 0.25
     via_angles: int = 12
     projection_window_m: float = 30.0
@@ -220,10 +230,9 @@ class GuidanceConfig:
             raise ConfigError(
                 "guidance.search_budget", self.search_budget, "must be >= 1000 (inf: unbounded)"
             )
-        if not isinstance(self.reference_governor, bool):
-            raise ConfigError(
-                "guidance.reference_governor", self.reference_governor, "must be true or false"
-            )
+        for name in ("reference_governor", "final_leg_follows_drift", "miss_full_leg"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"guidance.{name}", getattr(self, name), "must be true or false")
         if self.arrival_speed_mps > self.cruise_speed_mps:
             raise ConfigError(
                 "guidance.arrival_speed_mps", self.arrival_speed_mps, "must be <= cruise_speed_mps"

@@ -133,6 +133,7 @@ class Agent:
             peer_silent_s=self.tracker.silent_for(t),
             target=target,
             target_velocity=velocity,
+            target_std_m=self.target_tracker.position_std(t),
         )
 
     def tick(self, t: float) -> None:

@@ -131,6 +131,32 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     c = PLANNED.config
     assert c.miss_turning_radius_m < c.turning_radius_m
     assert gs.planned.path.max_curvature == pytest.approx(1.0 / c.miss_turning_radius_m)
+    # by default a shortened leg may be taken (miss_full_leg off)
+    assert not c.miss_full_leg
+    assert gs.planned.final_leg.length < c.final_leg_m
+
+
+def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None:
+    """The same miss as above with miss_full_leg: the loop back ends on a full final leg."""
+    cfg = dataclasses.replace(PLANNED.config, miss_full_leg=True)
+    sup = Supervisor(role="port", goal=GOAL, guidance=dataclasses.replace(PLANNED, config=cfg))
+    to_transport(sup)
+    gs = sup.state.guided
+    assert gs.planned is not None
+    path: Path = gs.planned.path
+    t, s = 3.0, 0.0
+    while s <= path.length + 10.0:  # 5 m to the left of the path, 1 m/s
+        q, h = path.point(s), path.heading(s)
+        if s > path.length:
+            q = (q[0] + (s - path.length) * math.cos(h), q[1] + (s - path.length) * math.sin(h))
+        bary = (q[0] - 5.0 * math.sin(h), q[1] + 5.0 * math.cos(h))
+        sup.step(belief(t, bary, h, peer_phase=Phase.TRANSPORT))
+        if len(gs.records) > 2:
+            break
+        t, s = t + 2.0, s + 2.0
+    assert len(gs.replans) == 1
+    assert gs.replans[0].reason.startswith(MISS_REASON)
+    assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
 
 
 def test_the_loop_back_after_a_miss_is_shorter_at_the_miss_radius() -> None:
@@ -307,6 +333,10 @@ def test_a_goal_close_ahead_shortens_the_final_leg_instead_of_looping() -> None:
     assert near.path.max_curvature <= g.config.curvature_max + 1e-12
     far = plan_transport(g, start, (0.0, -5.0), (0.0, 120.0), 5.0)
     assert far.final_leg.length == pytest.approx(leg)
+    # only the full leg allowed (after a miss): the loop is flown
+    full = plan_transport(g, start, (0.0, -5.0), (0.0, 20.0), 5.0, leg_fractions=(1.0,))
+    assert full.final_leg.length == pytest.approx(leg)
+    assert full.path.length > near.path.length + 30.0
 
 
 @pytest.mark.parametrize(("lead_m", "expected"), [(0.0, 0.0), (60.0, -2.0)])
@@ -396,3 +426,23 @@ def test_a_formation_facing_the_goal_gets_a_straight_path_against_the_current() 
     assert pp.approach_heading == pytest.approx(bearing)
     assert pp.path.max_curvature == pytest.approx(0.0, abs=1e-12)  # one straight line
     assert pp.path.length == pytest.approx(math.hypot(7.0, 45.0) + 5.0, abs=1e-6)
+
+
+def test_the_final_leg_follows_the_objects_drift_when_asked() -> None:
+    """Current east, the object's drift (wind-blown) north: by default the final leg is the
+    current's; with final_leg_follows_drift, the drift's; without a drift, the current's
+    (the goal is north-east of a formation facing north-east: both headings are close)."""
+    start = Pose(0.0, 0.0, math.pi / 4)
+    cur, drift = (0.1, 0.0), (0.0, 0.25)
+    on = dataclasses.replace(GuidanceConfig(), final_leg_follows_drift=True)
+    base = GuidanceSetup(mode="planned", current=cur, drift=drift)
+    assert base.final_leg_drift == cur
+    follow = GuidanceSetup(mode="planned", config=on, current=cur, drift=drift)
+    assert follow.final_leg_drift == drift
+    assert GuidanceSetup(mode="planned", config=on, current=cur).final_leg_drift == cur
+    goal = (40.0, 40.0)
+    east = plan_transport(base, start, (0.0, -5.0), goal, 5.0).approach_heading
+    north = plan_transport(follow, start, (0.0, -5.0), goal, 5.0).approach_heading
+    # the planner may give up a step or two of heading for a shorter path
+    assert abs(east) <= math.pi / 6 + 1e-9
+    assert abs(north - math.pi / 2) <= math.pi / 6 + 1e-9
