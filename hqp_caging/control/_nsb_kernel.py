@@ -35,9 +35,8 @@ import numba
 import numpy as np
 
 from hqp_caging._jit import light_cache_load
-from hqp_caging.control._gram_schmidt import project_out as _project_out
+from hqp_caging.control._gram_schmidt import extend_basis as _extend_basis
 from hqp_caging.control.linalg import DAMPING_EPS as _EPS
-from hqp_caging.control.linalg import RANK_TOL as _RANK_TOL
 
 __all__ = ["OUT_HEAD", "WORK_WORDS", "nsb_merge"]
 
@@ -191,22 +190,7 @@ def _extend(
         r1 = fin[src + 1]
         r2 = fin[src + 2]
         r3 = fin[src + 3]
-        scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
-        if scale2 == 0.0 or nb >= 4:
-            continue
-        w0, w1, w2, w3 = _project_out(fws, b_at, nb, r0, r1, r2, r3)
-        nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
-        if nrm2 < 0.5 * scale2:  # cancellation: project again
-            w0, w1, w2, w3 = _project_out(fws, b_at, nb, w0, w1, w2, w3)
-            nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
-        nrm = math.sqrt(nrm2)
-        s = math.sqrt(scale2)
-        if nrm > _RANK_TOL * (s if s > 1.0 else 1.0):
-            q = b_at + 4 * nb
-            fws[q] = w0 / nrm
-            fws[q + 1] = w1 / nrm
-            fws[q + 2] = w2 / nrm
-            fws[q + 3] = w3 / nrm
+        if nb < 4 and not _extend_basis(fws, b_at, nb, r0, r1, r2, r3):
             nb += 1
     return nb
 

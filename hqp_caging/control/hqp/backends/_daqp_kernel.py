@@ -43,8 +43,7 @@ import numpy as np
 from numba import types
 
 from hqp_caging._jit import light_cache_load
-from hqp_caging.control._gram_schmidt import project_out as _project_out
-from hqp_caging.control.linalg import RANK_TOL as _RANK_TOL
+from hqp_caging.control._gram_schmidt import extend_basis as _extend_basis
 
 __all__ = ["INT_WORD", "OUT_HEAD", "SETTINGS_WORD", "STRUCT_WORDS", "fused_merge"]
 
@@ -319,32 +318,4 @@ def fused_merge(
     return 7
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def _extend_basis(
-    fws: np.ndarray, q: int, nb: int, r0: float, r1: float, r2: float, r3: float
-) -> bool:  # pragma: no cover - compiled
-    """Add a row to the ``nb`` orthonormal rows at ``fws[q:]``; True if it adds nothing.
-
-    The arithmetic of :func:`~hqp_caging.control.linalg.extend_basis`.
-    """
-    scale2 = r0 * r0 + r1 * r1 + r2 * r2 + r3 * r3
-    if scale2 == 0.0:
-        return True
-    w0, w1, w2, w3 = _project_out(fws, q, nb, r0, r1, r2, r3)
-    nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
-    if nrm2 < 0.5 * scale2:  # cancellation: project again
-        w0, w1, w2, w3 = _project_out(fws, q, nb, w0, w1, w2, w3)
-        nrm2 = w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3
-    nrm = math.sqrt(nrm2)
-    s = math.sqrt(scale2)
-    if nrm > _RANK_TOL * (s if s > 1.0 else 1.0):
-        qb = q + 4 * nb
-        fws[qb] = w0 / nrm
-        fws[qb + 1] = w1 / nrm
-        fws[qb + 2] = w2 / nrm
-        fws[qb + 3] = w3 / nrm
-        return False
-    return True
-
-
-light_cache_load(fused_merge, _extend_basis)
+light_cache_load(fused_merge)
