@@ -183,6 +183,15 @@ class Driver(ABC):
     #: Human-readable description (URL).
     name: str = "driver"
 
+    @property
+    def paced(self) -> bool:
+        """Whether the vehicle clock runs on while the node computes (a real or paced vehicle).
+
+        True for every vehicle but an unpaced in-process simulation, whose
+        clock moves only when the node waits.
+        """
+        return True
+
     @abstractmethod
     def open(self, timeout_s: float, cancel: Callable[[], bool] | None = None) -> None:
         """Connect, wait for the heartbeat and for telemetry.

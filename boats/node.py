@@ -84,6 +84,7 @@ from hqp_caging.interfaces.peer import PeerMessage
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.agent import Agent
 from hqp_caging.mission.records import PathRecord, Transition
+from hqp_caging.mission.supervisor.planning import INLINE, BackgroundPlanner, PlanRunner
 from hqp_caging.mission.tracking import TargetTracker
 
 __all__ = ["DONE_LINGER_S", "Node", "NodeResult", "write_node_outputs"]
@@ -158,6 +159,9 @@ class Node:
         self.config = config or BoatConfig()
         self.mode = self.config.driver.command_mode
         sc = scenario.controller
+        #: Path requests run on a worker thread when the vehicle's clock runs on
+        #: meanwhile (a plan in the loop would stall the safety checks and setpoints).
+        self.planner: PlanRunner = BackgroundPlanner(f"{role}.planner") if driver.paced else INLINE
         self.controller = controller or sc.kind
         self.solver = solver or sc.solver
         self.agent = Agent(
@@ -165,7 +169,7 @@ class Node:
             estimate=self._estimate,
             command=self._command,
             send=self._send,
-            supervisor=build_supervisor(scenario, role),
+            supervisor=build_supervisor(scenario, role, self.planner),
             merger=build_merger(sc, self.controller, self.solver),
             target=scenario.local(scenario.target),
             target_tracker=TargetTracker(noise_m=scenario.target.noise_m),
@@ -702,6 +706,12 @@ class Node:
             "max_s": q[-1],
         }
 
+    def _planning_stats(self) -> dict[str, Any]:
+        """Where path requests ran and, on the worker thread, how many and the longest [s]."""
+        if isinstance(self.planner, BackgroundPlanner):
+            return {"where": "background", **self.planner.summary()}
+        return {"where": "tick"}
+
     def _result(self, status: int, reason: str) -> NodeResult:
         agent = self.agent
         transitions = self._transitions()
@@ -723,6 +733,7 @@ class Node:
             "health": _health_dict(self.driver),
             "gate": self.gate.counts,
             "loop": self._loop_stats(),
+            "planning": self._planning_stats(),
             "fault": self._fault,
         }
         if all(len(a) > 1 for a in truth.values()):

@@ -89,6 +89,11 @@ class SimDriver(Driver):
         self._events: list[CommandEvent] = []
 
     # ------------------------------------------------------------------ clock
+    @property
+    def paced(self) -> bool:
+        """False when unpaced (``speedup`` infinite): the fleet moves only in :meth:`wait`."""
+        return not math.isinf(self.speedup)
+
     def _t(self) -> float:
         return self.fleet.t
 

@@ -17,6 +17,7 @@ from hqp_caging.control.merger import Merger
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT
 from hqp_caging.mission.supervisor import Supervisor
+from hqp_caging.mission.supervisor.planning import INLINE, PlanRunner
 
 __all__ = [
     "HOLD_ABORT_S",
@@ -72,8 +73,11 @@ def build_merger(
     return factory(config, config.solver if solver is None else solver)
 
 
-def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
-    """Vessel ``role``'s supervisor for ``scenario`` (the simulator and the boats share it)."""
+def build_supervisor(scenario: Scenario, role: str, planner: PlanRunner = INLINE) -> Supervisor:
+    """Vessel ``role``'s supervisor for ``scenario`` (the simulator and the boats share it).
+
+    ``planner`` runs planned guidance's path requests (default: in the tick).
+    """
     sc = scenario.controller
     return Supervisor(
         role=role,  # type: ignore[arg-type]
@@ -85,6 +89,7 @@ def build_supervisor(scenario: Scenario, role: str) -> Supervisor:
         rope_length_m=scenario.rope.length_m,
         stern_offset_m=-STERN_ATTACHMENT[0],
         guidance=guidance_setup(scenario),
+        planner=planner,
     )
 
 

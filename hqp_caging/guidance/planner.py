@@ -36,6 +36,7 @@ from __future__ import annotations
 import functools
 import heapq
 import math
+import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -96,8 +97,14 @@ class _Budget:
     left: float
 
 
-#: The planning request under way (at most one: the outermost scope counts).
-_ACTIVE: list[_Budget] = []
+class _Requests(threading.local):
+    """The planning request under way in this thread (at most one: the outermost scope counts)."""
+
+    def __init__(self) -> None:
+        self.active: list[_Budget] = []
+
+
+_REQUESTS = _Requests()
 
 
 @contextmanager
@@ -105,22 +112,25 @@ def search_budget_scope(units: float) -> Iterator[None]:
     """One planning request: the planning calls inside share ``units`` of search budget.
 
     Scopes nest: an enclosing scope's budget covers the calls of an inner one
-    (``plan_best`` inside a request made of several plans, say).
+    (``plan_best`` inside a request made of several plans, say). Each thread
+    has its own scope (a request on a worker thread has its own budget).
     """
-    if _ACTIVE:
+    active = _REQUESTS.active
+    if active:
         yield
         return
-    _ACTIVE.append(_Budget(units, units))
+    active.append(_Budget(units, units))
     try:
         yield
     finally:
-        _ACTIVE.pop()
+        active.pop()
 
 
 def _charge(units: float) -> None:
     """Spend ``units`` of the active request's budget; :class:`_OutOfBudgetError` if short."""
-    if _ACTIVE:
-        b = _ACTIVE[0]
+    active = _REQUESTS.active
+    if active:
+        b = active[0]
         if b.left < units:
             b.left = 0.0
             raise _OutOfBudgetError
@@ -128,7 +138,8 @@ def _charge(units: float) -> None:
 
 
 def _spent(where: tuple[tuple[float, float, float], tuple[float, float]]) -> SearchBudgetError:
-    total = _ACTIVE[0].total if _ACTIVE else math.nan
+    active = _REQUESTS.active
+    total = active[0].total if active else math.nan
     return SearchBudgetError(*where, f"search budget of {total:.0f} checks spent")
 
 

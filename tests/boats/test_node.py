@@ -58,6 +58,7 @@ def test_gps_loss_stops_and_reports() -> None:
     stop = next(e for e in result.record["events"] if e["kind"] == "safety stop")
     assert stop["t"] == pytest.approx(6.0 + 3.0, abs=1.0)  # gps_loss_s = 3 s after the fix ended
     assert result.record["safety"].startswith("GPS fix lost")
+    assert result.record["planning"] == {"where": "tick"}  # unpaced: the clock waits for plans
 
 
 def test_autopilot_link_loss_stops() -> None:
@@ -144,6 +145,11 @@ def test_two_nodes_leave_geofence(tmp_path: Path) -> None:
     assert first.record["link"]["accepted"] > 10  # they flew in formation first
     phases = {tr["state"] for r in results.values() for tr in r.record["transitions"]}
     assert "APPROACH" in phases
+    for r in results.values():  # paced: the approach path was planned on the worker thread
+        planning = r.record["planning"]
+        assert planning["where"] == "background", planning
+        assert planning["requests"] >= planning["finished"] >= 1
+        assert [p["phase"] for p in r.record["plans"]][:1] == ["APPROACH"]
     last = max(results.values(), key=lambda r: r.record["t_end"])
     assert last.record["peer_stops"][0]["reason"] == "geofence"  # the peer's stop flag arrived
     for ap in fleet.vehicles.values():

@@ -51,12 +51,20 @@ scenario's current; the object's first known position), so their paths agree
 unless their views straddle a rounding step.
 A plan that fails mid-mission keeps the previous path (or, without one, the
 point guidance of the phase) and is tried again ``RETRY_S`` later.
+
+Path requests run where the supervisor's ``planner`` runs them
+(:mod:`~hqp_caging.mission.supervisor.planning`): in the tick (the simulator),
+or on a worker thread (a boat node). While a request is under way the
+formation follows its phase's previous path, or, when there is none for the
+phase (a new phase or attempt), the phase's point guidance; a request that
+finishes after its phase or attempt has ended is dropped.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import Protocol
 
 from hqp_caging._types import fast_init
@@ -86,6 +94,7 @@ from hqp_caging.interfaces.geometry import wrap_angle
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor.belief import Plan
 from hqp_caging.mission.supervisor.formation import DEGENERATE_M, Tick
+from hqp_caging.mission.supervisor.planning import PendingPlan, PlanRunner
 from hqp_caging.mission.supervisor.plans import limits, obstacle_tasks, safety_tasks
 from hqp_caging.mission.supervisor.setup import GuidanceSetup, SupervisorSetup
 from hqp_caging.mission.supervisor.state import GuidedState, PathRecord, SupervisorState
@@ -128,6 +137,11 @@ class GuidedMachine(Protocol):
     @property
     def state(self) -> SupervisorState:
         """The mutable state."""
+        ...
+
+    @property
+    def planner(self) -> PlanRunner:
+        """Where path requests run (in the tick, or on a worker thread)."""
         ...
 
 
@@ -353,35 +367,82 @@ def _profile(g: GuidanceSetup, phase: Phase) -> SpeedProfile:
     )
 
 
+def _request(
+    g: GuidanceSetup,
+    key: tuple[Phase, int],
+    reason: str,
+    start: Pose,
+    target: tuple[float, float],
+    goal: tuple[float, float],
+    depth_m: float,
+    anchor: tuple[float, float] | None,
+) -> PlannedPath:
+    """Plan the path of ``key`` from ``start`` (one request, one search budget).
+
+    Reads only its arguments (frozen values), so it may run on another thread.
+
+    Raises:
+        GuidanceError: no clear path (or the budget spent).
+    """
+    with search_budget_scope(g.config.search_budget):  # one request, one budget
+        if key[0] is Phase.TRANSPORT:
+            tg, fractions = g, LEG_FRACTIONS
+            if reason.startswith(MISS_REASON):
+                # turn back on a tighter loop: the tow is slow on the final leg
+                tight = replace(g.config, turning_radius_m=g.config.miss_turning_radius_m)
+                tg = replace(g, config=tight)
+                if g.config.miss_full_leg:  # the loop is flown anyway: a full leg to settle
+                    fractions = LEG_FRACTIONS[:1]
+            return plan_transport(tg, start, target, goal, depth_m, fractions)
+        assert anchor is not None
+        return plan_approach(g, start, anchor, goal)
+
+
 def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, replan: bool) -> bool:
-    """Plan the path of ``key`` from the formation's pose; False when planning failed."""
+    """Ask for the path of ``key`` from the formation's pose; True when it is in use now.
+
+    With the inline runner the path is planned (or has failed: False) on
+    return; with a background one it is collected by a later tick
+    (:func:`_collect`).
+    """
     s, st = m.setup, m.state
     gs, g = st.guided, s.guidance
     if gs.key != key:
         gs.key_t = k.t
     start = shared_pose(formation_pose(k.p))
     anchor: tuple[float, float] | None = None
+    if key[0] is not Phase.TRANSPORT:
+        obj = st.target0 if st.target0 is not None and not replan else k.target
+        anchor = shared_point(obj)
+    job = partial(_request, g, key, reason, start, k.target, s.goal, tow_depth(s, k), anchor)
+    ticket = m.planner.submit(job)
+    gs.pending = PendingPlan(key, reason, replan, k.t, anchor, ticket)
+    return _collect(m, k, key)
+
+
+def _collect(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> bool:
+    """Put the pending request's path in use if it is done; True when a path was put in use.
+
+    A request for another key than this tick's (the phase or attempt changed
+    while it ran) is dropped. A failed request keeps the previous path of its
+    key (or none) and is tried again ``RETRY_S`` later.
+    """
+    s, st = m.setup, m.state
+    gs, g = st.guided, s.guidance
+    req = gs.pending
+    if req is None or not req.ticket.done():
+        return False
+    gs.pending = None
+    if req.key != key:
+        return False
     try:
-        with search_budget_scope(g.config.search_budget):  # one request, one budget
-            if key[0] is Phase.TRANSPORT:
-                tg, fractions = g, LEG_FRACTIONS
-                if reason.startswith(MISS_REASON):
-                    # turn back on a tighter loop: the tow is slow on the final leg
-                    tight = replace(g.config, turning_radius_m=g.config.miss_turning_radius_m)
-                    tg = replace(g, config=tight)
-                    if g.config.miss_full_leg:  # the loop is flown anyway: a full leg to settle
-                        fractions = LEG_FRACTIONS[:1]
-                pp = plan_transport(tg, start, k.target, s.goal, tow_depth(s, k), fractions)
-            else:
-                obj = st.target0 if st.target0 is not None and not replan else k.target
-                anchor = shared_point(obj)
-                pp = plan_approach(g, start, anchor, s.goal)
+        pp = req.ticket.result()
     except GuidanceError as exc:
         gs.retry_t = k.t + RETRY_S
         if gs.key != key:  # the previous phase's path does not serve this one
             gs.planned = gs.follower = gs.monitor = gs.reference = gs.virtual = None
             gs.anchor, gs.offset = None, (0.0, 0.0)
-        _record_failure(gs, k.t, key, f"{reason}; plan failed: {exc.reason}")
+        _record_failure(gs, req.t, key, f"{req.reason}; plan failed: {exc.reason}")
         gs.key = key
         return False
     gs.key, gs.planned, gs.retry_t = key, pp, math.nan
@@ -390,9 +451,9 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
     gs.follower = LosFollower(pp.path, c.lookahead_m, profile, window_m=c.projection_window_m)
     gs.virtual = VirtualTarget(pp.path, profile, c.max_lead_m)
     gs.monitor = ProgressMonitor.from_config(c)
-    gs.anchor = anchor if s.caging else None
+    gs.anchor = req.anchor if s.caging else None
     gs.offset = (0.0, 0.0)
-    _record(gs, k.t, key, reason, replan, pp)
+    _record(gs, req.t, key, req.reason, req.replan, pp)
     return True
 
 
@@ -608,14 +669,22 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
     s, st = m.setup, m.state
     gs = st.guided
     key = _path_key(st, phase)
-    due = _due(m, k, key)
-    if due is not None:
-        _replan(m, k, key, due[0], due[1])
-    if gs.planned is None or gs.follower is None:
-        return None
+    if gs.pending is not None:
+        _collect(m, k, key)
+    if gs.pending is None:
+        due = _due(m, k, key)
+        if due is not None:
+            _replan(m, k, key, due[0], due[1])
+    if gs.planned is None or gs.follower is None or gs.key != key:
+        return None  # no path for this phase (yet): the phase's point guidance
     tr = _track(m, k, key)
     why = _status_reason(m, k, key, tr)
-    if why and (math.isnan(gs.retry_t) or k.t >= gs.retry_t) and _replan(m, k, key, why, True):
+    if (
+        why
+        and gs.pending is None
+        and (math.isnan(gs.retry_t) or k.t >= gs.retry_t)
+        and _replan(m, k, key, why, True)
+    ):
         tr = _track(m, k, key)
     ref = gs.reference = tr.ref
     assert gs.virtual is not None

@@ -17,6 +17,7 @@ from hqp_caging.mission.supervisor.formation import (
     twisted,
 )
 from hqp_caging.mission.supervisor.phases import HANDLERS
+from hqp_caging.mission.supervisor.planning import INLINE, PlanRunner
 from hqp_caging.mission.supervisor.plans import limits
 from hqp_caging.mission.supervisor.setup import GuidanceSetup, SupervisorSetup
 from hqp_caging.mission.supervisor.state import SupervisorState
@@ -42,6 +43,9 @@ class Supervisor:
         stern_offset_m: distance of the rope's attachment behind each vessel's position [m].
         tuning: thresholds of the judgements.
         guidance: point or planned guidance, obstacles and boundary.
+        planner: where planned guidance's path requests run (default: in the
+            tick; a boat node passes a
+            :class:`~hqp_caging.mission.supervisor.planning.BackgroundPlanner`).
 
     Raises:
         ConfigError: an argument out of range (see :class:`SupervisorSetup`).
@@ -59,6 +63,7 @@ class Supervisor:
         stern_offset_m: float = _D.stern_offset_m,
         tuning: SupervisorTuning = _D.tuning,
         guidance: GuidanceSetup = _D.guidance,
+        planner: PlanRunner = INLINE,
     ) -> None:
         self._setup = SupervisorSetup(
             role=role,
@@ -73,6 +78,7 @@ class Supervisor:
             guidance=guidance,
         )
         self._state = SupervisorState()
+        self._planner = planner
 
     # ------------------------------------------------------------------ views
     @property
@@ -84,6 +90,11 @@ class Supervisor:
     def state(self) -> SupervisorState:
         """The mutable state."""
         return self._state
+
+    @property
+    def planner(self) -> PlanRunner:
+        """Where planned guidance's path requests run."""
+        return self._planner
 
     @property
     def config(self) -> SupervisorConfig:

@@ -25,7 +25,7 @@ from hqp_caging.mission.supervisor.formation import (
     goal_behind,
     passed_between,
 )
-from hqp_caging.mission.supervisor.guided import guided_plan
+from hqp_caging.mission.supervisor.guided import GuidedMachine, guided_plan
 from hqp_caging.mission.supervisor.plans import (
     aim_at,
     formation_plan,
@@ -36,7 +36,6 @@ from hqp_caging.mission.supervisor.plans import (
     unit_tuple,
 )
 from hqp_caging.mission.supervisor.setup import SupervisorSetup
-from hqp_caging.mission.supervisor.state import SupervisorState
 
 __all__ = [
     "HANDLERS",
@@ -56,18 +55,8 @@ __all__ = [
 _TIME_EPS_S = 1e-6
 
 
-class Machine(Protocol):
-    """What a phase handler sees of the supervisor."""
-
-    @property
-    def setup(self) -> SupervisorSetup:
-        """The fixed configuration."""
-        ...
-
-    @property
-    def state(self) -> SupervisorState:
-        """The mutable state."""
-        ...
+class Machine(GuidedMachine, Protocol):
+    """What a phase handler sees of the supervisor (what planned guidance sees, and more)."""
 
     def enter(self, k: Tick, phase: Phase, reason: str) -> str:
         """Switch to ``phase`` (on the mission order) with its entry actions; returns ``reason``."""

@@ -15,6 +15,7 @@ from hqp_caging.guidance import (
 from hqp_caging.interfaces.geometry import wrap_angle
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.records import PathRecord
+from hqp_caging.mission.supervisor.planning import PendingPlan
 
 __all__ = [
     "Evidence",
@@ -134,6 +135,8 @@ class GuidedState:
         key_t: when the path of ``key`` was first asked for [s] (the object's
             velocity feed-forward is ramped in from then).
         records: every path planned, in order.
+        pending: a path request submitted and not yet collected (only with a
+            :class:`~hqp_caging.mission.supervisor.planning.BackgroundPlanner`).
     """
 
     key: tuple[Phase, int] | None = None
@@ -147,6 +150,7 @@ class GuidedState:
     offset: tuple[float, float] = (0.0, 0.0)
     key_t: float = math.nan
     records: list[PathRecord] = field(default_factory=list)
+    pending: PendingPlan | None = None
 
     @property
     def replans(self) -> list[PathRecord]:
