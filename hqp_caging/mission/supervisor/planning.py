@@ -172,11 +172,6 @@ class BackgroundPlanner:
         th.start()
         return ticket
 
-    def busy(self) -> bool:
-        """Whether a request is under way."""
-        self._collect()
-        return bool(self._tickets)
-
     def _collect(self) -> None:
         for ticket in [t for t in self._tickets if t.done()]:
             self._tickets.remove(ticket)
