@@ -56,7 +56,7 @@ from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.agent import Agent
 from hqp_caging.mission.records import Transition
 from hqp_caging.mission.supervisor.state import PathRecord
-from hqp_caging.mission.tracking import TargetTracker
+from hqp_caging.mission.tracking import TargetTracker, update_all
 from hqp_caging.sim.capture import CaptureConfig, CaptureMonitor
 from hqp_caging.sim.environment import Environment, GustyWind, VaryingCurrent
 from hqp_caging.sim.floating_object import ActiveTarget, ActiveTargetConfig, ObjectConfig
@@ -191,9 +191,12 @@ def run_mission(
             target_tracker=TargetTracker(noise_m=scenario.target.noise_m),
         )
 
-    def hear(x: float, y: float, t: float) -> None:  # both vessels hear the target
-        for agent in agents.values():
-            agent.receive_target(x, y, t)
+    trackers = [agent.target_tracker for agent in agents.values()]
+
+    def hear(x: float, y: float, t: float) -> None:
+        # both vessels hear the target (Agent.receive_target for each: their trackers'
+        # update, computed once while both trackers are in the same state)
+        update_all(trackers, x, y, t)
 
     rig = ObjectRig(scenario, sim, target, target_seed, hear) if scenario.rope.enabled else None
     for role, agent in agents.items():

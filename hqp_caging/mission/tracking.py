@@ -16,6 +16,7 @@ with ``experiments/tracker_study.py`` (its figures are in docs/results.md).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,7 +24,7 @@ import numpy as np
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError
 
-__all__ = ["TargetTracker"]
+__all__ = ["TargetTracker", "update_all"]
 
 
 @dataclass
@@ -139,8 +140,50 @@ class TargetTracker:
         top = 0.5 * (a + d) + math.sqrt(0.25 * (a - d) ** 2 + b * b)
         return math.sqrt(max(top, 0.0))
 
+    def same_state(self, other: TargetTracker) -> bool:
+        """Whether ``other`` has this tracker's parameters and state, bit for bit.
+
+        Two such trackers given the same report end in the same state (the
+        update is deterministic): see :func:`update_all`.
+        """
+        return (
+            self.noise_m == other.noise_m
+            and self.accel_psd == other.accel_psd
+            and self.initial_speed_std == other.initial_speed_std
+            and self.max_extrapolation_s == other.max_extrapolation_s
+            and (self.t == other.t or (math.isnan(self.t) and math.isnan(other.t)))
+            and self.x.tobytes() == other.x.tobytes()
+            and self.cov.tobytes() == other.cov.tobytes()
+        )
+
+    def copy_state(self, other: TargetTracker) -> None:
+        """Take ``other``'s state (time [s], estimate [m, m/s] and covariance), as copies."""
+        self.t = other.t
+        self.x = other.x.copy()
+        self.cov = other.cov.copy()
+
     @property
     def velocity(self) -> tuple[float, float]:
         """Estimated velocity over ground (east, north) [m/s]."""
         _, _, vx, vy = self.x.tolist()
         return (vx, vy)
+
+
+def update_all(trackers: Sequence[TargetTracker], x: float, y: float, t: float) -> None:
+    """Give every tracker the report (x, y) [m] measured at ``t`` [s].
+
+    A tracker in the same state as the first one (:meth:`TargetTracker.same_state`:
+    in the simulator both vessels hear the same puck from the same start)
+    takes the first one's new state instead of computing it again: the same
+    floats, the update being deterministic.
+    """
+    if not trackers:
+        return
+    first, rest = trackers[0], trackers[1:]
+    twins = [tracker.same_state(first) for tracker in rest]
+    first.update(x, y, t)
+    for tracker, twin in zip(rest, twins, strict=True):
+        if twin:
+            tracker.copy_state(first)
+        else:
+            tracker.update(x, y, t)

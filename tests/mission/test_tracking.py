@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hqp_caging.errors import ConfigError
-from hqp_caging.mission.tracking import TargetTracker
+from hqp_caging.mission.tracking import TargetTracker, update_all
 
 
 def test_noise_free_fixes_of_a_steady_target_are_followed_without_lag() -> None:
@@ -150,3 +150,46 @@ def test_position_std_is_the_covariance_extrapolated_as_the_position_is() -> Non
         assert trk.position_std(29.0 + h) == pytest.approx(want, rel=1e-9)
     assert trk.position_std(29.0 + 2.0) > steady
     assert trk.position_std(29.0 + 10.0) == trk.position_std(29.0 + trk.max_extrapolation_s)
+
+
+def _state(trk: TargetTracker) -> tuple[float, bytes, bytes]:
+    return trk.t, trk.x.tobytes(), trk.cov.tobytes()
+
+
+def test_update_all_gives_each_tracker_the_state_its_own_update_gives() -> None:
+    """Twins (same parameters and state) take the first one's update; a tracker that
+    differs (other noise, a missed report) is updated on its own. Every state after
+    each report equals, bit for bit, that of a tracker fed the same reports alone."""
+    rng = np.random.default_rng(3)
+    group = [TargetTracker(noise_m=1.0), TargetTracker(noise_m=1.0), TargetTracker(noise_m=0.5)]
+    alone = [TargetTracker(noise_m=1.0), TargetTracker(noise_m=1.0), TargetTracker(noise_m=0.5)]
+    twin_steps = 0
+    for k in range(60):
+        x, y, t = float(rng.normal(5.0, 1.0)), float(rng.normal(-2.0, 1.0)), 0.9 * k
+        if k == 20:  # the second tracker misses a report: no longer a twin of the first
+            group[0].update(x, y, t)
+            alone[0].update(x, y, t)
+            continue
+        twin_steps += group[1].same_state(group[0])
+        update_all(group, x, y, t)
+        for trk in alone:
+            trk.update(x, y, t)
+        for a, b in zip(group, alone, strict=True):
+            assert _state(a) == _state(b)
+        assert not group[2].same_state(group[0])
+    assert twin_steps == 20  # twins until the missed report
+    assert group[1].x is not group[0].x and group[1].cov is not group[0].cov
+    update_all([], 0.0, 0.0, 100.0)  # nothing to update
+
+
+def test_same_state_compares_parameters_and_state() -> None:
+    a, b = TargetTracker(), TargetTracker()
+    assert a.same_state(b)  # no fix yet (t is NaN in both)
+    a.update(1.0, 2.0, 0.0)
+    assert not a.same_state(b)
+    b.update(1.0, 2.0, 0.0)
+    assert a.same_state(b)
+    assert not a.same_state(TargetTracker(accel_psd=0.01))
+    c = TargetTracker(max_extrapolation_s=3.0)
+    c.update(1.0, 2.0, 0.0)
+    assert not a.same_state(c)
