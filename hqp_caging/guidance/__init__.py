@@ -40,6 +40,7 @@ from hqp_caging.guidance.los import (
     VirtualTarget,
     los_reference,
     point_at,
+    prepare_compiled_reference,
 )
 from hqp_caging.guidance.obstacles import Boundary, Circle, ClearanceReport, path_clearance
 from hqp_caging.guidance.path import Path, Pose, Projection, Segment, arc, line
@@ -84,6 +85,7 @@ __all__ = [
     "plan_best",
     "plan_with",
     "point_at",
+    "prepare_compiled_reference",
     "search_budget_scope",
     "shortest_dubins",
 ]

@@ -39,14 +39,17 @@ over a window, the inputs of the re-plan decisions (off the path, stalled).
 
 from __future__ import annotations
 
+import logging
 import math
+import sys
 from collections import deque
 from dataclasses import dataclass
+from typing import Any
 
 from hqp_caging._types import fast_init
 from hqp_caging.errors import StateError, require_nonnegative, require_positive
 from hqp_caging.guidance.config import GuidanceConfig
-from hqp_caging.guidance.path import Path
+from hqp_caging.guidance.path import Path, Pose
 from hqp_caging.interfaces.geometry import wrap_angle
 
 __all__ = [
@@ -58,7 +61,10 @@ __all__ = [
     "VirtualTarget",
     "los_reference",
     "point_at",
+    "prepare_compiled_reference",
 ]
+
+log = logging.getLogger(__name__)
 
 
 @fast_init
@@ -185,6 +191,29 @@ def los_reference(
         if type(lookahead_m) is float and 0.0 < lookahead_m < math.inf
         else require_positive("los.lookahead_m", lookahead_m)
     )
+    kernel = _kernel if _kernel_loaded else _load_kernel()
+    if kernel is not None and type(profile) is SpeedProfile:
+        qx, qy = position[0], position[1]
+        if (
+            type(qx) is float
+            and type(qy) is float
+            and math.isfinite(qx)
+            and math.isfinite(qy)
+            and max(s_min, 0.0) <= min(s_max, path.length)
+        ):  # what project_parts would not refuse: the compiled reference, the same floats
+            return _compiled_reference(kernel, path, qx, qy, delta, profile, s_min, s_max)
+    return _python_reference(path, position, delta, profile, s_min, s_max)
+
+
+def _python_reference(
+    path: Path,
+    position: tuple[float, float],
+    delta: float,
+    profile: SpeedProfile,
+    s_min: float,
+    s_max: float,
+) -> GuidanceReference:
+    """:func:`los_reference` in Python (without numba, and the reference of the kernel's tests)."""
     s_proj, qx, qy, h, curvature, e, along, _, _ = path.project_parts(position, s_min, s_max)
     gamma = wrap_angle(h)  # path.project(...).heading
     s_ext = s_proj + along
@@ -216,6 +245,90 @@ def los_reference(
         to_go=to_go,
         aim=(px + delta * tx, py + delta * ty),
     )
+
+
+def _compiled_reference(
+    kernel: Any,
+    path: Path,
+    qx: float,
+    qy: float,
+    delta: float,
+    profile: SpeedProfile,
+    s_min: float,
+    s_max: float,
+) -> GuidanceReference:
+    """:func:`los_reference` in the compiled kernel (finite ``q``, a window on the path)."""
+    s, px, py, vx, vy, gamma, turn, chi, rate, u, heading, kappa, e, to_go, ax, ay = kernel(
+        path.packed,
+        qx,
+        qy,
+        float(s_min),
+        float(s_max),
+        float(delta),
+        float(profile.cruise_mps),
+        float(profile.arrival_mps),
+        float(profile.slowdown_m),
+        float(profile.boat_speed_mps),
+        float(profile.half_width_m),
+    )
+    return GuidanceReference(
+        s, (px, py), (vx, vy), gamma, turn, chi, rate, u, heading, kappa, e, to_go, (ax, ay)
+    )
+
+
+_kernel: Any = None
+_kernel_loaded = False
+
+
+def _load_kernel() -> Any:
+    """The compiled reference (:func:`hqp_caging.guidance._los_kernel.los_kernel`), or None.
+
+    Loaded (or compiled and cached, once per checkout) at the first call in a
+    process (:func:`prepare_compiled_reference` makes that call at set-up);
+    None when numba does not import, the kernel fails to load, or its
+    start-up probe disagrees with the Python path.
+    """
+    global _kernel, _kernel_loaded
+    if not _kernel_loaded:
+        _kernel_loaded = True
+        if sys.implementation.name != "cpython" or sys.version_info[:2] != (3, 11):
+            # the kernel repeats CPython 3.11's math.hypot, which 3.12 changed
+            log.info("compiled line-of-sight reference not used on this Python")
+            return None
+        try:
+            from hqp_caging.guidance._los_kernel import los_kernel
+
+            _kernel = los_kernel
+        except Exception as exc:  # ImportError, or numba's errors (no common root)
+            log.info("compiled line-of-sight reference unavailable: %s: %s", type(exc), exc)
+            _kernel = None
+        if _kernel is not None and not _probe(_kernel):
+            log.info("compiled line-of-sight reference differs from the Python path, not used")
+            _kernel = None
+    return _kernel
+
+
+def _probe(kernel: Any) -> bool:
+    """Whether the kernel gives the Python path's references on a line-and-arcs path."""
+    from hqp_caging.guidance._los_kernel import py_hypot
+
+    for k in range(1, 200):  # the kernel's distances are math.hypot's, bit for bit
+        x, y = math.sin(k) * 10.0 ** (k % 7 - 3), math.cos(3.0 * k) * 0.7**k
+        if py_hypot(x, y) != math.hypot(x, y):
+            return False
+    path = Path.chain(Pose(0.0, 0.0, 0.3), [(0.0, 7.5), (0.1, 12.0), (-0.05, 20.0), (0.0, 5.0)])
+    profile = SpeedProfile(0.8, 0.3, 15.0, 1.2, 5.0)
+    for qx, qy, lo, hi in ((3.0, 1.5, -2.0, 30.0), (20.0, 12.0, 10.0, 40.0), (50.0, 5.0, 0.0, 1e9)):
+        a = _compiled_reference(kernel, path, qx, qy, 4.0, profile, lo, hi)
+        b = _python_reference(path, (qx, qy), 4.0, profile, lo, hi)
+        if a != b:
+            return False
+    return True
+
+
+def prepare_compiled_reference() -> bool:
+    """Load the compiled reference now (at set-up, not in the first tick); whether it is used."""
+    return _load_kernel() is not None
 
 
 def point_at(path: Path, s: float) -> tuple[float, float]:

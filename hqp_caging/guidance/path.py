@@ -341,6 +341,26 @@ class Path:
         return self.segments[k].point(u)
 
     @functools.cached_property
+    def packed(self) -> FloatArray:
+        """The path as one float array, for the compiled line-of-sight reference.
+
+        ``[n, length, starts (n + 1), then 13 floats per segment]``: start x, y
+        [m], heading [rad], curvature [1/m], length [m], straight (1.0 / 0.0),
+        the start heading's cosine and sine (:attr:`Segment._trig`'s floats),
+        and an arc's centre x, y [m], radius [m], start angle [rad] and lap
+        length [m] (:attr:`Segment._circle`'s floats; zeros for a line).
+        Computed once (see :mod:`hqp_caging.guidance._los_kernel`).
+        """
+        values: list[float] = [float(len(self.segments)), self.length, *self._starts]
+        for seg in self.segments:
+            straight, c0, s0 = seg._trig
+            circle = (0.0,) * 5 if straight else seg._circle
+            start = seg.start
+            values += (start.x, start.y, start.heading, seg.curvature, seg.length)
+            values += (1.0 if straight else 0.0, c0, s0, *circle)
+        return np.array(values, dtype=np.float64)
+
+    @functools.cached_property
     def end_point(self) -> tuple[float, float]:
         """``point(length)``, computed once [m]."""
         return self.point(self.length)

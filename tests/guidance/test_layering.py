@@ -11,8 +11,15 @@ import hqp_caging.guidance
 
 PACKAGE = Path(hqp_caging.guidance.__file__).parent
 #: What guidance may import from the project: the interfaces, the exception root,
-#: the shared type aliases, and itself.
-ALLOWED = ("hqp_caging.interfaces", "hqp_caging.errors", "hqp_caging._types", "hqp_caging.guidance")
+#: the shared type aliases, the numba cache loader (rank 0, as for sim and control),
+#: and itself.
+ALLOWED = (
+    "hqp_caging.interfaces",
+    "hqp_caging.errors",
+    "hqp_caging._types",
+    "hqp_caging._jit",
+    "hqp_caging.guidance",
+)
 
 
 def _project_imports(path: Path) -> set[str]:
@@ -27,7 +34,8 @@ def _project_imports(path: Path) -> set[str]:
 
 
 def test_guidance_imports_only_lower_layers() -> None:
-    """Every hqp_caging import in hqp_caging/guidance is interfaces, errors, _types or guidance."""
+    """Every hqp_caging import in hqp_caging/guidance is interfaces, errors, _types, _jit or
+    guidance."""
     for path in sorted(PACKAGE.glob("*.py")):
         for name in _project_imports(path):
             assert name.startswith(ALLOWED), f"{path.name} imports {name}"

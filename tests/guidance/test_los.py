@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
+import struct
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hqp_caging.errors import ConfigError, StateError
+from hqp_caging.guidance import los
 from hqp_caging.guidance.config import GuidanceConfig
 from hqp_caging.guidance.los import (
     GuidanceReference,
@@ -261,3 +265,88 @@ def test_finished_path_is_not_a_stall() -> None:
     assert status.stalled
     assert status.finished
     assert not status.replan
+
+
+def _random_path(rng: np.random.Generator) -> Path:
+    """1-6 pieces: lines, arcs (some over a full turn), zero-length pieces."""
+    pieces: list[tuple[float, float]] = []
+    for _ in range(int(rng.integers(1, 7))):
+        kind = rng.choice(["S", "L", "R", "0"])
+        radius = float(rng.uniform(1.5, 30.0))
+        length = float(rng.uniform(0.5, 2.5 * math.pi * radius if kind != "S" else 40.0))
+        kappa = {"S": 0.0, "0": 0.0, "L": 1.0 / radius, "R": -1.0 / radius}[str(kind)]
+        pieces.append((kappa, 0.0 if kind == "0" else length))
+    x, y, heading = rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-4, 4)
+    start = Pose(float(x), float(y), float(heading))
+    return Path.chain(start, pieces)
+
+
+def test_compiled_reference_is_the_python_reference_bit_for_bit() -> None:
+    """Random line-and-arc paths, points near and far, windows inside, across and past the
+    path (also one-sided and the whole path): every field of the compiled reference has
+    the Python path's bits."""
+    assert los.prepare_compiled_reference()  # numba is a dependency; the project's Python 3.11
+    kernel = los._load_kernel()
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(300):
+        path = _random_path(rng)
+        profile = SpeedProfile(
+            float(rng.uniform(0.5, 1.2)),
+            0.3,
+            float(rng.uniform(5.0, 30.0)),
+            float(rng.choice([1.2, math.inf])),
+            float(rng.uniform(0.0, 8.0)),
+        )
+        for _ in range(20):
+            s0 = float(rng.uniform(-5.0, path.length + 5.0))
+            base = path.point(min(max(s0, 0.0), path.length))
+            spread = float(rng.choice([0.0, 0.5, 5.0, 40.0]))
+            q = (base[0] + float(rng.normal(0, spread)), base[1] + float(rng.normal(0, spread)))
+            lo, hi = sorted(float(v) for v in rng.uniform(-10.0, path.length + 10.0, 2))
+            lo, hi = [(lo, hi), (-math.inf, math.inf), (lo, math.inf), (-math.inf, hi)][
+                int(rng.integers(4))
+            ]
+            if max(lo, 0.0) > min(hi, path.length):
+                continue
+            delta = float(rng.uniform(1.0, 10.0))
+            got = los._compiled_reference(kernel, path, q[0], q[1], delta, profile, lo, hi)
+            want = los._python_reference(path, q, delta, profile, lo, hi)
+            assert _bits(got) == _bits(want)
+            checked += 1
+    assert checked > 4000
+
+
+def _bits(ref: GuidanceReference) -> list[bytes]:
+    values: list[float] = []
+    for v in dataclasses.astuple(ref):
+        values += v if isinstance(v, tuple) else [v]
+    return [struct.pack("<d", v) for v in values]
+
+
+def test_los_reference_takes_the_python_path_for_what_the_kernel_is_not_given() -> None:
+    """An empty window, a non-finite point and a non-float point behave as before."""
+    path = Path.chain(Pose(0.0, 0.0, 0.0), [(0.0, 10.0), (0.1, 5.0)])
+    profile = SpeedProfile(1.0, 0.3, 5.0)
+    with pytest.raises(StateError):
+        los_reference(path, (1.0, 1.0), 3.0, profile, 20.0, 30.0)
+    with pytest.raises(StateError):
+        los_reference(path, (math.nan, 1.0), 3.0, profile)
+    a = los_reference(path, (np.float64(4.0), 1), 3.0, profile)
+    b = los._python_reference(path, (4.0, 1.0), 3.0, profile, -math.inf, math.inf)
+    assert _bits(a) == _bits(b)
+
+
+def test_compiled_hypot_is_cpythons_hypot() -> None:
+    """Scales from subnormal to 1e300, zeros, infinities and NaNs."""
+    from hqp_caging.guidance._los_kernel import py_hypot
+
+    rng = np.random.default_rng(5)
+    for scale in (1e-315, 1e-305, 1e-3, 1.0, 40.0, 1e200):
+        for x, y in (rng.normal(size=(3000, 2)) * scale).tolist():
+            assert struct.pack("<d", py_hypot(x, y)) == struct.pack("<d", math.hypot(x, y))
+    special = [0.0, -0.0, math.inf, -math.inf, 5e-324, -2.0]
+    for x in special:
+        for y in special:
+            assert struct.pack("<d", py_hypot(x, y)) == struct.pack("<d", math.hypot(x, y))
+    assert math.isnan(py_hypot(math.nan, 1.0)) and py_hypot(math.nan, math.inf) == math.inf

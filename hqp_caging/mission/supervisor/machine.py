@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from hqp_caging.control.merger import Role
+from hqp_caging.guidance import prepare_compiled_reference
 from hqp_caging.interfaces.phase import MISSION_ORDER, MOVING_PHASES, Phase, peer_is_ahead
 from hqp_caging.mission.config import GainConfig, SupervisorConfig, SupervisorTuning
 from hqp_caging.mission.supervisor.belief import Belief, Plan
@@ -79,6 +80,8 @@ class Supervisor:
         )
         self._state = SupervisorState()
         self._planner = planner
+        if guidance.planned:  # the compiled line-of-sight reference loads now, not in a tick
+            prepare_compiled_reference()
 
     # ------------------------------------------------------------------ views
     @property
