@@ -45,7 +45,7 @@ import numpy as np
 
 from hqp_caging._jit import light_cache_load
 
-__all__ = ["HEAD_WORDS", "SEGMENT_WORDS", "los_kernel", "py_hypot"]
+__all__ = ["HEAD_WORDS", "SEGMENT_WORDS", "los_kernel", "py_hypot", "virtual_kernel"]
 
 #: Words before the segment starts.
 HEAD_WORDS = 2
@@ -231,6 +231,96 @@ def _arc_closest(
     return best
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _speed(
+    to_go: float,
+    curvature: float,
+    cruise: float,
+    arrival: float,
+    slowdown: float,
+    boat_speed: float,
+    half_width: float,
+) -> float:  # pragma: no cover - compiled
+    """:meth:`SpeedProfile.speed` [m/s] with ``to_go`` [m] left, on ``curvature`` [1/m]."""
+    if to_go <= 0.0:
+        u = arrival
+    elif to_go >= slowdown:
+        u = cruise
+    else:
+        u = arrival + (cruise - arrival) * to_go / slowdown
+    cap = boat_speed / (1.0 + abs(curvature) * half_width)
+    return _py_max(_py_min(u, cap), _py_min(arrival, u))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _locate(data: np.ndarray, s: float) -> tuple[int, float]:  # pragma: no cover - compiled
+    """:meth:`Path.locate`: (segment index, local arc length [m]) of arc length ``s`` (clamped)."""
+    n = int(data[0])
+    starts = HEAD_WORDS
+    s = _py_min(_py_max(s, 0.0), data[1])
+    if not s >= 0.0:  # NaN: the first segment
+        return 0, s - data[starts]
+    # bisect.bisect_right(starts, s, 0, n) - 1
+    lo = 0
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if s < data[starts + mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    k = lo - 1
+    return k, s - data[starts + k]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _path_point(data: np.ndarray, s: float) -> tuple[float, float]:  # pragma: no cover - compiled
+    """:meth:`Path.point` at arc length ``s`` [m] (clamped)."""
+    k, u = _locate(data, s)
+    return _point(data, HEAD_WORDS + int(data[0]) + 1 + SEGMENT_WORDS * k, u)
+
+
+@numba.njit(cache=True, nogil=True)
+def virtual_kernel(
+    data: np.ndarray,
+    s_prev: float,
+    t_prev: float,
+    t: float,
+    closest_s: float,
+    max_lead: float,
+    cruise: float,
+    arrival: float,
+    slowdown: float,
+    boat_speed: float,
+    half_width: float,
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """:meth:`~hqp_caging.guidance.los.VirtualTarget.update` after its first call.
+
+    The target's arc length ``s_prev`` [m] at ``t_prev`` [s] advanced to ``t`` [s]
+    (not earlier: the caller checks) and kept within ``max_lead`` [m] ahead of
+    ``closest_s`` [m]; returns (s [m], its point x, y [m] on the path extended
+    straight past its ends: :func:`~hqp_caging.guidance.los.point_at`).
+    """
+    length = data[1]
+    segs = HEAD_WORDS + int(data[0]) + 1
+    if s_prev >= 0.0 and s_prev <= length:  # Path.curvature(s_prev)
+        ahead = data[segs + SEGMENT_WORDS * _locate(data, s_prev)[0] + 3]
+    else:
+        ahead = 0.0
+    speed = _speed(length - s_prev, ahead, cruise, arrival, slowdown, boat_speed, half_width)
+    s = s_prev + speed * (t - t_prev)
+    s = _py_min(_py_max(s, closest_s), closest_s + max_lead)
+    if s >= 0.0 and s <= length:
+        x, y = _path_point(data, s)
+        return s, x, y
+    end = 0.0 if s < 0.0 else length
+    x, y = _path_point(data, end)
+    k, u = _locate(data, end)  # Path.tangent(end): the wrapped heading's cosine and sine
+    at = segs + SEGMENT_WORDS * k
+    h = _wrap_angle(data[at + 2] + data[at + 3] * u)
+    return s, x + (s - end) * math.cos(h), y + (s - end) * math.sin(h)
+
+
 @numba.njit(cache=True, nogil=True)
 def los_kernel(
     data: np.ndarray,
@@ -336,15 +426,7 @@ def los_kernel(
     px = qpx + along * tx
     py = qpy + along * ty
     to_go = length - s_ext
-    # SpeedProfile.speed(to_go, kappa)
-    if to_go <= 0.0:
-        u = arrival
-    elif to_go >= slowdown:
-        u = cruise
-    else:
-        u = arrival + (cruise - arrival) * to_go / slowdown
-    cap = boat_speed / (1.0 + abs(kappa) * half_width)
-    u = _py_max(_py_min(u, cap), _py_min(arrival, u))
+    u = _speed(to_go, kappa, cruise, arrival, slowdown, boat_speed, half_width)
     chi = gamma - math.atan2(e, delta)
     vx = u * math.cos(chi)
     vy = u * math.sin(chi)
@@ -371,4 +453,4 @@ def los_kernel(
     )
 
 
-light_cache_load(los_kernel, py_hypot)
+light_cache_load(los_kernel, virtual_kernel, py_hypot)

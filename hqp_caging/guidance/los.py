@@ -276,7 +276,8 @@ def _compiled_reference(
     )
 
 
-_kernel: Any = None
+_kernel: Any = None  # los_kernel
+_virtual: Any = None  # virtual_kernel
 _kernel_loaded = False
 
 
@@ -288,7 +289,7 @@ def _load_kernel() -> Any:
     None when numba does not import, the kernel fails to load, or its
     start-up probe disagrees with the Python path.
     """
-    global _kernel, _kernel_loaded
+    global _kernel, _virtual, _kernel_loaded
     if not _kernel_loaded:
         _kernel_loaded = True
         if sys.implementation.name != "cpython" or sys.version_info[:2] != (3, 11):
@@ -296,15 +297,17 @@ def _load_kernel() -> Any:
             log.info("compiled line-of-sight reference not used on this Python")
             return None
         try:
-            from hqp_caging.guidance._los_kernel import los_kernel
+            from hqp_caging.guidance._los_kernel import los_kernel, virtual_kernel
 
-            _kernel = los_kernel
+            _kernel, _virtual = los_kernel, virtual_kernel
         except Exception as exc:  # ImportError, or numba's errors (no common root)
             log.info("compiled line-of-sight reference unavailable: %s: %s", type(exc), exc)
             _kernel = None
         if _kernel is not None and not _probe(_kernel):
             log.info("compiled line-of-sight reference differs from the Python path, not used")
             _kernel = None
+        if _kernel is None:
+            _virtual = None
     return _kernel
 
 
@@ -323,6 +326,17 @@ def _probe(kernel: Any) -> bool:
         b = _python_reference(path, (qx, qy), 4.0, profile, lo, hi)
         if a != b:
             return False
+    if _virtual is not None:
+        for s0, closest in ((3.0, 2.0), (30.0, 36.0), (44.0, 46.0), (-2.0, -1.5)):
+            a_target, b_target = (
+                VirtualTarget(path, profile, 5.0),
+                VirtualTarget(path, profile, 5.0),
+            )
+            a_target.s = b_target.s = s0
+            a_target._t = b_target._t = 1.0
+            got = (a_target._compiled_update(_virtual, 2.0, closest), a_target.s)
+            if got != (b_target._python_update(2.0, closest), b_target.s):
+                return False
     return True
 
 
@@ -372,19 +386,57 @@ class VirtualTarget:
     def update(self, t: float, closest_s: float) -> tuple[float, float]:
         """Advance to time ``t`` [s] with the closest point at ``closest_s`` [m]; the point [m].
 
+        After the first call, in the compiled kernel when it is loaded (the
+        same floats; plain float arguments and a :class:`SpeedProfile`).
+
         Raises:
             StateError: ``t`` goes back in time.
         """
+        if self.s is not None:
+            if t < self._t:
+                raise StateError("virtual_target.t", t, "time went back")
+            if not _kernel_loaded:
+                _load_kernel()
+            if (
+                _virtual is not None
+                and type(self.profile) is SpeedProfile
+                and type(self.s) is float
+                and type(t) is float
+                and type(closest_s) is float
+            ):
+                return self._compiled_update(_virtual, t, closest_s)
+        return self._python_update(t, closest_s)
+
+    def _python_update(self, t: float, closest_s: float) -> tuple[float, float]:
+        """:meth:`update` in Python (``t`` checked)."""
         if self.s is None:
             s = closest_s
         else:
-            if t < self._t:
-                raise StateError("virtual_target.t", t, "time went back")
             ahead = self.path.curvature(self.s) if 0.0 <= self.s <= self.path.length else 0.0
             s = self.s + self.profile.speed(self.path.length - self.s, ahead) * (t - self._t)
         s = min(max(s, closest_s), closest_s + self.max_lead_m)
         self.s, self._t = s, t
         return point_at(self.path, s)
+
+    def _compiled_update(self, kernel: Any, t: float, closest_s: float) -> tuple[float, float]:
+        """:meth:`update` after the first call, in ``kernel`` (plain floats, ``t`` checked)."""
+        assert self.s is not None
+        p = self.profile
+        s, x, y = kernel(
+            self.path.packed,
+            self.s,
+            self._t,
+            t,
+            closest_s,
+            float(self.max_lead_m),
+            float(p.cruise_mps),
+            float(p.arrival_mps),
+            float(p.slowdown_m),
+            float(p.boat_speed_mps),
+            float(p.half_width_m),
+        )
+        self.s, self._t = s, t
+        return (x, y)
 
 
 class LosFollower:

@@ -20,6 +20,7 @@ from hqp_caging.guidance.los import (
     LosFollower,
     ProgressMonitor,
     SpeedProfile,
+    VirtualTarget,
     los_reference,
 )
 from hqp_caging.guidance.path import Path, Pose
@@ -350,3 +351,27 @@ def test_compiled_hypot_is_cpythons_hypot() -> None:
         for y in special:
             assert struct.pack("<d", py_hypot(x, y)) == struct.pack("<d", math.hypot(x, y))
     assert math.isnan(py_hypot(math.nan, 1.0)) and py_hypot(math.nan, math.inf) == math.inf
+
+
+def test_compiled_virtual_target_is_the_python_update_bit_for_bit() -> None:
+    """Random paths, targets before, on and past the path, closest points behind and ahead
+    (the lead clamp both ways), irregular time steps: the same arc lengths and points."""
+    assert los.prepare_compiled_reference()
+    kernel = los._virtual
+    assert kernel is not None
+    rng = np.random.default_rng(12)
+    for _ in range(300):
+        path = _random_path(rng)
+        profile = SpeedProfile(0.8, 0.3, float(rng.uniform(5.0, 30.0)), 1.2, 5.0)
+        lead = float(rng.choice([0.0, 3.0, 8.0]))
+        a, b = VirtualTarget(path, profile, lead), VirtualTarget(path, profile, lead)
+        t, closest = 0.0, float(rng.uniform(-5.0, path.length))
+        assert a.update(t, closest) == b._python_update(t, closest)  # the first call
+        for _ in range(15):
+            t += float(rng.choice([0.0, 0.5, 1.0, 7.0]))
+            closest += float(rng.normal(0.5, 3.0))
+            got = a._compiled_update(kernel, t, closest)
+            want = b._python_update(t, closest)
+            assert struct.pack("<3d", *got, a.s) == struct.pack("<3d", *want, b.s)
+    with pytest.raises(StateError):
+        a.update(t - 1.0, closest)
