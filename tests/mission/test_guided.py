@@ -8,7 +8,8 @@ import math
 import pytest
 
 from hqp_caging.control.tasks import BarycenterTask, OrientationTask
-from hqp_caging.guidance import GuidanceConfig, LosFollower, Path, Pose, SpeedProfile
+from hqp_caging.errors import GuidanceError
+from hqp_caging.guidance import Circle, GuidanceConfig, LosFollower, Path, Pose, SpeedProfile
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo
 from hqp_caging.mission.supervisor.guided import MISS_REASON, plan_approach, plan_transport
@@ -446,3 +447,29 @@ def test_the_final_leg_follows_the_objects_drift_when_asked() -> None:
     # the planner may give up a step or two of heading for a shorter path
     assert abs(east) <= math.pi / 6 + 1e-9
     assert abs(north - math.pi / 2) <= math.pi / 6 + 1e-9
+
+
+def test_an_approach_plan_is_shared_by_the_same_inputs_at_the_same_tick() -> None:
+    """The second vessel's request (the same time and inputs) takes the first one's plan,
+    which equals a plan searched from empty planner caches; another time, start or
+    object searches anew; a failed request is not remembered."""
+    from hqp_caging.guidance import planner
+    from hqp_caging.mission.supervisor import guided
+
+    start, obj, goal = Pose(0.0, 0.0, 1.5), (8.0, 40.0), (40.0, 75.0)
+    guided._APPROACH_PLANS.clear()
+    first = guided._shared_approach(3.0, PLANNED, start, obj, goal)
+    assert guided._shared_approach(3.0, PLANNED, start, obj, goal) is first
+    for cache in (planner._GRAPHS, planner._STATIC, planner._DIRECT):
+        cache.clear()
+    fresh = plan_approach(PLANNED, start, obj, goal)
+    assert fresh.path.segments == first.path.segments
+    assert fresh.approach_heading == first.approach_heading
+    assert guided._shared_approach(4.0, PLANNED, start, obj, goal) is not first
+    other = guided._shared_approach(3.0, PLANNED, Pose(1.0, 0.0, 1.5), obj, goal)
+    assert other.path.segments != first.path.segments
+    blocked = GuidanceSetup(mode="planned", obstacles=(Circle(8.0, 40.0, 30.0),))
+    size = len(guided._APPROACH_PLANS)
+    with pytest.raises(GuidanceError):
+        guided._shared_approach(3.0, blocked, start, obj, goal)
+    assert len(guided._APPROACH_PLANS) == size

@@ -368,6 +368,7 @@ def _profile(g: GuidanceSetup, phase: Phase) -> SpeedProfile:
 
 
 def _request(
+    t: float,
     g: GuidanceSetup,
     key: tuple[Phase, int],
     reason: str,
@@ -377,9 +378,11 @@ def _request(
     depth_m: float,
     anchor: tuple[float, float] | None,
 ) -> PlannedPath:
-    """Plan the path of ``key`` from ``start`` (one request, one search budget).
+    """Plan the path of ``key`` asked for at ``t`` [s] from ``start`` (one request, one budget).
 
-    Reads only its arguments (frozen values), so it may run on another thread.
+    Reads only its arguments (frozen values) and the process's approach plans
+    (:data:`_APPROACH_PLANS`, single dictionary operations), so it may run on
+    another thread.
 
     Raises:
         GuidanceError: no clear path (or the budget spent).
@@ -395,7 +398,7 @@ def _request(
                     fractions = LEG_FRACTIONS[:1]
             return plan_transport(tg, start, target, goal, depth_m, fractions)
         assert anchor is not None
-        return plan_approach(g, start, anchor, goal)
+        return _shared_approach(t, g, start, anchor, goal)
 
 
 def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, replan: bool) -> bool:
@@ -414,7 +417,7 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
     if key[0] is not Phase.TRANSPORT:
         obj = st.target0 if st.target0 is not None and not replan else k.target
         anchor = shared_point(obj)
-    job = partial(_request, g, key, reason, start, k.target, s.goal, tow_depth(s, k), anchor)
+    job = partial(_request, k.t, g, key, reason, start, k.target, s.goal, tow_depth(s, k), anchor)
     ticket = m.planner.submit(job)
     gs.pending = PendingPlan(key, reason, replan, k.t, anchor, ticket)
     return _collect(m, k, key)
@@ -455,6 +458,39 @@ def _collect(m: GuidedMachine, k: Tick, key: tuple[Phase, int]) -> bool:
     gs.offset = (0.0, 0.0)
     _record(gs, req.t, key, req.reason, req.replan, pp)
     return True
+
+
+#: Approach plans made in this process: (time, setup, start, object, goal) -> the
+#: plan. Both vessels plan the approach at the same tick from the same shared
+#: inputs (the rounded start pose and object, the goal): the second vessel takes
+#: the first one's plan instead of searching again. The planner's answer is a
+#: function of its inputs; its caches (shared by the process's vessels) change
+#: only its work, so the second search, after the first, would succeed within
+#: the same budget and end on the same path.
+_APPROACH_PLANS: dict[tuple[object, ...], PlannedPath] = {}
+#: At most this many plans are kept (then the memory starts again).
+_APPROACH_PLANS_MAX = 64
+
+
+def _shared_approach(
+    t: float, g: GuidanceSetup, start: Pose, obj: tuple[float, float], goal: tuple[float, float]
+) -> PlannedPath:
+    """:func:`plan_approach` at time ``t`` [s], remembered (see :data:`_APPROACH_PLANS`).
+
+    Raises:
+        GuidanceError: no clear path (not remembered: a retry searches again).
+    """
+    key = (t, g, start.as_tuple(), obj, goal)
+    try:
+        known = _APPROACH_PLANS.get(key)
+    except TypeError:  # a setup that cannot be hashed: plan every time
+        return plan_approach(g, start, obj, goal)
+    if known is None:
+        known = plan_approach(g, start, obj, goal)
+        if len(_APPROACH_PLANS) >= _APPROACH_PLANS_MAX:
+            _APPROACH_PLANS.clear()
+        _APPROACH_PLANS[key] = known
+    return known
 
 
 def _record_failure(gs: GuidedState, t: float, key: tuple[Phase, int], reason: str) -> None:
