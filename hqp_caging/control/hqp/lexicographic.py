@@ -22,13 +22,25 @@ already satisfies them (then w* = 0):
 
 Then the remaining freedom goes to ``min |v0 + Z z|^2``, the minimum-norm
 velocity, which is what the pseudo-inverse picks in NSB.
+
+With numba installed the level loop runs compiled
+(:func:`~hqp_caging.control.hqp._lex_kernel.lex_step`): the kernel writes
+each level QP into a preallocated workspace, in the level solver's own form
+where it has one (:class:`BareCall`: quadprog's ``C = -G^T``, DAQP's rows),
+and Python makes only the solver's bare call on those arrays; the solver
+time of a solve is the time of these calls alone. The kernel's null spaces
+come from Gram-Schmidt instead of numpy's SVD, so its answers agree with the
+Python path's (kept for ``compiled=False``, the exact speed cone and a
+missing numba) to round-off, not bit for bit.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import time
-from typing import Any
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -36,9 +48,10 @@ from hqp_caging._types import FloatArray
 from hqp_caging.control.hqp.problem import HierarchicalProblem
 from hqp_caging.control.hqp.solver import Cone, HierarchySolution, LevelQP, LevelSolver
 from hqp_caging.control.linalg import null_space_basis
+from hqp_caging.control.tasks.task import TaskKind
 from hqp_caging.errors import SolverError
 
-__all__ = ["LexicographicSolver"]
+__all__ = ["BareCall", "LexicographicSolver", "compiled_step"]
 
 #: Slack added to a solved inequality level before it is fixed, so that the
 #: levels below stay feasible despite round-off [same units as the row].
@@ -131,6 +144,66 @@ def _grouping() -> Any:
     return _GROUPING[0]
 
 
+class BareCall(NamedTuple):
+    """A level solver's call as the compiled loop makes it: ``fn(*args, **kwargs)``.
+
+    Attributes:
+        fn: the solver package's entry point (e.g. ``quadprog.solve_qp``).
+        args: its positional arguments: the workspace's arrays for one QP
+            shape (rewritten by the kernel before every call) and constants.
+        kwargs: its settings.
+        result: turns ``fn``'s output into the minimiser; raises
+            :class:`~hqp_caging.errors.SolverError` on a failure flag.
+    """
+
+    fn: Callable[..., Any]
+    args: tuple[Any, ...]
+    kwargs: dict[str, Any]
+    result: Callable[[Any], FloatArray]
+
+
+#: ``native_layout`` of a level solver: the QP as ``P, q, G, h`` (G x <= h).
+LAYOUT_ROWS = 0
+#: ``native_layout`` of a level solver: also quadprog's ``P, a = -q, C = -G^T, b = -h``.
+LAYOUT_QUADPROG = 1
+
+_KIND_CODE = {TaskKind.EQUALITY: 0, TaskKind.UPPER: 1, TaskKind.LOWER: 2}
+_NO_X = np.zeros(0)
+_STEP: list[Any] = []
+
+
+def compiled_step() -> Any:
+    """The compiled level loop's module (loaded once), or None without numba."""
+    if not _STEP:
+        try:
+            from hqp_caging.control.hqp import _lex_kernel
+        except ImportError:
+            _STEP.append(None)
+        else:
+            _STEP.append(_lex_kernel)
+    return _STEP[0]
+
+
+@functools.lru_cache(maxsize=512)
+def _meta(n_hard: int, spans: tuple[tuple[str, TaskKind, int, int], ...]) -> Any:
+    """The kernel's level table: ``[n_hard, n_levels, K]``, then kind, first and last + 1 row."""
+    out = [n_hard, len(spans), n_hard + (spans[-1][3] if spans else 0)]
+    for _, kind, start, stop in spans:
+        out += (_KIND_CODE[kind], n_hard + start, n_hard + stop)
+    arr = np.array(out, dtype=np.int64)
+    arr.setflags(write=False)
+    return arr
+
+
+def _default_bare(level_solver: LevelSolver, P: Any, q: Any, G: Any, h: Any) -> BareCall:
+    """A level solver without a bare call of its own: its ``solve`` on the workspace's QP."""
+    return BareCall(level_solver.solve, (LevelQP(P, q, G, h),), {}, _as_float)
+
+
+def _as_float(x: Any) -> FloatArray:
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
 class LexicographicSolver:
     """A :class:`~hqp_caging.control.hqp.solver.HierarchySolver` built on a level solver.
 
@@ -151,12 +224,37 @@ class LexicographicSolver:
         name: str | None = None,
         relax: float = RELAX_TOLERANCE,
         fix: float = FIX_TOLERANCE,
+        compiled: bool = True,
     ) -> None:
         self.level_solver = level_solver
         self.relax = relax
         self.fix = fix
         self.name = name or level_solver.name
         self.supports_cone = level_solver.supports_cone
+        #: Run the level loop compiled when numba is installed (see module doc).
+        self.compiled = compiled
+        self._layout: int = getattr(level_solver, "native_layout", LAYOUT_ROWS)
+        self._cap = (-1, -1, -1)
+        self._ws: FloatArray = _NO_X
+        self._iws: Any = None
+        self._calls: dict[int, BareCall] = {}
+        self._fused: Any = None
+
+    @property
+    def fused(self) -> Any:
+        """The merger's one-pass merge on this backend, or None.
+
+        A :class:`~hqp_caging.control.hqp.lex_fused.FusedLexMerge`; None when
+        the level loop is not compiled (``compiled=False``, no numba) or the
+        level solver takes cones (the fused merge writes the speed polygon).
+        """
+        if self._fused is None and self.compiled and not self.supports_cone:
+            kernel = compiled_step()
+            if kernel is not None:
+                from hqp_caging.control.hqp.lex_fused import FusedLexMerge
+
+                self._fused = FusedLexMerge(self, kernel)
+        return self._fused
 
     def _check(self, qp: LevelQP, x: FloatArray, level: str) -> None:
         if x.shape != qp.q.shape or not all(map(math.isfinite, x.tolist())):
@@ -183,10 +281,140 @@ class LexicographicSolver:
         self._check(qp, x, level)
         return x, spent
 
+    def _allocate(self, rows: int, level_rows: int, levels: int) -> None:
+        """Workspace for up to ``rows`` stack rows, ``levels`` levels, ``level_rows`` per level."""
+        from hqp_caging.control.hqp import _lex_kernel as lk
+
+        cap = self._cap
+        rows = max(rows, cap[0], 64)
+        level_rows = max(level_rows, cap[1], 8)
+        levels = max(levels, cap[2], 16)
+        if level_rows + 4 >= 65536:
+            raise SolverError(self.name, f"a level of {level_rows} rows is too large")
+        n_max = 4 + level_rows
+        k_max = rows + level_rows
+        sizes = (
+            (lk.I_GFIX, 4 * rows),
+            (lk.I_HFIX, rows),
+            (lk.I_GZ, 4 * rows),
+            (lk.I_HZ, rows),
+            (lk.I_KEY, 4 * rows),
+            (lk.I_LA, 4 * level_rows),
+            (lk.I_LB, level_rows),
+            (lk.I_LM, 4 * level_rows),
+            (lk.I_P, n_max * n_max),
+            (lk.I_Q, n_max),
+            (lk.I_G, k_max * n_max),
+            (lk.I_H, k_max),
+            (lk.I_C, k_max * n_max),
+            (lk.I_BQ, k_max),
+            (lk.I_AQ, n_max),
+            (lk.I_OUT, 2 + 2 * levels),
+            (lk.I_PROB, 6 * rows),
+        )
+        iws = np.zeros(lk.I_HEAD + 2 * rows + 3 + 3 * levels, dtype=np.int64)
+        at = lk.F_HEAD
+        for slot, size in sizes:
+            iws[slot] = at
+            at += size
+        iws[lk.I_PROB_END] = at
+        iws[lk.I_META] = lk.I_HEAD + 2 * rows
+        ws = np.zeros(at)
+        ws[lk.F_RELAX] = self.relax
+        ws[lk.F_FIX] = self.fix
+        iws[lk.I_LAYOUT] = self._layout
+        iws[lk.I_CAP_FIX] = rows
+        iws[lk.I_CAP_M] = level_rows
+        self._ws, self._iws = ws, iws
+        self._cap = (rows, level_rows, levels)
+        self._calls = {}
+
+    def _bare(self, code: int) -> BareCall:
+        """The level solver's call on the workspace's arrays for the QP shape ``code``."""
+        from hqp_caging.control.hqp import _lex_kernel as lk
+
+        n, k = (code - 1) % 65536, (code - 1) // 65536
+        ws, iws = self._ws, self._iws
+        at = iws.tolist()
+
+        def view(slot: int, shape: tuple[int, ...]) -> FloatArray:
+            size = math.prod(shape)
+            return ws[at[slot] : at[slot] + size].reshape(shape)
+
+        P, q = view(lk.I_P, (n, n)), view(lk.I_Q, (n,))
+        G, h = view(lk.I_G, (k, n)), view(lk.I_H, (k,))
+        solver: Any = self.level_solver
+        make = getattr(solver, "bare_call", None)
+        if make is None:
+            return _default_bare(solver, P, q, G, h)
+        if self._layout == LAYOUT_QUADPROG:
+            return make(P, view(lk.I_AQ, (n,)), view(lk.I_C, (n, k)), view(lk.I_BQ, (k,)))  # type: ignore[no-any-return]
+        return make(P, q, G, h)  # type: ignore[no-any-return]
+
+    def _solve_compiled(self, problem: HierarchicalProblem, lk: Any) -> HierarchySolution:
+        """The level loop compiled (see module doc); the same contract as :meth:`solve`."""
+        meta = _meta(problem.n_hard, problem.spans)
+        rows = int(meta[2])
+        sizes = problem.level_sizes
+        level_rows = max(sizes) if sizes else 0
+        cap = self._cap
+        if rows > cap[0] or level_rows > cap[1] or len(sizes) > cap[2]:
+            self._allocate(rows, level_rows, len(sizes))
+        prob = problem.packed
+        if prob is None:
+            prob = np.concatenate((problem.M.reshape(-1), problem.ub, problem.lb))
+        ws = self._ws
+        ws[lk.F_MU] = problem.regularization
+        code = lk.lex_begin(ws, self._iws, prob, meta)
+        v, spent, calls = self._run(code, lk, problem.spans)
+        return HierarchySolution(v, self.name, calls, spent)
+
+    def _run(self, code: int, lk: Any, spans: Any) -> tuple[FloatArray, float, int]:
+        """The level QPs from the kernel's ``code`` on: (velocity, solver time [s], QPs solved).
+
+        ``spans``: the levels' ``(name, ...)`` records, for error messages.
+        """
+        ws, iws = self._ws, self._iws
+        step = lk.lex_step
+        calls = self._calls
+        clock = time.perf_counter
+        spent = 0.0
+        while code > 0:
+            call = calls.get(code)
+            if call is None:
+                call = calls[code] = self._bare(code)
+            t0 = clock()
+            try:
+                out = call.fn(*call.args, **call.kwargs)
+            except SolverError:
+                raise
+            except Exception as exc:  # a third-party solver raising anything else
+                level = self._level_name(spans, int(iws[lk.I_QPLEVEL]))
+                raise SolverError(self.name, f"level {level}: {type(exc).__name__}: {exc}") from exc
+            spent += clock() - t0
+            code = step(ws, iws, call.result(out))
+        if code < 0:
+            level = self._level_name(spans, int(iws[lk.I_QPLEVEL]))
+            if code == lk.ERR_NONFINITE:
+                raise SolverError(self.name, f"level {level}: non-finite or misshapen solution")
+            if code == lk.ERR_INFEASIBLE:
+                worst = float(ws[lk.F_WORST])
+                raise SolverError(self.name, f"level {level}: constraint violated by {worst:.2e}")
+            raise SolverError(self.name, f"compiled level loop: code {code}")
+        return ws[lk.F_VCUR : lk.F_VCUR + 4].copy(), spent, int(iws[lk.I_CALLS])
+
+    @staticmethod
+    def _level_name(spans: Any, index: int) -> str:
+        return str(spans[index][0]) if index < len(spans) else "min-norm"
+
     def solve(self, problem: HierarchicalProblem) -> HierarchySolution:
         """Solve ``problem`` level by level; raises SolverError on any failure."""
         if problem.cone and not self.supports_cone:
             raise SolverError(self.name, "this backend does not support the exact speed cone")
+        if self.compiled and not problem.cone:
+            kernel = compiled_step()
+            if kernel is not None:
+                return self._solve_compiled(problem, kernel)
         mu = problem.regularization
         v0 = np.zeros(4)
         Z: FloatArray = _EYE4

@@ -16,6 +16,7 @@ import numpy as np
 
 from hqp_caging.control.hqp.backends import DEFAULT_BACKEND, default_chain, get_backend, get_spec
 from hqp_caging.control.hqp.backends.daqp_fused import FusedDaqpMerge
+from hqp_caging.control.hqp.lex_fused import FusedLexMerge
 from hqp_caging.control.hqp.problem import (
     DEFAULT_REGULARIZATION,
     HierarchicalProblem,
@@ -91,9 +92,11 @@ class HQPMerger:
         self._sides = self.speed.polygon_sides
         #: The first backend's one-call merge (stack, solve and checks
         #: compiled), when it has one and the speed bound is a polygon.
-        self._fused: FusedDaqpMerge | None = (
+        self._fused: FusedDaqpMerge | FusedLexMerge | None = (
             None if self.speed.cone else getattr(self._first, "fused", None)
         )
+        if isinstance(self._fused, FusedLexMerge):
+            self._fused.regularization = regularization
         self._fused_result: MergeResult | None = None
 
     @property
@@ -105,7 +108,8 @@ class HQPMerger:
         """
         res = self._fused_result
         if res is not None and self._fused is not None:
-            return HierarchySolution(res.v, res.backend, 1, self._fused.solver_s)
+            calls = getattr(self._fused, "qp_calls", 1)
+            return HierarchySolution(res.v, res.backend, calls, self._fused.solver_s)
         return self._solution
 
     @property

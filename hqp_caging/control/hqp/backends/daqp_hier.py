@@ -41,7 +41,7 @@ from hqp_caging._types import FloatArray, IntArray
 from hqp_caging.control.hqp.backends.daqp_c import DaqpDirect
 from hqp_caging.control.hqp.backends.daqp_fused import FusedDaqpMerge
 from hqp_caging.control.hqp.backends.registry import BackendSpec, register_backend
-from hqp_caging.control.hqp.lexicographic import LexicographicSolver
+from hqp_caging.control.hqp.lexicographic import LAYOUT_ROWS, BareCall, LexicographicSolver
 from hqp_caging.control.hqp.problem import HierarchicalProblem
 from hqp_caging.control.hqp.solver import HierarchySolution, LevelQP
 from hqp_caging.control.linalg import Vec, extend_basis
@@ -129,6 +129,8 @@ class DaqpLevelSolver:
 
     name = "daqp"
     supports_cone = False
+    #: The compiled level loop writes each QP as ``P, q, G, h`` (see :meth:`bare_call`).
+    native_layout = LAYOUT_ROWS
 
     def __init__(self, settings: dict[str, Any] | None = None) -> None:
         import daqp
@@ -137,6 +139,23 @@ class DaqpLevelSolver:
         self.settings: dict[str, Any] = dict(
             {"primal_tol": 1e-9, "dual_tol": 1e-9} if settings is None else settings
         )
+
+    def bare_call(self, P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray) -> BareCall:
+        """``daqp.solve`` on one QP shape of the compiled level loop's workspace.
+
+        The arguments :meth:`solve` passes (rows one-sided: lower bounds
+        -1e30, senses 0), built once per shape.
+        """
+        m = h.shape[0]
+        lower = np.full(m, -1e30)
+        sense = np.zeros(m, dtype=np.intc)
+        return BareCall(self._daqp.solve, (P, q, G, h, lower, sense), self.settings, self._result)
+
+    def _result(self, out: Any) -> FloatArray:
+        x, _, exitflag, _ = out
+        if exitflag <= 0:
+            raise SolverError(self.name, f"exit flag {exitflag}")
+        return np.ascontiguousarray(x, dtype=np.float64)
 
     def solve(self, qp: LevelQP) -> FloatArray:
         """Return the minimiser; raises SolverError on a bad exit flag."""
@@ -187,7 +206,9 @@ class DaqpHierarchicalSolver:
         #: The same C call as ``daqp.solve`` without its Python wrapper (None
         #: when the installed daqp's layout is not verified).
         self.direct: DaqpDirect | None = direct if direct.available else None
-        self._sequential = LexicographicSolver(DaqpLevelSolver(), name=self.name)
+        # The Python level loop: the guard's answers stay those of numpy's
+        # products and SVD (the compiled loop agrees to round-off only).
+        self._sequential = LexicographicSolver(DaqpLevelSolver(), name=self.name, compiled=False)
         self._fuse = fused and guard and self.direct is not None
         self._fused: FusedDaqpMerge | None = None
 

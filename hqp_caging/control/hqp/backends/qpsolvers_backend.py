@@ -29,7 +29,12 @@ from scipy import sparse
 from hqp_caging._types import FloatArray
 from hqp_caging.control.hqp.backends.daqp_hier import DaqpLevelSolver
 from hqp_caging.control.hqp.backends.registry import BackendSpec, register_backend
-from hqp_caging.control.hqp.lexicographic import LexicographicSolver
+from hqp_caging.control.hqp.lexicographic import (
+    LAYOUT_QUADPROG,
+    LAYOUT_ROWS,
+    BareCall,
+    LexicographicSolver,
+)
 from hqp_caging.control.hqp.solver import HierarchySolver, LevelQP
 from hqp_caging.errors import SolverError
 
@@ -109,6 +114,8 @@ class QpsolversLevelSolver:
         self.solver = solver
         self.settings = dict(QPSOLVERS_SETTINGS.get(solver, {}) if settings is None else settings)
         self._native: DaqpLevelSolver | None = None
+        #: How the compiled level loop writes each QP for :meth:`bare_call`.
+        self.native_layout = LAYOUT_QUADPROG if solver == "quadprog" else LAYOUT_ROWS
 
     def solve(self, qp: LevelQP) -> FloatArray:
         """Return the minimiser; raises SolverError when the solver finds none."""
@@ -139,12 +146,41 @@ class QpsolversLevelSolver:
             out = quadprog.solve_qp(qp.P, -qp.q, -qp.G.T, -qp.h, 0, **self.settings)
         else:
             out = quadprog.solve_qp(qp.P, -qp.q, **self.settings)
-        return np.asarray(out[0], dtype=np.float64)
+        return np.ascontiguousarray(out[0], dtype=np.float64)
 
     def _daqp(self, qp: LevelQP) -> FloatArray:
         if self._native is None:
             self._native = DaqpLevelSolver(self.settings)
         return self._native.solve(qp)
+
+    def bare_call(self, P: FloatArray, q: FloatArray, G: FloatArray, h: FloatArray) -> BareCall:
+        """The solver's call on one QP shape of the compiled level loop's workspace.
+
+        quadprog gets its own form (``P, a = -q, C = -G^T, b = -h`` as the
+        loop writes them with :data:`LAYOUT_QUADPROG`) and DAQP its
+        ``daqp.solve`` (:meth:`DaqpLevelSolver.bare_call`): the same calls as
+        :meth:`solve` makes, without the conversions. The other solvers get
+        :meth:`solve` itself on the QP.
+        """
+        if self.solver == "quadprog":
+            import quadprog
+
+            args = (P, q, G, h, 0) if h.shape[0] else (P, q)
+            return BareCall(quadprog.solve_qp, args, self.settings, _first)
+        if self.solver == "daqp":
+            if self._native is None:
+                self._native = DaqpLevelSolver(self.settings)
+            return self._native.bare_call(P, q, G, h)
+        return BareCall(self.solve, (LevelQP(P, q, G, h),), {}, _as_float)
+
+
+def _first(out: Any) -> FloatArray:
+    """The minimiser in quadprog's output (its first entry)."""
+    return np.ascontiguousarray(out[0], dtype=np.float64)
+
+
+def _as_float(x: Any) -> FloatArray:
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 def _make(solver: str) -> HierarchySolver:
