@@ -32,11 +32,16 @@ The floor, measured in the same run:
   the same rounds as the mergers);
   ``hqp_default_chain.over_raw`` and ``nsb.over_raw`` are the mergers'
   medians over it;
-* per sequential backend, ``solver_median_us``: the time spent inside its QP
-  solver's calls (the solver package's entry point and argument conversion,
-  summed over the levels of one merge), and ``merge_over_solver``, the median
-  over states of merge time / solver time: the cost of the wrapper (problem
-  building, reductions, checks) relative to the solver itself. For
+* per sequential backend, ``solver_median_us``: the wall time of its QP
+  solver's bare calls inside the merge, summed over the levels of one merge
+  (with numba, the compiled level loop writes each level QP in the solver's
+  own form and the call alone is timed: ``quadprog.solve_qp`` on ``P, -q,
+  -G^T, -h``, ``daqp.solve`` on the rows; the solvers reached through
+  qpsolvers are timed with ``qpsolvers.solve_problem`` and its conversions),
+  and ``merge_over_solver``, the median over states of merge time / solver
+  time: the cost of the wrapper (problem building, reductions, checks)
+  relative to the solver itself (``experiments/sequential_overhead.py``
+  replays the recorded bare calls on their own as a check). For
   ``daqp-hier``, whose merge runs in one compiled call when numba is
   installed, the solver time is DAQP's own setup + solve time as DAQP
   reports it.

@@ -12,11 +12,14 @@ installed); compiled once and cached next to this file (``cache=True``).
   next call. The algorithm is the Python path's (module doc of
   :mod:`~hqp_caging.control.hqp.lexicographic`), on plain loops instead of
   numpy's products and SVD: the null space of a level's reduced rows comes
-  from Gram-Schmidt with the rank test of
-  :func:`~hqp_caging.control.linalg.extend_basis` (relative tolerance
-  ``RANK_TOL`` per row), completed by the coordinate vectors farthest from
-  the rows' span. The answers agree with the Python path to round-off, not
-  bit for bit.
+  from the rank test of :func:`~hqp_caging.control.linalg.extend_basis`
+  (Gram-Schmidt, relative tolerance ``RANK_TOL`` per row) and a Householder
+  LQ factorisation of the independent rows (:func:`_restrict`). The answers
+  agree with the Python path to round-off, not bit for bit.
+* :func:`lex_begin` / :func:`lex_begin_packed` start a solve from a
+  problem's stack or from the packed tasks of the one-pass merge
+  (:mod:`~hqp_caging.control.hqp.lex_fused`), which also gets the answer's
+  evaluation (:func:`_status`).
 
 Workspace ``ws`` (float64): ``[0:4]`` the regularisation, the fixed rows'
 relaxation, the slack added to a solved inequality level, the latest
@@ -25,11 +28,12 @@ constraint violation found by the check [m/s]; ``[4:8]`` the base point
 ``Z`` (4 x 4, row-major, ``nz`` columns used, the others zero), ``[28:64]``
 the null-space scratch; the areas below at the offsets stored in ``iws``.
 ``iws`` (int64): the loop's state (:data:`I_LEVEL` ...), the areas' offsets,
-then integer scratch from :data:`I_HEAD` on.
+then integer scratch from :data:`I_HEAD` on, then the level table.
 
-Problem input: ``prob``, the stack ``[M (K x 4) | ub (K) | lb (K)]`` flat
-(:attr:`~hqp_caging.control.hqp.problem.HierarchicalProblem.packed`);
-``meta`` (int64): ``[n_hard, n_levels, K]`` then per level its kind
+Problem (copied into the workspace by :func:`lex_begin`, written there by
+:func:`lex_begin_packed`): the stack ``[M (K x 4) | ub (K) | lb (K)]`` flat
+(:attr:`~hqp_caging.control.hqp.problem.HierarchicalProblem.packed`), and
+the level table (int64) ``[n_hard, n_levels, K]`` then per level its kind
 (:data:`EQUALITY`, :data:`UPPER`, :data:`LOWER`) and its first and last + 1
 row of ``M``.
 

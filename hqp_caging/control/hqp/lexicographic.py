@@ -29,9 +29,12 @@ each level QP into a preallocated workspace, in the level solver's own form
 where it has one (:class:`BareCall`: quadprog's ``C = -G^T``, DAQP's rows),
 and Python makes only the solver's bare call on those arrays; the solver
 time of a solve is the time of these calls alone. The kernel's null spaces
-come from Gram-Schmidt instead of numpy's SVD, so its answers agree with the
-Python path's (kept for ``compiled=False``, the exact speed cone and a
-missing numba) to round-off, not bit for bit.
+come from a Householder LQ factorisation (the basis numpy's SVD returns) and
+its products from plain loops, so its answers agree with the Python path's
+(kept for ``compiled=False``, the exact speed cone and a missing numba) to
+round-off, not bit for bit. :attr:`LexicographicSolver.fused` is the
+merger's one-pass merge on the compiled loop
+(:mod:`~hqp_caging.control.hqp.lex_fused`).
 """
 
 from __future__ import annotations
@@ -212,6 +215,8 @@ class LexicographicSolver:
         name: registry name (defaults to the level solver's).
         relax: relaxation of fixed rows per level QP [m/s] (:data:`RELAX_TOLERANCE`).
         fix: slack added to a solved inequality level [m/s] (:data:`FIX_TOLERANCE`).
+        compiled: run the level loop compiled when numba is installed (module
+            doc); False keeps the Python loop.
 
     On thin feasible sets (a saturated speed bound plus rows that fix the
     relative motion) a relaxation of eps lets v move by up to eps times the
