@@ -208,6 +208,7 @@ class _Bad:
     [
         (_Bad(lambda qp: np.full(qp.q.size, np.nan)), "non-finite or misshapen"),
         (_Bad(lambda qp: np.zeros(qp.q.size + 1)), "non-finite or misshapen"),
+        (_Bad(lambda qp: np.zeros((qp.q.size, 1))), "non-finite or misshapen"),
         (_Bad(lambda qp: np.full(qp.q.size, 50.0)), "constraint violated by"),
         (_Bad(error=ZeroDivisionError("boom")), "ZeroDivisionError: boom"),
         (_Bad(error=SolverError("bad", "exit flag -3")), "exit flag -3"),

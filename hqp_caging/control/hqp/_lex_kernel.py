@@ -737,6 +737,11 @@ def lex_begin(
     om = iws[I_META]
     if op + prob.size > iws[I_PROB_END] or om + meta.size > iws.size:
         return ERR_SIZE
+    if meta[2] > iws[I_CAP_FIX]:
+        return ERR_SIZE
+    for li in range(meta[1]):
+        if meta[5 + 3 * li] - meta[4 + 3 * li] > iws[I_CAP_M]:
+            return ERR_SIZE
     for i in range(prob.size):
         ws[op + i] = prob[i]
     for i in range(meta.size):

@@ -397,7 +397,11 @@ class LexicographicSolver:
                 level = self._level_name(spans, int(iws[lk.I_QPLEVEL]))
                 raise SolverError(self.name, f"level {level}: {type(exc).__name__}: {exc}") from exc
             spent += clock() - t0
-            code = step(ws, iws, call.result(out))
+            x = call.result(out)
+            if x.ndim != 1:
+                code = lk.ERR_NONFINITE
+                break
+            code = step(ws, iws, x)
         if code < 0:
             level = self._level_name(spans, int(iws[lk.I_QPLEVEL]))
             if code == lk.ERR_NONFINITE:
