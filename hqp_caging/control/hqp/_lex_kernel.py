@@ -716,22 +716,13 @@ def _status(ws: np.ndarray, iws: np.ndarray) -> None:  # pragma: no cover - comp
 
 
 @numba.njit(cache=True, nogil=True)
-def _start(ws: np.ndarray, iws: np.ndarray) -> int:  # pragma: no cover - compiled
-    iws[I_LEVEL] = -1
-    code = _advance(ws, iws, ws[0:0])
-    if code == DONE and iws[I_SIDES] >= 0:
-        _status(ws, iws)
-    return code
-
-
-@numba.njit(cache=True, nogil=True)
 def lex_begin(
     ws: np.ndarray, iws: np.ndarray, prob: np.ndarray, meta: np.ndarray
 ) -> int:  # pragma: no cover - compiled
     """Start a solve of the stack ``prob`` with levels ``meta`` (see module doc).
 
-    Copies both into the workspace and returns as :func:`lex_step`
-    (:data:`ERR_SIZE` when the workspace is too small).
+    Copies both into the workspace; returns 0, or :data:`ERR_SIZE` when the
+    workspace is too small. The first :func:`lex_step` then runs the loop.
     """
     op = iws[I_PROB]
     om = iws[I_META]
@@ -747,7 +738,8 @@ def lex_begin(
     for i in range(meta.size):
         iws[om + i] = meta[i]
     iws[I_SIDES] = -1
-    return _start(ws, iws)
+    iws[I_LEVEL] = -1
+    return 0
 
 
 @numba.njit(cache=True, nogil=True)
@@ -763,9 +755,10 @@ def lex_begin_packed(
     the tasks. The stack is written as
     :func:`~hqp_caging.control.hqp.problem.build_problem` writes it (speed
     polygon, backward rows, task rows with their bounds, every row kept),
-    and :func:`_status` runs when the solve is done. Returns as
-    :func:`lex_step`, or :data:`ERR_INPUT` (the rows and targets do not add
-    up to ``size`` entries) or :data:`ERR_SIZE` (the workspace is too small).
+    and :func:`_status` runs when the solve is done. Returns 0 (the first
+    :func:`lex_step` then runs the loop), :data:`ERR_INPUT` (the rows and
+    targets do not add up to ``size`` entries) or :data:`ERR_SIZE` (the
+    workspace is too small).
     """
     nt = int(fin[0])
     back = fin[1] != 0.0
@@ -861,14 +854,16 @@ def lex_begin_packed(
     if widest > iws[I_CAP_M]:
         return ERR_SIZE
     iws[I_SIDES] = sides
-    return _start(ws, iws)
+    iws[I_LEVEL] = -1
+    return 0
 
 
 @numba.njit(cache=True, nogil=True)
 def lex_step(ws: np.ndarray, iws: np.ndarray, x: np.ndarray) -> int:  # pragma: no cover
     """Advance the sequential solve to its next level QP (see module doc).
 
-    ``x``: the solution of the QP handed out by the previous call. Returns
+    ``x``: the solution of the QP handed out by the previous call (ignored
+    by the first call after :func:`lex_begin` or :func:`lex_begin_packed`). Returns
     ``1 + n + 65536 k`` when a QP of ``n`` variables and ``k`` rows is ready,
     :data:`DONE` when the velocity is at ``ws[F_VCUR:F_VCUR + 4]`` (after a
     packed start, with :func:`_status` written), :data:`ERR_NONFINITE` or
@@ -889,7 +884,6 @@ light_cache_load(
     _qp_reduced,
     _advance,
     _status,
-    _start,
     lex_begin,
     lex_begin_packed,
     lex_step,

@@ -47,6 +47,7 @@ _EQUALITY = TaskKind.EQUALITY
 _UPPER = TaskKind.UPPER
 _TOL = 1e-7  # hard_status's saturation tolerance
 _hypot = math.hypot
+_NO_X = np.zeros(0)  # the first step's (unused) solution
 _cos = math.cos
 _sin = math.sin
 
@@ -166,9 +167,10 @@ class FusedLexMerge:
         kern = self._kernel
         ws = solver._ws
         ws[kern.F_MU] = self.regularization
-        code = kern.lex_begin_packed(self._fin, ws, solver._iws, size)
-        if code <= kern.ERR_INPUT:
+        iws = solver._iws
+        if kern.lex_begin_packed(self._fin, ws, iws, size) != 0:
             return None
+        code = kern.lex_step(ws, iws, _NO_X)
         spans = self._spans
         if len(spans) != nt:
             spans = self._spans = [("",)] * nt
@@ -178,7 +180,7 @@ class FusedLexMerge:
             return None
         self.solver_s = spent
         self.qp_calls = calls
-        at = int(solver._iws[kern.I_OUT])
+        at = int(iws[kern.I_OUT])
         out = ws[at : at + 2 + 2 * nt].tolist()
         # hard_status's arithmetic, on the kernel's polygon support and backward excess.
         v0, v1, v2, v3 = v.tolist()

@@ -371,6 +371,8 @@ class LexicographicSolver:
         ws = self._ws
         ws[lk.F_MU] = problem.regularization
         code = lk.lex_begin(ws, self._iws, prob, meta)
+        if code == 0:
+            code = lk.lex_step(ws, self._iws, _NO_X)
         v, spent, calls = self._run(code, lk, problem.spans)
         return HierarchySolution(v, self.name, calls, spent)
 
