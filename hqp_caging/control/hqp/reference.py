@@ -1,7 +1,9 @@
 """Certified reference solutions for tests and the benchmark.
 
 The reference chains the same lexicographic levels as every sequential
-backend, but solves each level QP with quadprog's dual active-set method
+backend, on the Python level loop (numpy's products and SVD: independent of
+the compiled loop the backends run with numba), but solves each level QP
+with quadprog's dual active-set method
 called directly (not through qpsolvers; on a degenerate vertex, with a
 perturbation of 1e-12 or, failing that, PIQP's interior-point method), then
 refines the answer on its active set: the KKT system of the active constraints is solved in double
@@ -216,6 +218,7 @@ def solve_reference(problem: HierarchicalProblem) -> FloatArray:
             name="reference",
             relax=REFERENCE_TOLERANCE,
             fix=REFERENCE_TOLERANCE,
+            compiled=False,
         )
         .solve(problem)
         .v
@@ -245,4 +248,4 @@ def solve_polygon_reference(
         )
         problem = problem.with_hard(G, h, names)
     level = ReferenceLevelSolver(interior_first=True)
-    return LexicographicSolver(level, name="reference").solve(problem).v
+    return LexicographicSolver(level, name="reference", compiled=False).solve(problem).v
