@@ -393,13 +393,13 @@ class LexicographicSolver:
             t0 = clock()
             try:
                 out = call.fn(*call.args, **call.kwargs)
+                spent += clock() - t0
+                x = call.result(out)
             except SolverError:
                 raise
             except Exception as exc:  # a third-party solver raising anything else
                 level = self._level_name(spans, int(iws[lk.I_QPLEVEL]))
                 raise SolverError(self.name, f"level {level}: {type(exc).__name__}: {exc}") from exc
-            spent += clock() - t0
-            x = call.result(out)
             if x.ndim != 1:
                 code = lk.ERR_NONFINITE
                 break

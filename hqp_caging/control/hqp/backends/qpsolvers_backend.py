@@ -146,7 +146,7 @@ class QpsolversLevelSolver:
             out = quadprog.solve_qp(qp.P, -qp.q, -qp.G.T, -qp.h, 0, **self.settings)
         else:
             out = quadprog.solve_qp(qp.P, -qp.q, **self.settings)
-        return np.ascontiguousarray(out[0], dtype=np.float64)
+        return np.asarray(out[0], dtype=np.float64)
 
     def _daqp(self, qp: LevelQP) -> FloatArray:
         if self._native is None:
