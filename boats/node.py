@@ -76,6 +76,7 @@ from hqp_caging.app.logio import LineLog, write_json_atomic
 from hqp_caging.app.mcaplog import MissionLog
 from hqp_caging.app.results import MissionResult, replan_rows, summarize
 from hqp_caging.app.scenario import Scenario
+from hqp_caging.control.hqp import HQPMerger
 from hqp_caging.control.lowlevel import LowLevelController
 from hqp_caging.interfaces.actuation import STOP
 from hqp_caging.interfaces.estimate import StateEstimate
@@ -164,13 +165,16 @@ class Node:
         self.planner: PlanRunner = BackgroundPlanner(f"{role}.planner") if driver.paced else INLINE
         self.controller = controller or sc.kind
         self.solver = solver or sc.solver
+        merger = build_merger(sc, self.controller, self.solver)
+        if isinstance(merger, HQPMerger):
+            merger.prepare()  # the fallbacks' compiled loops load now, not at the first fallback
         self.agent = Agent(
             role,
             estimate=self._estimate,
             command=self._command,
             send=self._send,
             supervisor=build_supervisor(scenario, role, self.planner),
-            merger=build_merger(sc, self.controller, self.solver),
+            merger=merger,
             target=scenario.local(scenario.target),
             target_tracker=TargetTracker(noise_m=scenario.target.noise_m),
         )

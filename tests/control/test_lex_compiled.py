@@ -297,3 +297,70 @@ def test_without_numba_the_sequential_backends_keep_the_python_loop(
     for state in make_states(20, seed=4):
         prob = build_problem(evaluate_tasks(state.tasks, state.p), state.limits)
         assert solver.solve(prob).v.tobytes() == python.solve(prob).v.tobytes()
+
+
+class _BrokenKernel:
+    """A compiled level loop whose every call fails as a numba compile error would."""
+
+    def __init__(self) -> None:
+        self.real = lex.compiled_step()
+
+    def __getattr__(self, name: str) -> Any:
+        if name.isupper():  # the layout constants
+            return getattr(self.real, name)
+
+        def fail(*args: Any, **kwargs: Any) -> Any:
+            raise RuntimeError("cannot compile (test)")
+
+        return fail
+
+
+def test_a_compiled_loop_that_fails_leaves_the_python_loop(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """A kernel that raises (not a SolverError) on its first use: the backend answers that
+    merge and the next through the Python loop (logged once), and so does a merger whose
+    one-pass merge fails the same way, as with compiled=False."""
+    broken = _BrokenKernel()
+    monkeypatch.setattr(lex, "compiled_step", lambda: broken)
+    state = make_states(12, seed=3)[5]
+    problem = build_problem(evaluate_tasks(state.tasks, state.p), state.limits)
+    ref = _python_loop("quadprog").solve(problem).v
+    solver = get_backend("quadprog")
+    assert isinstance(solver, LexicographicSolver)
+    assert solver.kernel() is broken
+    assert solver.solve(problem).v.tobytes() == ref.tobytes()
+    assert solver.kernel() is None  # given up: the Python loop from now on
+    assert solver.solve(problem).v.tobytes() == ref.tobytes()
+    assert caplog.text.count("compiled level loop failed") == 1
+    merger = HQPMerger(backend="quadprog", fallback=[])
+    for _ in range(2):
+        res = merger.merge(state.tasks, state.p, state.limits)
+        assert res.backend == "quadprog" and res.v.tobytes() == ref.tobytes()
+        assert res.fallbacks == ()
+    assert "one-pass merge failed" in caplog.text
+
+
+def test_prepare_solves_once_with_every_backend_of_the_chain(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """HQPMerger.prepare builds the chain and solves a small hierarchy with each backend (a
+    node does it before its loop, so that no fallback compiles its loop mid-mission); a
+    backend that fails there is only logged."""
+    asked: list[str] = []
+    real = LexicographicSolver.solve
+
+    def spy(self: LexicographicSolver, problem: Any) -> Any:
+        asked.append(self.name)
+        if self.name == "daqp":
+            raise SolverError("daqp", "refused (test)")
+        return real(self, problem)
+
+    monkeypatch.setattr(LexicographicSolver, "solve", spy)
+    merger = HQPMerger(fallback=["quadprog", "daqp"])
+    merger.prepare()
+    assert [s.name for s in merger.chain] == ["daqp-hier", "quadprog", "daqp"]
+    assert asked == ["quadprog", "daqp"]
+    quadprog = merger.chain[1]
+    assert isinstance(quadprog, LexicographicSolver)
+    assert quadprog.kernel() is not None  # loaded (and compiled) by the warm-up

@@ -40,6 +40,7 @@ merger's one-pass merge on the compiled loop
 from __future__ import annotations
 
 import functools
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -53,6 +54,8 @@ from hqp_caging.control.hqp.solver import Cone, HierarchySolution, LevelQP, Leve
 from hqp_caging.control.linalg import null_space_basis
 from hqp_caging.control.tasks.task import TaskKind
 from hqp_caging.errors import SolverError
+
+log = logging.getLogger(__name__)
 
 __all__ = ["BareCall", "LexicographicSolver", "compiled_step"]
 
@@ -244,6 +247,29 @@ class LexicographicSolver:
         self._iws: Any = None
         self._calls: dict[int, BareCall] = {}
         self._fused: Any = None
+        #: The compiled level loop (None: not yet asked; False: unavailable).
+        self._kernel: Any = None
+
+    def kernel(self) -> Any:
+        """The compiled level loop for this backend, or None (the Python loop runs).
+
+        None with ``compiled=False``, without numba, or after the compiled loop
+        raised anything but a :class:`SolverError` (a compile or load failure:
+        logged once, the Python loop from then on).
+        """
+        if self._kernel is None:
+            self._kernel = (compiled_step() if self.compiled else None) or False
+        return self._kernel or None
+
+    def _disable(self, exc: Exception) -> None:
+        log.warning(
+            "%s: compiled level loop failed (%s: %s); the Python loop runs from now on",
+            self.name,
+            type(exc).__name__,
+            exc,
+        )
+        self._kernel = False
+        self._fused = None
 
     @property
     def fused(self) -> Any:
@@ -254,7 +280,7 @@ class LexicographicSolver:
         level solver takes cones (the fused merge writes the speed polygon).
         """
         if self._fused is None and self.compiled and not self.supports_cone:
-            kernel = compiled_step()
+            kernel = self.kernel()
             if kernel is not None:
                 from hqp_caging.control.hqp.lex_fused import FusedLexMerge
 
@@ -423,9 +449,18 @@ class LexicographicSolver:
         if problem.cone and not self.supports_cone:
             raise SolverError(self.name, "this backend does not support the exact speed cone")
         if self.compiled and not problem.cone:
-            kernel = compiled_step()
+            kernel = self.kernel()
             if kernel is not None:
-                return self._solve_compiled(problem, kernel)
+                try:
+                    return self._solve_compiled(problem, kernel)
+                except SolverError:
+                    raise
+                except Exception as exc:  # numba's errors have no common root
+                    self._disable(exc)
+        return self._solve_python(problem)
+
+    def _solve_python(self, problem: HierarchicalProblem) -> HierarchySolution:
+        """:meth:`solve`'s level loop in Python (numpy)."""
         mu = problem.regularization
         v0 = np.zeros(4)
         Z: FloatArray = _EYE4

@@ -33,7 +33,7 @@ from hqp_caging.control.merger import (
     zero_velocity,
 )
 from hqp_caging.control.nsb import NSBMerger
-from hqp_caging.control.tasks.task import Task, TaskEvaluation
+from hqp_caging.control.tasks.task import Task, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError, SolverError
 
 __all__ = ["HQPMerger"]
@@ -43,6 +43,32 @@ log = logging.getLogger(__name__)
 #: A solution may exceed a hard bound by at most this much before it is rejected [m/s].
 HARD_TOLERANCE = 1e-6
 _DEFAULT_LIMITS = VelocityLimits()
+
+
+#: The warm-up's limits: the no-backward rows on (every row kind a merge builds).
+_WARM_UP_LIMITS = VelocityLimits(backward_axis=0.3)
+
+
+def _warm_up_evaluations() -> list[TaskEvaluation]:
+    """A small priority list for :meth:`HQPMerger.prepare`: an inequality, a turn, a pair.
+
+    The pair asks for more than the speed bound, so the levels saturate the
+    speed polygon and the lower ones run in the null space of the upper ones.
+    """
+    return [
+        TaskEvaluation("gap", TaskKind.UPPER, (0.0,), ((-0.6, 0.8, 0.6, -0.8),), (0.3,), (True,)),
+        TaskEvaluation(
+            "turn", TaskKind.EQUALITY, (0.0,), ((0.1, 0.7, -0.1, -0.7),), (0.2,), (False,)
+        ),
+        TaskEvaluation(
+            "pair",
+            TaskKind.EQUALITY,
+            (0.0, 0.0),
+            ((0.5, 0.0, 0.5, 0.0), (0.0, 0.5, 0.0, 0.5)),
+            (6.0, -4.8),
+            (False, False),
+        ),
+    ]
 
 
 class HQPMerger:
@@ -120,6 +146,23 @@ class HQPMerger:
             self._fallbacks = [get_backend(b) for b in names if b != self.backend]
         return [self._first, *self._fallbacks]
 
+    def prepare(self) -> None:
+        """Build the fallback chain and solve one small hierarchy with each backend now.
+
+        Otherwise the chain is built at the first merge that falls back, and on
+        a fresh install its compiled level loops compile then (seconds). A
+        boat node calls this before its loop; the simulator, whose clock
+        waits, does not.
+        """
+        problem = build_problem(
+            _warm_up_evaluations(), _WARM_UP_LIMITS, self.regularization, self.speed
+        )
+        for solver in self.chain:
+            try:
+                solver.solve(problem)
+            except SolverError as exc:  # the merge will try the next one, as always
+                log.info("HQP backend %s failed on the warm-up: %s", solver.name, exc.reason)
+
     def merge(
         self, tasks: Sequence[Task], p: object, limits: VelocityLimits | None = None
     ) -> MergeResult:
@@ -155,7 +198,15 @@ class HQPMerger:
         lim = limits if limits is not None else _DEFAULT_LIMITS
         fused = self._fused
         if fused is not None:
-            res = fused.merge(evaluations, lim, self._sides, HARD_TOLERANCE)
+            try:
+                res = fused.merge(evaluations, lim, self._sides, HARD_TOLERANCE)
+            except Exception as exc:  # a compile or load failure (numba's errors: no root)
+                log.warning(
+                    "HQP one-pass merge failed (%s: %s); the level loop runs from now on",
+                    type(exc).__name__,
+                    exc,
+                )
+                self._fused = res = None
             if res is not None:
                 self._fused_result = res
                 return res
