@@ -103,6 +103,25 @@ class GuidanceConfig:
             free drift (current plus the wind's push on it, when the
             supervisor is given it) instead of the current alone (off by
             default: see CHANGELOG.md, guid6).
+        short_leg_max_turn_rad: the transport's final leg is shortened (to
+            1/2 or 1/4 of ``final_leg_m``) only on a path that turns at most
+            this much just before the leg [rad] (a goal close ahead; after
+            a turn the object, which cuts it in the rope's bight, needs the
+            full leg to come onto the line); ``inf``: on any path (the rule
+            before, see CHANGELOG.md, guid7).
+        drift_aim_s: the transport's final leg is laid off the goal up-drift
+            by the object's free drift across the leg times this [s] (at
+            most 4 m; 0: through the goal). The drift sets the loosely held
+            object sideways on the leg's slow end (off by default: worse on
+            the sweep, see CHANGELOG.md, guid7).
+        final_leg_crab_max_rad: on the final leg the formation faces into
+            the towed object's flow: along its velocity relative to the
+            object's free drift (the leg's tangent times the speed made good,
+            minus the drift), at most this far off the leg's tangent [rad]
+            (0: along the tangent). The object trails the rope's bight
+            straight behind the barycenter instead of to one side, so that
+            neither boat's rope pulls its stern sideways (off by default:
+            neutral on the sweep, see CHANGELOG.md, guid7).
         check_step_m: spacing of the clearance checks along a path [m].
         via_angles: via-poses per ring around each obstacle (planner).
         projection_window_m: how far ahead of its last position on the path
@@ -153,6 +172,9 @@ class GuidanceConfig:
     current_threshold_mps: float = 0.03
     final_leg_follows_drift: bool = False
     miss_full_leg: bool = False
+    short_leg_max_turn_rad: float = math.pi / 2.0
+    final_leg_crab_max_rad: float = 0.0
+    drift_aim_s: float = 0.0
     check_step_m: float = 0.25
     via_angles: int = 12
     projection_window_m: float = 30.0
@@ -197,6 +219,8 @@ class GuidanceConfig:
             "heading_cost_m_per_rad",
             "goal_heading_cost_m_per_rad",
             "approach_heading_cost_m_per_rad",
+            "final_leg_crab_max_rad",
+            "drift_aim_s",
         ):
             require_nonnegative(f"guidance.{name}", getattr(self, name))
         if isinstance(self.via_angles, bool) or not (
@@ -229,6 +253,16 @@ class GuidanceConfig:
         ):
             raise ConfigError(
                 "guidance.search_budget", self.search_budget, "must be >= 1000 (inf: unbounded)"
+            )
+        if not self.short_leg_max_turn_rad >= 0.0:  # inf allowed (NaN is not)
+            raise ConfigError(
+                "guidance.short_leg_max_turn_rad", self.short_leg_max_turn_rad, "must be >= 0"
+            )
+        if self.final_leg_crab_max_rad >= math.pi / 2.0:
+            raise ConfigError(
+                "guidance.final_leg_crab_max_rad",
+                self.final_leg_crab_max_rad,
+                "must be < pi/2 (the formation would face across the leg)",
             )
         for name in ("reference_governor", "final_leg_follows_drift", "miss_full_leg"):
             if not isinstance(getattr(self, name), bool):

@@ -11,7 +11,12 @@ from hqp_caging.control.tasks import BarycenterTask, OrientationTask
 from hqp_caging.guidance import GuidanceConfig, LosFollower, Path, Pose, SpeedProfile
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo
-from hqp_caging.mission.supervisor.guided import MISS_REASON, plan_approach, plan_transport
+from hqp_caging.mission.supervisor.guided import (
+    MISS_REASON,
+    last_turn,
+    plan_approach,
+    plan_transport,
+)
 from hqp_caging.mission.supervisor.setup import GuidanceSetup
 
 TARGET = (0.0, 40.0)
@@ -131,9 +136,11 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     c = PLANNED.config
     assert c.miss_turning_radius_m < c.turning_radius_m
     assert gs.planned.path.max_curvature == pytest.approx(1.0 / c.miss_turning_radius_m)
-    # by default a shortened leg may be taken (miss_full_leg off)
+    # miss_full_leg off: a shortened leg only where the loop's last turn is small
     assert not c.miss_full_leg
-    assert gs.planned.final_leg.length < c.final_leg_m
+    # (the loop back turns through more than a right angle here: the full leg)
+    assert last_turn(gs.planned) > c.short_leg_max_turn_rad
+    assert gs.planned.final_leg.length == pytest.approx(c.final_leg_m)
 
 
 def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None:
@@ -446,3 +453,48 @@ def test_the_final_leg_follows_the_objects_drift_when_asked() -> None:
     # the planner may give up a step or two of heading for a shorter path
     assert abs(east) <= math.pi / 6 + 1e-9
     assert abs(north - math.pi / 2) <= math.pi / 6 + 1e-9
+
+
+def _caged_transport(g: GuidanceSetup) -> tuple[Supervisor, float]:
+    """A supervisor in TRANSPORT with the object caged 5.5 m behind; the next tick's time."""
+    sup = Supervisor(role="port", goal=GOAL, guidance=g, caging=True)
+    north = math.pi / 2
+    sup.step(belief(0.0, (0.0, 0.0), north))
+    sup.step(belief(1.0, (0.0, 38.0), north))
+    t = 2.0
+    while phase(sup) is not Phase.TRANSPORT and t < 10.0:
+        sup.step(belief(t, (0.0, 45.5), north, target=(0.0, 40.0)))
+        t += 1.0
+    assert phase(sup) is Phase.TRANSPORT
+    return sup, t
+
+
+@pytest.mark.parametrize(("crab", "side"), [(0.0, 0.0), (0.6, 1.0)])
+def test_with_a_crab_limit_the_formation_faces_into_the_drift_on_the_final_leg(
+    crab: float, side: float
+) -> None:
+    """The object's free drift to the right of the final leg turns the orientation reference left.
+
+    Off (the default) the reference stays on the leg's tangent.
+    """
+    probe, _ = _caged_transport(PLANNED)
+    assert probe.state.guided.planned is not None
+    h = probe.state.guided.planned.approach_heading
+    right = (math.sin(h), -math.cos(h))
+    cfg = dataclasses.replace(PLANNED.config, final_leg_crab_max_rad=crab)
+    g = dataclasses.replace(PLANNED, config=cfg, drift=(0.2 * right[0], 0.2 * right[1]))
+    sup, t = _caged_transport(g)
+    gs = sup.state.guided
+    assert gs.planned is not None
+    assert gs.planned.approach_heading == pytest.approx(h)  # the drift does not move the leg
+    path: Path = gs.planned.path
+    s_leg = path.length - 0.5 * gs.planned.final_leg.length
+    for s in (s_leg - 20.0, s_leg - 10.0, s_leg, s_leg):
+        q = path.point(s)
+        behind = (q[0] - 4.0 * math.cos(h), q[1] - 4.0 * math.sin(h))
+        plan = sup.step(belief(t, q, h, peer_phase=Phase.TRANSPORT, target=behind))
+        t += 1.0
+    task = next(x for x in plan.tasks if isinstance(x, OrientationTask))
+    lean = math.remainder(float(task.desired[0]) - h, 2 * math.pi)
+    lead = sup.setup.config.orientation_lead_rad
+    assert lean == pytest.approx(side * lead, abs=1e-6)  # led towards the crab, lead-limited

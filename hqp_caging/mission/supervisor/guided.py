@@ -94,7 +94,9 @@ __all__ = [
     "MISS_REASON",
     "RETRY_S",
     "GuidedMachine",
+    "crab_angle",
     "guided_plan",
+    "last_turn",
     "plan_approach",
     "plan_transport",
     "shared_point",
@@ -195,6 +197,12 @@ def plan_transport(
             except GuidanceError as exc:
                 first = first or exc
                 continue
+            if fraction < 1.0 and last_turn(pp) > c.short_leg_max_turn_rad:
+                # the object cuts the last turn in the bight and needs the leg to settle
+                first = first or GuidanceError(
+                    (start.x, start.y, start.heading), goal, "a short leg after a turn"
+                )
+                continue
             dev = abs(wrap_angle(pp.approach_heading - heading))
             cost = pp.path.length + c.goal_heading_cost_m_per_rad * dev + (c.final_leg_m - leg)
             if best is None or cost < best[0]:
@@ -202,7 +210,58 @@ def plan_transport(
     if best is None:
         assert first is not None
         raise first
-    return best[1]
+    return _aimed_off(g, start, goal, depth_m, best[1])
+
+
+#: The largest aim-off of the final leg from the goal [m] (:func:`_aimed_off`).
+MAX_AIM_OFF_M = 4.0
+
+
+def _aimed_off(
+    g: GuidanceSetup, start: Pose, goal: tuple[float, float], depth_m: float, pp: PlannedPath
+) -> PlannedPath:
+    """``pp`` with its final leg laid up-drift of ``goal`` (the drift across it x ``drift_aim_s``).
+
+    On the slow end of the leg the rope's bight holds the object loosely and
+    the drift across the leg sets it sideways; the leg is moved the other way
+    by the object's free drift across it (the current's without one) times
+    ``drift_aim_s`` (at most :data:`MAX_AIM_OFF_M`), on the same heading and
+    length. ``pp`` itself when that is off, the offset is negligible or no
+    such path is clear.
+    """
+    c = g.config
+    if c.drift_aim_s <= 0.0:
+        return pp
+    drift = g.drift if g.drift is not None else g.current
+    h = pp.approach_heading
+    nx, ny = -math.sin(h), math.cos(h)
+    off = -(drift[0] * nx + drift[1] * ny) * c.drift_aim_s
+    off = max(-MAX_AIM_OFF_M, min(MAX_AIM_OFF_M, off))
+    if abs(off) < 0.1:
+        return pp
+    aim = (goal[0] + off * nx, goal[1] + off * ny)
+    try:
+        return _plan_on_heading(g, start, aim, h, depth_m, pp.final_leg.length)
+    except GuidanceError:
+        return pp
+
+
+def last_turn(pp: PlannedPath) -> float:
+    """How much the path turns just before its final leg [rad].
+
+    The absolute turning of the arcs between the last straight piece before
+    the final leg (or the path's start) and the leg: what a towed object,
+    which cuts the turn in the rope's bight, enters the leg off the line by.
+    Zero-length segments are skipped.
+    """
+    turn = 0.0
+    for seg in reversed(pp.path.segments[:-1]):
+        if seg.length <= 0.0:
+            continue
+        if seg.straight:
+            break
+        turn += abs(seg.curvature) * seg.length
+    return turn
 
 
 def _plan_direct_leg(
@@ -545,6 +604,51 @@ def _missed(m: GuidedMachine, k: Tick) -> str:
     return ""
 
 
+def crab_angle(
+    heading: float, speed_along: float, drift: tuple[float, float], max_rad: float
+) -> float:
+    """How far off a leg of ``heading`` [rad] the formation faces into the object's flow [rad].
+
+    A towed object trails along its velocity relative to its free drift
+    (the water's and the wind's push): moving along the leg at
+    ``speed_along`` [m/s] over ground with a free drift ``drift`` [m/s], its
+    flow is ``speed_along`` x tangent - ``drift``, and the angle of that flow
+    off the tangent (positive: to the left) is returned, clamped to
+    +-``max_rad``. A cross drift to the right turns the formation to the
+    left, into it; a flow that does not go forward along the leg (a drift
+    along the leg faster than the formation) gives the clamp on the side of
+    its lateral part (0 without one). ``max_rad`` <= 0: always 0.
+    """
+    if max_rad <= 0.0:
+        return 0.0
+    tx, ty = math.cos(heading), math.sin(heading)
+    along = speed_along - (drift[0] * tx + drift[1] * ty)
+    lateral = -(drift[0] * -ty + drift[1] * tx)
+    if along <= 0.0:
+        return math.copysign(max_rad, lateral) if lateral != 0.0 else 0.0
+    return max(-max_rad, min(max_rad, math.atan2(lateral, along)))
+
+
+def _crab(m: GuidedMachine, k: Tick, key: tuple[Phase, int], ref: GuidanceReference) -> float:
+    """The crab angle on this tick's final leg (:func:`crab_angle`, ramped in as the steering)."""
+    s, gs = m.setup, m.state.guided
+    c = s.guidance.config
+    if c.final_leg_crab_max_rad <= 0.0 or key[0] is not Phase.TRANSPORT or not s.caging:
+        return 0.0
+    assert gs.planned is not None
+    assert gs.follower is not None
+    w = _leg_weight(gs.planned, gs.follower.last_s, c.lookahead_m, c.object_steering_lead_m)
+    if w <= 0.0:
+        return 0.0
+    own = k.b.own.velocity
+    peer = k.b.peer.velocity if k.b.peer is not None else own
+    h = ref.path_heading
+    along = 0.5 * ((own[0] + peer[0]) * math.cos(h) + (own[1] + peer[1]) * math.sin(h))
+    drift = s.guidance.drift if s.guidance.drift is not None else s.guidance.current
+    speed = max(along, c.arrival_speed_mps)
+    return w * crab_angle(h, speed, drift, c.final_leg_crab_max_rad)
+
+
 def _turn_rate(k: Tick, ref: GuidanceReference) -> float:
     """The path's turn rate at the speed the barycenter makes along it [rad/s].
 
@@ -627,7 +731,8 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
     # make the orientation task (above the barycenter) ask for large opposite
     # velocities of the boats, which they answer by turning away from the path
     lead = s.config.orientation_lead_rad
-    angle = wrap_angle(k.axis + max(-lead, min(lead, wrap_angle(ref.orientation - k.axis))))
+    facing = ref.orientation + _crab(m, k, key, ref)  # on the final leg: into the object's flow
+    angle = wrap_angle(k.axis + max(-lead, min(lead, wrap_angle(facing - k.axis))))
     g = s.gains
     c = s.guidance.config
     rate = _turn_rate(k, ref)
