@@ -114,6 +114,10 @@ class GuidanceConfig:
             most 4 m; 0: through the goal). The drift sets the loosely held
             object sideways on the leg's slow end (off by default: worse on
             the sweep, see CHANGELOG.md, guid7).
+        short_leg_rule_on_miss: ``short_leg_max_turn_rad`` applies to the
+            loop back after a miss too (off by default: the transport's
+            first path only; on, NSB lost 3 of the robustness set, see
+            CHANGELOG.md, guid7).
         final_leg_crab_max_rad: on the final leg the formation faces into
             the towed object's flow: along its velocity relative to the
             object's free drift (the leg's tangent times the speed made good,
@@ -173,6 +177,7 @@ class GuidanceConfig:
     final_leg_follows_drift: bool = False
     miss_full_leg: bool = False
     short_leg_max_turn_rad: float = math.pi / 2.0
+    short_leg_rule_on_miss: bool = False
     final_leg_crab_max_rad: float = 0.0
     drift_aim_s: float = 0.0
     check_step_m: float = 0.25
@@ -264,7 +269,12 @@ class GuidanceConfig:
                 self.final_leg_crab_max_rad,
                 "must be < pi/2 (the formation would face across the leg)",
             )
-        for name in ("reference_governor", "final_leg_follows_drift", "miss_full_leg"):
+        for name in (
+            "reference_governor",
+            "final_leg_follows_drift",
+            "miss_full_leg",
+            "short_leg_rule_on_miss",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"guidance.{name}", getattr(self, name), "must be true or false")
         if self.arrival_speed_mps > self.cruise_speed_mps:

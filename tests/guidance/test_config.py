@@ -41,6 +41,9 @@ POSITIVE = [
         "max_lead_m",
         "object_steering_lead_m",
         "drift_ramp_s",
+        "short_leg_max_turn_rad",
+        "final_leg_crab_max_rad",
+        "drift_aim_s",
         "via_angles",
         "search_budget",
     )
@@ -63,6 +66,9 @@ def test_positive_fields_reject_non_positive_values(name: str, bad: float) -> No
         "current_threshold_mps",
         "heading_cost_m_per_rad",
         "drift_ramp_s",
+        "short_leg_max_turn_rad",
+        "final_leg_crab_max_rad",
+        "drift_aim_s",
     ],
 )
 def test_nonnegative_fields(name: str) -> None:

@@ -136,11 +136,12 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     c = PLANNED.config
     assert c.miss_turning_radius_m < c.turning_radius_m
     assert gs.planned.path.max_curvature == pytest.approx(1.0 / c.miss_turning_radius_m)
-    # miss_full_leg off: a shortened leg only where the loop's last turn is small
+    # by default a shortened leg may be taken (miss_full_leg and the leg rule
+    # on a miss off), though the loop turns through more than a right angle
     assert not c.miss_full_leg
-    # (the loop back turns through more than a right angle here: the full leg)
+    assert not c.short_leg_rule_on_miss
+    assert gs.planned.final_leg.length < c.final_leg_m
     assert last_turn(gs.planned) > c.short_leg_max_turn_rad
-    assert gs.planned.final_leg.length == pytest.approx(c.final_leg_m)
 
 
 def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None:
@@ -164,6 +165,30 @@ def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None
     assert len(gs.replans) == 1
     assert gs.replans[0].reason.startswith(MISS_REASON)
     assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
+
+
+def test_with_the_leg_rule_on_a_miss_the_loop_back_ends_on_the_full_leg() -> None:
+    """The same miss with short_leg_rule_on_miss: the loop back (a large turn) keeps the leg."""
+    cfg = dataclasses.replace(PLANNED.config, short_leg_rule_on_miss=True)
+    sup = Supervisor(role="port", goal=GOAL, guidance=dataclasses.replace(PLANNED, config=cfg))
+    to_transport(sup)
+    gs = sup.state.guided
+    assert gs.planned is not None
+    path: Path = gs.planned.path
+    t, s = 3.0, 0.0
+    while s <= path.length + 10.0:  # 5 m to the left of the path, 1 m/s
+        q, h = path.point(s), path.heading(s)
+        if s > path.length:
+            q = (q[0] + (s - path.length) * math.cos(h), q[1] + (s - path.length) * math.sin(h))
+        bary = (q[0] - 5.0 * math.sin(h), q[1] + 5.0 * math.cos(h))
+        sup.step(belief(t, bary, h, peer_phase=Phase.TRANSPORT))
+        if len(gs.records) > 2:
+            break
+        t, s = t + 2.0, s + 2.0
+    assert len(gs.replans) == 1
+    assert gs.replans[0].reason.startswith(MISS_REASON)
+    assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
+    assert last_turn(gs.planned) > cfg.short_leg_max_turn_rad
 
 
 def test_the_loop_back_after_a_miss_is_shorter_at_the_miss_radius() -> None:

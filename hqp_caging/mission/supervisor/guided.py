@@ -427,6 +427,8 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
                 if reason.startswith(MISS_REASON):
                     # turn back on a tighter loop: the tow is slow on the final leg
                     tight = replace(g.config, turning_radius_m=g.config.miss_turning_radius_m)
+                    if not g.config.short_leg_rule_on_miss:  # the loop back as before
+                        tight = replace(tight, short_leg_max_turn_rad=math.inf)
                     tg = replace(g, config=tight)
                     if g.config.miss_full_leg:  # the loop is flown anyway: a full leg to settle
                         fractions = LEG_FRACTIONS[:1]
