@@ -107,8 +107,9 @@ class GuidanceConfig:
             1/2 or 1/4 of ``final_leg_m``) only on a path that turns at most
             this much just before the leg [rad] (a goal close ahead; after
             a turn the object, which cuts it in the rope's bight, needs the
-            full leg to come onto the line); ``inf``: on any path (the rule
-            before, see CHANGELOG.md, guid7).
+            full leg to come onto the line); ``inf`` (default): on any path.
+            pi/2 was measured: HQP delivered more on the sweep, NSB less
+            (see CHANGELOG.md, guid7).
         drift_aim_s: the transport's final leg is laid off the goal up-drift
             by the object's free drift across the leg times this [s] (at
             most 4 m; 0: through the goal). The drift sets the loosely held
@@ -176,7 +177,7 @@ class GuidanceConfig:
     current_threshold_mps: float = 0.03
     final_leg_follows_drift: bool = False
     miss_full_leg: bool = False
-    short_leg_max_turn_rad: float = math.pi / 2.0
+    short_leg_max_turn_rad: float = math.inf
     short_leg_rule_on_miss: bool = False
     final_leg_crab_max_rad: float = 0.0
     drift_aim_s: float = 0.0

@@ -137,11 +137,11 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     assert c.miss_turning_radius_m < c.turning_radius_m
     assert gs.planned.path.max_curvature == pytest.approx(1.0 / c.miss_turning_radius_m)
     # by default a shortened leg may be taken (miss_full_leg and the leg rule
-    # on a miss off), though the loop turns through more than a right angle
+    # off), though the loop turns through more than a right angle
     assert not c.miss_full_leg
-    assert not c.short_leg_rule_on_miss
+    assert c.short_leg_max_turn_rad == math.inf
     assert gs.planned.final_leg.length < c.final_leg_m
-    assert last_turn(gs.planned) > c.short_leg_max_turn_rad
+    assert last_turn(gs.planned) > math.pi / 2
 
 
 def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None:
@@ -167,9 +167,13 @@ def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None
     assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
 
 
-def test_with_the_leg_rule_on_a_miss_the_loop_back_ends_on_the_full_leg() -> None:
-    """The same miss with short_leg_rule_on_miss: the loop back (a large turn) keeps the leg."""
-    cfg = dataclasses.replace(PLANNED.config, short_leg_rule_on_miss=True)
+@pytest.mark.parametrize("on_miss", [False, True])
+def test_the_leg_rule_on_the_loop_back_after_a_miss(on_miss: bool) -> None:
+    """The same miss with the leg rule at pi/2: the loop back (a large turn) keeps the full leg
+    only with short_leg_rule_on_miss; without it the loop chooses its leg as before."""
+    cfg = dataclasses.replace(
+        PLANNED.config, short_leg_max_turn_rad=math.pi / 2, short_leg_rule_on_miss=on_miss
+    )
     sup = Supervisor(role="port", goal=GOAL, guidance=dataclasses.replace(PLANNED, config=cfg))
     to_transport(sup)
     gs = sup.state.guided
@@ -187,8 +191,11 @@ def test_with_the_leg_rule_on_a_miss_the_loop_back_ends_on_the_full_leg() -> Non
         t, s = t + 2.0, s + 2.0
     assert len(gs.replans) == 1
     assert gs.replans[0].reason.startswith(MISS_REASON)
-    assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
     assert last_turn(gs.planned) > cfg.short_leg_max_turn_rad
+    if on_miss:
+        assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
+    else:
+        assert gs.planned.final_leg.length < cfg.final_leg_m
 
 
 def test_the_loop_back_after_a_miss_is_shorter_at_the_miss_radius() -> None:
