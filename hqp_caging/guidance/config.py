@@ -107,7 +107,7 @@ class GuidanceConfig:
             1/2 or 1/4 of ``final_leg_m``) only on a path that turns at most
             this much just before the leg [rad] (a goal close ahead; after
             a turn the object, which cuts it in the rope's bight, needs the
-            full leg to come onto the line); ``inf`` (default): on any path.
+            full leg to come onto the line); None (default): on any path.
             pi/2 was measured: HQP delivered more on the sweep, NSB less
             (see CHANGELOG.md, guid7).
         drift_aim_s: the transport's final leg is laid off the goal up-drift
@@ -177,7 +177,7 @@ class GuidanceConfig:
     current_threshold_mps: float = 0.03
     final_leg_follows_drift: bool = False
     miss_full_leg: bool = False
-    short_leg_max_turn_rad: float = math.inf
+    short_leg_max_turn_rad: float | None = None
     short_leg_rule_on_miss: bool = False
     final_leg_crab_max_rad: float = 0.0
     drift_aim_s: float = 0.0
@@ -260,10 +260,8 @@ class GuidanceConfig:
             raise ConfigError(
                 "guidance.search_budget", self.search_budget, "must be >= 1000 (inf: unbounded)"
             )
-        if not self.short_leg_max_turn_rad >= 0.0:  # inf allowed (NaN is not)
-            raise ConfigError(
-                "guidance.short_leg_max_turn_rad", self.short_leg_max_turn_rad, "must be >= 0"
-            )
+        if self.short_leg_max_turn_rad is not None:  # None: off
+            require_nonnegative("guidance.short_leg_max_turn_rad", self.short_leg_max_turn_rad)
         if self.final_leg_crab_max_rad >= math.pi / 2.0:
             raise ConfigError(
                 "guidance.final_leg_crab_max_rad",

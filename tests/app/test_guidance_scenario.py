@@ -275,3 +275,15 @@ def test_guidance_speed_above_v_max_warns_naming_it() -> None:
     fields = [w.field for w in scenario_warnings(parse_scenario(data))]
     assert "guidance.boat_speed_mps" in fields
     assert "guidance.cruise_speed_mps" not in fields and "guidance.approach_speed_mps" not in fields
+
+
+def test_the_short_leg_rule_is_off_unless_a_scenario_sets_it() -> None:
+    """``[guidance] short_leg_max_turn_rad``: absent (None, off) by default; a value survives
+    the scenario's round trip through its overrides."""
+    from hqp_caging.app.campaign.generators import generate
+
+    (plain,) = generate("sweep", 1, 0)
+    assert plain.guidance.params.short_leg_max_turn_rad is None
+    (ruled,) = generate("sweep", 1, 0, {"guidance": {"short_leg_max_turn_rad": 1.5708}})
+    assert ruled.guidance.params.short_leg_max_turn_rad == 1.5708
+    assert ruled.guidance.params.short_leg_rule_on_miss is False

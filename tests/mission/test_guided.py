@@ -139,7 +139,7 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     # by default a shortened leg may be taken (miss_full_leg and the leg rule
     # off), though the loop turns through more than a right angle
     assert not c.miss_full_leg
-    assert c.short_leg_max_turn_rad == math.inf
+    assert c.short_leg_max_turn_rad is None
     assert gs.planned.final_leg.length < c.final_leg_m
     assert last_turn(gs.planned) > math.pi / 2
 
@@ -191,7 +191,7 @@ def test_the_leg_rule_on_the_loop_back_after_a_miss(on_miss: bool) -> None:
         t, s = t + 2.0, s + 2.0
     assert len(gs.replans) == 1
     assert gs.replans[0].reason.startswith(MISS_REASON)
-    assert last_turn(gs.planned) > cfg.short_leg_max_turn_rad
+    assert last_turn(gs.planned) > math.pi / 2
     if on_miss:
         assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
     else:

@@ -53,7 +53,7 @@ def test_no_short_final_leg_after_a_large_turn() -> None:
     a quarter leg; with the rule the leg is full (or the turn before it small).
     """
     start, obj, goal = Pose(0.0, 0.0, NORTH), (0.0, -5.0), (40.0, 15.0)
-    anywhere = _setup((0.0, -0.1), short_leg_max_turn_rad=math.inf)
+    anywhere = _setup((0.0, -0.1), short_leg_max_turn_rad=None)
     free = plan_transport(anywhere, start, obj, goal, 5.0)
     assert free.final_leg.length < anywhere.config.final_leg_m
     assert last_turn(free) > math.pi / 4
@@ -73,7 +73,7 @@ def test_a_short_leg_straight_ahead_is_still_taken() -> None:
     assert near.path.length < 30.0
 
 
-@pytest.mark.parametrize("value", [-0.1, math.nan])
+@pytest.mark.parametrize("value", [-0.1, math.nan, math.inf])
 def test_short_leg_max_turn_must_be_nonnegative(value: float) -> None:
     with pytest.raises(ConfigError, match="short_leg_max_turn_rad"):
         GuidanceConfig(short_leg_max_turn_rad=value)

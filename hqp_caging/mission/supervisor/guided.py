@@ -197,7 +197,8 @@ def plan_transport(
             except GuidanceError as exc:
                 first = first or exc
                 continue
-            if fraction < 1.0 and last_turn(pp) > c.short_leg_max_turn_rad:
+            limit = c.short_leg_max_turn_rad
+            if fraction < 1.0 and limit is not None and last_turn(pp) > limit:
                 # the object cuts the last turn in the bight and needs the leg to settle
                 first = first or GuidanceError(
                     (start.x, start.y, start.heading), goal, "a short leg after a turn"
@@ -428,7 +429,7 @@ def _replan(m: GuidedMachine, k: Tick, key: tuple[Phase, int], reason: str, repl
                     # turn back on a tighter loop: the tow is slow on the final leg
                     tight = replace(g.config, turning_radius_m=g.config.miss_turning_radius_m)
                     if not g.config.short_leg_rule_on_miss:  # the loop back as before
-                        tight = replace(tight, short_leg_max_turn_rad=math.inf)
+                        tight = replace(tight, short_leg_max_turn_rad=None)
                     tg = replace(g, config=tight)
                     if g.config.miss_full_leg:  # the loop is flown anyway: a full leg to settle
                         fractions = LEG_FRACTIONS[:1]
