@@ -12,7 +12,12 @@ from hqp_caging.errors import GuidanceError
 from hqp_caging.guidance import Circle, GuidanceConfig, LosFollower, Path, Pose, SpeedProfile
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo
-from hqp_caging.mission.supervisor.guided import MISS_REASON, plan_approach, plan_transport
+from hqp_caging.mission.supervisor.guided import (
+    MISS_REASON,
+    last_turn,
+    plan_approach,
+    plan_transport,
+)
 from hqp_caging.mission.supervisor.setup import GuidanceSetup
 
 TARGET = (0.0, 40.0)
@@ -132,9 +137,12 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     c = PLANNED.config
     assert c.miss_turning_radius_m < c.turning_radius_m
     assert gs.planned.path.max_curvature == pytest.approx(1.0 / c.miss_turning_radius_m)
-    # by default a shortened leg may be taken (miss_full_leg off)
+    # by default a shortened leg may be taken (miss_full_leg and the leg rule
+    # off), though the loop turns through more than a right angle
     assert not c.miss_full_leg
+    assert c.short_leg_max_turn_rad is None
     assert gs.planned.final_leg.length < c.final_leg_m
+    assert last_turn(gs.planned) > math.pi / 2
 
 
 def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None:
@@ -158,6 +166,37 @@ def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None
     assert len(gs.replans) == 1
     assert gs.replans[0].reason.startswith(MISS_REASON)
     assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
+
+
+@pytest.mark.parametrize("on_miss", [False, True])
+def test_the_leg_rule_on_the_loop_back_after_a_miss(on_miss: bool) -> None:
+    """The same miss with the leg rule at pi/2: the loop back (a large turn) keeps the full leg
+    only with short_leg_rule_on_miss; without it the loop chooses its leg as before."""
+    cfg = dataclasses.replace(
+        PLANNED.config, short_leg_max_turn_rad=math.pi / 2, short_leg_rule_on_miss=on_miss
+    )
+    sup = Supervisor(role="port", goal=GOAL, guidance=dataclasses.replace(PLANNED, config=cfg))
+    to_transport(sup)
+    gs = sup.state.guided
+    assert gs.planned is not None
+    path: Path = gs.planned.path
+    t, s = 3.0, 0.0
+    while s <= path.length + 10.0:  # 5 m to the left of the path, 1 m/s
+        q, h = path.point(s), path.heading(s)
+        if s > path.length:
+            q = (q[0] + (s - path.length) * math.cos(h), q[1] + (s - path.length) * math.sin(h))
+        bary = (q[0] - 5.0 * math.sin(h), q[1] + 5.0 * math.cos(h))
+        sup.step(belief(t, bary, h, peer_phase=Phase.TRANSPORT))
+        if len(gs.records) > 2:
+            break
+        t, s = t + 2.0, s + 2.0
+    assert len(gs.replans) == 1
+    assert gs.replans[0].reason.startswith(MISS_REASON)
+    assert last_turn(gs.planned) > math.pi / 2
+    if on_miss:
+        assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
+    else:
+        assert gs.planned.final_leg.length < cfg.final_leg_m
 
 
 def test_the_loop_back_after_a_miss_is_shorter_at_the_miss_radius() -> None:
@@ -473,3 +512,48 @@ def test_an_approach_plan_is_shared_by_the_same_inputs_at_the_same_tick() -> Non
     with pytest.raises(GuidanceError):
         guided._shared_approach(3.0, blocked, start, obj, goal)
     assert len(guided._APPROACH_PLANS) == size
+
+
+def _caged_transport(g: GuidanceSetup) -> tuple[Supervisor, float]:
+    """A supervisor in TRANSPORT with the object caged 5.5 m behind; the next tick's time."""
+    sup = Supervisor(role="port", goal=GOAL, guidance=g, caging=True)
+    north = math.pi / 2
+    sup.step(belief(0.0, (0.0, 0.0), north))
+    sup.step(belief(1.0, (0.0, 38.0), north))
+    t = 2.0
+    while phase(sup) is not Phase.TRANSPORT and t < 10.0:
+        sup.step(belief(t, (0.0, 45.5), north, target=(0.0, 40.0)))
+        t += 1.0
+    assert phase(sup) is Phase.TRANSPORT
+    return sup, t
+
+
+@pytest.mark.parametrize(("crab", "side"), [(0.0, 0.0), (0.6, 1.0)])
+def test_with_a_crab_limit_the_formation_faces_into_the_drift_on_the_final_leg(
+    crab: float, side: float
+) -> None:
+    """The object's free drift to the right of the final leg turns the orientation reference left.
+
+    Off (the default) the reference stays on the leg's tangent.
+    """
+    probe, _ = _caged_transport(PLANNED)
+    assert probe.state.guided.planned is not None
+    h = probe.state.guided.planned.approach_heading
+    right = (math.sin(h), -math.cos(h))
+    cfg = dataclasses.replace(PLANNED.config, final_leg_crab_max_rad=crab)
+    g = dataclasses.replace(PLANNED, config=cfg, drift=(0.2 * right[0], 0.2 * right[1]))
+    sup, t = _caged_transport(g)
+    gs = sup.state.guided
+    assert gs.planned is not None
+    assert gs.planned.approach_heading == pytest.approx(h)  # the drift does not move the leg
+    path: Path = gs.planned.path
+    s_leg = path.length - 0.5 * gs.planned.final_leg.length
+    for s in (s_leg - 20.0, s_leg - 10.0, s_leg, s_leg):
+        q = path.point(s)
+        behind = (q[0] - 4.0 * math.cos(h), q[1] - 4.0 * math.sin(h))
+        plan = sup.step(belief(t, q, h, peer_phase=Phase.TRANSPORT, target=behind))
+        t += 1.0
+    task = next(x for x in plan.tasks if isinstance(x, OrientationTask))
+    lean = math.remainder(float(task.desired[0]) - h, 2 * math.pi)
+    lead = sup.setup.config.orientation_lead_rad
+    assert lean == pytest.approx(side * lead, abs=1e-6)  # led towards the crab, lead-limited
