@@ -18,7 +18,7 @@ from typing import Literal, Protocol
 import numpy as np
 
 from hqp_caging._types import FloatArray, fast_init
-from hqp_caging.control.tasks.task import Task, TaskEvaluation
+from hqp_caging.control.tasks.task import Task, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geometry import PORT, STARBOARD, as_vec4
 
@@ -147,6 +147,29 @@ def make_result(
         residuals=residuals,
     )
     return res
+
+
+def sample_hierarchy(target: float, gap: float) -> list[TaskEvaluation]:
+    """Three evaluated tasks for the mergers' start-up checks (probes and warm-ups).
+
+    An upper bound on a gap of ``gap`` [m] (violated when negative), a turn,
+    and a barycenter pair asking for (``target``, -0.8 ``target``) [m/s]
+    (beyond the speed bound when large).
+    """
+    return [
+        TaskEvaluation("gap", TaskKind.UPPER, (0.0,), ((-0.6, 0.8, 0.6, -0.8),), (gap,), (True,)),
+        TaskEvaluation(
+            "turn", TaskKind.EQUALITY, (0.0,), ((0.1, 0.7, -0.1, -0.7),), (0.2,), (False,)
+        ),
+        TaskEvaluation(
+            "pair",
+            TaskKind.EQUALITY,
+            (0.0, 0.0),
+            ((0.5, 0.0, 0.5, 0.0), (0.0, 0.5, 0.0, 0.5)),
+            (target, -0.8 * target),
+            (False, False),
+        ),
+    ]
 
 
 class Merger(Protocol):

@@ -50,7 +50,13 @@ from hqp_caging.control.linalg import (
     damped_pinv_apply,
     extend_basis,
 )
-from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks, make_result
+from hqp_caging.control.merger import (
+    MergeResult,
+    VelocityLimits,
+    evaluate_tasks,
+    make_result,
+    sample_hierarchy,
+)
 from hqp_caging.control.tasks.barycenter import BARYCENTER_ROWS
 from hqp_caging.control.tasks.task import Row, Task, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError
@@ -378,24 +384,8 @@ class NSBMerger:
         off, a block of one violated row.
         """
         assert self._compiled is not None
-        pair = ((0.5, 0.0, 0.5, 0.0), (0.0, 0.5, 0.0, 0.5))
         for target, gap in ((5.0, 0.1), (0.4, -0.3), (0.3, 0.6)):
-            evaluations = [
-                TaskEvaluation(
-                    "gap", TaskKind.UPPER, (0.0,), ((-0.6, 0.8, 0.6, -0.8),), (gap,), (True,)
-                ),
-                TaskEvaluation(
-                    "turn", TaskKind.EQUALITY, (0.0,), ((0.1, 0.7, -0.1, -0.7),), (0.2,), (False,)
-                ),
-                TaskEvaluation(
-                    "pair",
-                    TaskKind.EQUALITY,
-                    (0.0, 0.0),
-                    pair,
-                    (target, -0.8 * target),
-                    (False, False),
-                ),
-            ]
+            evaluations = sample_hierarchy(target, gap)
             out = self._compiled.merge(evaluations, 1.4, self._directional)
             ref = self._merge_python(evaluations, 1.4)
             if out is None or not (

@@ -33,9 +33,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hqp_caging.control.hqp.packing import pack_tasks
 from hqp_caging.control.hqp.problem import DEFAULT_REGULARIZATION, _polygon
 from hqp_caging.control.merger import MergeResult, VelocityLimits, make_result
-from hqp_caging.control.tasks.task import TaskEvaluation, TaskKind
+from hqp_caging.control.tasks.task import TaskEvaluation
 from hqp_caging.errors import SolverError
 
 if TYPE_CHECKING:
@@ -43,13 +44,9 @@ if TYPE_CHECKING:
 
 __all__ = ["FusedLexMerge"]
 
-_EQUALITY = TaskKind.EQUALITY
-_UPPER = TaskKind.UPPER
 _TOL = 1e-7  # hard_status's saturation tolerance
 _hypot = math.hypot
 _NO_X = np.zeros(0)  # the first step's (unused) solution
-_cos = math.cos
-_sin = math.sin
 
 
 class FusedLexMerge:
@@ -110,44 +107,7 @@ class FusedLexMerge:
         if v_max != self._v_max or sides != self._sides:
             self._set_polygon(v_max, sides)
         offset = self._offset
-        axis = limits.backward_axis
-        if axis is None:
-            data: list[float] = [
-                len(evaluations),
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                hard_tolerance,
-                offset,
-                sides,
-            ]
-        else:
-            data = [
-                len(evaluations),
-                1.0,
-                -_cos(axis),
-                -_sin(axis),
-                limits.backward_tolerance,
-                hard_tolerance,
-                offset,
-                sides,
-            ]
-        names: list[str] = []
-        append = names.append
-        total = 0
-        widest = 0
-        for name, kind, _, rows, tgt, _ in evaluations:
-            append(name)
-            m = len(rows)
-            total += m
-            if m > widest:
-                widest = m
-            # the kernel's kind codes (an Enum's hash is computed in Python: no dict)
-            data += (0.0 if kind is _EQUALITY else (1.0 if kind is _UPPER else 2.0), m)
-            for row in rows:
-                data += row
-            data += tgt
+        data, names, total, widest = pack_tasks(evaluations, limits, hard_tolerance, offset, sides)
         size = len(data)
         if size + 2 * sides > self._fin.size:
             self._set_polygon(v_max, sides, size)

@@ -30,10 +30,11 @@ from hqp_caging.control.merger import (
     VelocityLimits,
     evaluate_tasks,
     make_result,
+    sample_hierarchy,
     zero_velocity,
 )
 from hqp_caging.control.nsb import NSBMerger
-from hqp_caging.control.tasks.task import Task, TaskEvaluation, TaskKind
+from hqp_caging.control.tasks.task import Task, TaskEvaluation
 from hqp_caging.errors import ConfigError, SolverError
 
 __all__ = ["HQPMerger"]
@@ -45,30 +46,10 @@ HARD_TOLERANCE = 1e-6
 _DEFAULT_LIMITS = VelocityLimits()
 
 
-#: The warm-up's limits: the no-backward rows on (every row kind a merge builds).
+#: The warm-up's limits: the no-backward rows on (every row kind a merge builds); its
+#: tasks (:func:`sample_hierarchy`) ask for more than the speed bound, so the levels
+#: saturate the polygon and the lower ones run in the upper ones' null space.
 _WARM_UP_LIMITS = VelocityLimits(backward_axis=0.3)
-
-
-def _warm_up_evaluations() -> list[TaskEvaluation]:
-    """A small priority list for :meth:`HQPMerger.prepare`: an inequality, a turn, a pair.
-
-    The pair asks for more than the speed bound, so the levels saturate the
-    speed polygon and the lower ones run in the null space of the upper ones.
-    """
-    return [
-        TaskEvaluation("gap", TaskKind.UPPER, (0.0,), ((-0.6, 0.8, 0.6, -0.8),), (0.3,), (True,)),
-        TaskEvaluation(
-            "turn", TaskKind.EQUALITY, (0.0,), ((0.1, 0.7, -0.1, -0.7),), (0.2,), (False,)
-        ),
-        TaskEvaluation(
-            "pair",
-            TaskKind.EQUALITY,
-            (0.0, 0.0),
-            ((0.5, 0.0, 0.5, 0.0), (0.0, 0.5, 0.0, 0.5)),
-            (6.0, -4.8),
-            (False, False),
-        ),
-    ]
 
 
 class HQPMerger:
@@ -155,7 +136,7 @@ class HQPMerger:
         waits, does not.
         """
         problem = build_problem(
-            _warm_up_evaluations(), _WARM_UP_LIMITS, self.regularization, self.speed
+            sample_hierarchy(6.0, 0.3), _WARM_UP_LIMITS, self.regularization, self.speed
         )
         for solver in self.chain:
             try:

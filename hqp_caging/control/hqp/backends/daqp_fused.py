@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from hqp_caging.control.hqp.backends.daqp_c import DaqpDirect
+from hqp_caging.control.hqp.packing import pack_tasks
 from hqp_caging.control.hqp.problem import _polygon, build_problem
 from hqp_caging.control.merger import MergeResult, VelocityLimits, make_result
 from hqp_caging.control.tasks.task import TaskEvaluation, TaskKind
@@ -46,12 +47,8 @@ __all__ = ["FusedDaqpMerge"]
 
 log = logging.getLogger(__name__)
 
-_EQUALITY = TaskKind.EQUALITY
-_UPPER = TaskKind.UPPER
 _TOL = 1e-7  # the Python path's activity / saturation tolerance
 _hypot = math.hypot
-_cos = math.cos
-_sin = math.sin
 
 
 class FusedDaqpMerge:
@@ -135,38 +132,7 @@ class FusedDaqpMerge:
         if v_max != self._v_max or sides != self._sides:
             self._set_polygon(v_max, sides)
         offset = self._offset
-        axis = limits.backward_axis
-        if axis is None:
-            data: list[float] = [
-                len(evaluations),
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                hard_tolerance,
-                offset,
-                sides,
-            ]
-        else:
-            data = [
-                len(evaluations),
-                1.0,
-                -_cos(axis),
-                -_sin(axis),
-                limits.backward_tolerance,
-                hard_tolerance,
-                offset,
-                sides,
-            ]
-        names: list[str] = []
-        append = names.append
-        for name, kind, _, rows, tgt, _ in evaluations:
-            append(name)
-            # the kernel's kind codes (an Enum's hash is computed in Python: no dict)
-            data += (0.0 if kind is _EQUALITY else (1.0 if kind is _UPPER else 2.0), len(rows))
-            for row in rows:
-                data += row
-            data += tgt
+        data, names, _, _ = pack_tasks(evaluations, limits, hard_tolerance, offset, sides)
         size = len(data)
         if size + 2 * sides > self._fin.size:
             self._set_polygon(v_max, sides, size)
