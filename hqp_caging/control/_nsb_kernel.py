@@ -36,6 +36,7 @@ import numpy as np
 
 from hqp_caging._jit import light_cache_load
 from hqp_caging.control._gram_schmidt import extend_basis as _extend_basis
+from hqp_caging.control._gram_schmidt import project_out as _project_out
 from hqp_caging.control.linalg import DAMPING_EPS as _EPS
 
 __all__ = ["OUT_HEAD", "WORK_WORDS", "nsb_merge"]
@@ -127,17 +128,7 @@ def _add(
     code, c0, c1, c2, c3 = _pinv(fin, rows_at, tg_at, mask)
     if code != _OK:
         return code, False
-    for j in range(nb):
-        q = b_at + 4 * j
-        q0 = fws[q]
-        q1 = fws[q + 1]
-        q2 = fws[q + 2]
-        q3 = fws[q + 3]
-        d = q0 * c0 + q1 * c1 + q2 * c2 + q3 * c3
-        c0 -= d * q0
-        c1 -= d * q1
-        c2 -= d * q2
-        c3 -= d * q3
+    c0, c1, c2, c3 = _project_out(fws, b_at, nb, c0, c1, c2, c3)
     v0 = fws[v_at]
     v1 = fws[v_at + 1]
     v2 = fws[v_at + 2]

@@ -51,6 +51,7 @@ import numba
 import numpy as np
 
 from hqp_caging._jit import light_cache_load
+from hqp_caging.control.hqp._rows import polygon_rows as _polygon_rows
 from hqp_caging.control.linalg import RANK_TOL as _RANK_TOL
 
 __all__ = ["lex_begin", "lex_begin_packed", "lex_step", "tightest_of_groups"]
@@ -785,23 +786,7 @@ def lex_begin_packed(
     o_ub = op + 4 * kk
     o_lb = op + 5 * kk
     inf = np.inf
-    for j in range(sides):
-        nx = fin[nrm_at + 2 * j]
-        ny = fin[nrm_at + 2 * j + 1]
-        q = op + 4 * j
-        ws[q] = nx
-        ws[q + 1] = ny
-        ws[q + 2] = 0.0
-        ws[q + 3] = 0.0
-        q = op + 4 * (sides + j)
-        ws[q] = 0.0
-        ws[q + 1] = 0.0
-        ws[q + 2] = nx
-        ws[q + 3] = ny
-        ws[o_ub + j] = offset
-        ws[o_ub + sides + j] = offset
-        ws[o_lb + j] = -inf
-        ws[o_lb + sides + j] = -inf
+    _polygon_rows(ws, op, o_ub, o_lb, fin, nrm_at, sides, offset)
     if back:
         q = op + 4 * n_speed
         ws[q] = fin[2]

@@ -107,7 +107,10 @@ class FusedLexMerge:
         if v_max != self._v_max or sides != self._sides:
             self._set_polygon(v_max, sides)
         offset = self._offset
-        data, names, total, widest = pack_tasks(evaluations, limits, hard_tolerance, offset, sides)
+        data, names = pack_tasks(evaluations, limits, hard_tolerance, offset, sides)
+        counts = [len(e.rows) for e in evaluations]
+        total = sum(counts)
+        widest = max(counts, default=0)
         size = len(data)
         if size + 2 * sides > self._fin.size:
             self._set_polygon(v_max, sides, size)

@@ -13,33 +13,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
 
 from hqp_caging.control.merger import VelocityLimits
 from hqp_caging.control.tasks.task import TaskEvaluation, TaskKind
 
-__all__ = ["PackedTasks", "pack_tasks"]
+__all__ = ["pack_tasks"]
 
 _EQUALITY = TaskKind.EQUALITY
 _UPPER = TaskKind.UPPER
 _cos = math.cos
 _sin = math.sin
-
-
-class PackedTasks(NamedTuple):
-    """:func:`pack_tasks`'s answer.
-
-    Attributes:
-        data: the words (see the module doc).
-        names: the tasks' names, in priority order.
-        rows: the tasks' rows in all.
-        widest: the most rows of one task.
-    """
-
-    data: list[float]
-    names: list[str]
-    rows: int
-    widest: int
 
 
 def pack_tasks(
@@ -48,11 +31,12 @@ def pack_tasks(
     hard_tolerance: float,
     offset: float,
     sides: int,
-) -> PackedTasks:
+) -> tuple[list[float], list[str]]:
     """The words of ``evaluations`` under ``limits`` (see the module doc).
 
     ``hard_tolerance`` [m/s], ``offset`` [m/s] and ``sides`` describe the
-    merge's hard check and speed polygon.
+    merge's hard check and speed polygon. Returns the words and the tasks'
+    names in priority order (a plain tuple: this runs in every merge).
     """
     axis = limits.backward_axis
     if axis is None:
@@ -70,17 +54,11 @@ def pack_tasks(
         ]
     names: list[str] = []
     append = names.append
-    total = 0
-    widest = 0
     for name, kind, _, rows, tgt, _ in evaluations:
         append(name)
-        m = len(rows)
-        total += m
-        if m > widest:
-            widest = m
         # the kernel's kind codes (an Enum's hash is computed in Python: no dict)
-        data += (0.0 if kind is _EQUALITY else (1.0 if kind is _UPPER else 2.0), m)
+        data += (0.0 if kind is _EQUALITY else (1.0 if kind is _UPPER else 2.0), len(rows))
         for row in rows:
             data += row
         data += tgt
-    return PackedTasks(data, names, total, widest)
+    return data, names

@@ -44,6 +44,7 @@ from numba import types
 
 from hqp_caging._jit import light_cache_load
 from hqp_caging.control._gram_schmidt import extend_basis as _extend_basis
+from hqp_caging.control.hqp._rows import polygon_rows as _polygon_rows
 
 __all__ = ["INT_WORD", "OUT_HEAD", "SETTINGS_WORD", "STRUCT_WORDS", "fused_merge"]
 
@@ -127,23 +128,7 @@ def fused_merge(
         return 6
     inf = np.inf
     # Hard rows: the speed polygon of each vessel, then the backward rows.
-    for j in range(sides):
-        nx = fin[nrm_at + 2 * j]
-        ny = fin[nrm_at + 2 * j + 1]
-        p = a_at + 4 * j
-        fws[p] = nx
-        fws[p + 1] = ny
-        fws[p + 2] = 0.0
-        fws[p + 3] = 0.0
-        p = a_at + 4 * (sides + j)
-        fws[p] = 0.0
-        fws[p + 1] = 0.0
-        fws[p + 2] = nx
-        fws[p + 3] = ny
-        fws[ub_at + j] = offset
-        fws[ub_at + sides + j] = offset
-        fws[lb_at + j] = -inf
-        fws[lb_at + sides + j] = -inf
+    _polygon_rows(fws, a_at, ub_at, lb_at, fin, nrm_at, sides, offset)
     if back:
         ax = fin[2]
         ay = fin[3]

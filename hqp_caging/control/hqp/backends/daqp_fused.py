@@ -132,7 +132,7 @@ class FusedDaqpMerge:
         if v_max != self._v_max or sides != self._sides:
             self._set_polygon(v_max, sides)
         offset = self._offset
-        data, names, _, _ = pack_tasks(evaluations, limits, hard_tolerance, offset, sides)
+        data, names = pack_tasks(evaluations, limits, hard_tolerance, offset, sides)
         size = len(data)
         if size + 2 * sides > self._fin.size:
             self._set_polygon(v_max, sides, size)
