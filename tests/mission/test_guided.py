@@ -71,6 +71,26 @@ def to_transport(sup: Supervisor) -> None:
     assert phase(sup) is Phase.TRANSPORT
 
 
+def fly_past_the_goal(sup: Supervisor) -> tuple[float, float]:
+    """Fly the transport path, 5 m to its left at 1 m/s, on along the final leg's extension
+    until a path is planned anew (a miss); the last barycenter [m]."""
+    gs = sup.state.guided
+    assert gs.planned is not None
+    path: Path = gs.planned.path
+    t, s = 3.0, 0.0
+    bary = path.point(0.0)
+    while s <= path.length + 10.0:
+        q, h = path.point(s), path.heading(s)
+        if s > path.length:  # on along the final leg's extension
+            q = (q[0] + (s - path.length) * math.cos(h), q[1] + (s - path.length) * math.sin(h))
+        bary = (q[0] - 5.0 * math.sin(h), q[1] + 5.0 * math.cos(h))
+        sup.step(belief(t, bary, h, peer_phase=Phase.TRANSPORT))
+        if len(gs.records) > 2:
+            break
+        t, s = t + 2.0, s + 2.0
+    return bary
+
+
 def _steering_offset(sup: Supervisor, path: Path, arcs: tuple[float, ...], t: float) -> float:
     """Walk the formation along ``path`` at arc lengths ``arcs`` [m], one tick each, with the
     towed object 4 m behind and 2 m to the left; the barycenter reference's offset to the
@@ -113,17 +133,7 @@ def test_a_miss_at_the_goal_replans_instead_of_a_new_pass() -> None:
     rec = gs.records[-1]
     assert rec.phase is Phase.TRANSPORT
     assert gs.planned is not None
-    path: Path = gs.planned.path
-    t, s = 3.0, 0.0
-    while s <= path.length + 10.0:  # 5 m to the left of the path, 1 m/s
-        q, h = path.point(s), path.heading(s)
-        if s > path.length:  # on along the final leg's extension
-            q = (q[0] + (s - path.length) * math.cos(h), q[1] + (s - path.length) * math.sin(h))
-        bary = (q[0] - 5.0 * math.sin(h), q[1] + 5.0 * math.cos(h))
-        sup.step(belief(t, bary, h, peer_phase=Phase.TRANSPORT))
-        if len(gs.records) > 2:
-            break
-        t, s = t + 2.0, s + 2.0
+    bary = fly_past_the_goal(sup)
     replans = gs.replans
     assert len(replans) == 1
     assert "passed the goal" in replans[0].reason
@@ -152,17 +162,7 @@ def test_with_miss_full_leg_the_replan_after_a_miss_keeps_the_full_leg() -> None
     to_transport(sup)
     gs = sup.state.guided
     assert gs.planned is not None
-    path: Path = gs.planned.path
-    t, s = 3.0, 0.0
-    while s <= path.length + 10.0:  # 5 m to the left of the path, 1 m/s
-        q, h = path.point(s), path.heading(s)
-        if s > path.length:
-            q = (q[0] + (s - path.length) * math.cos(h), q[1] + (s - path.length) * math.sin(h))
-        bary = (q[0] - 5.0 * math.sin(h), q[1] + 5.0 * math.cos(h))
-        sup.step(belief(t, bary, h, peer_phase=Phase.TRANSPORT))
-        if len(gs.records) > 2:
-            break
-        t, s = t + 2.0, s + 2.0
+    fly_past_the_goal(sup)
     assert len(gs.replans) == 1
     assert gs.replans[0].reason.startswith(MISS_REASON)
     assert gs.planned.final_leg.length == pytest.approx(cfg.final_leg_m)
@@ -179,17 +179,7 @@ def test_the_leg_rule_on_the_loop_back_after_a_miss(on_miss: bool) -> None:
     to_transport(sup)
     gs = sup.state.guided
     assert gs.planned is not None
-    path: Path = gs.planned.path
-    t, s = 3.0, 0.0
-    while s <= path.length + 10.0:  # 5 m to the left of the path, 1 m/s
-        q, h = path.point(s), path.heading(s)
-        if s > path.length:
-            q = (q[0] + (s - path.length) * math.cos(h), q[1] + (s - path.length) * math.sin(h))
-        bary = (q[0] - 5.0 * math.sin(h), q[1] + 5.0 * math.cos(h))
-        sup.step(belief(t, bary, h, peer_phase=Phase.TRANSPORT))
-        if len(gs.records) > 2:
-            break
-        t, s = t + 2.0, s + 2.0
+    fly_past_the_goal(sup)
     assert len(gs.replans) == 1
     assert gs.replans[0].reason.startswith(MISS_REASON)
     assert last_turn(gs.planned) > math.pi / 2
