@@ -30,7 +30,7 @@ from hqp_caging.control.hqp.backends.registry import (
 from hqp_caging.control.hqp.problem import HierarchicalProblem, speed_polygon
 from hqp_caging.control.hqp.solver import HierarchySolution
 from hqp_caging.control.hqp.speed import SpeedBound
-from hqp_caging.control.merger import DEFAULT_BACKEND, MergeResult, VelocityLimits, evaluate_tasks
+from hqp_caging.control.merger import DEFAULT_BACKEND, VelocityLimits, evaluate_tasks
 from hqp_caging.control.nsb import NSBMerger
 from hqp_caging.control.tasks import (
     BarycenterTask,
@@ -42,6 +42,7 @@ from hqp_caging.control.tasks import (
 )
 from hqp_caging.control.tasks.task import TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError, HqpCagingError, SolverError, UnknownBackendError
+from tests.control.results import result_fields, varied_limits
 from tests.control.strategies import bench_states
 
 BACKENDS = available_backends()
@@ -512,18 +513,6 @@ def _python_path_merger(**kwargs: object) -> HQPMerger:
     return merger
 
 
-def _fields(res: MergeResult) -> tuple[object, ...]:
-    return (
-        res.v.tobytes(),
-        res.merger,
-        res.backend,
-        res.active,
-        res.saturated,
-        res.fallbacks,
-        list(res.residuals.items()),
-    )
-
-
 @pytest.mark.parametrize("seed", [0, 11])
 def test_fused_merge_answers_as_the_python_path_bit_for_bit(seed: int) -> None:
     """The default backend's one-call merge (stack, DAQP call, statuses and checks in one
@@ -537,7 +526,7 @@ def test_fused_merge_answers_as_the_python_path_bit_for_bit(seed: int) -> None:
     for state in make_states(300, seed=seed):
         evs = evaluate_tasks(state.tasks, state.p)
         declined += fused._fused.merge(evs, state.limits, 16, 1e-6) is None
-        assert _fields(fused.merge_evaluated(evs, state.limits)) == _fields(
+        assert result_fields(fused.merge_evaluated(evs, state.limits)) == result_fields(
             python.merge_evaluated(evs, state.limits)
         )
     assert 0 < declined < 100
@@ -551,12 +540,8 @@ def test_fused_merge_follows_the_polygon_and_limits(sides: int) -> None:
     python = _python_path_merger(polygon_sides=sides)
     for i, state in enumerate(make_states(60, seed=sides)):
         evs = evaluate_tasks(state.tasks, state.p)
-        limits = VelocityLimits(
-            v_max=0.5 + 0.25 * (i % 4),
-            backward_axis=None if i % 3 == 0 else 0.7 * i,
-            backward_tolerance=0.01 * (i % 2),
-        )
-        assert _fields(fused.merge_evaluated(evs, limits)) == _fields(
+        limits = varied_limits(i)
+        assert result_fields(fused.merge_evaluated(evs, limits)) == result_fields(
             python.merge_evaluated(evs, limits)
         )
 
@@ -584,14 +569,16 @@ def test_fused_merge_declines_what_the_python_path_must_answer() -> None:
     for evs in ([zero], [zero, fwd], [fwd, pair, zero], [empty, fwd], [empty, zero, fwd, pair]):
         res = kernel.merge(evs, limits, 16, 1e-6)
         assert res is not None
-        assert _fields(res) == _fields(_python_path_merger().merge_evaluated(evs, limits))
+        assert result_fields(res) == result_fields(
+            _python_path_merger().merge_evaluated(evs, limits)
+        )
     row3: Any = (1.0, 0.0, 0.0)
     short = [TaskEvaluation("s", eq, (0.0,), (row3,), (1.0,), (False,))]
     assert kernel.merge(short, limits, 16, 1e-6) is None
     p, tasks = crossed_state()
     evs = evaluate_tasks(tasks, p)
     assert kernel.merge(evs, limits, 16, 1e-6) is None  # the guard's state: dependent active rows
-    assert _fields(HQPMerger().merge_evaluated(evs, limits)) == _fields(
+    assert result_fields(HQPMerger().merge_evaluated(evs, limits)) == result_fields(
         _python_path_merger().merge_evaluated(evs, limits)
     )
     assert DaqpHierarchicalSolver(fused=False).fused is None
@@ -646,8 +633,8 @@ def test_fused_merge_grows_its_buffers_for_large_stacks() -> None:
         limits = VelocityLimits(backward_axis=0.4 * n_tasks, backward_tolerance=5.0)
         res = kernel.merge(evs, limits, 64, 1e-6)
         assert res is not None
-        assert _fields(res) == _fields(python.merge_evaluated(evs, limits))
-        assert _fields(fused.merge_evaluated(evs, limits)) == _fields(res)
+        assert result_fields(res) == result_fields(python.merge_evaluated(evs, limits))
+        assert result_fields(fused.merge_evaluated(evs, limits)) == result_fields(res)
 
 
 def test_without_numba_the_merger_keeps_the_python_path(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -667,6 +654,6 @@ def test_without_numba_the_merger_keeps_the_python_path(monkeypatch: pytest.Monk
     assert merger._fused is None
     for state in make_states(40, seed=4):
         evs = evaluate_tasks(state.tasks, state.p)
-        assert _fields(merger.merge_evaluated(evs, state.limits)) == _fields(
+        assert result_fields(merger.merge_evaluated(evs, state.limits)) == result_fields(
             reference.merge_evaluated(evs, state.limits)
         )

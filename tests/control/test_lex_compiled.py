@@ -17,23 +17,12 @@ from hqp_caging.control.hqp.backends import get_backend
 from hqp_caging.control.hqp.lex_fused import FusedLexMerge
 from hqp_caging.control.hqp.lexicographic import LexicographicSolver
 from hqp_caging.control.hqp.solver import LevelQP
-from hqp_caging.control.merger import MergeResult, VelocityLimits, evaluate_tasks
+from hqp_caging.control.merger import VelocityLimits, evaluate_tasks
 from hqp_caging.control.tasks.task import TaskEvaluation, TaskKind
 from hqp_caging.errors import SolverError
+from tests.control.results import result_fields, varied_limits
 
 SEQUENTIAL = ["quadprog", "daqp", "piqp", "casadi"]
-
-
-def _fields(res: MergeResult) -> tuple[object, ...]:
-    return (
-        res.v.tobytes(),
-        res.merger,
-        res.backend,
-        res.active,
-        res.saturated,
-        res.fallbacks,
-        list(res.residuals.items()),
-    )
 
 
 def _solve(solver: Any, problem: Any) -> np.ndarray | None:
@@ -104,7 +93,7 @@ def test_one_pass_merge_answers_as_the_python_path_bit_for_bit(backend: str) -> 
         evs = evaluate_tasks(state.tasks, state.p)
         res = fused.merge_evaluated(evs, state.limits)
         answered += fused._fused_result is not None
-        assert _fields(res) == _fields(python.merge_evaluated(evs, state.limits))
+        assert result_fields(res) == result_fields(python.merge_evaluated(evs, state.limits))
         if fused._fused_result is not None:
             sol = fused.last_solution
             assert sol is not None and sol.qp_calls >= 1 and sol.solver_s > 0.0
@@ -121,12 +110,8 @@ def test_one_pass_merge_follows_the_polygon_and_limits(sides: int) -> None:
         python._fused = None
         for i, state in enumerate(make_states(40, seed=sides)):
             evs = evaluate_tasks(state.tasks, state.p)
-            limits = VelocityLimits(
-                v_max=0.5 + 0.25 * (i % 4),
-                backward_axis=None if i % 3 == 0 else 0.7 * i,
-                backward_tolerance=0.01 * (i % 2),
-            )
-            assert _fields(fused.merge_evaluated(evs, limits)) == _fields(
+            limits = varied_limits(i)
+            assert result_fields(fused.merge_evaluated(evs, limits)) == result_fields(
                 python.merge_evaluated(evs, limits)
             )
 
@@ -249,7 +234,7 @@ def test_one_pass_merge_declines_and_the_merger_falls_back_as_before() -> None:
     assert fused._fused is not None
     res = fused.merge_evaluated(evs, state.limits)
     assert res.fallbacks and res.fallbacks[0].backend == "quadprog"
-    assert _fields(res) == _fields(python.merge_evaluated(evs, state.limits))
+    assert result_fields(res) == result_fields(python.merge_evaluated(evs, state.limits))
     row3: Any = (1.0, 0.0, 0.0)
     short = [TaskEvaluation("s", TaskKind.EQUALITY, (0.0,), (row3,), (1.0,), (False,))]
     kernel = HQPMerger(backend="quadprog", fallback=[])._fused
@@ -277,7 +262,7 @@ def test_workspace_grows_for_large_stacks() -> None:
         limits = VelocityLimits(backward_axis=0.4 * n_tasks, backward_tolerance=5.0)
         res = fused.merge_evaluated(evs, limits)
         assert fused._fused_result is not None
-        assert _fields(res) == _fields(python.merge_evaluated(evs, limits))
+        assert result_fields(res) == result_fields(python.merge_evaluated(evs, limits))
         prob = build_problem(evs, limits)
         assert np.max(np.abs(res.v - loop.solve(prob).v)) <= 1e-8
         assert math.isfinite(float(res.v.sum()))

@@ -33,6 +33,7 @@ from hqp_caging.control.tasks.task import Row, TaskEvaluation, TaskKind
 from hqp_caging.errors import ConfigError
 from hqp_caging.interfaces.geometry import Vec4
 from tests.control.nsb_reference import NSBMerger as GenericNSB
+from tests.control.results import result_fields
 from tests.control.strategies import bench_states
 
 UNBOUNDED = VelocityLimits(v_max=1e6)
@@ -184,19 +185,6 @@ def test_make_result_is_an_ordinary_frozen_merge_result() -> None:
         fast.backend = "zero"  # type: ignore[misc]
 
 
-def _fields(res: MergeResult) -> tuple[object, ...]:
-    return (
-        res.v.tobytes(),
-        res.v.dtype,
-        res.merger,
-        res.backend,
-        res.active,
-        res.saturated,
-        res.fallbacks,
-        list(res.residuals.items()),
-    )
-
-
 @pytest.mark.parametrize("seed", [0, 5])
 @pytest.mark.parametrize("saturate", [True, False])
 @pytest.mark.parametrize("activation", ["directional", "threshold"])
@@ -217,9 +205,9 @@ def test_compiled_merge_answers_as_the_python_path_bit_for_bit(
         v_max = state.limits.v_max if saturate else None
         direct = kernel.merge(evs, v_max, activation == "directional")
         assert direct is not None, state.category
-        expected = _fields(python.merge_evaluated(evs, state.limits))
-        assert _fields(direct) == expected
-        assert _fields(compiled.merge_evaluated(evs, state.limits)) == expected
+        expected = result_fields(python.merge_evaluated(evs, state.limits))
+        assert result_fields(direct) == expected
+        assert result_fields(compiled.merge_evaluated(evs, state.limits)) == expected
 
 
 @settings(max_examples=300)
@@ -232,7 +220,7 @@ def test_compiled_merge_matches_on_random_states(
     evs = evaluate_tasks(state.tasks, state.p)
     compiled = NSBMerger(saturate, act).merge_evaluated(evs, state.limits)
     python = NSBMerger(saturate, act, compiled=False).merge_evaluated(evs, state.limits)
-    assert _fields(compiled) == _fields(python)
+    assert result_fields(compiled) == result_fields(python)
 
 
 def _evaluation(
@@ -269,7 +257,7 @@ def test_compiled_merge_declines_what_it_does_not_repeat_exactly() -> None:
     )
     for stack in ([three], [short, bary], [bary, tiny_pair]):
         assert kernel.merge(stack, 1.5, True) is None
-        assert _fields(compiled.merge_evaluated(stack, VelocityLimits())) == _fields(
+        assert result_fields(compiled.merge_evaluated(stack, VelocityLimits())) == result_fields(
             python.merge_evaluated(stack, VelocityLimits())
         )
     # a row that is not four numbers, a target of the wrong length, an entry that is not a
@@ -305,6 +293,6 @@ def test_compiled_merge_of_many_tasks_and_of_none() -> None:
                 )
             )
         for limits in (VelocityLimits(), VelocityLimits(v_max=0.2)):
-            assert _fields(compiled.merge_evaluated(stack, limits)) == _fields(
+            assert result_fields(compiled.merge_evaluated(stack, limits)) == result_fields(
                 python.merge_evaluated(stack, limits)
             )
