@@ -18,7 +18,7 @@ line per run.
 
 Usage: ``PYTHONPATH=. python experiments/sweep_misses.py [--generator sweep]
 [--count 100] [--seeds 0,1,2] [--controller hqp]
-[--set guidance.short_leg_max_turn_rad=1e9]``
+[--set guidance.short_leg_max_turn_rad=1e9] [--only 0:26,2:89]``
 """
 
 from __future__ import annotations
@@ -53,11 +53,18 @@ def _overrides(items: list[str]) -> dict[str, Any]:
 
 
 def run_one(
-    generator: str, count: int, seed: int, controller: str, overrides: dict[str, Any]
+    generator: str,
+    count: int,
+    seed: int,
+    controller: str,
+    overrides: dict[str, Any],
+    only: set[tuple[int, int]] | None = None,
 ) -> list[dict[str, Any]]:
-    """One row per scenario of the set."""
+    """One row per scenario of the set (only the ``(seed, index)`` pairs in ``only``, if given)."""
     rows = []
     for i, scn in enumerate(generate(generator, count, seed, overrides or None)):
+        if only is not None and (seed, i) not in only:
+            continue
         s = run_mission(scn, controller=controller, progress=None, deadline_s=120.0).summary
         port = [p for p in (s.replans or []) if p.vessel == "port"]
         rows.append(
@@ -83,11 +90,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controller", default="hqp", choices=("hqp", "nsb"))
     ap.add_argument("--set", action="append", default=[], help="scenario override a.b=value")
     ap.add_argument("--jsonl", type=Path, default=None, help="write one line per run")
+    ap.add_argument(
+        "--only",
+        default=None,
+        help="run only these scenarios: SEED:INDEX pairs, comma-separated (e.g. 0:26,2:89)",
+    )
     args = ap.parse_args(argv)
     overrides = _overrides(args.set)
+    only = None
+    if args.only:
+        only = {(int(a), int(b)) for a, b in (x.split(":") for x in args.only.split(","))}
     rows: list[dict[str, Any]] = []
     for seed in (int(x) for x in args.seeds.split(",")):
-        part = run_one(args.generator, args.count, seed, args.controller, overrides)
+        if only is not None and not any(s == seed for s, _ in only):
+            continue
+        part = run_one(args.generator, args.count, seed, args.controller, overrides, only)
         rows += part
         ok = [r for r in part if r["success"]]
         first = sum(1 for r in ok if r["misses"] == 0)

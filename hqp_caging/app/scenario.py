@@ -1128,13 +1128,17 @@ def scenario_warnings(scn: Scenario) -> list[ScenarioWarning]:
 
 
 def _guidance_speeds(scn: Scenario) -> list[tuple[str, float]]:
-    """The planned guidance's speed parameters [m/s] (not the current threshold)."""
+    """The planned guidance's speed parameters [m/s] (not the current thresholds)."""
     params = scn.guidance.params
     return [
         (f.name, float(getattr(params, f.name)))
         for f in dataclasses.fields(params)
-        if f.name.endswith("_mps") and f.name != "current_threshold_mps"
+        if f.name.endswith("_mps") and f.name not in _CURRENT_THRESHOLDS
     ]
+
+
+#: Guidance fields in m/s that are current speeds, not boat speeds.
+_CURRENT_THRESHOLDS = ("current_threshold_mps", "final_leg_upstream_mps")
 
 
 def _check_guidance_speeds(scn: Scenario) -> None:

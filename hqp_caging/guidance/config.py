@@ -127,6 +127,18 @@ class GuidanceConfig:
             straight behind the barycenter instead of to one side, so that
             neither boat's rope pulls its stern sideways (off by default:
             neutral on the sweep, see CHANGELOG.md, guid7).
+        final_leg_upstream_mps: from this current speed [m/s] the final
+            leg's preferred heading is into the current (the object's free
+            drift with ``final_leg_follows_drift``) instead of with it: a
+            formation slowing on a leg down a strong current makes little
+            speed through the water, the object in the bight meets little
+            flow, the rope slackens and the wind sets the object sideways;
+            into the current the boats keep steerage and the object's drag
+            holds it behind the barycenter (None, default: always with it).
+        final_leg_upstream_drift: ``final_leg_upstream_mps`` is judged on,
+            and the leg heads into, the object's free drift (the current
+            plus the wind's push on it) when the supervisor is given it,
+            instead of the current (off by default).
         check_step_m: spacing of the clearance checks along a path [m].
         via_angles: via-poses per ring around each obstacle (planner).
         projection_window_m: how far ahead of its last position on the path
@@ -181,6 +193,8 @@ class GuidanceConfig:
     short_leg_rule_on_miss: bool = False
     final_leg_crab_max_rad: float = 0.0
     drift_aim_s: float = 0.0
+    final_leg_upstream_mps: float | None = None
+    final_leg_upstream_drift: bool = False
     check_step_m: float = 0.25
     via_angles: int = 12
     projection_window_m: float = 30.0
@@ -262,6 +276,8 @@ class GuidanceConfig:
             )
         if self.short_leg_max_turn_rad is not None:  # None: off
             require_nonnegative("guidance.short_leg_max_turn_rad", self.short_leg_max_turn_rad)
+        if self.final_leg_upstream_mps is not None:  # None: off
+            require_nonnegative("guidance.final_leg_upstream_mps", self.final_leg_upstream_mps)
         if self.final_leg_crab_max_rad >= math.pi / 2.0:
             raise ConfigError(
                 "guidance.final_leg_crab_max_rad",
@@ -273,6 +289,7 @@ class GuidanceConfig:
             "final_leg_follows_drift",
             "miss_full_leg",
             "short_leg_rule_on_miss",
+            "final_leg_upstream_drift",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"guidance.{name}", getattr(self, name), "must be true or false")

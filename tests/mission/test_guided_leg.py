@@ -15,6 +15,7 @@ from hqp_caging.mission.supervisor.guided import (
     crab_angle,
     last_turn,
     plan_transport,
+    preferred_leg_heading,
 )
 from hqp_caging.mission.supervisor.setup import GuidanceSetup
 
@@ -140,3 +141,39 @@ def test_the_final_leg_is_aimed_off_up_drift() -> None:
     expected = -(0.1 * -math.sin(h)) * 20.0  # the current's share across the leg
     assert expected > 1.0
     assert _leg_offset(current, goal) == pytest.approx(expected, abs=1e-6)
+
+
+def test_in_a_strong_current_the_final_leg_prefers_to_head_into_it() -> None:
+    """Current 0.15 m/s flowing east: with ``final_leg_upstream_mps`` = 0.1 the preferred
+    heading is west (into it); off, or in a current below the threshold, east (with it)."""
+    obj, goal = (-5.0, 0.0), (80.0, 0.0)
+    strong = (0.15, 0.0)
+    up = preferred_leg_heading(_setup(strong, final_leg_upstream_mps=0.1), obj, goal)
+    assert abs(math.remainder(up - math.pi, 2 * math.pi)) < 1e-9
+    assert preferred_leg_heading(_setup(strong), obj, goal) == pytest.approx(0.0)
+    weak = _setup((0.08, 0.0), final_leg_upstream_mps=0.1)
+    assert preferred_leg_heading(weak, obj, goal) == pytest.approx(0.0)
+    # below the (lower) threshold of following the current at all: the bearing obj -> goal
+    still = _setup((0.0, 0.02), final_leg_upstream_mps=0.0)
+    assert preferred_leg_heading(still, (0.0, 0.0), (0.0, 50.0)) == pytest.approx(NORTH)
+
+
+def test_an_upstream_goal_ahead_is_reached_on_a_leg_into_the_current() -> None:
+    """Goal 70 m west of a formation facing west, current 0.15 m/s east: with the rule the
+    leg runs straight on into the current; without it the planner turns the leg towards
+    the current's heading (east), a longer path."""
+    start, obj, goal = Pose(0.0, 0.0, math.pi), (5.0, 0.0), (-70.0, 0.0)
+    strong = (0.15, 0.0)
+    up = plan_transport(_setup(strong, final_leg_upstream_mps=0.1), start, obj, goal, 5.0)
+    off = plan_transport(_setup(strong), start, obj, goal, 5.0)
+    into = abs(math.remainder(up.approach_heading - math.pi, 2 * math.pi))
+    assert into < 1e-6
+    assert abs(math.remainder(off.approach_heading - math.pi, 2 * math.pi)) > into
+    assert up.final_leg.length == pytest.approx(GuidanceConfig().final_leg_m)
+    assert up.path.length <= off.path.length
+
+
+@pytest.mark.parametrize("value", [-0.1, math.nan])
+def test_final_leg_upstream_must_be_nonnegative(value: float) -> None:
+    with pytest.raises(ConfigError, match="final_leg_upstream_mps"):
+        GuidanceConfig(final_leg_upstream_mps=value)

@@ -108,6 +108,7 @@ __all__ = [
     "last_turn",
     "plan_approach",
     "plan_transport",
+    "preferred_leg_heading",
     "shared_point",
     "shared_pose",
     "tow_depth",
@@ -173,6 +174,29 @@ def plan_approach(
     )
 
 
+def preferred_leg_heading(
+    g: GuidanceSetup, obj: tuple[float, float], goal: tuple[float, float]
+) -> float:
+    """The final leg's preferred heading at ``goal`` [rad] for a transport from ``obj`` [m].
+
+    With the current (:func:`~hqp_caging.guidance.goal_approach_heading`), or
+    into it from ``final_leg_upstream_mps`` (a flow that slow-end towing down
+    it would leave the boats without steerage in). The planner weighs
+    deviations from it at ``goal_heading_cost_m_per_rad``.
+    """
+    c = g.config
+    flow = g.final_leg_drift
+    heading = goal_approach_heading(goal, obj, flow, c.current_threshold_mps)
+    if c.final_leg_upstream_mps is None:
+        return heading
+    if c.final_leg_upstream_drift and g.drift is not None:
+        flow = g.drift
+    if math.hypot(*flow) >= max(c.final_leg_upstream_mps, c.current_threshold_mps):
+        # into the flow: the boats keep steerage, the object's drag holds it behind
+        return math.atan2(-flow[1], -flow[0])
+    return heading
+
+
 def plan_transport(
     g: GuidanceSetup,
     start: Pose,
@@ -194,7 +218,7 @@ def plan_transport(
         GuidanceError: no clear path.
     """
     c = g.config
-    heading = goal_approach_heading(goal, obj, g.final_leg_drift, c.current_threshold_mps)
+    heading = preferred_leg_heading(g, obj, goal)
     best: tuple[float, PlannedPath] | None = None
     first: GuidanceError | None = None
     for fraction in leg_fractions:
