@@ -173,6 +173,27 @@ def test_an_upstream_goal_ahead_is_reached_on_a_leg_into_the_current() -> None:
     assert up.path.length <= off.path.length
 
 
+def test_with_final_leg_upstream_drift_the_leg_heads_into_the_objects_free_drift() -> None:
+    """A weak current east (0.05 m/s) and a wind pushing the object north (free drift
+    (0.05, 0.25) m/s): judged on the current the rule does not fire (the leg follows it,
+    east); judged on the drift the preferred heading is into the drift; a drift below the
+    threshold (wind against the current) leaves the current's heading."""
+    obj, goal = (0.0, 0.0), (60.0, 0.0)
+    current, drift = (0.05, 0.0), (0.05, 0.25)
+
+    def setup(on: bool, d: tuple[float, float]) -> GuidanceSetup:
+        config = dataclasses.replace(
+            GuidanceConfig(), final_leg_upstream_mps=0.1, final_leg_upstream_drift=on
+        )
+        return GuidanceSetup(mode="planned", config=config, current=current, drift=d)
+
+    assert preferred_leg_heading(setup(False, drift), obj, goal) == pytest.approx(0.0)
+    into = preferred_leg_heading(setup(True, drift), obj, goal)
+    assert into == pytest.approx(math.atan2(-0.25, -0.05))
+    calm = preferred_leg_heading(setup(True, (0.02, 0.01)), obj, goal)
+    assert calm == pytest.approx(0.0)
+
+
 @pytest.mark.parametrize("value", [-0.1, math.nan])
 def test_final_leg_upstream_must_be_nonnegative(value: float) -> None:
     with pytest.raises(ConfigError, match="final_leg_upstream_mps"):
