@@ -134,11 +134,16 @@ class GuidanceConfig:
             speed through the water, the object in the bight meets little
             flow, the rope slackens and the wind sets the object sideways;
             into the current the boats keep steerage and the object's drag
-            holds it behind the barycenter (None, default: always with it).
+            holds it behind the barycenter. Default 0.1 m/s, half the
+            ``arrival_speed_mps``: down a faster flow the object's flow past
+            it on the slow end is under half the formation's speed (None:
+            always with the current).
         final_leg_upstream_drift: ``final_leg_upstream_mps`` is judged on,
             and the leg heads into, the object's free drift (the current
             plus the wind's push on it) when the supervisor is given it,
-            instead of the current (off by default).
+            instead of the current (default on: the object in the bight
+            trails along its flow relative to its free drift, so the drift,
+            not the current alone, decides whether the tow is taut).
         check_step_m: spacing of the clearance checks along a path [m].
         via_angles: via-poses per ring around each obstacle (planner).
         projection_window_m: how far ahead of its last position on the path
@@ -193,8 +198,8 @@ class GuidanceConfig:
     short_leg_rule_on_miss: bool = False
     final_leg_crab_max_rad: float = 0.0
     drift_aim_s: float = 0.0
-    final_leg_upstream_mps: float | None = None
-    final_leg_upstream_drift: bool = False
+    final_leg_upstream_mps: float | None = 0.1
+    final_leg_upstream_drift: bool = True
     check_step_m: float = 0.25
     via_angles: int = 12
     projection_window_m: float = 30.0
