@@ -108,7 +108,9 @@ def test_guidance_table_sets_the_mode_and_parameters(tmp_path: Path) -> None:
             "[boundary]\nvertices = [[-20.0, -10.0], [50.0, -10.0], [50.0, 50.0], [-20.0, 50.0]]\n",
             "boundary.vertices: does not contain the goal",
         ),
-        ("[[obstacles]]\nx = 20.0\ny = 66.0\nradius_m = 1.0\n", "goal: goal unreachable"),
+        # 6 m past the goal along the default final leg (into the object's free drift,
+        # heading 167.5 degrees): the barycenter's end is blocked on every heading tried
+        ("[[obstacles]]\nx = 14.1\ny = 61.3\nradius_m = 1.0\n", "goal: goal unreachable"),
         (POCKET, "goal: goal unreachable: no passage 18.0 m wide"),
     ],
 )

@@ -44,6 +44,7 @@ POSITIVE = [
         "short_leg_max_turn_rad",
         "final_leg_crab_max_rad",
         "drift_aim_s",
+        "final_leg_upstream_mps",
         "via_angles",
         "search_budget",
     )

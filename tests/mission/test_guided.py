@@ -449,7 +449,8 @@ def test_a_formation_facing_the_goal_gets_a_straight_path_against_the_current() 
     The current flows back towards the formation; every heading on the steps from the
     current's needs an S-bend or a loop, the bearing start -> goal none.
     """
-    g = GuidanceSetup(mode="planned", current=(-0.1, -0.03))
+    downstream = dataclasses.replace(GuidanceConfig(), final_leg_upstream_mps=None)
+    g = GuidanceSetup(mode="planned", config=downstream, current=(-0.1, -0.03))
     bearing = math.atan2(45.0, 7.0)
     start = Pose(0.0, 0.0, bearing)
     pp = plan_transport(g, start, (0.0, -5.0), (7.0, 45.0), 5.0)
@@ -464,8 +465,9 @@ def test_the_final_leg_follows_the_objects_drift_when_asked() -> None:
     (the goal is north-east of a formation facing north-east: both headings are close)."""
     start = Pose(0.0, 0.0, math.pi / 4)
     cur, drift = (0.1, 0.0), (0.0, 0.25)
-    on = dataclasses.replace(GuidanceConfig(), final_leg_follows_drift=True)
-    base = GuidanceSetup(mode="planned", current=cur, drift=drift)
+    downstream = dataclasses.replace(GuidanceConfig(), final_leg_upstream_mps=None)
+    on = dataclasses.replace(downstream, final_leg_follows_drift=True)
+    base = GuidanceSetup(mode="planned", config=downstream, current=cur, drift=drift)
     assert base.final_leg_drift == cur
     follow = GuidanceSetup(mode="planned", config=on, current=cur, drift=drift)
     assert follow.final_leg_drift == drift
@@ -530,7 +532,9 @@ def test_with_a_crab_limit_the_formation_faces_into_the_drift_on_the_final_leg(
     assert probe.state.guided.planned is not None
     h = probe.state.guided.planned.approach_heading
     right = (math.sin(h), -math.cos(h))
-    cfg = dataclasses.replace(PLANNED.config, final_leg_crab_max_rad=crab)
+    cfg = dataclasses.replace(
+        PLANNED.config, final_leg_crab_max_rad=crab, final_leg_upstream_mps=None
+    )  # the leg follows the current (the upstream rule would turn it into the drift)
     g = dataclasses.replace(PLANNED, config=cfg, drift=(0.2 * right[0], 0.2 * right[1]))
     sup, t = _caged_transport(g)
     gs = sup.state.guided

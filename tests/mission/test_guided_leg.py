@@ -23,6 +23,8 @@ NORTH = math.pi / 2
 
 
 def _setup(current: tuple[float, float] = (0.0, 0.0), **changes: Any) -> GuidanceSetup:
+    # the other leg rules are tested on legs that follow the current (upstream rule off)
+    changes.setdefault("final_leg_upstream_mps", None)
     config = dataclasses.replace(GuidanceConfig(), **changes)
     return GuidanceSetup(mode="planned", config=config, current=current)
 
