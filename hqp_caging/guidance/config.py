@@ -127,9 +127,10 @@ class GuidanceConfig:
             straight behind the barycenter instead of to one side, so that
             neither boat's rope pulls its stern sideways (off by default:
             neutral on the sweep, see CHANGELOG.md, guid7).
-        final_leg_upstream_mps: from this current speed [m/s] the final
-            leg's preferred heading is into the current (the object's free
-            drift with ``final_leg_follows_drift``) instead of with it: a
+        final_leg_upstream_mps: from this flow speed [m/s] the transport's
+            final leg's preferred heading is into the flow (the current, or
+            the object's free drift with ``final_leg_upstream_drift``)
+            instead of with the current: a
             formation slowing on a leg down a strong current makes little
             speed through the water, the object in the bight meets little
             flow, the rope slackens and the wind sets the object sideways;

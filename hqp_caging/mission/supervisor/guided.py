@@ -24,7 +24,9 @@ and builds the barycenter and orientation tasks from the follower's reference.
 * **TRANSPORT** (entering it): a path from the formation's pose to the point
   the object's tow depth past the goal along the final leg, the leg's heading
   chosen over every heading at ``goal_heading_cost_m_per_rad`` per radian of
-  deviation from the current's (:func:`~hqp_caging.guidance.goal_approach_heading`),
+  deviation from the current's (:func:`~hqp_caging.guidance.goal_approach_heading`;
+  into the object's free drift from ``final_leg_upstream_mps``,
+  :func:`preferred_leg_heading`),
   slowing on it; the leg is shortened where the goal is close ahead
   (:func:`plan_transport`). On the final leg (from ``object_steering_lead_m``
   before it) the object, not the barycenter, is
@@ -179,10 +181,12 @@ def preferred_leg_heading(
 ) -> float:
     """The final leg's preferred heading at ``goal`` [rad] for a transport from ``obj`` [m].
 
-    With the current (:func:`~hqp_caging.guidance.goal_approach_heading`), or
-    into it from ``final_leg_upstream_mps`` (a flow that slow-end towing down
-    it would leave the boats without steerage in). The planner weighs
-    deviations from it at ``goal_heading_cost_m_per_rad``.
+    With the current (:func:`~hqp_caging.guidance.goal_approach_heading`);
+    or, from ``final_leg_upstream_mps`` [m/s] of flow (the object's free
+    drift with ``final_leg_upstream_drift`` and a known drift, else the
+    current), into that flow: towed slowly down it the object meets little
+    flow and hangs loose in the bight, and the boats lose steerage. The
+    planner weighs deviations from it at ``goal_heading_cost_m_per_rad``.
     """
     c = g.config
     flow = g.final_leg_drift
