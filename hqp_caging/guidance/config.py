@@ -127,6 +127,24 @@ class GuidanceConfig:
             straight behind the barycenter instead of to one side, so that
             neither boat's rope pulls its stern sideways (off by default:
             neutral on the sweep, see CHANGELOG.md, guid7).
+        final_leg_upstream_mps: from this flow speed [m/s] the transport's
+            final leg's preferred heading is into the flow (the current, or
+            the object's free drift with ``final_leg_upstream_drift``)
+            instead of with the current: a
+            formation slowing on a leg down a strong current makes little
+            speed through the water, the object in the bight meets little
+            flow, the rope slackens and the wind sets the object sideways;
+            into the current the boats keep steerage and the object's drag
+            holds it behind the barycenter. Default 0.1 m/s, half the
+            ``arrival_speed_mps``: down a faster flow the object's flow past
+            it on the slow end is under half the formation's speed (None:
+            always with the current).
+        final_leg_upstream_drift: ``final_leg_upstream_mps`` is judged on,
+            and the leg heads into, the object's free drift (the current
+            plus the wind's push on it) when the supervisor is given it,
+            instead of the current (default on: the object in the bight
+            trails along its flow relative to its free drift, so the drift,
+            not the current alone, decides whether the tow is taut).
         check_step_m: spacing of the clearance checks along a path [m].
         via_angles: via-poses per ring around each obstacle (planner).
         projection_window_m: how far ahead of its last position on the path
@@ -181,6 +199,8 @@ class GuidanceConfig:
     short_leg_rule_on_miss: bool = False
     final_leg_crab_max_rad: float = 0.0
     drift_aim_s: float = 0.0
+    final_leg_upstream_mps: float | None = 0.1
+    final_leg_upstream_drift: bool = True
     check_step_m: float = 0.25
     via_angles: int = 12
     projection_window_m: float = 30.0
@@ -262,6 +282,8 @@ class GuidanceConfig:
             )
         if self.short_leg_max_turn_rad is not None:  # None: off
             require_nonnegative("guidance.short_leg_max_turn_rad", self.short_leg_max_turn_rad)
+        if self.final_leg_upstream_mps is not None:  # None: off
+            require_nonnegative("guidance.final_leg_upstream_mps", self.final_leg_upstream_mps)
         if self.final_leg_crab_max_rad >= math.pi / 2.0:
             raise ConfigError(
                 "guidance.final_leg_crab_max_rad",
@@ -273,6 +295,7 @@ class GuidanceConfig:
             "final_leg_follows_drift",
             "miss_full_leg",
             "short_leg_rule_on_miss",
+            "final_leg_upstream_drift",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"guidance.{name}", getattr(self, name), "must be true or false")

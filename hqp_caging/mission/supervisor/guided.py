@@ -24,7 +24,9 @@ and builds the barycenter and orientation tasks from the follower's reference.
 * **TRANSPORT** (entering it): a path from the formation's pose to the point
   the object's tow depth past the goal along the final leg, the leg's heading
   chosen over every heading at ``goal_heading_cost_m_per_rad`` per radian of
-  deviation from the current's (:func:`~hqp_caging.guidance.goal_approach_heading`),
+  deviation from the current's (:func:`~hqp_caging.guidance.goal_approach_heading`;
+  into the object's free drift from ``final_leg_upstream_mps``,
+  :func:`preferred_leg_heading`),
   slowing on it; the leg is shortened where the goal is close ahead
   (:func:`plan_transport`). On the final leg (from ``object_steering_lead_m``
   before it) the object, not the barycenter, is
@@ -108,6 +110,7 @@ __all__ = [
     "last_turn",
     "plan_approach",
     "plan_transport",
+    "preferred_leg_heading",
     "shared_point",
     "shared_pose",
     "tow_depth",
@@ -173,6 +176,31 @@ def plan_approach(
     )
 
 
+def preferred_leg_heading(
+    g: GuidanceSetup, obj: tuple[float, float], goal: tuple[float, float]
+) -> float:
+    """The final leg's preferred heading at ``goal`` [rad] for a transport from ``obj`` [m].
+
+    With the current (:func:`~hqp_caging.guidance.goal_approach_heading`);
+    or, from ``final_leg_upstream_mps`` [m/s] of flow (the object's free
+    drift with ``final_leg_upstream_drift`` and a known drift, else the
+    current), into that flow: towed slowly down it the object meets little
+    flow and hangs loose in the bight, and the boats lose steerage. The
+    planner weighs deviations from it at ``goal_heading_cost_m_per_rad``.
+    """
+    c = g.config
+    flow = g.final_leg_drift
+    heading = goal_approach_heading(goal, obj, flow, c.current_threshold_mps)
+    if c.final_leg_upstream_mps is None:
+        return heading
+    if c.final_leg_upstream_drift and g.drift is not None:
+        flow = g.drift
+    if math.hypot(*flow) >= max(c.final_leg_upstream_mps, c.current_threshold_mps):
+        # into the flow: the boats keep steerage, the object's drag holds it behind
+        return math.atan2(-flow[1], -flow[0])
+    return heading
+
+
 def plan_transport(
     g: GuidanceSetup,
     start: Pose,
@@ -194,7 +222,7 @@ def plan_transport(
         GuidanceError: no clear path.
     """
     c = g.config
-    heading = goal_approach_heading(goal, obj, g.final_leg_drift, c.current_threshold_mps)
+    heading = preferred_leg_heading(g, obj, goal)
     best: tuple[float, PlannedPath] | None = None
     first: GuidanceError | None = None
     for fraction in leg_fractions:
