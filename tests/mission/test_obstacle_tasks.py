@@ -88,3 +88,19 @@ def test_leaving_far_obstacles_out_changes_no_merge(merger: NSBMerger | HQPMerge
         assert np.allclose(full.v, some.v, atol=1e-9), (p, full.v, some.v)
         merged += 1
     assert merged == 60
+
+
+def test_the_boundary_task_joins_near_the_shore_only() -> None:
+    """A scenario boundary gives the stack its task when a vessel is within reach of it."""
+    data = tomllib.loads(scenario_toml())
+    data["boundary"] = {"vertices": [[-45.0, -20.0], [95.0, -20.0], [95.0, 125.0], [-45.0, 125.0]]}
+    data["guidance"] = {"mode": "point"}
+    s = build_supervisor(parse_scenario(data), "port").setup
+    task = s.guidance.boundary_task
+    assert task is not None and task is s.guidance.boundary_task  # built once
+    margin = s.guidance.config.clearance_margin_m
+    reach = 2.0 * s.v_max / ObstacleTask.DEFAULT_GAIN + OBSTACLE_TASK_REACH_M
+    for x in (0.0, 95.0 - margin - reach - 5.0, 95.0 - margin - reach + 0.5, 90.0, 97.0):
+        p = np.array([x - 10.0, 50.0, x, 50.0])
+        names = [t.name for t in obstacle_tasks(s, SimpleNamespace(p=p))]  # type: ignore[arg-type]
+        assert ("boundary" in names) == (95.0 - x - margin <= reach), x

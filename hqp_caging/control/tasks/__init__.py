@@ -1,6 +1,7 @@
 """Task functions of the caging mission, one per module (paper section IV)."""
 
 from hqp_caging.control.tasks.barycenter import BarycenterTask
+from hqp_caging.control.tasks.boundary import BoundaryTask
 from hqp_caging.control.tasks.collision import CollisionTask
 from hqp_caging.control.tasks.cross import CrossTask
 from hqp_caging.control.tasks.distance import DistanceTask
@@ -10,6 +11,7 @@ from hqp_caging.control.tasks.task import EqualityTask, SetTask, Task, TaskEvalu
 
 __all__ = [
     "BarycenterTask",
+    "BoundaryTask",
     "CollisionTask",
     "CrossTask",
     "DistanceTask",

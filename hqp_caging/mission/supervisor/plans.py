@@ -86,7 +86,11 @@ OBSTACLE_TASK_REACH_M = 10.0
 
 
 def obstacle_tasks(s: SupervisorSetup, k: Tick) -> list[Task]:
-    """An obstacle task (radius plus ``clearance_margin_m``, named by index) per nearby obstacle.
+    """The boundary's task when a vessel is near it, and an obstacle task per nearby obstacle.
+
+    Obstacle tasks keep radius plus ``clearance_margin_m`` and are named by
+    index; the boundary task (:class:`BoundaryTask`, ``"boundary"``) keeps
+    ``clearance_margin_m`` inside the boundary, and goes first.
 
     The merger's safety net below the safety tasks, in point and planned
     guidance alike; empty without obstacles. Only obstacles whose bound is
@@ -97,12 +101,15 @@ def obstacle_tasks(s: SupervisorSetup, k: Tick) -> list[Task]:
     leaving it out changes no merge and bounds the stack's size whatever the
     number of obstacles.
     """
-    if not s.guidance.obstacles:
+    boundary = s.guidance.boundary_task
+    if not s.guidance.obstacles and boundary is None:
         return []
     margin = s.guidance.config.clearance_margin_m
     reach = 2.0 * s.v_max / ObstacleTask.DEFAULT_GAIN + OBSTACLE_TASK_REACH_M
     px, py, sx, sy = (float(v) for v in k.p)
     tasks: list[Task] = []
+    if boundary is not None and min(boundary.value((px, py, sx, sy))) - margin <= reach:
+        tasks.append(boundary)
     for i, o in enumerate(s.guidance.obstacles):
         near = min(math.hypot(px - o.x, py - o.y), math.hypot(sx - o.x, sy - o.y))
         if near - o.radius - margin <= reach:

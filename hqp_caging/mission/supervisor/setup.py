@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal
 
 from hqp_caging.control.merger import Role, VelocityLimits
+from hqp_caging.control.tasks import BoundaryTask
 from hqp_caging.errors import ConfigError, require_finite, require_positive
 from hqp_caging.guidance import Boundary, Circle, GuidanceConfig
 from hqp_caging.interfaces.hull import STERN_ATTACHMENT
@@ -60,6 +62,16 @@ class GuidanceSetup:
     def planned(self) -> bool:
         """Whether the moving phases follow planned paths."""
         return self.mode == "planned"
+
+    @cached_property
+    def boundary_task(self) -> BoundaryTask | None:
+        """The merger's boundary task (``clearance_margin_m`` inside), or None without one.
+
+        Built once: its evaluation at the latest positions is kept for the merger.
+        """
+        if self.boundary is None:
+            return None
+        return BoundaryTask(self.boundary.vertices, margin=self.config.clearance_margin_m)
 
     @property
     def final_leg_drift(self) -> tuple[float, float]:
