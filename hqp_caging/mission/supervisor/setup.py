@@ -71,7 +71,7 @@ class GuidanceSetup:
         """
         if self.boundary is None:
             return None
-        return BoundaryTask(self.boundary.vertices, margin=self.config.clearance_margin_m)
+        return BoundaryTask(self.boundary.vertices, margin=0.5 * self.config.clearance_margin_m)
 
     @property
     def final_leg_drift(self) -> tuple[float, float]:
