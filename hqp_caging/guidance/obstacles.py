@@ -180,6 +180,48 @@ class Boundary:
         dist = self.edge_distance(points)
         return np.where(self.contains(points), dist, -dist)
 
+    def pulled_inside(
+        self, point: tuple[float, float], clearance: float, rounds: int = 8
+    ) -> tuple[float, float]:
+        """``point`` [m] if it is ``clearance`` [m] inside, else a point moved in to that depth.
+
+        Each round moves the point along the inward direction from its nearest
+        boundary point (the nearest edge's inward normal on the edge itself) by
+        what it lacks, and takes half that step where the full one gets no
+        deeper (the far shore of a narrow passage); in a concave corner a few
+        rounds settle it. Where no point of that depth is found within
+        ``rounds`` (a passage narrower than twice ``clearance``) the deepest
+        point seen is returned.
+        """
+        a, b = self._edges()
+        d = b - a
+        len2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
+        side = 1.0 if self.signed_area > 0.0 else -1.0
+        p = np.array([float(point[0]), float(point[1])])
+        depth = float(self.gap(p[None, :])[0])
+        best, deepest = p, depth
+        for _ in range(rounds):
+            if depth >= clearance:
+                break
+            t = np.clip(np.sum((p - a) * d, axis=1) / len2, 0.0, 1.0)
+            closest = a + t[:, None] * d
+            k = int(np.argmin(np.hypot(*(p - closest).T)))
+            away = p - closest[k]
+            dist = math.hypot(away[0], away[1])
+            if dist > 1e-9:
+                inward = away / dist if depth > 0.0 else -away / dist
+            else:  # on the edge: its inward normal
+                inward = side * np.array([-d[k, 1], d[k, 0]]) / math.sqrt(len2[k])
+            step = p + (clearance - depth) * inward
+            step_depth = float(self.gap(step[None, :])[0])
+            if step_depth <= depth:
+                step = 0.5 * (p + step)
+                step_depth = float(self.gap(step[None, :])[0])
+            p, depth = step, step_depth
+            if depth > deepest:
+                best, deepest = p, depth
+        return (float(best[0]), float(best[1]))
+
 
 def circle_gaps(points: FloatArray, circles: FloatArray) -> FloatArray:
     """Distances (n, m) [m] from points (n, 2) to the rims of circles (m, 3) = (x, y, radius)."""

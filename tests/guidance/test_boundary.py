@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -74,3 +75,31 @@ def test_no_area_message_is_brief_for_a_long_polygon() -> None:
     with pytest.raises(ConfigError, match="no area") as info:
         Boundary(flat)
     assert "50 vertices" in str(info.value)
+
+
+SQUARE = ((0.0, 0.0), (40.0, 0.0), (40.0, 40.0), (0.0, 40.0))
+#: An L-shaped shore: the square without its north-east quarter (a concave corner at (20, 20)).
+ELL = ((0.0, 0.0), (40.0, 0.0), (40.0, 20.0), (20.0, 20.0), (20.0, 40.0), (0.0, 40.0))
+
+
+def _depth(b: Boundary, p: tuple[float, float]) -> float:
+    return float(b.gap(np.array([p]))[0])
+
+
+@pytest.mark.parametrize("verts", [SQUARE, SQUARE[::-1], ELL, ELL[::-1]])
+def test_pulled_inside_keeps_deep_points_and_moves_the_others_to_the_depth(
+    verts: tuple[tuple[float, float], ...],
+) -> None:
+    b = Boundary(verts)
+    assert b.pulled_inside((9.0, 10.0), 8.0) == (9.0, 10.0)  # deep enough: unchanged
+    for p in [(39.0, 10.0), (45.0, 10.0), (10.0, -30.0), (40.0, 0.0), (30.0, 30.0), (23.0, 23.0)]:
+        q = b.pulled_inside(p, 8.0)
+        assert _depth(b, q) >= 8.0 - 1e-9, (p, q)
+        # and no farther from where it was than the depth it lacked, plus the corner's detour
+        assert math.dist(p, q) <= max(0.0, 8.0 - _depth(b, p)) * math.sqrt(2.0) + 1e-9, (p, q)
+
+
+def test_a_passage_narrower_than_the_depth_gives_its_deepest_point_seen() -> None:
+    b = Boundary(((0.0, 0.0), (100.0, 0.0), (100.0, 10.0), (0.0, 10.0)))  # 10 m wide
+    q = b.pulled_inside((50.0, 12.0), 8.0)
+    assert _depth(b, q) == pytest.approx(5.0)  # the centre line, 5 m from both shores

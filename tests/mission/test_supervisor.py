@@ -261,3 +261,24 @@ def test_the_turn_first_wheel_turns_faster_than_the_formation_otherwise() -> Non
 
     assert rate((-30.0, -30.0)) == pytest.approx(cfg.turn_first_rate_rad_s)
     assert rate((10.0, 40.0)) == pytest.approx(cfg.orientation_rate_rad_s)
+
+
+def test_point_guidance_aims_the_barycenter_the_clearance_inside_the_shore() -> None:
+    """An object 8 m off the east shore: the barycenter's point stays ``clearance_m`` inside."""
+    from hqp_caging.guidance import Boundary
+    from hqp_caging.mission.supervisor.setup import GuidanceSetup
+
+    shore = Boundary(((-60.0, -20.0), (8.0, -20.0), (8.0, 120.0), (-60.0, 120.0)))
+    guidance = GuidanceSetup(mode="point", boundary=shore)
+    sup = Supervisor(role="port", goal=GOAL, guidance=guidance)
+    sup.step(belief(0.0))
+    plan = sup.step(belief(1.0))
+    bary = next(t for t in plan.tasks if isinstance(t, BarycenterTask))
+    assert guidance.config.clearance_m > 8.0  # the object is inside the clearance
+    assert bary.desired[0] == pytest.approx(8.0 - guidance.config.clearance_m)
+    assert bary.desired[1] == pytest.approx(TARGET[1], abs=1.0)
+    free = Supervisor(role="port", goal=GOAL)  # without the shore: the object itself
+    free.step(belief(0.0))
+    plan = free.step(belief(1.0))
+    bary = next(t for t in plan.tasks if isinstance(t, BarycenterTask))
+    assert bary.desired[0] == pytest.approx(TARGET[0], abs=1.0)

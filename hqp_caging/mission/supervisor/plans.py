@@ -195,10 +195,18 @@ def formation_plan(
     wheel_ok: bool,
     reason: str,
 ) -> Plan:
-    """The moving phases' plan: safety tasks, orientation, barycenter to ``goal`` [m]."""
+    """The moving phases' plan: safety tasks, orientation, barycenter to ``goal`` [m].
+
+    With a boundary, the barycenter's desired point is kept the planner's
+    clearance (``clearance_m``) inside it (:meth:`Boundary.pulled_inside`): an
+    object near the shore is waited for there, not chased onto the shore.
+    """
     sg = steer(s, st, k, goal, aim, wheel_ok)
     orientation = OrientationTask(desired=sg.angle, gain=s.gains.orientation, desired_rate=sg.rate)
-    barycenter = BarycenterTask(desired=sg.barycenter, gain=s.gains.barycenter)
+    point = sg.barycenter
+    if s.guidance.boundary is not None:  # never aim the formation at the shore
+        point = s.guidance.boundary.pulled_inside(point, s.guidance.config.clearance_m)
+    barycenter = BarycenterTask(desired=point, gain=s.gains.barycenter)
     return Plan(
         phase,
         (*safety_tasks(s, k, sg.angle), *obstacle_tasks(s, k), orientation, barycenter),
