@@ -1110,8 +1110,9 @@ def scenario_warnings(scn: Scenario) -> list[ScenarioWarning]:
         out.append(
             ScenarioWarning(
                 "guidance.mode",
-                "point guidance does not plan around obstacles or keep to the boundary (only "
-                'the merger\'s obstacle tasks act, close to each buoy): use mode = "planned"',
+                "point guidance does not plan around obstacles or the boundary (only the "
+                "merger's obstacle and boundary tasks act, close to each buoy and the shore, "
+                'and the aim point is kept inside the shore): use mode = "planned"',
             )
         )
     if scn.guidance.mode == "planned":
