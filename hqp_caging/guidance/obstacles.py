@@ -27,6 +27,13 @@ import numpy.typing as npt
 from hqp_caging._types import FloatArray
 from hqp_caging.errors import ConfigError, require_finite, require_positive
 from hqp_caging.guidance.path import Path
+from hqp_caging.interfaces.polygon import (
+    depth_and_inward,
+    edges_of,
+    inside,
+    inward_normals,
+    nearest_on_edges,
+)
 
 __all__ = [
     "Boundary",
@@ -146,34 +153,15 @@ class Boundary:
         )
 
     def _edges(self) -> tuple[FloatArray, FloatArray]:
-        a = np.asarray(self.vertices, dtype=np.float64)
-        return a, np.roll(a, -1, axis=0)
+        return edges_of(self.vertices)
 
     def contains(self, points: FloatArray) -> FloatArray:
         """Boolean mask (n,): the points (n, 2) [m] strictly inside (even-odd rule)."""
-        a, b = self._edges()
-        x = points[:, 0][:, None]
-        y = points[:, 1][:, None]
-        ay, by = a[:, 1][None, :], b[:, 1][None, :]
-        ax, bx = a[:, 0][None, :], b[:, 0][None, :]
-        straddle = (ay > y) != (by > y)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xcross = ax + (y - ay) * (bx - ax) / (by - ay)
-        hits = straddle & (x < xcross)
-        return np.asarray(np.count_nonzero(hits, axis=1) % 2 == 1)
+        return inside(*self._edges(), points)
 
     def edge_distance(self, points: FloatArray) -> FloatArray:
         """Distance from each point (n, 2) [m] to the nearest edge [m]."""
-        a, b = self._edges()
-        d = b - a
-        len2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
-        rel = points[:, None, :] - a[None, :, :]
-        t = np.clip(np.sum(rel * d[None, :, :], axis=2) / len2[None, :], 0.0, 1.0)
-        closest = a[None, :, :] + t[:, :, None] * d[None, :, :]
-        dist = np.hypot(
-            points[:, None, 0] - closest[:, :, 0], points[:, None, 1] - closest[:, :, 1]
-        )
-        return np.asarray(np.min(dist, axis=1))
+        return np.asarray(np.min(nearest_on_edges(*self._edges(), points)[1], axis=1))
 
     def gap(self, points: FloatArray) -> FloatArray:
         """Signed distance to the boundary [m]: positive inside, negative outside."""
@@ -186,38 +174,32 @@ class Boundary:
         """``point`` [m] if it is ``clearance`` [m] inside, else a point moved in to that depth.
 
         Each round moves the point along the inward direction from its nearest
-        boundary point (the nearest edge's inward normal on the edge itself) by
-        what it lacks, and takes half that step where the full one gets no
-        deeper (the far shore of a narrow passage); in a concave corner a few
-        rounds settle it. Where no point of that depth is found within
-        ``rounds`` (a passage narrower than twice ``clearance``) the deepest
-        point seen is returned.
+        boundary point (the nearest edge's inward normal on the edge itself,
+        :func:`~hqp_caging.interfaces.polygon.depth_and_inward`) by what it
+        lacks, and takes half that step where the full one gets no deeper (the
+        far shore of a narrow passage); in a concave corner a few rounds settle
+        it. Where no point of that depth is found within ``rounds`` (a passage
+        narrower than twice ``clearance``) the deepest point seen is returned.
         """
         a, b = self._edges()
-        d = b - a
-        len2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
-        side = 1.0 if self.signed_area > 0.0 else -1.0
+        normals = inward_normals(a, b)
+
+        def probe(p: FloatArray) -> tuple[float, FloatArray]:
+            depth, inward = depth_and_inward(a, b, normals, p[None, :])
+            return float(depth[0]), inward[0]
+
         p = np.array([float(point[0]), float(point[1])])
-        depth = float(self.gap(p[None, :])[0])
+        depth, inward = probe(p)
         best, deepest = p, depth
         for _ in range(rounds):
             if depth >= clearance:
                 break
-            t = np.clip(np.sum((p - a) * d, axis=1) / len2, 0.0, 1.0)
-            closest = a + t[:, None] * d
-            k = int(np.argmin(np.hypot(*(p - closest).T)))
-            away = p - closest[k]
-            dist = math.hypot(away[0], away[1])
-            if dist > 1e-9:
-                inward = away / dist if depth > 0.0 else -away / dist
-            else:  # on the edge: its inward normal
-                inward = side * np.array([-d[k, 1], d[k, 0]]) / math.sqrt(len2[k])
             step = p + (clearance - depth) * inward
-            step_depth = float(self.gap(step[None, :])[0])
+            step_depth, step_inward = probe(step)
             if step_depth <= depth:
                 step = 0.5 * (p + step)
-                step_depth = float(self.gap(step[None, :])[0])
-            p, depth = step, step_depth
+                step_depth, step_inward = probe(step)
+            p, depth, inward = step, step_depth, step_inward
             if depth > deepest:
                 best, deepest = p, depth
         return (float(best[0]), float(best[1]))

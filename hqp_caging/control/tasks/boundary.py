@@ -14,7 +14,8 @@ import numpy as np
 
 from hqp_caging.control.tasks.task import Row, SetTask, TaskKind
 from hqp_caging.errors import ConfigError
-from hqp_caging.interfaces.geometry import SEPARATION_EPS, Vec4
+from hqp_caging.interfaces.geometry import Vec4
+from hqp_caging.interfaces.polygon import depth_and_inward, edges_of, inward_normals
 
 __all__ = ["BoundaryTask"]
 
@@ -55,14 +56,13 @@ class BoundaryTask(SetTask):
         name: str = "boundary",
     ) -> None:
         try:
-            a = np.array(vertices, dtype=np.float64)
+            a, b = edges_of(np.array(vertices, dtype=np.float64))
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"{name}.vertices", vertices, "must be pairs of numbers [m]") from exc
         if a.ndim != 2 or a.shape[1] != 2 or a.shape[0] < 3:
             raise ConfigError(f"{name}.vertices", vertices, "needs at least 3 (x, y) vertices")
         if not np.isfinite(a).all():
             raise ConfigError(f"{name}.vertices", vertices, "must be finite")
-        b = np.roll(a, -1, axis=0)
         area = 0.5 * float(np.sum(a[:, 0] * b[:, 1] - b[:, 0] * a[:, 1]))
         if abs(area) < 1e-9:
             raise ConfigError(f"{name}.vertices", vertices, "polygon has no area")
@@ -70,21 +70,16 @@ class BoundaryTask(SetTask):
             raise ConfigError(f"{name}.margin", margin, "must be a finite number >= 0 [m]")
         super().__init__(name, 2, TaskKind.LOWER, float(margin), gain)
         self.margin = float(margin)
-        self._a = a
-        self._edge = b - a
-        self._len2 = np.einsum("ij,ij->i", self._edge, self._edge)
-        if not (self._len2 > 0.0).all():
+        self._edges = (a, b)
+        if not (np.hypot(*(b - a).T) > 0.0).all():
             raise ConfigError(f"{name}.vertices", vertices, "repeats a vertex")
-        # inward normal of each edge: left of it for a counter-clockwise polygon
-        side = 1.0 if area > 0.0 else -1.0
-        self._normal = side * np.stack([-self._edge[:, 1], self._edge[:, 0]], axis=1)
-        self._normal /= np.sqrt(self._len2)[:, None]
+        self._normals = inward_normals(a, b)
         self._last: tuple[Vec4, tuple[float, float], tuple[Row, Row]] | None = None
 
     @property
     def vertices(self) -> tuple[tuple[float, float], ...]:
         """The polygon's corners (x, y) [m]."""
-        return tuple((float(x), float(y)) for x, y in self._a)
+        return tuple((float(x), float(y)) for x, y in self._edges[0])
 
     def _evaluate(self, q: Vec4) -> tuple[tuple[float, float], tuple[Row, Row]]:
         """(signed distances, gradient rows) at ``q``, from the last call when ``q`` repeats."""
@@ -92,35 +87,12 @@ class BoundaryTask(SetTask):
         if last is not None and last[0] == q:
             return last[1], last[2]
         pts = np.array(((q[0], q[1]), (q[2], q[3])), dtype=np.float64)
-        a, e = self._a, self._edge
-        rel = pts[:, None, :] - a[None, :, :]  # (2, n, 2)
-        t = np.clip(np.einsum("knj,nj->kn", rel, e) / self._len2, 0.0, 1.0)
-        near = a[None, :, :] + t[:, :, None] * e[None, :, :]
-        gap = pts[:, None, :] - near
-        d2 = np.einsum("knj,knj->kn", gap, gap)
-        k = np.argmin(d2, axis=1)
-        # inside: an odd number of edges crossed by a ray towards +x
-        ay, by = a[:, 1], a[:, 1] + e[:, 1]
-        values: list[float] = []
-        grads: list[tuple[float, float]] = []
-        for i in range(2):
-            x, y = pts[i]
-            spans = (ay > y) != (by > y)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                cross_x = a[:, 0] + (y - ay) * e[:, 0] / e[:, 1]
-            inside = bool(np.count_nonzero(spans & (x < cross_x)) % 2)
-            j = int(k[i])
-            d = math.sqrt(float(d2[i, j]))
-            if d > SEPARATION_EPS:
-                gx, gy = (float(v) / d for v in gap[i, j])
-                grads.append((gx, gy) if inside else (-gx, -gy))
-            else:  # on the edge: its inward normal
-                grads.append((float(self._normal[j, 0]), float(self._normal[j, 1])))
-            values.append(d if inside else -d)
-        (ux, uy), (wx, wy) = grads
-        out = ((values[0], values[1]), ((ux, uy, 0.0, 0.0), (0.0, 0.0, wx, wy)))
-        self._last = (q, out[0], out[1])
-        return out
+        depth, inward = depth_and_inward(*self._edges, self._normals, pts)
+        (ux, uy), (wx, wy) = inward.tolist()
+        values = (float(depth[0]), float(depth[1]))
+        rows: tuple[Row, Row] = ((ux, uy, 0.0, 0.0), (0.0, 0.0, wx, wy))
+        self._last = (q, values, rows)
+        return values, rows
 
     def value(self, q: Vec4) -> tuple[float, float]:
         """Signed distances of port and starboard from the boundary [m], positive inside."""
