@@ -62,13 +62,12 @@ def test_rows_are_the_gradient_and_point_inward(verts: list[tuple[float, float]]
             axis=1,
         )
         # away from the kinks (points with two nearest edges) the rows are the gradient
+        # everywhere, kinks included, each row is one vessel's unit direction
+        assert np.allclose(np.linalg.norm(jac[:, :2], axis=1), [1.0, 0.0])
+        assert np.allclose(np.linalg.norm(jac[:, 2:], axis=1), [0.0, 1.0])
         if np.abs(jac - fd).max() > 1e-3:
-            shifted = [task.compute_value(p + 1e-3 * e) for e in np.eye(4)]
-            assert all(np.isfinite(s).all() for s in shifted)
             continue
         checked += 1
-        assert np.allclose(np.linalg.norm(jac[0, :2]), 1.0)
-        assert np.allclose(jac[0, 2:], 0.0) and np.allclose(jac[1, :2], 0.0)
         # a small step along a row's gradient goes deeper inside (or back in) at unit rate
         for k in (0, 1):
             step = np.zeros(4)

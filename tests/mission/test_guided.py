@@ -378,15 +378,7 @@ def test_object_steering_starts_object_steering_lead_m_before_the_leg(
         mode="planned",
         config=dataclasses.replace(PLANNED.config, object_steering_lead_m=lead_m),
     )
-    sup = Supervisor(role="port", goal=GOAL, guidance=g, caging=True)
-    north = math.pi / 2
-    sup.step(belief(0.0, (0.0, 0.0), north))
-    sup.step(belief(1.0, (0.0, 38.0), north))
-    t = 2.0
-    while phase(sup) is not Phase.TRANSPORT and t < 10.0:
-        sup.step(belief(t, (0.0, 45.5), north, target=(0.0, 40.0)))
-        t += 1.0
-    assert phase(sup) is Phase.TRANSPORT
+    sup, t = _caged_transport(g)
     gs = sup.state.guided
     assert gs.planned is not None
     path: Path = gs.planned.path
