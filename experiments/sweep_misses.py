@@ -13,7 +13,8 @@ wall time per run) and prints per seed:
   goal / for leaving the path, summed over the runs;
 
 then the failures (seed, index, stop reason, miss and off-path re-plans) and
-the median time to deliver over the successes. ``--jsonl FILE`` writes one
+the medians over the successes of the time to deliver and of the speeds made
+good on the approach and on the transport. ``--jsonl FILE`` writes one
 line per run.
 
 Usage: ``PYTHONPATH=. python experiments/sweep_misses.py [--generator sweep]
@@ -75,6 +76,8 @@ def run_one(
                 "crossed": s.crossed,
                 "stop": s.stop_reason,
                 "deliver_s": s.time_to_deliver_s,
+                "approach_mg": s.approach_made_good_mps,
+                "transport_mg": s.transport_made_good_mps,
                 "misses": sum(1 for p in port if p.reason.startswith(MISS_REASON)),
                 "off_path": sum(1 for p in port if p.reason.startswith("off the path")),
             }
@@ -120,7 +123,11 @@ def main(argv: list[str] | None = None) -> int:
     ok = [r for r in rows if r["success"]]
     print(f"total {len(ok)}/{len(rows)}", end="")
     if ok:
-        print(f", median time to deliver {statistics.median(r['deliver_s'] for r in ok):.0f} s")
+        print(
+            f", median time to deliver {statistics.median(r['deliver_s'] for r in ok):.0f} s, "
+            f"made good approach {statistics.median(r['approach_mg'] for r in ok):.2f} m/s, "
+            f"transport {statistics.median(r['transport_mg'] for r in ok):.2f} m/s"
+        )
     else:
         print()
     for r in rows:

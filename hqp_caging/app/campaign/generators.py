@@ -235,6 +235,30 @@ def _sweep(count: int, rng: np.random.Generator) -> list[ScenarioParams]:
     return out
 
 
+def _field(count: int, rng: np.random.Generator) -> list[ScenarioParams]:
+    """Field-trial envelope: longer hauls, milder weather than the sweep."""
+    out = []
+    for _ in range(count):
+        u = rng.random(12)
+        out.append(
+            ScenarioParams(
+                bearing_deg=360.0 * u[0],
+                target_distance_m=25.0 + 35.0 * u[1],
+                start_distance_m=9.0 + 6.0 * u[2],
+                goal_distance_m=35.0 + 145.0 * u[3],
+                goal_turn_deg=-180.0 + 360.0 * u[4],
+                current_mps=0.15 * u[5],
+                current_dir_deg=360.0 * u[6],
+                wind_mps=3.0 * u[7],
+                wind_dir_deg=360.0 * u[8],
+                gps_noise_m=0.1 + 0.9 * u[9],
+                link_loss=0.3 * u[10],
+                link_latency_s=0.05 + 0.45 * u[11],
+            )
+        )
+    return out
+
+
 def _robustness(count: int, rng: np.random.Generator) -> list[ScenarioParams]:
     out = []
     for i in range(count):
@@ -300,6 +324,12 @@ GENERATORS: dict[str, GeneratorSpec] = {
     for g in (
         GeneratorSpec("paper", "the paper's Echo Park Lake scenario", _paper, fixed_count=1),
         GeneratorSpec("sweep", "bearing, distances, current, wind, GPS, link at random", _sweep),
+        GeneratorSpec(
+            "field",
+            "object 25-60 m at any bearing, goal 35-180 m beyond it in any direction,"
+            " current <= 0.15 m/s, wind <= 3 m/s",
+            _field,
+        ),
         GeneratorSpec("bearing", "target bearing evenly all around", _bearing),
         GeneratorSpec(
             "start-distance",
@@ -364,7 +394,7 @@ def generate(
         return [with_overrides(scn, overrides) if overrides else scn]
     rng = np.random.default_rng([seed, 6])
     params = spec.sample(n, rng)
-    tag = f"{name}-s{seed}" if spec.sample is _sweep or spec.sample is _robustness else name
+    tag = f"{name}-s{seed}" if spec.sample in (_sweep, _field, _robustness) else name
     return [make_scenario(p, f"{tag}-{i:04d}", overrides) for i, p in enumerate(params)]
 
 

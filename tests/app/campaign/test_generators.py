@@ -27,7 +27,7 @@ def test_every_generator_is_reproducible_and_validated(name: str) -> None:
     assert len({scenario_hash(s) for s in a}) == count  # no duplicate scenarios
 
 
-@pytest.mark.parametrize("name", ["sweep", "robustness"])
+@pytest.mark.parametrize("name", ["sweep", "field", "robustness"])
 def test_random_generators_depend_on_their_seed(name: str) -> None:
     """A different seed gives a different set (the random generators do use it)."""
     a = {scenario_hash(s) for s in generate(name, 5, seed=0)}
@@ -64,6 +64,18 @@ def test_sweep_covers_its_ranges() -> None:
     assert all(p["wind_mps"] <= 5.0 + 1e-12 for p in params)
     assert all(0.0 <= p["link_loss"] <= 0.3 for p in params)
     assert all(0.05 <= p["link_latency_s"] <= 0.5 for p in params)
+
+
+def test_field_set_covers_its_envelope() -> None:
+    """Objects 25-60 m at any bearing, goals 35-180 m beyond, current <= 0.15, wind <= 3 m/s."""
+    params = [describe(s) for s in generate("field", 80, seed=0)]
+    assert any(135.0 <= p["target_bearing_deg"] <= 225.0 for p in params)  # behind
+    assert all(25.0 <= p["target_distance_m"] <= 60.0 for p in params)
+    assert all(35.0 <= p["goal_distance_m"] <= 180.0 for p in params)
+    assert max(p["goal_distance_m"] for p in params) > 150.0  # long hauls drawn
+    assert all(9.0 <= p["start_distance_m"] <= 15.0 for p in params)
+    assert all(p["current_mps"] <= 0.15 + 1e-12 for p in params)
+    assert all(p["wind_mps"] <= 3.0 + 1e-12 for p in params)
 
 
 def test_describe_measures_what_make_scenario_placed() -> None:
