@@ -316,14 +316,15 @@ class RopeSection(_Model):
 class MissionConfig(_Model):
     """Run length [s], integrator step [s], layer rates [Hz].
 
-    ``dt`` is a whole number of microseconds (the simulator's clock) that
-    divides the period of every layer that acts on the boats (merger, control,
-    link, the 10 Hz receive layers), so at most 0.1 s; ``duration_s / dt`` is
-    at most :data:`MAX_STEPS`.
+    ``dt`` is a whole number of microseconds (the simulator's clock), so at
+    least 1 us, that divides the period of every layer that acts on the boats
+    (merger, control, link, the 10 Hz receive layers), so at most 0.1 s;
+    ``duration_s / dt`` is at most :data:`MAX_STEPS`, and no layer's period
+    is longer than that.
     """
 
     duration_s: Real = Field(default=600.0, gt=0.0)
-    dt: Real = Field(default=0.1, gt=0.0, le=1.0 / RECEIVE_RATE_HZ)
+    dt: Real = Field(default=0.1, ge=1.0 / TICKS_PER_SECOND, le=1.0 / RECEIVE_RATE_HZ)
     merger_rate_hz: Real = Field(default=1.0, gt=0.0)
     control_rate_hz: Real = Field(default=10.0, gt=0.0)
     stop_speed_mps: Real = Field(default=0.15, ge=0.0)
@@ -723,6 +724,16 @@ def _check_clock(scn: Scenario) -> None:
             f"must divide the {1.0 / RECEIVE_RATE_HZ:g} s period of the {RECEIVE_RATE_HZ:g} Hz "
             "link and target receive layers",
         )
+    # a rate so low that its period outlasts the longest mission (or overflows
+    # the clock: 1 / 5e-324 is inf) is refused before it is rounded to ticks
+    for field, rate in (*layers, ("target.report_rate_hz", scn.target.report_rate_hz)):
+        if not TICKS_PER_SECOND / rate <= MAX_STEPS * dt_ticks:
+            raise ConfigError(
+                field,
+                rate,
+                f"its period is longer than the longest mission ({MAX_STEPS:.0e} dynamics steps "
+                f"of mission.dt = {mc.dt} s)",
+            )
     for field, rate in layers:
         period = _period_ticks(rate)
         if period < dt_ticks or period % dt_ticks:
@@ -988,12 +999,36 @@ def _check_guidance(scn: Scenario) -> None:
     )
 
 
+def _check_lengths(scn: Scenario) -> None:
+    """Every length of ``[supervisor]`` and ``[guidance]`` fits in the local frame.
+
+    A field in metres (its name ends in ``_m``) longer than
+    :data:`LOCAL_RANGE_M` reaches past the frame every position must fit in
+    (a 1e300 m overtake leg puts the formation's aim point off any map, and
+    the planner's arithmetic overflows there).
+
+    Raises:
+        ConfigError: naming the first such ``supervisor.<length>`` or
+            ``guidance.<length>`` field.
+    """
+    for table, values in (("supervisor", scn.supervisor), ("guidance", scn.guidance.params)):
+        for f in dataclasses.fields(values):
+            value = getattr(values, f.name)
+            if f.name.endswith("_m") and value is not None and not value <= LOCAL_RANGE_M:
+                raise ConfigError(
+                    f"{table}.{f.name}",
+                    value,
+                    f"must be <= {LOCAL_RANGE_M:.0f} m, the range of the local frame",
+                )
+
+
 def check_scenario(scn: Scenario) -> Scenario:
     """The whole-mission checks of a scenario whose fields are valid.
 
     Bounds and their origins (``docs/scenario.md`` lists them all):
 
-    * positions within :data:`LOCAL_RANGE_M` of the origin; hull centres at
+    * positions, and the supervisor's and guidance's lengths, within
+      :data:`LOCAL_RANGE_M` (of the origin); hull centres at
       least one hull length apart; the target clear of both hulls and outside
       the goal radius;
     * with the rope: the sterns' start gap at most the rope's length; the
@@ -1019,6 +1054,7 @@ def check_scenario(scn: Scenario) -> Scenario:
     Raises:
         ConfigError: naming the field of the first violated bound.
     """
+    _check_lengths(scn)
     _check_geometry(scn)
     _check_rope(scn)
     _check_clock(scn)

@@ -109,6 +109,19 @@ def test_geodetic_frame_round_trip_and_scale() -> None:
         ),
         (lambda t: t + "\n[gains]\ncross = nan\n", "gains.cross"),
         (lambda t: t + "\n[gains]\nbarycenter = 0.0\n", "gains.barycenter"),
+        # the smallest subnormal float: its period (1 / 5e-324 = inf) overflowed the clock
+        (lambda t: t + "\n[link]\nrate_hz = 5e-324\n", "link.rate_hz"),
+        (lambda t: t + "\n[mission]\nmerger_rate_hz = 5e-324\n", "mission.merger_rate_hz"),
+        (lambda t: t + "\n[mission]\ncontrol_rate_hz = 1e-300\n", "mission.control_rate_hz"),
+        (
+            lambda t: t.replace("y = 30.0", "y = 30.0\nreport_rate_hz = 5e-324"),
+            "target.report_rate_hz",
+        ),
+        # a step below the clock's microsecond: K dt^2 underflowed to a division by zero
+        (lambda t: t + "\n[mission]\ndt = 1e-300\n", "mission.dt"),
+        # lengths past the local frame: the planner's arithmetic overflowed on them
+        (lambda t: t + "\n[supervisor]\novertake_past_m = 1e300\n", "supervisor.overtake_past_m"),
+        (lambda t: t + "\n[supervisor]\nturn_lead_m = 1e7\n", "supervisor.turn_lead_m"),
     ],
 )
 def test_invalid_scenarios_name_the_field(tmp_path: Path, edit: object, field: str) -> None:
@@ -128,6 +141,12 @@ def test_invalid_scenarios_name_the_field(tmp_path: Path, edit: object, field: s
         (
             GOOD + "\n[supervisor]\nrelease_radius_m = -1.0\n",
             "supervisor.release_radius_m: must be > 0",
+        ),
+        (GOOD + "\n[link]\nrate_hz = 5e-324\n", "link.rate_hz: its period is longer"),
+        (GOOD + "\n[mission]\ndt = 5e-324\n", "mission.dt:"),
+        (
+            GOOD + "\n[supervisor]\novertake_past_m = 1e300\n",
+            "supervisor.overtake_past_m: must be <=",
         ),
     ],
 )
