@@ -128,6 +128,15 @@ class Boundary:
         for k, (x, y) in enumerate(verts):
             require_finite(f"boundary.vertices[{k}].x", x)
             require_finite(f"boundary.vertices[{k}].y", y)
+        n = len(verts)
+        for k in range(n):
+            if verts[k] == verts[(k + 1) % n]:
+                where = f"corners {k} and {k + 1}" if k < n - 1 else "the first repeated at the end"
+                raise ConfigError(
+                    "boundary.vertices",
+                    _brief(verts),
+                    f"repeats a vertex ({where}): give each corner once",
+                )
         if abs(self.signed_area) < 1e-9:
             raise ConfigError("boundary.vertices", _brief(verts), "polygon has no area")
         if len(verts) > MAX_BOUNDARY_VERTICES:

@@ -103,3 +103,38 @@ def test_a_passage_narrower_than_the_depth_gives_its_deepest_point_seen() -> Non
     b = Boundary(((0.0, 0.0), (100.0, 0.0), (100.0, 10.0), (0.0, 10.0)))  # 10 m wide
     q = b.pulled_inside((50.0, 12.0), 8.0)
     assert _depth(b, q) == pytest.approx(5.0)  # the centre line, 5 m from both shores
+
+
+@pytest.mark.parametrize(
+    ("verts", "where"),
+    [
+        (((0.0, 0.0), (40.0, 0.0), (40.0, 40.0), (0.0, 40.0), (0.0, 0.0)), "the first repeated"),
+        (((0.0, 0.0), (40.0, 0.0), (40.0, 0.0), (40.0, 40.0), (0.0, 40.0)), "corners 1 and 2"),
+    ],
+)
+def test_a_repeated_vertex_is_refused_at_load(
+    verts: tuple[tuple[float, float], ...], where: str
+) -> None:
+    """A zero-length edge (a closed ring, a doubled corner) is refused where the boundary enters.
+
+    The merger's boundary task refuses it too; before, the scenario loaded and
+    every tick of the mission then failed on it.
+    """
+    with pytest.raises(ConfigError, match=f"repeats a vertex \\({where}") as info:
+        Boundary(verts)
+    assert info.value.field == "boundary.vertices"
+
+
+@settings(max_examples=300)
+@given(st.lists(points, min_size=3, max_size=8))
+def test_every_boundary_the_loader_accepts_the_boundary_task_accepts(
+    v: list[tuple[float, float]],
+) -> None:
+    """The scenario's boundary and the merger's boundary task agree on what is a polygon."""
+    from hqp_caging.control.tasks.boundary import BoundaryTask
+
+    try:
+        shore = Boundary(tuple(v))
+    except ConfigError:
+        return
+    assert BoundaryTask(shore.vertices).vertices == shore.vertices
