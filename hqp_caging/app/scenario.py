@@ -157,6 +157,9 @@ MAX_FILE_BYTES = 1 << 20
 #: Most extreme variation of current and wind counted as sustained: mean speed
 #: plus this many standard deviations of the variation.
 DRIFT_SIGMAS = 3.0
+#: Square root of the float64 machine epsilon: the smallest share of a sum a
+#: term may have and keep half its digits.
+_SQRT_EPS = math.sqrt(float(np.finfo(np.float64).eps))
 #: Median of the half-normal link jitter |N(0, sigma)|, in units of sigma.
 _HALF_NORMAL_MEDIAN = 0.6744897501960817
 
@@ -700,6 +703,30 @@ def _check_rope(scn: Scenario) -> None:
             rope.axial_stiffness_n,
             f"must be below {stiffest:.4g} N at dt = {dt} s (the rope-hull coupling is stable "
             "while EA / L dt^2 / m < 2)",
+        )
+    # The implicit step's matrix is M + dt^2 K per node (hqp_caging.sim.rope): a
+    # node mass below sqrt(eps) of a segment's dt^2 EA / l0 keeps fewer than half
+    # the float64 digits there, and at eps it is lost in rounding (a slack node's
+    # pivot is then zero: the step fails at t = 0 as "not positive definite").
+    from hqp_caging.sim.rope import RopeConfig
+
+    cfg = RopeConfig(
+        length=rope.length_m,
+        segments=rope.segments,
+        diameter=rope.diameter_m,
+        mass_per_length=rope.mass_per_length_kg_m,
+        axial_stiffness=rope.axial_stiffness_n,
+    )
+    spring = dt * dt * rope.axial_stiffness_n / cfg.segment_length
+    if not cfg.node_mass >= _SQRT_EPS * spring:
+        lightest = rope.mass_per_length_kg_m * _SQRT_EPS * spring / cfg.node_mass
+        raise ConfigError(
+            "rope.mass_per_length_kg_m",
+            rope.mass_per_length_kg_m,
+            f"too light for the implicit rope step at dt = {dt} s: its nodes "
+            f"({cfg.node_mass:.3g} kg) keep fewer than half their digits against "
+            f"dt^2 EA / l0 = {spring:.3g} kg (at {cfg.node_mass / spring:.1e} of it, the step "
+            f"fails); at least {lightest:.3g} kg/m",
         )
 
 

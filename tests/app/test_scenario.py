@@ -122,6 +122,11 @@ def test_geodetic_frame_round_trip_and_scale() -> None:
         # lengths past the local frame: the planner's arithmetic overflowed on them
         (lambda t: t + "\n[supervisor]\novertake_past_m = 1e300\n", "supervisor.overtake_past_m"),
         (lambda t: t + "\n[supervisor]\nturn_lead_m = 1e7\n", "supervisor.turn_lead_m"),
+        # a rope too light for the implicit step: the mission diverged at t = 0 (exit 3)
+        (
+            lambda t: t + "\n[rope]\nmass_per_length_kg_m = 1e-15\n",
+            "rope.mass_per_length_kg_m",
+        ),
     ],
 )
 def test_invalid_scenarios_name_the_field(tmp_path: Path, edit: object, field: str) -> None:
@@ -325,3 +330,30 @@ def test_warnings_name_the_field() -> None:
     ):
         warnings = scenario_warnings(parse_scenario(_data(**tables)))
         assert [w.field for w in warnings] == [field], warnings
+
+
+def test_the_lightest_rope_the_loader_accepts_runs() -> None:
+    """Just above the implicit step's mass bound the rope steps; just below, the file is refused.
+
+    The bound scales with dt^2 EA / l0: a stiffer rope needs heavier nodes.
+    """
+    from hqp_caging.app.runner import run_mission
+
+    base = default_scenario().model_dump(exclude_unset=True)
+
+    def with_rope(mu: float, stiffness: float = 1e4) -> dict[str, object]:
+        return {
+            **base,
+            "rope": {"mass_per_length_kg_m": mu, "axial_stiffness_n": stiffness},
+            "mission": {"duration_s": 3.0},
+        }
+
+    with pytest.raises(ConfigError) as info:
+        parse_scenario(with_rope(1e-7))
+    assert info.value.field == "rope.mass_per_length_kg_m"
+    lightest = float(str(info.value).split("at least ")[1].split(" kg/m")[0])
+    scn = parse_scenario(with_rope(1.01 * lightest))
+    assert not run_mission(scn, progress=None).diverged
+    with pytest.raises(ConfigError) as stiffer:
+        parse_scenario(with_rope(1.01 * lightest, stiffness=2e4))
+    assert stiffer.value.field == "rope.mass_per_length_kg_m"
