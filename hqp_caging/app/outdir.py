@@ -236,6 +236,8 @@ def _os_errors(option: str, path: Path) -> Iterator[None]:
     """OSError or ValueError (a NUL in the path) from a path check -> ConfigError on ``option``."""
     try:
         yield
+    except ConfigError:  # a ValueError too: the check's own error, already one line
+        raise
     except OSError as exc:
         raise ConfigError(option, str(path), f"unusable path: {exc.strerror or exc}") from None
     except ValueError as exc:

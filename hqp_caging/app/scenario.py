@@ -1298,6 +1298,8 @@ def read_scenario_text(path: str | Path) -> str:
                 "scenario", str(p), f"larger than {MAX_FILE_BYTES} bytes: not a scenario file"
             )
         raw = p.read_bytes()
+    except ConfigError:  # a ValueError too: one of the checks above, already one line
+        raise
     except OSError as exc:
         raise ConfigError("scenario", str(p), f"cannot read file: {exc.strerror}") from None
     except ValueError as exc:  # e.g. an embedded NUL in the path

@@ -206,6 +206,32 @@ CATALOGUE: list[Case] = [
     scenario("dt-1e-7", _with("[mission]", "dt = 1e-7"), "mission.dt"),
     scenario("dt-0.03", _with("[mission]", "dt = 0.03"), "mission.dt"),
     scenario("dt-0.5", _with("[mission]", "dt = 0.5"), "mission.dt"),
+    scenario("dt-subnormal", _with("[mission]", "dt = 5e-324"), "mission.dt"),
+    scenario("link-rate-subnormal", _with("[link]", "rate_hz = 5e-324"), "link.rate_hz"),
+    scenario(
+        "merger-rate-subnormal",
+        _with("[mission]", "merger_rate_hz = 5e-324"),
+        "mission.merger_rate_hz",
+    ),
+    scenario(
+        "overtake-past-1e300",
+        _with("[supervisor]", "overtake_past_m = 1e300"),
+        "supervisor.overtake_past_m",
+    ),
+    scenario(
+        "rope-featherweight",
+        _with("[rope]", "mass_per_length_kg_m = 1e-300"),
+        "rope.mass_per_length_kg_m",
+    ),
+    scenario(
+        "boundary-closed-ring",
+        _with(
+            "[boundary]",
+            "vertices = [[-45.0, -20.0], [95.0, -20.0], [95.0, 125.0], [-45.0, 125.0],"
+            " [-45.0, -20.0]]",
+        ),
+        "boundary.vertices: repeats a vertex",
+    ),
     scenario("duration-1e9", _with("[mission]", "duration_s = 1e9"), "mission.duration_s"),
     scenario(
         "goal-100-km-1e9-s",
@@ -413,6 +439,9 @@ def _assert_refused(case: Case, out: Outcome) -> None:
     assert "Traceback" not in out.stderr
     assert "error:" in lines[0]
     assert case.needle in lines[0], lines[0]
+    # one error, not an error wrapped in another (ConfigError is a ValueError:
+    # an `except ValueError` around a check once re-wrapped the check's own error)
+    assert lines[0].count("(got ") <= 1, lines[0]
     assert not out.created, out.created
 
 
