@@ -105,6 +105,7 @@ __all__ = [
     "PeerLimits",
     "PeerLink",
     "WireState",
+    "check_position",
     "decode",
     "encode",
     "parse_address",
@@ -174,6 +175,31 @@ class PeerLimits:
     max_speed_mps: float = 5.0
     max_jump_m: float = 25.0
     area_radius_m: float = 1000.0
+
+
+def check_position(
+    limits: PeerLimits, x: float, y: float, stamp: float, anchor: tuple[float, float, float] | None
+) -> None:
+    """A reported local position (x, y) [m] at ``stamp`` [s] against ``limits``.
+
+    Used for every position that arrives over a network (the peer's states,
+    the object's FOLLOW_TARGET fixes): within ``area_radius_m`` of the local
+    origin, and, after an accepted ``anchor`` (x [m], y [m], stamp [s]), no
+    further from it than ``max_speed_mps`` x the time between the two stamps
+    + ``max_jump_m``.
+
+    Raises:
+        PacketError: ``out_of_area`` or ``jumped``.
+    """
+    r = math.hypot(x, y)
+    if not r <= limits.area_radius_m:
+        raise PacketError("out_of_area", f"{r:.0f} m from the origin")
+    if anchor is not None:
+        x0, y0, t0 = anchor
+        jump = math.hypot(x - x0, y - y0)
+        allowed = limits.max_speed_mps * max(stamp - t0, 0.0) + limits.max_jump_m
+        if not jump <= allowed:
+            raise PacketError("jumped", f"{jump:.0f} m from the last report")
 
 
 @dataclass(frozen=True)
@@ -411,16 +437,7 @@ class LinkReceiver:
         if speed > lim.max_speed_mps:
             raise PacketError("too_fast", f"{speed:.3g} m/s > {lim.max_speed_mps:g} m/s")
         x, y = origin.to_local(msg.lat, msg.lon)
-        r = math.hypot(x, y)
-        if not r <= lim.area_radius_m:
-            raise PacketError("out_of_area", f"{r:.0f} m from the origin")
-        anchor = self._anchor if msg.session == self._session else None
-        if anchor is not None:
-            x0, y0, t0 = anchor
-            jump = math.hypot(x - x0, y - y0)
-            allowed = lim.max_speed_mps * max(msg.stamp - t0, 0.0) + lim.max_jump_m
-            if jump > allowed:
-                raise PacketError("jumped", f"{jump:.0f} m from the last report")
+        check_position(lim, x, y, msg.stamp, self._anchor if msg.session == self._session else None)
         return x, y
 
     def delivered_seq(self, msg: WireState) -> int:

@@ -68,8 +68,9 @@ import numpy as np
 
 from boats.config import BoatConfig
 from boats.driver import CommandMode, Driver, estimate_from_state
-from boats.errors import DriverError
-from boats.link import STOP_CODES, PeerLink
+from boats.errors import DriverError, PacketError
+from boats.link import STOP_CODES, PeerLink, check_position
+from boats.rejects import RejectLog
 from boats.safety import CommandGate, SafetyEvent, SafetyMonitor
 from hqp_caging.app.builders import HOLD_ABORT_S, build_merger, build_supervisor, lowlevel_config
 from hqp_caging.app.logio import LineLog, write_json_atomic
@@ -196,6 +197,9 @@ class Node:
             )
         self._target_seq = 0
         self.target_reports = 0
+        #: Object reports refused (see :meth:`_target`), by reason.
+        self.target_rejects = RejectLog("target reports", log)
+        self._target_anchor: tuple[float, float, float] | None = None
         self.epoch = math.nan
         self.t = 0.0
         self.t_start = math.nan
@@ -569,13 +573,31 @@ class Node:
         )
 
     def _target(self) -> None:
-        """Hand a new report of the object's position (driver: FOLLOW_TARGET) to the agent."""
+        """Hand a new report of the object's position (driver: FOLLOW_TARGET) to the agent.
+
+        A report is checked as the peer's positions are
+        (:func:`boats.link.check_position` with the link's limits: inside the
+        mission area, no further from the last accepted report than the
+        object could have gone) and a report without a vehicle time is
+        refused (``no_clock``); a rejected one is counted by reason
+        (:attr:`target_rejects`) and not handed on.
+        """
         rep = self.driver.target()
         if rep is None or rep.seq == self._target_seq:
             return
         self._target_seq = rep.seq
         self.target_reports += 1
         x, y = self.scenario.geo_origin.to_local(rep.lat, rep.lon)
+        try:
+            if not math.isfinite(rep.time_s):
+                raise PacketError("no_clock", "no vehicle time yet")
+            check_position(self.config.link.limits, x, y, rep.time_s, self._target_anchor)
+        except PacketError as exc:
+            self.target_rejects.count(exc.reason)
+            log.debug("target report rejected: %s", exc)
+            self.target_rejects.report()
+            return
+        self._target_anchor = (x, y, rep.time_s)
         self.agent.receive_target(x, y, rep.time_s - self.epoch)
 
     def _peer_stop(self) -> None:
@@ -734,6 +756,7 @@ class Node:
             "safety": None if self.safety.tripped is None else self.safety.tripped.reason,
             "peer_stops": self.peer_stops,
             "target_reports": self.target_reports,
+            "target_rejected": dict(self.target_rejects.totals),
             "health": _health_dict(self.driver),
             "gate": self.gate.counts,
             "loop": self._loop_stats(),

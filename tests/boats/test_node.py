@@ -216,3 +216,47 @@ def test_sigterm_stops_boat_and_exits_cleanly(tmp_path: Path) -> None:
     rec = json.loads((out / "node.json").read_text())
     assert rec["stop_reason"] == "operator stop (SIGTERM)"
     assert rec["events"][-1] == {**rec["events"][-1], "kind": "stopped", "mode": "HOLD"}
+
+
+def test_object_reports_are_checked_as_peer_positions_are() -> None:
+    """FOLLOW_TARGET fixes outside the area, jumping, or without a vehicle time are refused.
+
+    Before, every fix with a valid latitude and longitude went to the target
+    tracker: one fix at (0 deg, 0 deg) put the object some 10,000 km away.
+    """
+    from boats.driver import TargetReport
+
+    fleet = VehicleFleet(default_scenario(), roles=("port",))
+    node = make_node(fleet, "port", 0, free_udp_port())
+    try:
+        origin = node.scenario.geo_origin
+        node.epoch = 1.8e9
+        reports: list[TargetReport] = []
+        node.driver.target = lambda: reports[-1]  # type: ignore[method-assign]
+        tracker = node.agent.target_tracker
+
+        def offer(seq: int, t: float, x: float, y: float) -> None:
+            lat, lon = origin.to_geodetic(x, y)
+            reports.append(TargetReport(seq, node.epoch + t, lat, lon))
+            node._target()
+
+        reports.append(TargetReport(1, node.epoch + 1.0, 0.0, 0.0))
+        node._target()
+        assert not tracker.has_fix
+        offer(2, 2.0, 8.0, 40.0)
+        assert tracker.position(2.0) == pytest.approx((8.0, 40.0), abs=1e-6)
+        offer(3, 3.0, 508.0, 40.0)  # 500 m in one second
+        offer(4, 4.0, 8.0, 40.0 + 2000.0)  # past the 1000 m mission area
+        reports.append(TargetReport(5, math.nan, *origin.to_geodetic(8.0, 41.0)))
+        node._target()
+        assert tracker.position(4.0)[0] == pytest.approx(8.0, abs=1e-6)
+        offer(6, 5.0, 9.0, 41.0)  # a genuine fix is taken again
+        assert tracker.t == pytest.approx(5.0)
+        assert dict(node.target_rejects.totals) == {
+            "out_of_area": 2,
+            "jumped": 1,
+            "no_clock": 1,
+        }
+        assert node.target_reports == 6
+    finally:
+        node.link.close()
