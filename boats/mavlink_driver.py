@@ -135,6 +135,11 @@ INSECURE_WARNING_S = 60.0
 #: COMMAND_LONG attempts, one per :data:`COMMAND_RETRY_S`, before the ack counts as missing.
 COMMAND_ATTEMPTS = 3
 COMMAND_RETRY_S = 1.0
+#: Largest change of the vehicle's Unix-time offset (``time_unix_usec - time_boot_ms``)
+#: one SYSTEM_TIME may make without a reboot [s]; GPS time moves it by milliseconds.
+MAX_CLOCK_STEP_S = 1.0
+#: SYSTEM_TIME messages that must agree on a stepped offset before it is taken.
+CLOCK_STEP_CONFIRM = 3
 
 
 @dataclass
@@ -162,6 +167,7 @@ class VehicleClock:
         self._now = -math.inf
         self.rate = 1.0
         self._samples: collections.deque[tuple[float, float]] = collections.deque()
+        self._step: tuple[float, int] | None = None  # a stepped offset [s] and its count
 
     @property
     def ready(self) -> bool:
@@ -169,12 +175,18 @@ class VehicleClock:
         return self.offset is not None and self._boot is not None
 
     def on_boot_time(self, boot_s: float, wall: float) -> None:
-        """A message stamped ``boot_s`` [s since boot] arrived at wall time ``wall``."""
+        """A message stamped ``boot_s`` [s since boot] arrived at wall time ``wall``.
+
+        A boot time more than 1 s behind the latest is a reboot: the clock starts
+        afresh from it (the offset waits for the next SYSTEM_TIME).
+        """
         if self._boot is not None and boot_s < self._boot - 1.0:  # the vehicle rebooted
             log.warning("vehicle clock went back from %.3f to %.3f s: reboot?", self._boot, boot_s)
             self._samples.clear()
             self.offset = None
             self._now = -math.inf
+            self._boot = None  # the new boot's times are taken, not dropped as reordered
+            self._step = None
         if self._boot is not None and boot_s < self._boot:
             return  # reordered message
         self._boot, self._wall = boot_s, wall
@@ -186,11 +198,38 @@ class VehicleClock:
         if wall - w0 > 0.5 and boot_s > b0:
             self.rate = min(max((boot_s - b0) / (wall - w0), 0.01), 1000.0)
 
-    def on_system_time(self, unix_s: float, boot_s: float, wall: float) -> None:
-        """A SYSTEM_TIME (Unix time ``unix_s`` at ``boot_s``) arrived at ``wall``."""
-        if unix_s > 0.0:
-            self.offset = unix_s - boot_s
-        self.on_boot_time(boot_s, wall)
+    def on_system_time(self, unix_s: float, boot_s: float, wall: float) -> bool:
+        """A SYSTEM_TIME (Unix time ``unix_s`` at ``boot_s``) arrived at ``wall``.
+
+        The first Unix time after start or a reboot sets the offset; later ones
+        may move it by at most :data:`MAX_CLOCK_STEP_S`. A larger step (a
+        glitch, a forged or corrupted time: the clock never runs back, so one
+        time far ahead would hold it there) is taken only when
+        :data:`CLOCK_STEP_CONFIRM` messages in a row agree on it.
+
+        Returns:
+            False when the message's time was not taken (a step not yet confirmed).
+        """
+        self.on_boot_time(boot_s, wall)  # a reboot first: it forgets the offset
+        if not unix_s > 0.0:  # no GPS time yet
+            return True
+        offset = unix_s - boot_s
+        if self.offset is None or abs(offset - self.offset) <= MAX_CLOCK_STEP_S:
+            self.offset, self._step = offset, None
+            return True
+        step = self._step
+        same = step is not None and abs(offset - step[0]) <= MAX_CLOCK_STEP_S
+        agreed = step[1] + 1 if step is not None and same else 1
+        if agreed < CLOCK_STEP_CONFIRM:
+            self._step = (offset, agreed)
+            return False
+        log.warning(
+            "vehicle Unix time stepped by %+.3f s (%d SYSTEM_TIME messages agree)",
+            offset - self.offset,
+            agreed,
+        )
+        self.offset, self._step = offset, None
+        return True
 
     def to_unix(self, boot_s: float) -> float:
         """Vehicle Unix time of a boot-time stamp [s]."""
@@ -234,6 +273,23 @@ def parse_datagram(mav: Any, data: bytes) -> tuple[list[Any], bool]:
     if not data:
         return [], partial
     return list(mav.parse_buffer(data) or []), partial
+
+
+def _fields_usable(kind: str, msg: Any) -> bool:
+    """Whether the telemetry fields the driver keeps are in their ranges.
+
+    GLOBAL_POSITION_INT: latitude within +-90 deg, longitude within +-180 deg
+    (an int32 of 1e-7 deg reaches +-214 deg); ATTITUDE: a finite yaw within
+    +-2 pi rad and a finite yaw rate; VFR_HUD: a finite, non-negative ground
+    speed. Other messages: True.
+    """
+    if kind == "GLOBAL_POSITION_INT":
+        return bool(abs(msg.lat) <= 900_000_000 and abs(msg.lon) <= 1_800_000_000)
+    if kind == "ATTITUDE":
+        return bool(abs(msg.yaw) <= 2.0 * math.pi and math.isfinite(msg.yawspeed))
+    if kind == "VFR_HUD":
+        return bool(0.0 <= msg.groundspeed < math.inf)
+    return True
 
 
 def _split_url(url: str, baud: int) -> tuple[str, int]:
@@ -594,6 +650,9 @@ class MavlinkDriver(Driver):
         if not self._from_autopilot(msg):
             self.ignored[kind] += 1
             return
+        if not _fields_usable(kind, msg):
+            self.rejects.count("out_of_range")
+            return
         wall = time.monotonic()
         self._wall_rx = wall
         self.messages += 1
@@ -601,7 +660,8 @@ class MavlinkDriver(Driver):
         st = self._st
         clock = self.clock
         if kind == "SYSTEM_TIME":
-            clock.on_system_time(msg.time_unix_usec * 1e-6, msg.time_boot_ms * 1e-3, wall)
+            if not clock.on_system_time(msg.time_unix_usec * 1e-6, msg.time_boot_ms * 1e-3, wall):
+                self.rejects.count("clock_step")
         elif hasattr(msg, "time_boot_ms"):
             clock.on_boot_time(msg.time_boot_ms * 1e-3, wall)
         if kind == "HEARTBEAT":

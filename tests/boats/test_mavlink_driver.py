@@ -243,3 +243,84 @@ def test_object_reports_arrive_as_follow_target(make_sim: Factory) -> None:
     # every report counted, but for the few a loaded machine's socket buffer may drop
     assert rep.seq - 2 <= d.counts["FOLLOW_TARGET"] <= rep.seq
     assert vs.endpoints["port"].stats["follow_target"] >= rep.seq
+
+
+UNIX0 = 1_800_000_000.0
+
+
+def test_clock_steps_only_on_agreeing_system_times() -> None:
+    """One SYSTEM_TIME far ahead does not move the vehicle clock; three that agree do.
+
+    The clock never runs back, so before, one time 1.8e13 s ahead (a glitch, a
+    forgery without signing) held the node's clock there for good.
+    """
+    from boats.mavlink_driver import CLOCK_STEP_CONFIRM, VehicleClock
+
+    c = VehicleClock()
+    for k in range(5):
+        assert c.on_system_time(UNIX0 + 100.0 + k, 100.0 + k, float(k))
+    assert c.now(4.0) == pytest.approx(UNIX0 + 104.0)
+    assert not c.on_system_time(1.8e13, 105.0, 5.0)
+    assert c.now(5.0) == pytest.approx(UNIX0 + 105.0)
+    assert c.on_system_time(UNIX0 + 106.0005, 106.0, 6.0)  # GPS jitter: taken
+    for k in range(CLOCK_STEP_CONFIRM - 1):  # a real step of one day, e.g. a GPS re-fix
+        assert not c.on_system_time(UNIX0 + 86_507.0 + k, 107.0 + k, 7.0 + k)
+    assert c.now(8.0) == pytest.approx(UNIX0 + 108.0)
+    assert c.on_system_time(UNIX0 + 86_509.0, 109.0, 9.0)
+    assert c.now(9.0) == pytest.approx(UNIX0 + 86_509.0)
+
+
+def test_clock_restarts_after_a_reboot_and_after_one_wild_boot_time() -> None:
+    """After a reboot (or one boot time far ahead) the new boot's times are taken.
+
+    Before, every later message counted as "went back": the clock never became
+    ready again until the boot time passed the old one (49 days for a wild one).
+    """
+    from boats.mavlink_driver import VehicleClock
+
+    c = VehicleClock()
+    for k in range(3):
+        c.on_system_time(UNIX0 + 500.0 + k, 500.0 + k, float(k))
+    c.on_boot_time(1.0, 3.0)  # rebooted: the offset is forgotten
+    assert c.offset is None
+    c.on_system_time(UNIX0 + 503.5, 1.5, 3.5)
+    assert c.ready
+    assert c.now(3.5) == pytest.approx(UNIX0 + 503.5)
+    c.on_boot_time(4_294_967.295, 4.0)  # one wild time_boot_ms (2^32 - 1 ms)
+    c.on_boot_time(2.5, 4.5)  # the genuine ones go on
+    c.on_system_time(UNIX0 + 505.0, 3.0, 5.0)
+    assert c.ready
+    assert c.now(5.0) == pytest.approx(UNIX0 + 505.0)
+
+
+def test_telemetry_out_of_range_is_refused_and_counted() -> None:
+    """Positions beyond +-90/180 deg, non-finite or wild yaw, NaN ground speed: not kept."""
+    import os
+
+    os.environ["MAVLINK20"] = "1"
+    from pymavlink.dialects.v20 import ardupilotmega as m
+
+    d = MavlinkDriver("udpout:127.0.0.1:9", insecure=True)
+    d.mavlink = m
+    d.conn = object()
+    d.target_system = d.target_component = 1
+    d._connected = True
+    mav = m.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def feed(msg: object) -> None:
+        d.receive(m.MAVLink(None).decode(bytearray(msg.pack(mav))))  # type: ignore[attr-defined]
+
+    feed(mav.global_position_int_encode(1000, 340728000, -1182608000, 0, 0, 30, 0, 0, 0))
+    feed(mav.attitude_encode(1000, 0.0, 0.0, 0.3, 0.0, 0.0, 0.1))
+    feed(mav.vfr_hud_encode(1.0, 1.0, 10, 50, 0.0, 0.0))
+    feed(mav.global_position_int_encode(1100, 2_000_000_000, -1182608000, 0, 0, 30, 0, 0, 0))
+    feed(mav.attitude_encode(1100, 0.0, 0.0, math.nan, 0.0, 0.0, 0.0))
+    feed(mav.attitude_encode(1100, 0.0, 0.0, 1e30, 0.0, 0.0, 0.0))
+    feed(mav.attitude_encode(1100, 0.0, 0.0, 0.3, 0.0, 0.0, math.inf))
+    feed(mav.vfr_hud_encode(1.0, math.nan, 10, 50, 0.0, 0.0))
+    st = d.state()
+    assert st.lat == pytest.approx(34.0728)
+    assert st.yaw_ned == pytest.approx(0.3)
+    assert st.yaw_rate_ned == pytest.approx(0.1)
+    assert st.groundspeed == pytest.approx(1.0)
+    assert d.rejects.totals["out_of_range"] == 5
