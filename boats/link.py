@@ -38,8 +38,8 @@ a datagram that fails a check, without raising:
 2. magic, version and kind -> ``malformed``;
 3. the tag (constant-time compare) -> ``forged``;
 4. the fields: known phase and sender, finite numbers, latitude/longitude in
-   range -> ``malformed``; a packet from its own role (a reflection) ->
-   ``wrong_sender``;
+   range, a compass heading in [0, 360] deg -> ``malformed``; a packet from
+   its own role (a reflection) -> ``wrong_sender``;
 5. freshness against the receiver's clock: older than ``max_age_s`` ->
    ``stale``, more than ``max_future_s`` ahead -> ``future``;
 6. replay: within a session the sequence number must increase, else
@@ -299,6 +299,8 @@ def decode(data: bytes, key: bytes) -> WireState:
         raise PacketError("malformed", f"bad stop code {code}")
     if not all(math.isfinite(v) for v in (stamp, vn, ve, hdg)):
         raise PacketError("malformed", "non-finite field")
+    if not 0.0 <= hdg <= 360.0:  # senders send [0, 360); 360 after float32 rounding
+        raise PacketError("malformed", "heading outside [0, 360] deg")
     lat_deg, lon_deg = e7_to_deg(lat), e7_to_deg(lon)
     if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
         raise PacketError("malformed", "latitude/longitude out of range")

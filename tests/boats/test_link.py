@@ -165,6 +165,16 @@ def test_fuzz_authentic_fields(msg: WireState) -> None:
         assert set(rx.stats.rejected) == {"malformed"}
     else:
         assert math.isfinite(back.stamp) and math.isfinite(back.v_north)
+        assert 0.0 <= back.heading_deg <= 360.0  # a compass heading, as every sender sends
+
+
+@pytest.mark.parametrize("heading", [-0.5, 360.5, 1e30, -3.4e38])
+def test_authentic_heading_outside_the_compass_is_malformed(heading: float) -> None:
+    """A heading a sender cannot send ([0, 360) deg, 360 after float32 rounding) is refused."""
+    rx = LinkReceiver("port", KEY)
+    assert rx.accept(encode(state(heading_deg=heading), KEY), NOW) is None
+    assert rx.stats.rejected["malformed"] == 1
+    assert rx.accept(encode(state(seq=2, heading_deg=359.99999), KEY), NOW) is not None
 
 
 def test_key_files(tmp_path: object) -> None:
