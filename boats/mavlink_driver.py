@@ -686,7 +686,9 @@ class MavlinkDriver(Driver):
             self._on_ack(int(msg.command), int(msg.result))
         elif kind == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
-            self.notes.append(text.rstrip("\x00"))
+            # one printable line: a newline or an escape sequence must not forge log lines
+            text = "".join(c if c.isprintable() else "?" for c in text.rstrip("\x00"))
+            self.notes.append(text)
             log.info("autopilot: %s", text)
 
     def _on_target(self, msg: Any) -> None:

@@ -294,7 +294,10 @@ def test_clock_restarts_after_a_reboot_and_after_one_wild_boot_time() -> None:
 
 
 def test_telemetry_out_of_range_is_refused_and_counted() -> None:
-    """Positions beyond +-90/180 deg, non-finite or wild yaw, NaN ground speed: not kept."""
+    """Positions beyond +-90/180 deg, non-finite or wild yaw, NaN ground speed: not kept.
+
+    A STATUSTEXT is kept as one printable line (it goes into the log and the events).
+    """
     import os
 
     os.environ["MAVLINK20"] = "1"
@@ -318,6 +321,8 @@ def test_telemetry_out_of_range_is_refused_and_counted() -> None:
     feed(mav.attitude_encode(1100, 0.0, 0.0, 1e30, 0.0, 0.0, 0.0))
     feed(mav.attitude_encode(1100, 0.0, 0.0, 0.3, 0.0, 0.0, math.inf))
     feed(mav.vfr_hud_encode(1.0, math.nan, 10, 50, 0.0, 0.0))
+    feed(mav.statustext_encode(3, b"PreArm: ok\nERROR boats.node: forged\x1b[2J"))
+    assert d.notes[-1] == "PreArm: ok?ERROR boats.node: forged?[2J"  # one printable line
     st = d.state()
     assert st.lat == pytest.approx(34.0728)
     assert st.yaw_ned == pytest.approx(0.3)
