@@ -44,15 +44,23 @@ Errors raise :class:`~hqp_caging.errors.ConfigError` naming the dotted field.
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictStr,
+    ValidationError,
+    model_validator,
+)
 
 from boats.driver import CommandMode
 from boats.link import PeerLimits
 from boats.safety import SafetyConfig
+from hqp_caging.app.scenario import load_toml, strict_numbers
 from hqp_caging.errors import ConfigError
 
 __all__ = ["BoatConfig", "DriverConfig", "LinkCheckConfig", "load_boat_config"]
@@ -74,14 +82,14 @@ class DriverConfig(_Model):
     """Vehicle connection and command path (see the module docstring)."""
 
     command: Literal["setpoint", "manual_control", "rc_override"] = "setpoint"
-    arm: bool = True
-    disarm_on_exit: bool = True
+    arm: StrictBool = True
+    disarm_on_exit: StrictBool = True
     source_system: int = Field(default=245, ge=1, le=255)
     source_component: int = Field(default=191, ge=1, le=255)
     target_system: int = Field(default=0, ge=0, le=255)
     connect_timeout_s: float = Field(default=30.0, gt=0.0)
     setpoint_rate_hz: float = Field(default=4.0, gt=0.34)
-    signing_key: str = ""
+    signing_key: StrictStr = ""
     target_systems: tuple[int, ...] = ()
     stream_rates_hz: dict[str, float] = Field(default_factory=lambda: dict(_DEFAULT_STREAMS))
     baud: int = Field(default=57600, gt=0)
@@ -137,6 +145,7 @@ def parse_boat_config(data: dict[str, Any]) -> BoatConfig:
     Raises:
         ConfigError: naming the first invalid field.
     """
+    strict_numbers(data, BoatConfig, "")  # true or "5" is not a number, 7.0 not an id
     try:
         return BoatConfig.model_validate(data)
     except ValidationError as exc:
@@ -150,15 +159,12 @@ def load_boat_config(path: str | Path | None) -> BoatConfig:
     """Read a boat configuration TOML (None: defaults).
 
     Raises:
-        ConfigError: unreadable file, invalid TOML or invalid field.
+        ConfigError: on ``--config``: not a regular UTF-8 file of at most
+            :data:`~hqp_caging.app.scenario.MAX_FILE_BYTES`, or invalid TOML;
+            else naming the first invalid field.
     """
     if path is None:
         return BoatConfig()
-    p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text())
-    except OSError as exc:
-        raise ConfigError("--config", str(p), f"cannot read file: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("--config", str(p), f"invalid TOML: {exc}") from None
-    return parse_boat_config(data)
+    # the scenario file's reader: a regular UTF-8 file of bounded size (a FIFO
+    # blocked the read for good, a binary file or deep nesting raised past it)
+    return parse_boat_config(load_toml(path, "--config"))

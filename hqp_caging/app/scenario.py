@@ -109,9 +109,11 @@ __all__ = [
     "guidance_setup",
     "head_wind_speed",
     "load_scenario",
+    "load_toml",
     "parse_scenario",
     "read_scenario_text",
     "scenario_warnings",
+    "strict_numbers",
 ]
 
 _HULL = qboat_params()
@@ -471,27 +473,36 @@ def _number_kind(tp: Any) -> type | None:
     return None
 
 
-def _strict_numbers(value: object, tp: Any, path: str) -> None:
+def strict_numbers(value: object, tp: Any, path: str) -> None:
     """Refuse a boolean or a string where the schema wants a number, a float for an int.
 
     Applied to the raw input before the field validation, so that every table
     (``[gains]`` and ``[supervisor]`` included, whatever class validates them)
-    treats ``true`` and ``"5"`` as what they are, not as 1 and 5.
+    treats ``true`` and ``"5"`` as what they are, not as 1 and 5. Descends
+    into tables (pydantic models, dataclasses, ``dict`` values) and arrays.
+
+    Raises:
+        ConfigError: naming the dotted ``path`` of the offending value.
     """
     fields = _schema_fields(_unwrap(tp))
     if fields is not None:
         if isinstance(value, dict):
             for key, item in value.items():
                 if key in fields:
-                    _strict_numbers(item, fields[key], f"{path}.{key}" if path else str(key))
+                    strict_numbers(item, fields[key], f"{path}.{key}" if path else str(key))
         return
     inner = _unwrap(tp)
+    if typing.get_origin(inner) is dict and isinstance(value, dict):
+        item_type = typing.get_args(inner)[1]
+        for key, item in value.items():
+            strict_numbers(item, item_type, f"{path}.{key}")
+        return
     if typing.get_origin(inner) is tuple and isinstance(value, list):
         args = typing.get_args(inner)
         if len(args) == 2 and args[1] is Ellipsis:
             args = (args[0],) * len(value)
         for k, (item, arg) in enumerate(zip(value, args, strict=False)):
-            _strict_numbers(item, arg, f"{path}.{k}")
+            strict_numbers(item, arg, f"{path}.{k}")
         return
     kind = _number_kind(tp)
     if kind is None or value is None:
@@ -1268,7 +1279,7 @@ def parse_scenario(data: dict[str, Any], name: str = "scenario") -> Scenario:
     if origin is not None:
         raw["origin"] = _origin(origin)
     raw.setdefault("name", name)
-    _strict_numbers(raw, Scenario, "")
+    strict_numbers(raw, Scenario, "")
     try:
         scn = Scenario.model_validate(raw)
     except ValidationError as exc:
@@ -1277,33 +1288,33 @@ def parse_scenario(data: dict[str, Any], name: str = "scenario") -> Scenario:
     return check_scenario(scn)
 
 
-def read_scenario_text(path: str | Path) -> str:
-    """The text of a scenario file.
+def read_scenario_text(path: str | Path, field: str = "scenario") -> str:
+    """The text of a scenario (or another TOML input) file.
 
     Raises:
-        ConfigError: on ``scenario``: a missing path, not a regular file, larger
+        ConfigError: on ``field``: a missing path, not a regular file, larger
             than :data:`MAX_FILE_BYTES`, unreadable, with a byte-order mark, or
             not UTF-8.
     """
     p = Path(path)
     try:
         if p.is_dir():
-            raise ConfigError("scenario", str(p), "is a directory, not a scenario file")
+            raise ConfigError(field, str(p), "is a directory, not a scenario file")
         if not p.exists():
-            raise ConfigError("scenario", str(p), "no such file")
+            raise ConfigError(field, str(p), "no such file")
         if not p.is_file():
-            raise ConfigError("scenario", str(p), "not a regular file")
+            raise ConfigError(field, str(p), "not a regular file")
         if p.stat().st_size > MAX_FILE_BYTES:
             raise ConfigError(
-                "scenario", str(p), f"larger than {MAX_FILE_BYTES} bytes: not a scenario file"
+                field, str(p), f"larger than {MAX_FILE_BYTES} bytes: not a scenario file"
             )
         raw = p.read_bytes()
     except ConfigError:  # a ValueError too: one of the checks above, already one line
         raise
     except OSError as exc:
-        raise ConfigError("scenario", str(p), f"cannot read file: {exc.strerror}") from None
+        raise ConfigError(field, str(p), f"cannot read file: {exc.strerror}") from None
     except ValueError as exc:  # e.g. an embedded NUL in the path
-        raise ConfigError("scenario", str(p), f"unusable path: {exc}") from None
+        raise ConfigError(field, str(p), f"unusable path: {exc}") from None
     for bom, label in (
         (b"\xef\xbb\xbf", "UTF-8"),
         (b"\xff\xfe", "UTF-16"),
@@ -1311,7 +1322,7 @@ def read_scenario_text(path: str | Path) -> str:
     ):
         if raw.startswith(bom):
             raise ConfigError(
-                "scenario",
+                field,
                 str(p),
                 f"starts with a {label} byte-order mark: save it as UTF-8 without BOM",
             )
@@ -1319,10 +1330,29 @@ def read_scenario_text(path: str | Path) -> str:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(
-            "scenario",
+            field,
             str(p),
             f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start})",
         ) from None
+
+
+def load_toml(path: str | Path, field: str = "scenario") -> dict[str, Any]:
+    """A TOML file's tables, read with :func:`read_scenario_text`'s checks.
+
+    Raises:
+        ConfigError: on ``field``: unreadable or undecodable file, invalid TOML,
+            nested too deeply.
+    """
+    p = Path(path)
+    text = read_scenario_text(p, field)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(field, str(p), f"invalid TOML: {exc}") from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise ConfigError(field, str(p), f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(field, str(p), "invalid TOML: nested too deeply") from None
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -1333,16 +1363,7 @@ def load_scenario(path: str | Path) -> Scenario:
             invalid TOML or an invalid field.
     """
     p = Path(path)
-    text = read_scenario_text(p)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("scenario", str(p), f"invalid TOML: {exc}") from None
-    except ValueError as exc:  # e.g. an integer of more digits than Python converts
-        raise ConfigError("scenario", str(p), f"invalid TOML: {exc}") from None
-    except RecursionError:
-        raise ConfigError("scenario", str(p), "invalid TOML: nested too deeply") from None
-    return parse_scenario(data, name=p.stem)
+    return parse_scenario(load_toml(p), name=p.stem)
 
 
 def default_scenario() -> Scenario:

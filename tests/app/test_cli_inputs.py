@@ -331,6 +331,35 @@ CATALOGUE: list[Case] = [
         "nowhere",
         needle="--listen",
     ),
+    # --- boat --config: the scenario file's reader and type rules
+    *(
+        option(
+            f"boat-config-{name}",
+            "boat",
+            "--role",
+            "port",
+            "--driver",
+            "sim",
+            "--peer",
+            "127.0.0.1:1",
+            "--listen",
+            "127.0.0.1:0",
+            "--config",
+            "boat.toml",
+            needle=needle,
+            files={"boat.toml": text},
+        )
+        for name, text, needle in (
+            ("binary", b"\xff\xfe\x00\x01binary", "--config"),
+            ("latin1", "# caf\xe9\n".encode("latin-1"), "--config"),
+            ("nested", b"a = " + b"[" * 100_000 + b"]" * 100_000 + b"\n", "--config"),
+            ("string-number", b'[link]\nmax_age_s = "5"\n', "link.max_age_s"),
+            ("bool-id", b"[driver]\nsource_system = true\n", "driver.source_system"),
+            ("float-id", b"[driver]\ntarget_systems = [7.0]\n", "driver.target_systems.0"),
+            ("string-flag", b'[driver]\narm = "yes"\n', "driver.arm"),
+            ("string-rate", b'[driver.stream_rates_hz]\nATTITUDE = "10"\n', "ATTITUDE"),
+        )
+    ),
 ]
 
 

@@ -296,7 +296,7 @@ def test_type_pass_handles_dataclass_tables() -> None:
     """Booleans, strings and floats-for-ints are refused in a dataclass table as in a model."""
     from dataclasses import dataclass
 
-    from hqp_caging.app.scenario import _strict_numbers
+    from hqp_caging.app.scenario import strict_numbers
 
     @dataclass(frozen=True)
     class Table:
@@ -304,7 +304,7 @@ def test_type_pass_handles_dataclass_tables() -> None:
         ticks: int = 3
         limit: float | None = None
 
-    _strict_numbers({"gain": 2, "ticks": 4, "limit": 0.5}, Table, "t")
+    strict_numbers({"gain": 2, "ticks": 4, "limit": 0.5}, Table, "t")
     for bad, field in (
         ({"gain": True}, "t.gain"),
         ({"gain": "2"}, "t.gain"),
@@ -312,7 +312,7 @@ def test_type_pass_handles_dataclass_tables() -> None:
         ({"limit": False}, "t.limit"),
     ):
         with pytest.raises(ConfigError) as info:
-            _strict_numbers(bad, Table, "t")
+            strict_numbers(bad, Table, "t")
         assert info.value.field == field
 
 

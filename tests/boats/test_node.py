@@ -260,3 +260,15 @@ def test_object_reports_are_checked_as_peer_positions_are() -> None:
         assert node.target_reports == 6
     finally:
         node.link.close()
+
+
+def test_boat_config_fifo_is_refused_without_reading_it(tmp_path: Path) -> None:
+    """A FIFO given as --config is refused at once (reading it blocked the node for good)."""
+    from boats.config import load_boat_config
+    from hqp_caging.errors import ConfigError
+
+    fifo = tmp_path / "boat.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(ConfigError, match="not a regular file") as info:
+        load_boat_config(fifo)
+    assert info.value.field == "--config"
