@@ -963,9 +963,15 @@ def _check_guidance(scn: Scenario) -> None:
     from hqp_caging.mission.supervisor.guided import plan_approach, plan_transport
 
     g = guidance_setup(scn)
+    port, stbd = scn.local(scn.port), scn.local(scn.starboard)
     places = {
-        "port start": (scn.local(scn.port), 0.0),
-        "starboard start": (scn.local(scn.starboard), 0.0),
+        "port start": (port, 0.0),
+        "starboard start": (stbd, 0.0),
+        # the planner's start: an obstacle there (between the hulls) blocks every path
+        "formation start (midway between the boats)": (
+            ((port[0] + stbd[0]) / 2.0, (port[1] + stbd[1]) / 2.0),
+            0.0,
+        ),
         "target": (scn.local(scn.target), scn.target.radius_m),
         "goal": (scn.local(scn.goal), scn.goal.radius_m),
     }

@@ -357,3 +357,15 @@ def test_the_lightest_rope_the_loader_accepts_runs() -> None:
     with pytest.raises(ConfigError) as stiffer:
         parse_scenario(with_rope(1.01 * lightest, stiffness=2e4))
     assert stiffer.value.field == "rope.mass_per_length_kg_m"
+
+
+def test_an_obstacle_between_the_boats_is_named() -> None:
+    """A buoy on the formation's start (clear of both hulls) names the obstacle, not the target.
+
+    Before, the error was ``target: no flyable approach path: start within -3.00 m of
+    obstacle 0``: the file's mistake is the obstacle.
+    """
+    base = default_scenario().model_dump(exclude_unset=True)
+    with pytest.raises(ConfigError, match="covers the formation start") as info:
+        parse_scenario({**base, "obstacles": [{"x": 0.0, "y": 0.0, "radius_m": 3.0}]})
+    assert info.value.field == "obstacles[0]"
