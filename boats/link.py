@@ -38,8 +38,8 @@ a datagram that fails a check, without raising:
 2. magic, version and kind -> ``malformed``;
 3. the tag (constant-time compare) -> ``forged``;
 4. the fields: known phase and sender, finite numbers, latitude/longitude in
-   range -> ``malformed``; a packet from its own role (a reflection) ->
-   ``wrong_sender``;
+   range, a compass heading in [0, 360] deg -> ``malformed``; a packet from
+   its own role (a reflection) -> ``wrong_sender``;
 5. freshness against the receiver's clock: older than ``max_age_s`` ->
    ``stale``, more than ``max_future_s`` ahead -> ``future``;
 6. replay: within a session the sequence number must increase, else
@@ -105,6 +105,7 @@ __all__ = [
     "PeerLimits",
     "PeerLink",
     "WireState",
+    "check_position",
     "decode",
     "encode",
     "parse_address",
@@ -174,6 +175,31 @@ class PeerLimits:
     max_speed_mps: float = 5.0
     max_jump_m: float = 25.0
     area_radius_m: float = 1000.0
+
+
+def check_position(
+    limits: PeerLimits, x: float, y: float, stamp: float, anchor: tuple[float, float, float] | None
+) -> None:
+    """A reported local position (x, y) [m] at ``stamp`` [s] against ``limits``.
+
+    Used for every position that arrives over a network (the peer's states,
+    the object's FOLLOW_TARGET fixes): within ``area_radius_m`` of the local
+    origin, and, after an accepted ``anchor`` (x [m], y [m], stamp [s]), no
+    further from it than ``max_speed_mps`` x the time between the two stamps
+    + ``max_jump_m``.
+
+    Raises:
+        PacketError: ``out_of_area`` or ``jumped``.
+    """
+    r = math.hypot(x, y)
+    if not r <= limits.area_radius_m:
+        raise PacketError("out_of_area", f"{r:.0f} m from the origin")
+    if anchor is not None:
+        x0, y0, t0 = anchor
+        jump = math.hypot(x - x0, y - y0)
+        allowed = limits.max_speed_mps * max(stamp - t0, 0.0) + limits.max_jump_m
+        if not jump <= allowed:
+            raise PacketError("jumped", f"{jump:.0f} m from the last report")
 
 
 @dataclass(frozen=True)
@@ -273,6 +299,8 @@ def decode(data: bytes, key: bytes) -> WireState:
         raise PacketError("malformed", f"bad stop code {code}")
     if not all(math.isfinite(v) for v in (stamp, vn, ve, hdg)):
         raise PacketError("malformed", "non-finite field")
+    if not 0.0 <= hdg <= 360.0:  # senders send [0, 360); 360 after float32 rounding
+        raise PacketError("malformed", "heading outside [0, 360] deg")
     lat_deg, lon_deg = e7_to_deg(lat), e7_to_deg(lon)
     if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0):
         raise PacketError("malformed", "latitude/longitude out of range")
@@ -411,16 +439,7 @@ class LinkReceiver:
         if speed > lim.max_speed_mps:
             raise PacketError("too_fast", f"{speed:.3g} m/s > {lim.max_speed_mps:g} m/s")
         x, y = origin.to_local(msg.lat, msg.lon)
-        r = math.hypot(x, y)
-        if not r <= lim.area_radius_m:
-            raise PacketError("out_of_area", f"{r:.0f} m from the origin")
-        anchor = self._anchor if msg.session == self._session else None
-        if anchor is not None:
-            x0, y0, t0 = anchor
-            jump = math.hypot(x - x0, y - y0)
-            allowed = lim.max_speed_mps * max(msg.stamp - t0, 0.0) + lim.max_jump_m
-            if jump > allowed:
-                raise PacketError("jumped", f"{jump:.0f} m from the last report")
+        check_position(lim, x, y, msg.stamp, self._anchor if msg.session == self._session else None)
         return x, y
 
     def delivered_seq(self, msg: WireState) -> int:

@@ -109,9 +109,11 @@ __all__ = [
     "guidance_setup",
     "head_wind_speed",
     "load_scenario",
+    "load_toml",
     "parse_scenario",
     "read_scenario_text",
     "scenario_warnings",
+    "strict_numbers",
 ]
 
 _HULL = qboat_params()
@@ -157,6 +159,9 @@ MAX_FILE_BYTES = 1 << 20
 #: Most extreme variation of current and wind counted as sustained: mean speed
 #: plus this many standard deviations of the variation.
 DRIFT_SIGMAS = 3.0
+#: Square root of the float64 machine epsilon: the smallest share of a sum a
+#: term may have and keep half its digits.
+_SQRT_EPS = math.sqrt(float(np.finfo(np.float64).eps))
 #: Median of the half-normal link jitter |N(0, sigma)|, in units of sigma.
 _HALF_NORMAL_MEDIAN = 0.6744897501960817
 
@@ -316,14 +321,15 @@ class RopeSection(_Model):
 class MissionConfig(_Model):
     """Run length [s], integrator step [s], layer rates [Hz].
 
-    ``dt`` is a whole number of microseconds (the simulator's clock) that
-    divides the period of every layer that acts on the boats (merger, control,
-    link, the 10 Hz receive layers), so at most 0.1 s; ``duration_s / dt`` is
-    at most :data:`MAX_STEPS`.
+    ``dt`` is a whole number of microseconds (the simulator's clock), so at
+    least 1 us, that divides the period of every layer that acts on the boats
+    (merger, control, link, the 10 Hz receive layers), so at most 0.1 s;
+    ``duration_s / dt`` is at most :data:`MAX_STEPS`, and no layer's period
+    is longer than that.
     """
 
     duration_s: Real = Field(default=600.0, gt=0.0)
-    dt: Real = Field(default=0.1, gt=0.0, le=1.0 / RECEIVE_RATE_HZ)
+    dt: Real = Field(default=0.1, ge=1.0 / TICKS_PER_SECOND, le=1.0 / RECEIVE_RATE_HZ)
     merger_rate_hz: Real = Field(default=1.0, gt=0.0)
     control_rate_hz: Real = Field(default=10.0, gt=0.0)
     stop_speed_mps: Real = Field(default=0.15, ge=0.0)
@@ -467,27 +473,36 @@ def _number_kind(tp: Any) -> type | None:
     return None
 
 
-def _strict_numbers(value: object, tp: Any, path: str) -> None:
+def strict_numbers(value: object, tp: Any, path: str) -> None:
     """Refuse a boolean or a string where the schema wants a number, a float for an int.
 
     Applied to the raw input before the field validation, so that every table
     (``[gains]`` and ``[supervisor]`` included, whatever class validates them)
-    treats ``true`` and ``"5"`` as what they are, not as 1 and 5.
+    treats ``true`` and ``"5"`` as what they are, not as 1 and 5. Descends
+    into tables (pydantic models, dataclasses, ``dict`` values) and arrays.
+
+    Raises:
+        ConfigError: naming the dotted ``path`` of the offending value.
     """
     fields = _schema_fields(_unwrap(tp))
     if fields is not None:
         if isinstance(value, dict):
             for key, item in value.items():
                 if key in fields:
-                    _strict_numbers(item, fields[key], f"{path}.{key}" if path else str(key))
+                    strict_numbers(item, fields[key], f"{path}.{key}" if path else str(key))
         return
     inner = _unwrap(tp)
+    if typing.get_origin(inner) is dict and isinstance(value, dict):
+        item_type = typing.get_args(inner)[1]
+        for key, item in value.items():
+            strict_numbers(item, item_type, f"{path}.{key}")
+        return
     if typing.get_origin(inner) is tuple and isinstance(value, list):
         args = typing.get_args(inner)
         if len(args) == 2 and args[1] is Ellipsis:
             args = (args[0],) * len(value)
         for k, (item, arg) in enumerate(zip(value, args, strict=False)):
-            _strict_numbers(item, arg, f"{path}.{k}")
+            strict_numbers(item, arg, f"{path}.{k}")
         return
     kind = _number_kind(tp)
     if kind is None or value is None:
@@ -700,6 +715,30 @@ def _check_rope(scn: Scenario) -> None:
             f"must be below {stiffest:.4g} N at dt = {dt} s (the rope-hull coupling is stable "
             "while EA / L dt^2 / m < 2)",
         )
+    # The implicit step's matrix is M + dt^2 K per node (hqp_caging.sim.rope): a
+    # node mass below sqrt(eps) of a segment's dt^2 EA / l0 keeps fewer than half
+    # the float64 digits there, and at eps it is lost in rounding (a slack node's
+    # pivot is then zero: the step fails at t = 0 as "not positive definite").
+    from hqp_caging.sim.rope import RopeConfig
+
+    cfg = RopeConfig(
+        length=rope.length_m,
+        segments=rope.segments,
+        diameter=rope.diameter_m,
+        mass_per_length=rope.mass_per_length_kg_m,
+        axial_stiffness=rope.axial_stiffness_n,
+    )
+    spring = dt * dt * rope.axial_stiffness_n / cfg.segment_length
+    if not cfg.node_mass >= _SQRT_EPS * spring:
+        lightest = rope.mass_per_length_kg_m * _SQRT_EPS * spring / cfg.node_mass
+        raise ConfigError(
+            "rope.mass_per_length_kg_m",
+            rope.mass_per_length_kg_m,
+            f"too light for the implicit rope step at dt = {dt} s: its nodes "
+            f"({cfg.node_mass:.3g} kg) keep fewer than half their digits against "
+            f"dt^2 EA / l0 = {spring:.3g} kg (at {cfg.node_mass / spring:.1e} of it, the step "
+            f"fails); at least {lightest:.3g} kg/m",
+        )
 
 
 def _check_clock(scn: Scenario) -> None:
@@ -723,6 +762,16 @@ def _check_clock(scn: Scenario) -> None:
             f"must divide the {1.0 / RECEIVE_RATE_HZ:g} s period of the {RECEIVE_RATE_HZ:g} Hz "
             "link and target receive layers",
         )
+    # a rate so low that its period outlasts the longest mission (or overflows
+    # the clock: 1 / 5e-324 is inf) is refused before it is rounded to ticks
+    for field, rate in (*layers, ("target.report_rate_hz", scn.target.report_rate_hz)):
+        if not TICKS_PER_SECOND / rate <= MAX_STEPS * dt_ticks:
+            raise ConfigError(
+                field,
+                rate,
+                f"its period is longer than the longest mission ({MAX_STEPS:.0e} dynamics steps "
+                f"of mission.dt = {mc.dt} s)",
+            )
     for field, rate in layers:
         period = _period_ticks(rate)
         if period < dt_ticks or period % dt_ticks:
@@ -914,9 +963,15 @@ def _check_guidance(scn: Scenario) -> None:
     from hqp_caging.mission.supervisor.guided import plan_approach, plan_transport
 
     g = guidance_setup(scn)
+    port, stbd = scn.local(scn.port), scn.local(scn.starboard)
     places = {
-        "port start": (scn.local(scn.port), 0.0),
-        "starboard start": (scn.local(scn.starboard), 0.0),
+        "port start": (port, 0.0),
+        "starboard start": (stbd, 0.0),
+        # the planner's start: an obstacle there (between the hulls) blocks every path
+        "formation start (midway between the boats)": (
+            ((port[0] + stbd[0]) / 2.0, (port[1] + stbd[1]) / 2.0),
+            0.0,
+        ),
         "target": (scn.local(scn.target), scn.target.radius_m),
         "goal": (scn.local(scn.goal), scn.goal.radius_m),
     }
@@ -988,12 +1043,36 @@ def _check_guidance(scn: Scenario) -> None:
     )
 
 
+def _check_lengths(scn: Scenario) -> None:
+    """Every length of ``[supervisor]`` and ``[guidance]`` fits in the local frame.
+
+    A field in metres (its name ends in ``_m``) longer than
+    :data:`LOCAL_RANGE_M` reaches past the frame every position must fit in
+    (a 1e300 m overtake leg puts the formation's aim point off any map, and
+    the planner's arithmetic overflows there).
+
+    Raises:
+        ConfigError: naming the first such ``supervisor.<length>`` or
+            ``guidance.<length>`` field.
+    """
+    for table, values in (("supervisor", scn.supervisor), ("guidance", scn.guidance.params)):
+        for f in dataclasses.fields(values):
+            value = getattr(values, f.name)
+            if f.name.endswith("_m") and value is not None and not value <= LOCAL_RANGE_M:
+                raise ConfigError(
+                    f"{table}.{f.name}",
+                    value,
+                    f"must be <= {LOCAL_RANGE_M:.0f} m, the range of the local frame",
+                )
+
+
 def check_scenario(scn: Scenario) -> Scenario:
     """The whole-mission checks of a scenario whose fields are valid.
 
     Bounds and their origins (``docs/scenario.md`` lists them all):
 
-    * positions within :data:`LOCAL_RANGE_M` of the origin; hull centres at
+    * positions, and the supervisor's and guidance's lengths, within
+      :data:`LOCAL_RANGE_M` (of the origin); hull centres at
       least one hull length apart; the target clear of both hulls and outside
       the goal radius;
     * with the rope: the sterns' start gap at most the rope's length; the
@@ -1019,6 +1098,7 @@ def check_scenario(scn: Scenario) -> Scenario:
     Raises:
         ConfigError: naming the field of the first violated bound.
     """
+    _check_lengths(scn)
     _check_geometry(scn)
     _check_rope(scn)
     _check_clock(scn)
@@ -1205,7 +1285,7 @@ def parse_scenario(data: dict[str, Any], name: str = "scenario") -> Scenario:
     if origin is not None:
         raw["origin"] = _origin(origin)
     raw.setdefault("name", name)
-    _strict_numbers(raw, Scenario, "")
+    strict_numbers(raw, Scenario, "")
     try:
         scn = Scenario.model_validate(raw)
     except ValidationError as exc:
@@ -1214,31 +1294,33 @@ def parse_scenario(data: dict[str, Any], name: str = "scenario") -> Scenario:
     return check_scenario(scn)
 
 
-def read_scenario_text(path: str | Path) -> str:
-    """The text of a scenario file.
+def read_scenario_text(path: str | Path, field: str = "scenario") -> str:
+    """The text of a scenario (or another TOML input) file.
 
     Raises:
-        ConfigError: on ``scenario``: a missing path, not a regular file, larger
+        ConfigError: on ``field``: a missing path, not a regular file, larger
             than :data:`MAX_FILE_BYTES`, unreadable, with a byte-order mark, or
             not UTF-8.
     """
     p = Path(path)
     try:
         if p.is_dir():
-            raise ConfigError("scenario", str(p), "is a directory, not a scenario file")
+            raise ConfigError(field, str(p), "is a directory, not a scenario file")
         if not p.exists():
-            raise ConfigError("scenario", str(p), "no such file")
+            raise ConfigError(field, str(p), "no such file")
         if not p.is_file():
-            raise ConfigError("scenario", str(p), "not a regular file")
+            raise ConfigError(field, str(p), "not a regular file")
         if p.stat().st_size > MAX_FILE_BYTES:
             raise ConfigError(
-                "scenario", str(p), f"larger than {MAX_FILE_BYTES} bytes: not a scenario file"
+                field, str(p), f"larger than {MAX_FILE_BYTES} bytes: not a scenario file"
             )
         raw = p.read_bytes()
+    except ConfigError:  # a ValueError too: one of the checks above, already one line
+        raise
     except OSError as exc:
-        raise ConfigError("scenario", str(p), f"cannot read file: {exc.strerror}") from None
+        raise ConfigError(field, str(p), f"cannot read file: {exc.strerror}") from None
     except ValueError as exc:  # e.g. an embedded NUL in the path
-        raise ConfigError("scenario", str(p), f"unusable path: {exc}") from None
+        raise ConfigError(field, str(p), f"unusable path: {exc}") from None
     for bom, label in (
         (b"\xef\xbb\xbf", "UTF-8"),
         (b"\xff\xfe", "UTF-16"),
@@ -1246,7 +1328,7 @@ def read_scenario_text(path: str | Path) -> str:
     ):
         if raw.startswith(bom):
             raise ConfigError(
-                "scenario",
+                field,
                 str(p),
                 f"starts with a {label} byte-order mark: save it as UTF-8 without BOM",
             )
@@ -1254,10 +1336,29 @@ def read_scenario_text(path: str | Path) -> str:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(
-            "scenario",
+            field,
             str(p),
             f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start})",
         ) from None
+
+
+def load_toml(path: str | Path, field: str = "scenario") -> dict[str, Any]:
+    """A TOML file's tables, read with :func:`read_scenario_text`'s checks.
+
+    Raises:
+        ConfigError: on ``field``: unreadable or undecodable file, invalid TOML,
+            nested too deeply.
+    """
+    p = Path(path)
+    text = read_scenario_text(p, field)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(field, str(p), f"invalid TOML: {exc}") from None
+    except ValueError as exc:  # e.g. an integer of more digits than Python converts
+        raise ConfigError(field, str(p), f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(field, str(p), "invalid TOML: nested too deeply") from None
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -1268,16 +1369,7 @@ def load_scenario(path: str | Path) -> Scenario:
             invalid TOML or an invalid field.
     """
     p = Path(path)
-    text = read_scenario_text(p)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("scenario", str(p), f"invalid TOML: {exc}") from None
-    except ValueError as exc:  # e.g. an integer of more digits than Python converts
-        raise ConfigError("scenario", str(p), f"invalid TOML: {exc}") from None
-    except RecursionError:
-        raise ConfigError("scenario", str(p), "invalid TOML: nested too deeply") from None
-    return parse_scenario(data, name=p.stem)
+    return parse_scenario(load_toml(p), name=p.stem)
 
 
 def default_scenario() -> Scenario:

@@ -109,6 +109,24 @@ def test_geodetic_frame_round_trip_and_scale() -> None:
         ),
         (lambda t: t + "\n[gains]\ncross = nan\n", "gains.cross"),
         (lambda t: t + "\n[gains]\nbarycenter = 0.0\n", "gains.barycenter"),
+        # the smallest subnormal float: its period (1 / 5e-324 = inf) overflowed the clock
+        (lambda t: t + "\n[link]\nrate_hz = 5e-324\n", "link.rate_hz"),
+        (lambda t: t + "\n[mission]\nmerger_rate_hz = 5e-324\n", "mission.merger_rate_hz"),
+        (lambda t: t + "\n[mission]\ncontrol_rate_hz = 1e-300\n", "mission.control_rate_hz"),
+        (
+            lambda t: t.replace("y = 30.0", "y = 30.0\nreport_rate_hz = 5e-324"),
+            "target.report_rate_hz",
+        ),
+        # a step below the clock's microsecond: K dt^2 underflowed to a division by zero
+        (lambda t: t + "\n[mission]\ndt = 1e-300\n", "mission.dt"),
+        # lengths past the local frame: the planner's arithmetic overflowed on them
+        (lambda t: t + "\n[supervisor]\novertake_past_m = 1e300\n", "supervisor.overtake_past_m"),
+        (lambda t: t + "\n[supervisor]\nturn_lead_m = 1e7\n", "supervisor.turn_lead_m"),
+        # a rope too light for the implicit step: the mission diverged at t = 0 (exit 3)
+        (
+            lambda t: t + "\n[rope]\nmass_per_length_kg_m = 1e-15\n",
+            "rope.mass_per_length_kg_m",
+        ),
     ],
 )
 def test_invalid_scenarios_name_the_field(tmp_path: Path, edit: object, field: str) -> None:
@@ -128,6 +146,12 @@ def test_invalid_scenarios_name_the_field(tmp_path: Path, edit: object, field: s
         (
             GOOD + "\n[supervisor]\nrelease_radius_m = -1.0\n",
             "supervisor.release_radius_m: must be > 0",
+        ),
+        (GOOD + "\n[link]\nrate_hz = 5e-324\n", "link.rate_hz: its period is longer"),
+        (GOOD + "\n[mission]\ndt = 5e-324\n", "mission.dt:"),
+        (
+            GOOD + "\n[supervisor]\novertake_past_m = 1e300\n",
+            "supervisor.overtake_past_m: must be <=",
         ),
     ],
 )
@@ -272,7 +296,7 @@ def test_type_pass_handles_dataclass_tables() -> None:
     """Booleans, strings and floats-for-ints are refused in a dataclass table as in a model."""
     from dataclasses import dataclass
 
-    from hqp_caging.app.scenario import _strict_numbers
+    from hqp_caging.app.scenario import strict_numbers
 
     @dataclass(frozen=True)
     class Table:
@@ -280,7 +304,7 @@ def test_type_pass_handles_dataclass_tables() -> None:
         ticks: int = 3
         limit: float | None = None
 
-    _strict_numbers({"gain": 2, "ticks": 4, "limit": 0.5}, Table, "t")
+    strict_numbers({"gain": 2, "ticks": 4, "limit": 0.5}, Table, "t")
     for bad, field in (
         ({"gain": True}, "t.gain"),
         ({"gain": "2"}, "t.gain"),
@@ -288,7 +312,7 @@ def test_type_pass_handles_dataclass_tables() -> None:
         ({"limit": False}, "t.limit"),
     ):
         with pytest.raises(ConfigError) as info:
-            _strict_numbers(bad, Table, "t")
+            strict_numbers(bad, Table, "t")
         assert info.value.field == field
 
 
@@ -306,3 +330,42 @@ def test_warnings_name_the_field() -> None:
     ):
         warnings = scenario_warnings(parse_scenario(_data(**tables)))
         assert [w.field for w in warnings] == [field], warnings
+
+
+def test_the_lightest_rope_the_loader_accepts_runs() -> None:
+    """Just above the implicit step's mass bound the rope steps; just below, the file is refused.
+
+    The bound scales with dt^2 EA / l0: a stiffer rope needs heavier nodes.
+    """
+    from hqp_caging.app.runner import run_mission
+
+    base = default_scenario().model_dump(exclude_unset=True)
+
+    def with_rope(mu: float, stiffness: float = 1e4) -> dict[str, object]:
+        return {
+            **base,
+            "rope": {"mass_per_length_kg_m": mu, "axial_stiffness_n": stiffness},
+            "mission": {"duration_s": 3.0},
+        }
+
+    with pytest.raises(ConfigError) as info:
+        parse_scenario(with_rope(1e-7))
+    assert info.value.field == "rope.mass_per_length_kg_m"
+    lightest = float(str(info.value).split("at least ")[1].split(" kg/m")[0])
+    scn = parse_scenario(with_rope(1.01 * lightest))
+    assert not run_mission(scn, progress=None).diverged
+    with pytest.raises(ConfigError) as stiffer:
+        parse_scenario(with_rope(1.01 * lightest, stiffness=2e4))
+    assert stiffer.value.field == "rope.mass_per_length_kg_m"
+
+
+def test_an_obstacle_between_the_boats_is_named() -> None:
+    """A buoy on the formation's start (clear of both hulls) names the obstacle, not the target.
+
+    Before, the error was ``target: no flyable approach path: start within -3.00 m of
+    obstacle 0``: the file's mistake is the obstacle.
+    """
+    base = default_scenario().model_dump(exclude_unset=True)
+    with pytest.raises(ConfigError, match="covers the formation start") as info:
+        parse_scenario({**base, "obstacles": [{"x": 0.0, "y": 0.0, "radius_m": 3.0}]})
+    assert info.value.field == "obstacles[0]"
