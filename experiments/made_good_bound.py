@@ -37,19 +37,8 @@ import numpy as np
 from hqp_caging.app.campaign.generators import generate
 from hqp_caging.app.results import phase_tracks
 from hqp_caging.app.runner import run_mission
-from hqp_caging.guidance import GuidanceConfig, SpeedProfile
+from hqp_caging.guidance import SpeedProfile
 from hqp_caging.interfaces.phase import Phase
-
-
-def approach_profile(c: GuidanceConfig) -> SpeedProfile:
-    """The approach's speed profile (the supervisor's: the approach speed all along)."""
-    return SpeedProfile(
-        c.approach_speed_mps,
-        c.approach_speed_mps,
-        c.slowdown_m,
-        c.approach_boat_speed_mps,
-        c.formation_half_width_m,
-    )
 
 
 def flying_time(
@@ -109,7 +98,7 @@ def run_one(args: tuple[str, int, int, int, str]) -> dict[str, Any] | None:
     d_t = float(np.hypot(*(goal - caught)))
     pa, pt = np.asarray(appr.points), np.asarray(tran.points)
     w = c.formation_half_width_m
-    ta_plan = flying_time(pa, approach_profile(c), c.approach_boat_speed_mps, w)
+    ta_plan = flying_time(pa, SpeedProfile.approach_from_config(c), c.approach_boat_speed_mps, w)
     tt_plan = flying_time(pt, SpeedProfile.from_config(c), c.boat_speed_mps, w)
     return {
         "seed": seed,

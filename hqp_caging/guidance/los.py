@@ -114,6 +114,23 @@ class SpeedProfile:
             config.formation_half_width_m,
         )
 
+    @classmethod
+    def approach_from_config(cls, config: GuidanceConfig) -> SpeedProfile:
+        """The approach's profile: ``approach_speed_mps`` all along to the object.
+
+        No slow-down (the arrival speed is the approach speed: the capture
+        runs through the object) and the turn cap at ``approach_boat_speed_mps``
+        (which the arrival floor leaves inactive: the reference governor
+        holds the boats to it).
+        """
+        return cls(
+            config.approach_speed_mps,
+            config.approach_speed_mps,
+            config.slowdown_m,
+            config.approach_boat_speed_mps,
+            config.formation_half_width_m,
+        )
+
     def speed(self, to_go_m: float, curvature: float = 0.0) -> float:
         """Speed [m/s] with ``to_go_m`` [m] left (<= 0 past the end), on ``curvature`` [1/m]."""
         if to_go_m <= 0.0:

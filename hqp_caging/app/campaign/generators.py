@@ -12,7 +12,7 @@ port at ``(-d/2, 0)`` and starboard at ``(d/2, 0)``, ``d`` the start distance.
 The target lies at ``target_distance_m`` from the origin, at ``bearing`` degrees
 clockwise from the formation's heading (0 = ahead, 90 = to starboard, 180 =
 behind). The goal lies ``goal_distance_m`` beyond the target, within 90 deg of
-the same bearing. Current and wind are ``[east, north]`` [m/s]; their
+the same bearing (``field``: in any direction). Current and wind are ``[east, north]`` [m/s]; their
 direction (``current_dir_deg``, ``wind_dir_deg``) is the compass direction
 the water flows / the air blows *towards*.
 
@@ -24,6 +24,10 @@ Generators (``count`` scenarios each, ``seed`` for the random ones):
                           start distance 9-19 m, current 0-0.2 m/s and wind
                           0-5 m/s from any direction, GPS noise 0.1-1 m,
                           link loss 0-30 %, latency 0.05-0.5 s
+``field``                 a field trial's envelope at random: target 25-60 m
+                          at any bearing, goal 35-180 m beyond it in any
+                          direction, start distance 9-15 m, current
+                          0-0.15 m/s, wind 0-3 m/s, GPS and link as sweep
 ``bearing``               target bearing evenly all around (incl. behind)
 ``start-distance``        start distance evenly over 9-19 m
 ``current``               current 0-0.2 m/s, directions spread all around
@@ -212,51 +216,57 @@ def _fractions(count: int) -> np.ndarray[Any, np.dtype[np.float64]]:
     return np.linspace(0.0, 1.0, count) if count > 1 else np.array([0.5])
 
 
-def _sweep(count: int, rng: np.random.Generator) -> list[ScenarioParams]:
-    out = []
-    for _ in range(count):
-        u = rng.random(12)
-        out.append(
-            ScenarioParams(
-                bearing_deg=360.0 * u[0],
-                target_distance_m=30.0 + 10.0 * u[1],
-                start_distance_m=9.0 + 10.0 * u[2],
-                goal_distance_m=30.0 + 10.0 * u[3],
-                goal_turn_deg=-90.0 + 180.0 * u[4],
-                current_mps=0.2 * u[5],
-                current_dir_deg=360.0 * u[6],
-                wind_mps=5.0 * u[7],
-                wind_dir_deg=360.0 * u[8],
-                gps_noise_m=0.1 + 0.9 * u[9],
-                link_loss=0.3 * u[10],
-                link_latency_s=0.05 + 0.45 * u[11],
+def _at_random(**ranges: tuple[float, float]) -> Sampler:
+    """Every named field uniform over its range, drawn in the order given (one row per scenario)."""
+
+    def sample(count: int, rng: np.random.Generator) -> list[ScenarioParams]:
+        out = []
+        for _ in range(count):
+            u = rng.random(len(ranges))
+            out.append(
+                ScenarioParams(
+                    **{
+                        k: lo + (hi - lo) * float(x)
+                        for (k, (lo, hi)), x in zip(ranges.items(), u, strict=True)
+                    }
+                )
             )
-        )
-    return out
+        return out
+
+    return sample
 
 
-def _field(count: int, rng: np.random.Generator) -> list[ScenarioParams]:
-    """Field-trial envelope: longer hauls, milder weather than the sweep."""
-    out = []
-    for _ in range(count):
-        u = rng.random(12)
-        out.append(
-            ScenarioParams(
-                bearing_deg=360.0 * u[0],
-                target_distance_m=25.0 + 35.0 * u[1],
-                start_distance_m=9.0 + 6.0 * u[2],
-                goal_distance_m=35.0 + 145.0 * u[3],
-                goal_turn_deg=-180.0 + 360.0 * u[4],
-                current_mps=0.15 * u[5],
-                current_dir_deg=360.0 * u[6],
-                wind_mps=3.0 * u[7],
-                wind_dir_deg=360.0 * u[8],
-                gps_noise_m=0.1 + 0.9 * u[9],
-                link_loss=0.3 * u[10],
-                link_latency_s=0.05 + 0.45 * u[11],
-            )
-        )
-    return out
+#: The sweep: everything at random over the project's envelope.
+_sweep = _at_random(
+    bearing_deg=(0.0, 360.0),
+    target_distance_m=(30.0, 40.0),
+    start_distance_m=(9.0, 19.0),
+    goal_distance_m=(30.0, 40.0),
+    goal_turn_deg=(-90.0, 90.0),
+    current_mps=(0.0, 0.2),
+    current_dir_deg=(0.0, 360.0),
+    wind_mps=(0.0, 5.0),
+    wind_dir_deg=(0.0, 360.0),
+    gps_noise_m=(0.1, 1.0),
+    link_loss=(0.0, 0.3),
+    link_latency_s=(0.05, 0.5),
+)
+
+#: Field-trial envelope: longer hauls in any direction, milder weather than the sweep.
+_field = _at_random(
+    bearing_deg=(0.0, 360.0),
+    target_distance_m=(25.0, 60.0),
+    start_distance_m=(9.0, 15.0),
+    goal_distance_m=(35.0, 180.0),
+    goal_turn_deg=(-180.0, 180.0),
+    current_mps=(0.0, 0.15),
+    current_dir_deg=(0.0, 360.0),
+    wind_mps=(0.0, 3.0),
+    wind_dir_deg=(0.0, 360.0),
+    gps_noise_m=(0.1, 1.0),
+    link_loss=(0.0, 0.3),
+    link_latency_s=(0.05, 0.5),
+)
 
 
 def _robustness(count: int, rng: np.random.Generator) -> list[ScenarioParams]:

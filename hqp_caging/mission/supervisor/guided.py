@@ -443,16 +443,9 @@ def _record(
 
 def _profile(g: GuidanceSetup, phase: Phase) -> SpeedProfile:
     """The speed profile: the approach speed all along to the object, slowing on the goal's leg."""
-    c = g.config
     if phase is Phase.TRANSPORT:
-        return SpeedProfile.from_config(c)
-    return SpeedProfile(
-        c.approach_speed_mps,
-        c.approach_speed_mps,
-        c.slowdown_m,
-        c.approach_boat_speed_mps,
-        c.formation_half_width_m,
-    )
+        return SpeedProfile.from_config(g.config)
+    return SpeedProfile.approach_from_config(g.config)
 
 
 def _request(
