@@ -61,7 +61,7 @@ from hqp_caging.sim.capture import CaptureConfig, CaptureMonitor
 from hqp_caging.sim.environment import Environment, GustyWind, VaryingCurrent
 from hqp_caging.sim.floating_object import ActiveTarget, ActiveTargetConfig, ObjectConfig
 from hqp_caging.sim.link import SimLink
-from hqp_caging.sim.rope import RopeConfig, RopeCoupling
+from hqp_caging.sim.rope import RopeCoupling
 from hqp_caging.sim.scheduler import Priority
 from hqp_caging.sim.sensors import CompassConfig, GpsConfig
 from hqp_caging.sim.simulation import Boat, Simulation
@@ -404,13 +404,7 @@ class ObjectRig:
     ) -> None:
         rs, tg = scenario.rope, scenario.target
         self.obj = ObjectConfig(radius=tg.radius_m, mass=tg.mass_kg)
-        cfg = RopeConfig(
-            length=rs.length_m,
-            segments=rs.segments,
-            diameter=rs.diameter_m,
-            mass_per_length=rs.mass_per_length_kg_m,
-            axial_stiffness=rs.axial_stiffness_n,
-        )
+        cfg = rs.sim_config()
         self.rope = RopeCoupling(
             sim.world, "port", "starboard", cfg, obj=self.obj, object_position=target
         ).install()

@@ -88,6 +88,9 @@ from hqp_caging.interfaces.rope_line import ROPE_LINE
 from hqp_caging.mission.config import GainConfig, SupervisorConfig, SupervisorTuning
 from hqp_caging.mission.supervisor.setup import GuidanceMode, GuidanceSetup
 
+if typing.TYPE_CHECKING:
+    from hqp_caging.sim.rope import RopeConfig
+
 __all__ = [
     "BoundarySection",
     "ControllerConfig",
@@ -316,6 +319,18 @@ class RopeSection(_Model):
     mass_per_length_kg_m: Real = Field(default=ROPE_LINE.mass_per_length_kg_m, gt=0.0)
     axial_stiffness_n: Real = Field(default=ROPE_LINE.axial_stiffness_n, gt=0.0)
     feedforward: Flag = True
+
+    def sim_config(self) -> RopeConfig:
+        """The simulator's rope of this section (:class:`hqp_caging.sim.rope.RopeConfig`)."""
+        from hqp_caging.sim.rope import RopeConfig
+
+        return RopeConfig(
+            length=self.length_m,
+            segments=self.segments,
+            diameter=self.diameter_m,
+            mass_per_length=self.mass_per_length_kg_m,
+            axial_stiffness=self.axial_stiffness_n,
+        )
 
 
 class MissionConfig(_Model):
@@ -719,15 +734,7 @@ def _check_rope(scn: Scenario) -> None:
     # node mass below sqrt(eps) of a segment's dt^2 EA / l0 keeps fewer than half
     # the float64 digits there, and at eps it is lost in rounding (a slack node's
     # pivot is then zero: the step fails at t = 0 as "not positive definite").
-    from hqp_caging.sim.rope import RopeConfig
-
-    cfg = RopeConfig(
-        length=rope.length_m,
-        segments=rope.segments,
-        diameter=rope.diameter_m,
-        mass_per_length=rope.mass_per_length_kg_m,
-        axial_stiffness=rope.axial_stiffness_n,
-    )
+    cfg = rope.sim_config()
     spring = dt * dt * rope.axial_stiffness_n / cfg.segment_length
     if not cfg.node_mass >= _SQRT_EPS * spring:
         lightest = rope.mass_per_length_kg_m * _SQRT_EPS * spring / cfg.node_mass
