@@ -37,6 +37,7 @@ import numpy as np
 from hqp_caging.app.campaign.generators import generate
 from hqp_caging.app.results import phase_tracks
 from hqp_caging.app.runner import run_mission
+from hqp_caging.app.scenario import Scenario
 from hqp_caging.guidance import SpeedProfile
 from hqp_caging.interfaces.phase import Phase
 
@@ -75,34 +76,30 @@ def flying_time(
     return float(np.sum(ds / np.asarray(speed)))
 
 
-def run_one(args: tuple[str, int, int, int, str]) -> dict[str, Any] | None:
+def run_one(job: tuple[Scenario, str]) -> dict[str, Any] | None:
     """One scenario's measured and perfect-follower speeds made good (None: not delivered)."""
-    generator, count, seed, index, controller = args
-    scn = generate(generator, count, seed)[index]
+    scn, controller = job
     r = run_mission(scn, controller=controller, progress=None, deadline_s=120.0)
     s = r.summary
     if not s.success:
         return None
-    first, bary, carried = phase_tracks(r)
+    first, _, _ = phase_tracks(r)
     plans = [p for v, p in r.plans if v == "port" and len(p.points) > 1]
     appr = next((p for p in plans if p.phase is Phase.APPROACH), None)
     tran = next((p for p in plans if p.phase is Phase.TRANSPORT), None)
     if appr is None or tran is None:
         return None
     c = scn.guidance.params
-    t_a, t_t = first["APPROACH"], first["TRANSPORT"]
-    b0 = bary[np.searchsorted(bary[:, 0], t_a)][1:3]
-    caught = carried[min(int(np.searchsorted(carried[:, 0], t_t)), len(carried) - 1)][1:3]
-    goal = np.asarray(scn.local(scn.goal))
-    d_a = float(np.hypot(*(caught - b0)))
-    d_t = float(np.hypot(*(goal - caught)))
-    pa, pt = np.asarray(appr.points), np.asarray(tran.points)
+    t_a, t_t, t_r = first["APPROACH"], first["TRANSPORT"], first["RELEASE"]
+    # the straight lines of the measured speeds made good (results.made_good)
+    d_a = s.approach_made_good_mps * (t_t - t_a)
+    d_t = s.transport_made_good_mps * (t_r - t_t)
     w = c.formation_half_width_m
-    ta_plan = flying_time(pa, SpeedProfile.approach_from_config(c), c.approach_boat_speed_mps, w)
-    tt_plan = flying_time(pt, SpeedProfile.from_config(c), c.boat_speed_mps, w)
+    ta_plan = flying_time(
+        np.asarray(appr.points), SpeedProfile.approach_from_config(c), c.approach_boat_speed_mps, w
+    )
+    tt_plan = flying_time(np.asarray(tran.points), SpeedProfile.from_config(c), c.boat_speed_mps, w)
     return {
-        "seed": seed,
-        "index": index,
         "approach_mg": s.approach_made_good_mps,
         "transport_mg": s.transport_made_good_mps,
         "approach_bound": d_a / ta_plan if ta_plan > 0 else math.nan,
@@ -128,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     every: list[dict[str, Any]] = []
     for seed in (int(x) for x in args.seeds.split(",")):
-        jobs = [(args.generator, args.count, seed, i, args.controller) for i in range(args.count)]
+        jobs = [(scn, args.controller) for scn in generate(args.generator, args.count, seed)]
         with ProcessPoolExecutor(max_workers=max(1, args.workers)) as pool:
             rows = [r for r in pool.map(run_one, jobs) if r is not None]
         every += rows
