@@ -21,14 +21,15 @@ at the cruise speed, with a margin, is the guidance layer's default
 ``turning_radius_m`` (docs/guidance.md).
 
 Usage: ``PYTHONPATH=. python experiments/turning_radius.py [--controller hqp]
-[--speeds 0.4,0.6,0.8] [--radii inf,8,10,12,16,20] [--seeds 0,1,2]``
+[--speeds 0.4,0.6,0.8] [--radii inf,8,10,12,16,20] [--seeds 0,1,2]
+[--distance-bound 10]``
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 
 import numpy as np
@@ -52,6 +53,7 @@ from hqp_caging.interfaces.estimate import StateEstimate
 from hqp_caging.interfaces.geometry import compass_deg_to_yaw, wrap_angle
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.agent import Agent
+from hqp_caging.mission.config import SupervisorConfig
 from hqp_caging.mission.supervisor import Belief, Plan, Supervisor
 from hqp_caging.mission.tracking import TargetTracker
 from hqp_caging.sim.link import SimLink
@@ -67,9 +69,14 @@ class PathSupervisor(Supervisor):
     """Follows one fixed path with the line-of-sight references (TRANSPORT throughout)."""
 
     def __init__(
-        self, role: Role, goal: tuple[float, float], follower: LosFollower, orientation: str
+        self,
+        role: Role,
+        goal: tuple[float, float],
+        follower: LosFollower,
+        orientation: str,
+        config: SupervisorConfig,
     ) -> None:
-        super().__init__(role, goal, caging=True)
+        super().__init__(role, goal, config=config, caging=True)
         self.follower = follower
         self.orientation = orientation
         self.log: list[tuple[float, float, float]] = []
@@ -187,10 +194,13 @@ def run(
     orientation: str = "tangent",
     min_surge: float = 0.05,
     with_object: bool = True,
+    distance_bound: float | None = None,
 ) -> Turn:
     """Fly the circle of ``radius`` [m] at ``speed`` [m/s] and measure it.
 
     Without ``with_object`` the object floats far away: the rope only (the approach).
+    ``distance_bound`` [m] replaces the distance task's bound (None: the
+    scenario's ``supervisor.distance_bound_m``, the paper's 14 m).
     """
     path = circle_path(radius)
     duration = path.length / speed + 20.0
@@ -205,6 +215,9 @@ def run(
     )
     link = SimLink(0.1, 0.05, 0.0, None, "starboard", link_seed)
     profile = SpeedProfile(speed, speed, 1.0)  # constant speed: no slow-down on this path
+    config = scn.supervisor
+    if distance_bound is not None:
+        config = replace(config, distance_bound_m=distance_bound)
     agents: dict[str, Agent] = {}
     for role, pose in (("port", scn.port), ("starboard", scn.starboard)):
         x, y = scn.local(pose)
@@ -218,6 +231,7 @@ def run(
             (0.0, 500.0),
             LosFollower(path, lookahead, profile),
             orientation,
+            config,
         )
         agents[role] = Agent(
             role,
@@ -285,13 +299,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--no-object", action="store_true", help="the rope only, the object far away (approach)"
     )
+    ap.add_argument(
+        "--distance-bound",
+        type=float,
+        default=None,
+        help="the distance task's bound [m] (default: the paper's 14 m; the mission's "
+        "TRANSPORT uses guidance.transport_distance_m)",
+    )
     args = ap.parse_args(argv)
     speeds = [float(v) for v in args.speeds.split(",")]
     radii = [float(v) for v in args.radii.split(",")]
     seeds = [int(v) for v in args.seeds.split(",")]
+    bound = args.distance_bound or SupervisorConfig().distance_bound_m
     print(
         f"controller {args.controller}, lookahead {args.lookahead} m, orientation "
-        f"{args.orientation}; over the circle after 1/4 turn; inner = port boat"
+        f"{args.orientation}, distance bound {bound:g} m; over the circle after 1/4 turn; "
+        "inner = port boat"
     )
     print(
         f"{'U m/s':>5} {'R m':>5} {'seed':>4} {'rms e':>5} {'max e':>5} {'inner min u':>11} "
@@ -304,7 +327,7 @@ def main(argv: list[str] | None = None) -> int:
             ok = True
             for seed in seeds:
                 m = run(u, r, args.controller, seed, args.lookahead, args.orientation,
-                        args.min_surge, not args.no_object)  # fmt: skip
+                        args.min_surge, not args.no_object, args.distance_bound)  # fmt: skip
                 ok = ok and (
                     m.inner_slow <= args.max_slow
                     and m.rms_error <= args.max_rms

@@ -232,6 +232,19 @@ def _distance_figure(
         lw=1,
         label=f"distance task ({sup.distance_bound_m:g} m)",
     )
+    close = scn.guidance.params.transport_distance_m
+    spans = _phase_spans(result, "TRANSPORT")
+    planned = scn.guidance.mode == "planned"
+    if planned and close is not None and close < sup.distance_bound_m and spans:
+        ax.hlines(
+            [close] * len(spans),
+            [a for a, _ in spans],
+            [b for _, b in spans],
+            color="green",
+            ls="--",
+            lw=1,
+            label=f"distance task in TRANSPORT ({close:g} m)",
+        )
     ax.axhline(
         sup.collision_bound_m, color="red", lw=1, label=f"collision ({sup.collision_bound_m:g} m)"
     )
@@ -244,6 +257,23 @@ def _distance_figure(
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
     return _save(fig, path)
+
+
+def _phase_spans(result: MissionResult, phase: str) -> list[tuple[float, float]]:
+    """The port vessel's (start, end) times [s] in ``phase`` (the last one open to the end)."""
+    spans: list[tuple[float, float]] = []
+    start: float | None = None
+    for tr in result.transitions:
+        if tr.vessel != "port":
+            continue
+        if tr.state == phase and start is None:
+            start = tr.t
+        elif tr.state != phase and start is not None:
+            spans.append((start, tr.t))
+            start = None
+    if start is not None:
+        spans.append((start, max(start, result.summary.duration_s)))
+    return spans
 
 
 def _draw_guidance(ax: Any, result: MissionResult) -> None:

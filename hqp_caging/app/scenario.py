@@ -1097,7 +1097,8 @@ def check_scenario(scn: Scenario) -> Scenario:
     * the boats can make way against current and wind
       (:func:`drift_speed_made_good`);
     * the solver installed, whatever ``controller.kind``; no guidance speed
-      above the hull's top speed;
+      above the hull's top speed; with planned guidance, the transport's
+      distance bound above the collision bound;
     * with obstacles, a boundary or planned guidance: no obstacle on a start,
       the target or the goal, the boundary containing them, and a first
       approach and transport path (:func:`_check_guidance`).
@@ -1113,6 +1114,7 @@ def check_scenario(scn: Scenario) -> Scenario:
     _check_drift(scn)
     _check_solver(scn)
     _check_guidance_speeds(scn)
+    _check_transport_distance(scn)
     if scn.guidance.mode == "planned" or scn.obstacles or scn.boundary is not None:
         _check_guidance(scn)
     return scn
@@ -1240,6 +1242,24 @@ def _check_guidance_speeds(scn: Scenario) -> None:
             raise ConfigError(
                 f"guidance.{name}", speed, f"must be <= the hull's top speed {TOP_SPEED_MPS:g} m/s"
             )
+
+
+def _check_transport_distance(scn: Scenario) -> None:
+    """The transport's distance bound above the collision bound (planned guidance).
+
+    Raises:
+        ConfigError: naming ``guidance.transport_distance_m``.
+    """
+    close = scn.guidance.params.transport_distance_m
+    collision = scn.supervisor.collision_bound_m
+    if scn.guidance.mode == "planned" and close is not None and close <= collision:
+        raise ConfigError(
+            "guidance.transport_distance_m",
+            close,
+            f"must be > supervisor.collision_bound_m ({collision} m): the distance and "
+            "collision tasks would leave the boats no separation (set it to "
+            "supervisor.distance_bound_m to keep that bound in TRANSPORT)",
+        )
 
 
 def _field_of(err: ValidationError) -> tuple[str, str, object]:

@@ -145,6 +145,16 @@ class GuidanceConfig:
             instead of the current (default on: the object in the bight
             trails along its flow relative to its free drift, so the drift,
             not the current alone, decides whether the tow is taut).
+        transport_distance_m: the distance task's bound in TRANSPORT [m]
+            (None: ``supervisor.distance_bound_m`` throughout, as in the
+            paper). The rope leaves each stern towards the bight: the wider
+            the boats, the more of its tension pulls the stern sideways,
+            which the boat answers with rudder and differential thrust
+            taken from its forward thrust. Closer together, the rope trails
+            nearer straight aft and the towing formation makes more speed
+            (``experiments/turning_radius.py --distance-bound``). Must be
+            above ``supervisor.collision_bound_m``; the smaller of it and
+            ``supervisor.distance_bound_m`` is used.
         check_step_m: spacing of the clearance checks along a path [m].
         via_angles: via-poses per ring around each obstacle (planner).
         projection_window_m: how far ahead of its last position on the path
@@ -201,6 +211,7 @@ class GuidanceConfig:
     drift_aim_s: float = 0.0
     final_leg_upstream_mps: float | None = 0.1
     final_leg_upstream_drift: bool = True
+    transport_distance_m: float | None = 12.0
     check_step_m: float = 0.25
     via_angles: int = 12
     projection_window_m: float = 30.0
@@ -258,7 +269,8 @@ class GuidanceConfig:
                 f"must be an integer in [4, {MAX_VIA_ANGLES}]",
             )
         for f in fields(self):
-            if f.name.endswith("_m") and getattr(self, f.name) > MAX_LENGTH_M:
+            value = getattr(self, f.name)
+            if f.name.endswith("_m") and value is not None and value > MAX_LENGTH_M:
                 raise ConfigError(
                     f"guidance.{f.name}", getattr(self, f.name), f"must be <= {MAX_LENGTH_M:g} m"
                 )
@@ -282,6 +294,8 @@ class GuidanceConfig:
             )
         if self.short_leg_max_turn_rad is not None:  # None: off
             require_nonnegative("guidance.short_leg_max_turn_rad", self.short_leg_max_turn_rad)
+        if self.transport_distance_m is not None:  # None: the paper's bound throughout
+            require_positive("guidance.transport_distance_m", self.transport_distance_m)
         if self.final_leg_upstream_mps is not None:  # None: off
             require_nonnegative("guidance.final_leg_upstream_mps", self.final_leg_upstream_mps)
         if self.final_leg_crab_max_rad >= math.pi / 2.0:

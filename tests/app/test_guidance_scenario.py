@@ -89,6 +89,15 @@ def test_guidance_table_sets_the_mode_and_parameters(tmp_path: Path) -> None:
             "guidance.cruise_speed_mps: must be <= the hull",
         ),
         ("[guidance]\ncheck_step_m = 1e-6\n", "guidance.check_step_m: must be >= 0.01 m"),
+        (
+            "[guidance]\ntransport_distance_m = 8.0\n",
+            "guidance.transport_distance_m: must be > supervisor.collision_bound_m (8.0 m)",
+        ),
+        (
+            "[supervisor]\ncollision_bound_m = 12.0\n",
+            "guidance.transport_distance_m: must be > supervisor.collision_bound_m (12.0 m)",
+        ),
+        ("[guidance]\ntransport_distance_m = 0.0\n", "guidance.transport_distance_m"),
         ("[guidance]\nsearch_budget = 10\n", "guidance.search_budget: must be >= 1000"),
         (
             "[[obstacles]]\nx = 20.0\ny = 61.0\nradius_m = 2.0\n",

@@ -7,8 +7,8 @@ import math
 
 import pytest
 
-from hqp_caging.control.tasks import BarycenterTask, OrientationTask
-from hqp_caging.errors import GuidanceError
+from hqp_caging.control.tasks import BarycenterTask, DistanceTask, OrientationTask
+from hqp_caging.errors import ConfigError, GuidanceError
 from hqp_caging.guidance import Circle, GuidanceConfig, LosFollower, Path, Pose, SpeedProfile
 from hqp_caging.interfaces.phase import Phase
 from hqp_caging.mission.supervisor import Belief, Supervisor, VesselInfo
@@ -543,3 +543,46 @@ def test_with_a_crab_limit_the_formation_faces_into_the_drift_on_the_final_leg(
     lean = math.remainder(float(task.desired[0]) - h, 2 * math.pi)
     lead = sup.setup.config.orientation_lead_rad
     assert lean == pytest.approx(side * lead, abs=1e-6)  # led towards the crab, lead-limited
+
+
+def _distance_bound(plan_tasks: tuple[object, ...]) -> float:
+    task = next(x for x in plan_tasks if isinstance(x, DistanceTask))
+    return float(task.bound)
+
+
+def test_the_transport_tows_at_the_transport_distance_bound() -> None:
+    """APPROACH and OVERTAKE keep the paper's distance bound; TRANSPORT the closer one."""
+    sup = Supervisor(role="port", goal=GOAL, guidance=PLANNED)
+    north = math.pi / 2
+    approach = sup.step(belief(0.0, (0.0, 0.0), north))
+    overtake = sup.step(belief(1.0, (0.0, 38.0), north))
+    assert phase(sup) is Phase.OVERTAKE
+    transport = sup.step(belief(2.0, (0.0, 45.5), north))
+    assert phase(sup) is Phase.TRANSPORT
+    paper = sup.config.distance_bound_m
+    close = PLANNED.config.transport_distance_m
+    assert close is not None and close < paper
+    assert _distance_bound(approach.tasks) == paper
+    assert _distance_bound(overtake.tasks) == paper
+    assert _distance_bound(transport.tasks) == close
+
+
+@pytest.mark.parametrize("close", [None, 30.0])
+def test_without_a_closer_transport_bound_the_transport_keeps_the_papers(
+    close: float | None,
+) -> None:
+    """None, or a bound above the supervisor's, leaves ``distance_bound_m`` in TRANSPORT."""
+    g = GuidanceSetup(mode="planned", config=GuidanceConfig(transport_distance_m=close))
+    sup = Supervisor(role="port", goal=GOAL, guidance=g)
+    north = math.pi / 2
+    sup.step(belief(0.0, (0.0, 0.0), north))
+    sup.step(belief(1.0, (0.0, 38.0), north))
+    transport = sup.step(belief(2.0, (0.0, 45.5), north))
+    assert phase(sup) is Phase.TRANSPORT
+    assert _distance_bound(transport.tasks) == sup.config.distance_bound_m
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf])
+def test_a_transport_distance_bound_that_is_not_a_length_names_the_field(bad: float) -> None:
+    with pytest.raises(ConfigError, match=r"guidance\.transport_distance_m"):
+        GuidanceConfig(transport_distance_m=bad)

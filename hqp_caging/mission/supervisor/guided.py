@@ -822,6 +822,18 @@ def _governed(
     )
 
 
+def _distance_bound(s: SupervisorSetup, phase: Phase) -> float | None:
+    """The distance task's bound in ``phase`` on a planned path [m] (None: the supervisor's).
+
+    TRANSPORT tows with the boats at most ``guidance.transport_distance_m``
+    apart (see :class:`~hqp_caging.guidance.GuidanceConfig`).
+    """
+    close = s.guidance.config.transport_distance_m
+    if phase is not Phase.TRANSPORT or close is None:
+        return None
+    return min(close, s.config.distance_bound_m)
+
+
 def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | None:
     """The plan of a moving phase following its path; None when there is no path (use point).
 
@@ -872,7 +884,7 @@ def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | 
             k, g.barycenter, c, desired, velocity, angle, rate, bound
         )
     st.reference.angle, st.reference.t = angle, k.t
-    tasks: list[Task] = safety_tasks(s, k, angle)
+    tasks: list[Task] = safety_tasks(s, k, angle, _distance_bound(s, phase))
     tasks += obstacle_tasks(s, k)
     tasks += [
         OrientationTask(desired=angle, gain=c.orientation_gain, desired_rate=rate),

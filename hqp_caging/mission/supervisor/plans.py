@@ -65,16 +65,23 @@ def override_plan(
     return Plan(phase, (), limits(s, k, phase), k.p, override=cmd, reason=reason)
 
 
-def safety_tasks(s: SupervisorSetup, k: Tick, axis: float) -> list[Task]:
-    """Collision, distance and cross-avoidance tasks, the cross task along ``axis`` [rad]."""
+def safety_tasks(
+    s: SupervisorSetup, k: Tick, axis: float, distance_bound: float | None = None
+) -> list[Task]:
+    """Collision, distance and cross-avoidance tasks, the cross task along ``axis`` [rad].
+
+    ``distance_bound`` [m] replaces ``supervisor.distance_bound_m`` as the
+    distance task's bound (None: that bound).
+    """
     c, g = s.config, s.gains
+    bound = c.distance_bound_m if distance_bound is None else distance_bound
     # On top of each other: separate along the formation's starboard side.
     fallback = (
         (k.d[0] / k.r, k.d[1] / k.r) if k.r > DEGENERATE_M else unit_tuple(axis - math.pi / 2)
     )
     return [
         CollisionTask(bound=c.collision_bound_m, gain=g.collision, fallback=fallback),
-        DistanceTask(bound=c.distance_bound_m, gain=g.distance, fallback=fallback),
+        DistanceTask(bound=bound, gain=g.distance, fallback=fallback),
         CrossTask(axis=axis, bound=-c.cross_margin_m, gain=g.cross),
     ]
 
