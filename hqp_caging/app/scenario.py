@@ -370,6 +370,9 @@ class GuidanceSection(_Model):
     planner's and follower's parameters.
     """
 
+    #: The table's keys other than ``mode`` are this field's (see :func:`strict_numbers`).
+    FLATTENED: typing.ClassVar[str] = "params"
+
     mode: GuidanceMode = "planned"
     params: GuidanceConfig = GuidanceConfig()
 
@@ -489,7 +492,7 @@ def _number_kind(tp: Any) -> type | None:
 
 
 def strict_numbers(value: object, tp: Any, path: str) -> None:
-    """Refuse a boolean or a string where the schema wants a number, a float for an int.
+    """Refuse a boolean or a string for a number, a float for an int, a non-boolean flag.
 
     Applied to the raw input before the field validation, so that every table
     (``[gains]`` and ``[supervisor]`` included, whatever class validates them)
@@ -502,9 +505,13 @@ def strict_numbers(value: object, tp: Any, path: str) -> None:
     fields = _schema_fields(_unwrap(tp))
     if fields is not None:
         if isinstance(value, dict):
+            # a table whose keys are another field's (``[guidance]``: its parameters)
+            flat = getattr(_unwrap(tp), "FLATTENED", None)
             for key, item in value.items():
                 if key in fields:
                     strict_numbers(item, fields[key], f"{path}.{key}" if path else str(key))
+                elif flat in fields:
+                    strict_numbers({key: item}, fields[flat], path)
         return
     inner = _unwrap(tp)
     if typing.get_origin(inner) is dict and isinstance(value, dict):
@@ -519,6 +526,8 @@ def strict_numbers(value: object, tp: Any, path: str) -> None:
         for k, (item, arg) in enumerate(zip(value, args, strict=False)):
             strict_numbers(item, arg, f"{path}.{k}")
         return
+    if inner is bool and value is not None and not isinstance(value, bool):
+        raise ConfigError(path, value, "must be true or false")
     kind = _number_kind(tp)
     if kind is None or value is None:
         return

@@ -98,6 +98,20 @@ def test_guidance_table_sets_the_mode_and_parameters(tmp_path: Path) -> None:
             "guidance.transport_distance_m: must be > supervisor.collision_bound_m (12.0 m)",
         ),
         ("[guidance]\ntransport_distance_m = 0.0\n", "guidance.transport_distance_m"),
+        # the table's parameters are as strict as every other table's numbers and flags
+        (
+            '[guidance]\ncruise_speed_mps = "0.8"\n',
+            "guidance.cruise_speed_mps: must be a number, not str",
+        ),
+        (
+            "[guidance]\ntransport_distance_m = true\n",
+            "guidance.transport_distance_m: must be a number, not bool",
+        ),
+        ("[guidance]\nvia_angles = 12.0\n", "guidance.via_angles: must be an integer"),
+        (
+            "[guidance]\nreference_governor = 1\n",
+            "guidance.reference_governor: must be true or false",
+        ),
         ("[guidance]\nsearch_budget = 10\n", "guidance.search_budget: must be >= 1000"),
         (
             "[[obstacles]]\nx = 20.0\ny = 61.0\nradius_m = 2.0\n",
