@@ -183,7 +183,7 @@ class GuidanceConfig:
     turning_radius_m: float = 20.0
     approach_turning_radius_m: float = 12.0
     miss_turning_radius_m: float = 14.0
-    cruise_speed_mps: float = 0.8
+    cruise_speed_mps: float = 0.9
     approach_speed_mps: float = 1.2
     arrival_speed_mps: float = 0.2
     boat_speed_mps: float = 1.2
@@ -268,6 +268,8 @@ class GuidanceConfig:
                 self.via_angles,
                 f"must be an integer in [4, {MAX_VIA_ANGLES}]",
             )
+        if self.transport_distance_m is not None:  # None: the paper's bound throughout
+            require_positive("guidance.transport_distance_m", self.transport_distance_m)
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name.endswith("_m") and value is not None and value > MAX_LENGTH_M:
@@ -294,8 +296,6 @@ class GuidanceConfig:
             )
         if self.short_leg_max_turn_rad is not None:  # None: off
             require_nonnegative("guidance.short_leg_max_turn_rad", self.short_leg_max_turn_rad)
-        if self.transport_distance_m is not None:  # None: the paper's bound throughout
-            require_positive("guidance.transport_distance_m", self.transport_distance_m)
         if self.final_leg_upstream_mps is not None:  # None: off
             require_nonnegative("guidance.final_leg_upstream_mps", self.final_leg_upstream_mps)
         if self.final_leg_crab_max_rad >= math.pi / 2.0:
