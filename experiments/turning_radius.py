@@ -310,7 +310,9 @@ def main(argv: list[str] | None = None) -> int:
     speeds = [float(v) for v in args.speeds.split(",")]
     radii = [float(v) for v in args.radii.split(",")]
     seeds = [int(v) for v in args.seeds.split(",")]
-    bound = args.distance_bound or SupervisorConfig().distance_bound_m
+    bound = (
+        SupervisorConfig().distance_bound_m if args.distance_bound is None else args.distance_bound
+    )
     print(
         f"controller {args.controller}, lookahead {args.lookahead} m, orientation "
         f"{args.orientation}, distance bound {bound:g} m; over the circle after 1/4 turn; "

@@ -232,10 +232,9 @@ def _distance_figure(
         lw=1,
         label=f"distance task ({sup.distance_bound_m:g} m)",
     )
-    close = scn.guidance.params.transport_distance_m
+    close = scn.guidance.params.transport_bound(sup.distance_bound_m)
     spans = _phase_spans(result, "TRANSPORT")
-    planned = scn.guidance.mode == "planned"
-    if planned and close is not None and close < sup.distance_bound_m and spans:
+    if scn.guidance.mode == "planned" and close is not None and spans:
         ax.hlines(
             [close] * len(spans),
             [a for a, _ in spans],

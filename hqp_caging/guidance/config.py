@@ -273,9 +273,7 @@ class GuidanceConfig:
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name.endswith("_m") and value is not None and value > MAX_LENGTH_M:
-                raise ConfigError(
-                    f"guidance.{f.name}", getattr(self, f.name), f"must be <= {MAX_LENGTH_M:g} m"
-                )
+                raise ConfigError(f"guidance.{f.name}", value, f"must be <= {MAX_LENGTH_M:g} m")
         if self.check_step_m < MIN_CHECK_STEP_M:
             raise ConfigError(
                 "guidance.check_step_m", self.check_step_m, f"must be >= {MIN_CHECK_STEP_M:g} m"
@@ -343,6 +341,15 @@ class GuidanceConfig:
                 self.heading_max_deviation_rad,
                 "must be <= pi",
             )
+
+    def transport_bound(self, distance_bound_m: float) -> float | None:
+        """The distance task's bound in TRANSPORT [m] given the supervisor's ``distance_bound_m``.
+
+        The smaller of the two; None when ``transport_distance_m`` is unset or
+        not below ``distance_bound_m`` (the supervisor's bound holds).
+        """
+        close = self.transport_distance_m
+        return close if close is not None and close < distance_bound_m else None
 
     @property
     def clearance_m(self) -> float:

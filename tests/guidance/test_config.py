@@ -131,3 +131,12 @@ def test_work_parameters_are_bounded(name: str, bad: float) -> None:
     """The planner's resolution parameters have a finest value."""
     with pytest.raises(ConfigError, match=name):
         GuidanceConfig(**{name: bad})  # type: ignore[arg-type]
+
+
+def test_the_transport_bound_is_the_closer_of_the_two_or_none() -> None:
+    """12 m under the paper's 14 m; None at or above the supervisor's bound, or unset."""
+    cfg = GuidanceConfig()
+    assert cfg.transport_bound(14.0) == cfg.transport_distance_m == 12.0
+    assert cfg.transport_bound(12.0) is None
+    assert cfg.transport_bound(10.0) is None
+    assert GuidanceConfig(transport_distance_m=None).transport_bound(14.0) is None

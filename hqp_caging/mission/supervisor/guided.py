@@ -828,10 +828,9 @@ def _distance_bound(s: SupervisorSetup, phase: Phase) -> float | None:
     TRANSPORT tows with the boats at most ``guidance.transport_distance_m``
     apart (see :class:`~hqp_caging.guidance.GuidanceConfig`).
     """
-    close = s.guidance.config.transport_distance_m
-    if phase is not Phase.TRANSPORT or close is None:
+    if phase is not Phase.TRANSPORT:
         return None
-    return min(close, s.config.distance_bound_m)
+    return s.guidance.config.transport_bound(s.config.distance_bound_m)
 
 
 def guided_plan(m: GuidedMachine, k: Tick, phase: Phase, reason: str) -> Plan | None:
